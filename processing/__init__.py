@@ -1,0 +1,1 @@
+"""linein-mocap desktop processing: decode, calibrate, orient, chain, export, retime, warp."""

@@ -1,0 +1,129 @@
+"""Decoded captures on disk: the CSV of `mocap decode` and a compact binary form.
+
+CSV: `seq,time_s,s1_x..s5_z,locked,clipped,suspect`, `#` lines carry metadata
+as `# key: value`. Binary (`.npz`, see docs/CAPTURE_FORMAT.md): the same
+columns as typed arrays plus a JSON metadata string; about 8x smaller and
+100x faster to load than the CSV.
+"""
+from __future__ import annotations
+
+import io
+import json
+import os
+
+import numpy as np
+
+from .core.frames import Frames
+from .core.layout import N_VALUES, VALUE_COLUMNS
+from .errors import InputError
+
+HEADER = ("seq", "time_s", *VALUE_COLUMNS, "locked", "clipped", "suspect")
+BINARY_VERSION = 1
+
+
+def write_csv(path, frames: Frames, meta: dict | None = None) -> None:
+    with open(path, "w", newline="") as f:
+        for k, v in (meta or {}).items():
+            f.write(f"# {k}: {json.dumps(v)}\n")
+        f.write(",".join(HEADER) + "\n")
+        cols = np.column_stack([frames.seq, frames.time_s, frames.values,
+                                frames.locked, frames.clipped, frames.suspect])
+        fmt = ["%d", "%.7f"] + ["%.7g"] * N_VALUES + ["%d"] * 3
+        if len(frames):
+            buf = io.StringIO()
+            np.savetxt(buf, cols, fmt=fmt, delimiter=",")
+            f.write(buf.getvalue())
+
+
+def write_binary(path, frames: Frames, meta: dict | None = None) -> None:
+    with open(path, "wb") as f:
+        np.savez_compressed(
+            f, version=np.int64(BINARY_VERSION), seq=frames.seq, time_s=frames.time_s,
+            values=frames.values.astype(np.float32), locked=frames.locked,
+            clipped=frames.clipped, suspect=frames.suspect,
+            meta=np.array(json.dumps(meta or {})))
+
+
+def write_capture(path, frames: Frames, meta: dict | None = None) -> None:
+    """By extension: `.npz` binary, anything else CSV."""
+    (write_binary if os.fspath(path).endswith(".npz") else write_csv)(path, frames, meta)
+
+
+def read_capture(path) -> tuple[Frames, dict]:
+    """Either format, by content; returns the frames and the metadata."""
+    path = os.fspath(path)
+    try:
+        with open(path, "rb") as f:
+            magic = f.read(4)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot open ({e.strerror})") from None
+    if magic == b"PK\x03\x04":
+        return _read_binary(path)
+    if magic[:4] == b"RIFF":
+        raise InputError(f"{path}: is a WAV recording; decode it first with `mocap decode`")
+    return _read_csv(path)
+
+
+def _read_binary(path):
+    try:
+        z = np.load(path, allow_pickle=False)
+        if int(z["version"]) != BINARY_VERSION:
+            raise InputError(f"{path}: capture format version {int(z['version'])}, "
+                             f"expected {BINARY_VERSION}")
+        frames = Frames(seq=z["seq"].astype(np.int64), time_s=z["time_s"].astype(np.float64),
+                        values=z["values"].astype(np.float64), locked=z["locked"].astype(bool),
+                        clipped=z["clipped"].astype(bool), suspect=z["suspect"].astype(bool))
+        meta = json.loads(str(z["meta"]))
+    except (KeyError, ValueError, OSError) as e:
+        raise InputError(f"{path}: not a linein-mocap binary capture ({e})") from None
+    _check_shape(path, frames)
+    return frames, meta
+
+
+def _read_csv(path):
+    meta = {}
+    header = None
+    rows = []
+    with open(path, newline="") as f:
+        for line in f:
+            if line.startswith("#"):
+                k, _, v = line[1:].partition(":")
+                try:
+                    meta[k.strip()] = json.loads(v)
+                except json.JSONDecodeError:
+                    meta[k.strip()] = v.strip()
+            elif header is None:
+                header = line.strip().split(",")
+            elif line.strip():
+                rows.append(line)
+    if header is None:
+        raise InputError(f"{path}: empty capture, expected a CSV header {','.join(HEADER[:3])},...")
+    missing = [c for c in ("seq", "time_s", *VALUE_COLUMNS) if c not in header]
+    if missing:
+        extra = [c for c in header if c.startswith("s") and c[1:2].isdigit() and c not in VALUE_COLUMNS]
+        what = (f"{len([c for c in header if c in VALUE_COLUMNS or c in extra])} value columns"
+                if extra else f"columns {missing[:4]} missing")
+        raise InputError(f"{path}: not a 5-sensor capture ({what}); expected columns "
+                         f"seq,time_s,{VALUE_COLUMNS[0]}..{VALUE_COLUMNS[-1]}")
+    try:
+        a = np.loadtxt(rows, delimiter=",", ndmin=2) if rows else np.zeros((0, len(header)))
+    except ValueError as e:
+        raise InputError(f"{path}: malformed capture row ({e})") from None
+    col = {c: i for i, c in enumerate(header)}
+
+    def flag(name, default):
+        return a[:, col[name]] != 0 if name in col else np.full(len(a), default)
+
+    frames = Frames(seq=a[:, col["seq"]].astype(np.int64), time_s=a[:, col["time_s"]],
+                    values=a[:, [col[c] for c in VALUE_COLUMNS]],
+                    locked=flag("locked", True), clipped=flag("clipped", False),
+                    suspect=flag("suspect", False))
+    return frames, meta
+
+
+def _check_shape(path, frames):
+    if frames.values.ndim != 2 or frames.values.shape[1] != N_VALUES:
+        raise InputError(f"{path}: capture has {frames.values.shape[-1]} values per frame, "
+                         f"expected {N_VALUES} (5 sensors x 3 axes)")

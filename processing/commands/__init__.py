@@ -1,0 +1,1 @@
+"""One module per `mocap` subcommand (see processing/cli.py)."""
