@@ -1,0 +1,359 @@
+"""Motion warping (thesis §5.4, eq. 22–25): bend captured limb directions through the
+animator's pose constraints with smooth displacement curves (docs/WARPING.md).
+
+Per bone and per channel k of its direction B (world frame, after heading) there are two
+displacement curves, a scale s_k(t) (identity 1, eq. 22) and an offset o_k(t) (identity 0,
+eq. 23). The warped direction is normalise(B∘s + o) (eq. 24 plus the normalisation the thesis
+leaves implicit), so the chain (eq. 25, 16) keeps every bone length.
+
+A constraint at t_c asks bone b to point along d. It adds one key per channel, on the scale or the
+offset curve (its mode), with the value that makes B∘s + o equal d there exactly:
+    scale:  s_k(t_c) = d_k / B_k(t_c)   (o_k(t_c) pinned to 0)
+    offset: o_k(t_c) = d_k - B_k(t_c)   (s_k(t_c) pinned to 1)
+The other curve of the channel gets an identity key at t_c when it has keys of its own there, so
+every constraint is met exactly whatever the others and in any order. (Solving for s given the
+interpolated o instead couples the two curves, and the system is singular e.g. for a scale and an
+offset key on a still pose.) A scale key where |B_k| is tiny would be huge: that channel falls back
+to offset and a warning says so.
+
+Curves are cubic splines through their keys (scipy CubicSpline, clamped: zero slope at both ends of
+each piece). A key with a radius r confines its influence to [t_c - r, t_c + r]: the piece ends there
+at the identity, and one extra knot inside each end, whose value is solved, makes the curvature zero
+too, so the curve joins the identity C2-smoothly. Overlapping intervals merge into one piece. Without
+a radius a key acts over the whole take: the piece runs to the take's first/last frame, where the
+value is solved for zero curvature (the curve levels off). One key alone: a constant displacement.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from .errors import MocapError
+
+MODES = ("offset", "scale")
+# A scale key is d_k / B_k: below this |B_k| the factor would exceed 1/0.05 = 20 and amplify noise
+# around it; the channel is warped by offset instead.
+SCALE_MIN_CHANNEL = 0.05
+# Where |B∘s + o| falls below this, the re-normalised direction swings fast: worth a warning.
+MIN_WARPED_NORM = 0.1
+# A bone's position constraint whose distance from the parent joint differs from the bone's length
+# by more than this fraction cannot be reached exactly (the bone only points at it): warned.
+POSITION_LENGTH_TOL = 0.01
+_TIME_TOL_S = 1e-9
+_TOML_KEYS = {"bone", "at", "dir", "pos", "mode", "radius"}
+
+
+@dataclass(frozen=True)
+class WarpConstraint:
+    """At `at_s`, bone `bone` points along `direction` (world frame, after heading; any length)
+    or its end joint is at `position` (world frame, metres; needs the chain)."""
+
+    bone: str
+    at_s: float
+    direction: tuple[float, float, float] | None = None
+    position: tuple[float, float, float] | None = None
+    mode: str = "offset"  # which displacement curve takes the key: "offset" or "scale"
+    radius_s: float | None = None  # influence confined to at_s ± radius_s; None: the whole take
+
+    def __post_init__(self):
+        if not isinstance(self.bone, str) or not self.bone:
+            raise MocapError(f"warp constraint: 'bone' must be a bone name, got {self.bone!r}")
+        if not _is_number(self.at_s):
+            raise MocapError(f"warp constraint on {self.bone}: 'at' must be a time in seconds, got {self.at_s!r}")
+        if (self.direction is None) == (self.position is None):
+            raise MocapError(f"warp constraint on {self.bone}: give exactly one of 'dir' or 'pos'")
+        for name, v in (("dir", self.direction), ("pos", self.position)):
+            if v is not None and not (len(v) == 3 and all(_is_number(x) for x in v)):
+                raise MocapError(f"warp constraint on {self.bone}: '{name}' must be three numbers, got {v!r}")
+        if self.direction is not None and math.hypot(*self.direction) < 1e-9:
+            raise MocapError(f"warp constraint on {self.bone}: 'dir' must be a non-zero direction")
+        if self.mode not in MODES:
+            raise MocapError(f"warp constraint on {self.bone}: 'mode' must be 'offset' or 'scale', got {self.mode!r}")
+        if self.radius_s is not None and not (_is_number(self.radius_s) and self.radius_s > 0):
+            raise MocapError(f"warp constraint on {self.bone}: 'radius' must be a positive time in seconds, "
+                             f"got {self.radius_s!r}")
+
+    def to_dict(self) -> dict:
+        """The `[[warp]]` table of edits.toml (inverse of parse_constraints)."""
+        d = {"bone": self.bone, "at": float(self.at_s)}
+        if self.direction is not None:
+            d["dir"] = [float(x) for x in self.direction]
+        else:
+            d["pos"] = [float(x) for x in self.position]
+        d["mode"] = self.mode
+        if self.radius_s is not None:
+            d["radius"] = float(self.radius_s)
+        return d
+
+    def describe(self) -> str:
+        what = (f"dir ({', '.join(f'{x:g}' for x in self.direction)})" if self.direction is not None
+                else f"pos ({', '.join(f'{x:g}' for x in self.position)}) m")
+        radius = f", radius {self.radius_s:g} s" if self.radius_s is not None else ", whole take"
+        return f"{self.bone} at {self.at_s:.3f} s: {what}, {self.mode}{radius}"
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float, np.floating, np.integer)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def parse_constraints(entries) -> list[WarpConstraint]:
+    """The `[[warp]]` entries of a take's edits.toml (keys bone, at, dir or pos, mode, radius)."""
+    if entries is None:
+        return []
+    if not isinstance(entries, list):
+        raise MocapError(f"edits [[warp]] must be an array of tables, got {type(entries).__name__}")
+    out = []
+    for i, e in enumerate(entries, 1):
+        if not isinstance(e, dict):
+            raise MocapError(f"edits [[warp]] entry {i}: expected a table, got {e!r}")
+        extra = sorted(set(e) - _TOML_KEYS)
+        if extra:
+            raise MocapError(f"edits [[warp]] entry {i}: unknown key {extra[0]!r} "
+                             f"(expected {', '.join(sorted(_TOML_KEYS))})")
+        for key in ("bone", "at"):
+            if key not in e:
+                raise MocapError(f"edits [[warp]] entry {i}: missing {key!r}")
+        try:
+            out.append(WarpConstraint(
+                bone=e["bone"], at_s=e["at"],
+                direction=tuple(e["dir"]) if "dir" in e else None,
+                position=tuple(e["pos"]) if "pos" in e else None,
+                mode=e.get("mode", "offset"), radius_s=e.get("radius")))
+        except TypeError:
+            raise MocapError(f"edits [[warp]] entry {i}: 'dir'/'pos' must be arrays of three numbers") from None
+        except MocapError as err:
+            raise MocapError(f"edits [[warp]] entry {i}: {err}") from None
+    return out
+
+
+# ---------------------------------------------------------------- displacement curves
+
+
+@dataclass(frozen=True)
+class Curve:
+    """A displacement curve: `identity` outside its pieces; each piece (lo, hi, spline) holds the
+    displacement from identity on [lo, hi] (±inf: a piece that runs to the take's end)."""
+
+    identity: float
+    pieces: tuple[tuple[float, float, CubicSpline], ...] = ()
+
+    def __call__(self, t, nu: int = 0) -> np.ndarray:
+        """Value (nu=0) or nu-th derivative at times t."""
+        t = np.asarray(t, float)
+        out = np.full(t.shape, self.identity if nu == 0 else 0.0)
+        for lo, hi, spline in self.pieces:
+            x0, x1 = spline.x[0], spline.x[-1]
+            m = (t >= lo) & (t <= hi) if nu == 0 else (t >= x0) & (t <= x1)
+            out[m] += spline(np.clip(t[m], x0, x1), nu)  # held beyond the take's ends
+        return out
+
+    def covers(self, t) -> np.ndarray:
+        t = np.asarray(t, float)
+        m = np.zeros(t.shape, bool)
+        for lo, hi, _ in self.pieces:
+            m |= (t >= lo) & (t <= hi)
+        return m
+
+
+def build_curve(identity: float, keys, pins, t_first: float, t_last: float) -> Curve:
+    """The curve through `keys` [(t, displacement, radius or None)], with identity keys at the `pins`
+    times that fall inside its pieces; the take spans [t_first, t_last]."""
+    if not keys:
+        return Curve(identity)
+    spans = sorted(((t - r, t + r) if r is not None else (-math.inf, math.inf)) for t, _, r in keys)
+    merged = [list(spans[0])]
+    for lo, hi in spans[1:]:
+        if lo <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], hi)
+        else:
+            merged.append([lo, hi])
+    pieces = []
+    for lo, hi in merged:
+        inner = {t: v for t, v, _ in keys if lo <= t <= hi}
+        inner.update({t: 0.0 for t in pins if lo < t < hi and t not in inner})
+        pieces.append((lo, hi, _piece(sorted(inner.items()), lo, hi, t_first, t_last)))
+    return Curve(identity, tuple(pieces))
+
+
+def _piece(inner, lo, hi, t_first, t_last) -> CubicSpline:
+    """Clamped spline through `inner` [(t, v)] whose ends meet the identity (finite lo/hi) or level
+    off at the take's ends, with zero slope and zero curvature at both ends."""
+    x, v, free = [], [], []  # free: knot indices whose value is solved for zero curvature at an end
+    t0, t1 = inner[0][0], inner[-1][0]
+    if math.isfinite(lo):
+        x += [lo, 0.5 * (lo + t0)]; v += [0.0, 0.0]; free.append((1, 0))
+    elif t0 > t_first + _TIME_TOL_S:
+        x.append(t_first); v.append(0.0); free.append((0, 0))
+    for t, val in inner:
+        x.append(t); v.append(val)
+    if math.isfinite(hi):
+        x += [0.5 * (t1 + hi), hi]; v += [0.0, 0.0]; free.append((len(x) - 2, -1))
+    elif t1 < t_last - _TIME_TOL_S:
+        x.append(t_last); v.append(0.0); free.append((len(x) - 1, -1))
+    x, v = np.array(x), np.array(v)
+    if len(x) == 1:  # a one-frame take: a constant
+        return CubicSpline([x[0], x[0] + 1.0], [v[0], v[0]], bc_type="clamped")
+    if free:
+        basis = CubicSpline(x, np.eye(len(x)), bc_type="clamped")  # curve(t) = basis(t) @ values
+        unknown = [i for i, _ in free]
+        rows = np.array([basis(x[end], 2) for _, end in free])  # curvature at each solved end
+        known = np.setdiff1d(np.arange(len(x)), unknown)
+        v[unknown] = np.linalg.solve(rows[:, unknown], -rows[:, known] @ v[known])
+    return CubicSpline(x, v, bc_type="clamped")
+
+
+# ---------------------------------------------------------------- applying constraints
+
+
+@dataclass(frozen=True)
+class _Target:
+    index: int  # 1-based position in the constraint list, for messages
+    frame: int
+    t: float
+    d: np.ndarray  # unit target direction
+    mode: str
+    radius: float | None
+
+
+def apply_warp(times, directions, bone_names, constraints, chain=None):
+    """Warp `directions` (n, bones, 3; world frame after heading) at `times` (n,) so that every
+    constraint holds at the frame nearest its time. `chain` (a processing.rig.Rig, or anything with
+    `bones` having .name/.parent/.length_m/.offset_m and `root_positions(times)`) is needed for
+    position constraints. Returns (warped directions, warnings)."""
+    times = np.asarray(times, float)
+    b_in = np.asarray(directions, float)
+    names = list(bone_names)
+    n = len(times)
+    if times.ndim != 1 or n == 0 or (n > 1 and np.any(np.diff(times) <= 0)) or not np.all(np.isfinite(times)):
+        raise MocapError("warp: times must be a non-empty, strictly increasing 1-D array of seconds")
+    if b_in.shape != (n, len(names), 3):
+        raise MocapError(f"warp: directions must have shape ({n}, {len(names)}, 3), got {b_in.shape}")
+    out = b_in.copy()
+    warnings: list[str] = []
+    if not constraints:
+        return out, warnings
+    by_bone = _check(times, names, constraints, chain)
+    order = _bone_order(names, chain)
+    for b in order:
+        if b not in by_bone:
+            continue
+        targets = [_target(times, out, names, b, i, c, chain, warnings) for i, c in by_bone[b]]
+        w = _warp_bone(times, b_in[:, b], targets, names[b], warnings)
+        if w is not None:
+            covered, vec = w
+            norm = np.linalg.norm(vec, axis=1)
+            if norm.min() < MIN_WARPED_NORM:
+                k = int(np.argmin(norm))
+                warnings.append(f"bone {names[b]}: the warped direction nearly vanishes at "
+                                f"{times[covered][k]:.3f} s (|B·s+o| = {norm[k]:.3f}), so it turns fast there; "
+                                "add a key in between or give the constraints a radius")
+            out[covered, b] = vec / np.maximum(norm, 1e-300)[:, None]
+    return out, warnings
+
+
+def _check(times, names, constraints, chain) -> dict[int, list]:
+    """Validate against the take; constraints grouped by bone index, keeping their order."""
+    t_first, t_last = times[0], times[-1]
+    frame_s = float(np.median(np.diff(times))) if len(times) > 1 else 0.0
+    by_bone: dict[int, list] = {}
+    seen: dict[tuple[int, int], int] = {}
+    for i, c in enumerate(constraints, 1):
+        where = f"warp constraint {i} ({c.describe()})"
+        if c.bone not in names:
+            raise MocapError(f"{where}: no bone {c.bone!r} (bones: {', '.join(names)})")
+        if not (t_first - _TIME_TOL_S <= c.at_s <= t_last + _TIME_TOL_S):
+            raise MocapError(f"{where}: time {c.at_s:.3f} s is outside the take ({t_first:.3f}–{t_last:.3f} s)")
+        if c.radius_s is not None and c.radius_s < frame_s:
+            raise MocapError(f"{where}: radius {c.radius_s:g} s is shorter than a frame ({frame_s:.4f} s)")
+        if c.position is not None and chain is None:
+            raise MocapError(f"{where}: a position constraint needs the rig's chain")
+        b = names.index(c.bone)
+        frame = int(np.argmin(np.abs(times - c.at_s)))
+        if (b, frame) in seen:
+            raise MocapError(f"{where}: constraint {seen[b, frame]} already acts on bone {c.bone} at frame "
+                             f"{frame} ({times[frame]:.3f} s); keep one of them")
+        seen[b, frame] = i
+        by_bone.setdefault(b, []).append((i, c))
+    return by_bone
+
+
+def _bone_order(names, chain) -> list[int]:
+    """Parents before children, so a position constraint sees its parent joint already warped."""
+    if chain is None:
+        return list(range(len(names)))
+    rank = {b.name: k for k, b in enumerate(chain.bones)}  # a rig lists parents before children
+    return sorted(range(len(names)), key=lambda b: rank.get(names[b], len(rank) + b))
+
+
+def _target(times, warped, names, b, index, c, chain, warnings) -> _Target:
+    frame = int(np.argmin(np.abs(times - c.at_s)))
+    if c.direction is not None:
+        d = np.asarray(c.direction, float)
+    else:
+        start, length = _joint_start(times[frame], warped[frame], names, names[b], chain)
+        d = np.asarray(c.position, float) - start
+        dist = float(np.linalg.norm(d))
+        if dist < 1e-9:
+            raise MocapError(f"warp constraint {index} ({c.describe()}): the position is the bone's own start joint")
+        if abs(dist - length) > POSITION_LENGTH_TOL * length:
+            warnings.append(f"warp constraint {index} ({c.describe()}): the position is {dist:.3f} m from the "
+                            f"bone's start but the bone is {length:.3f} m long; it points at it, "
+                            f"{abs(dist - length):.3f} m {'short' if dist > length else 'beyond'}")
+    return _Target(index, frame, float(times[frame]), d / np.linalg.norm(d), c.mode, c.radius_s)
+
+
+def _joint_start(t, frame_dirs, names, bone, chain) -> tuple[np.ndarray, float]:
+    """Start joint of `bone` at time t from the chain (eq. 16: j_n = j_{n-1} + l_n·B_n) and its length."""
+    bones = {bb.name: (k, bb) for k, bb in enumerate(chain.bones)}
+    if bone not in bones:
+        raise MocapError(f"warp: the rig has no bone {bone!r}")
+    root = np.asarray(chain.root_positions(np.array([t])), float)[0]
+    k, bb = bones[bone]
+    path = []  # the ancestors, nearest first
+    while bb.parent >= 0:
+        bb = chain.bones[bb.parent]
+        path.append(bb)
+    pos = root + np.asarray(bb.offset_m, float)  # bb: the root's child at the top of the path
+    for p in reversed(path):
+        if p.name not in names:
+            raise MocapError(f"warp: the rig's bone {p.name!r} has no direction in the take")
+        pos = pos + p.length_m * frame_dirs[names.index(p.name)]
+    return pos, float(chain.bones[k].length_m)
+
+
+def bone_curves(times, bone_dirs, targets, bone, warnings) -> dict[tuple[str, int], Curve]:
+    """The six curves of one bone: {("scale"|"offset", channel): Curve}."""
+    t_first, t_last = float(times[0]), float(times[-1])
+    curves = {}
+    for k in range(3):
+        keys = {"scale": [], "offset": []}
+        for tg in targets:
+            bk, dk = bone_dirs[tg.frame, k], tg.d[k]
+            mode = tg.mode
+            if mode == "scale" and abs(bk) < SCALE_MIN_CHANNEL:
+                mode = "offset"
+                warnings.append(f"warp constraint {tg.index} (bone {bone} at {tg.t:.3f} s): channel "
+                                f"{'xyz'[k]} of the direction is {bk:+.3f}, too near zero to scale; "
+                                "offset used for that channel")
+            keys[mode].append((tg.t, dk / bk - 1.0 if mode == "scale" else dk - bk, tg.radius))
+        for mode, identity in (("scale", 1.0), ("offset", 0.0)):
+            other = keys["offset" if mode == "scale" else "scale"]
+            curves[mode, k] = build_curve(identity, keys[mode], [t for t, _, _ in other], t_first, t_last)
+    return curves
+
+
+def _warp_bone(times, bone_dirs, targets, bone, warnings):
+    """(covered frames mask, B∘s + o there) for one bone, or None if nothing moves."""
+    curves = bone_curves(times, bone_dirs, targets, bone, warnings)
+    covered = np.zeros(len(times), bool)
+    for c in curves.values():
+        covered |= c.covers(times)
+    if not covered.any():
+        return None
+    t = times[covered]
+    s = np.stack([curves["scale", k](t) for k in range(3)], axis=1)
+    o = np.stack([curves["offset", k](t) for k in range(3)], axis=1)
+    return covered, bone_dirs[covered] * s + o  # eq. 24, per channel
