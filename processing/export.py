@@ -1,0 +1,157 @@
+"""Export a posed rig: BVH for animation packages, CSV for analysis tools (docs/RIG.md, "Export").
+
+BVH: the rig's axis convention (default Y up, facing +Z), the rest pose in
+the OFFSETs (ROOT OFFSET zero, absolute root position in its channels, so
+readers that add and readers that replace agree), one Euler order for every
+joint, angles kept continuous from frame to frame (no ±180° or gimbal-branch
+jumps), uniform frame time at a chosen rate resampled from the capture's
+uneven frame times: rotations by slerp, the root position linearly.
+"""
+from __future__ import annotations
+
+import os
+import warnings
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from .bvh import Joint, Motion, write_bvh
+from .errors import InputError
+from .rig import Rig
+from .skeleton import Pose
+
+EXPORT_FPS = (24, 25, 30, 60)
+EULER_ORDER = "ZXY"  # intrinsic, as BVH channels: R = Rz · Rx · Ry
+# |cos(middle angle)| below this is gimbal lock: the outer angles are then held continuous.
+# 1e-4 keeps the pose error of holding under 0.01 degrees.
+GIMBAL_COS = 1e-4
+_CHANNEL = {"X": "Xrotation", "Y": "Yrotation", "Z": "Zrotation"}
+
+
+def resample(pose: Pose, fps: float) -> Pose:
+    """The pose at uniform times t0 + k/fps over the capture (slerp per bone, root linear)."""
+    if fps not in EXPORT_FPS:
+        raise InputError(f"export rate must be one of {', '.join(map(str, EXPORT_FPS))} fps, got {fps:g}")
+    t = pose.times_s
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    if not np.all(np.diff(t[keep]) > 0):
+        raise InputError("frame times must increase to be resampled")
+    t = t[keep]
+    if len(t) < 2:
+        raise InputError("need at least two frames to export")
+    times = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * fps + 1e-9)) + 1) / fps
+    rot = np.stack([Slerp(t, Rotation.from_quat(pose.rotations[keep, b]))(times).as_quat()
+                    for b in range(pose.rotations.shape[1])], axis=1)
+    root = np.stack([np.interp(times, t, pose.root_m[keep, a]) for a in range(3)], axis=1)
+    return Pose(rig=pose.rig, times_s=times, rotations=rot, root_m=root)
+
+
+def continuous_euler(rot: Rotation, order: str = EULER_ORDER) -> np.ndarray:
+    """(n, 3) Euler degrees for the rotations, choosing per frame between the two equivalent
+    Tait–Bryan solutions and the 360° multiples the one closest to the previous frame. At
+    gimbal lock (middle angle ±90°, where only the sum or difference of the outer two is
+    defined) the first angle is held at its previous value and the third takes the rest."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # gimbal lock: handled below
+        a = rot.as_euler(order)
+    b = np.stack([a[:, 0] + np.pi, np.pi - a[:, 1], a[:, 2] + np.pi], axis=1)
+    locked = np.abs(np.cos(a[:, 1])) < GIMBAL_COS
+    out = np.empty_like(a)
+    prev = a[0] if len(a) else None
+    for i in range(len(a)):
+        if locked[i]:
+            cands = [_held(rot[i], order, a[i], prev[0])]
+        else:
+            cands = [a[i], b[i]]
+        best = None
+        for cand in cands:
+            c = cand + 2 * np.pi * np.round((prev - cand) / (2 * np.pi))
+            if best is None or np.sum(np.abs(c - prev)) < np.sum(np.abs(best - prev)):
+                best = c
+        out[i] = prev = best
+    return np.degrees(out)
+
+
+def _held(r: Rotation, order: str, angles: np.ndarray, first: float) -> np.ndarray:
+    """A locked frame's angles with the first one set to `first`: of the two ways the third
+    can compensate (sum or difference), the one that reproduces the rotation."""
+    best, err = None, np.inf
+    for sign in (1.0, -1.0):
+        cand = np.array([first, angles[1], angles[2] + sign * (angles[0] - first)])
+        e = (Rotation.from_euler(order, cand) * r.inv()).magnitude()
+        if e < err:
+            best, err = cand, e
+    return best
+
+
+def to_motion(pose: Pose) -> Motion:
+    """The pose as a BVH Motion in the rig's export axes and units (frames at pose.times_s)."""
+    rig = pose.rig
+    m = rig.export_axes
+    mr = Rotation.from_matrix(m)
+    u = rig.units_per_m
+    rest = rig.rest_vectors()
+    joints = [Joint(rig.root_name, -1, np.zeros(3),
+                    ("Xposition", "Yposition", "Zposition", *(_CHANNEL[c] for c in EULER_ORDER)))]
+    for b, bone in enumerate(rig.bones):
+        offset = bone.offset_m if bone.parent < 0 else rest[bone.parent]
+        joints.append(Joint(bone.name, 0 if bone.parent < 0 else 1 + bone.parent, m @ offset * u,
+                            tuple(_CHANNEL[c] for c in EULER_ORDER)))
+    for b in range(len(rig.bones)):
+        if not rig.children(b):
+            joints[1 + b].end_site = m @ rest[b] * u
+    local = pose.local_rotations()
+    n = len(pose.times_s)
+    cols = [pose.root_m @ m.T * u, np.zeros((n, 3))]
+    for b in range(len(rig.bones)):
+        cols.append(continuous_euler(mr * Rotation.from_quat(local[:, b]) * mr.inv()))
+    frame_time = float(np.median(np.diff(pose.times_s))) if n > 1 else 1.0 / 30
+    return Motion(joints, frame_time, np.concatenate(cols, axis=1))
+
+
+def export_bvh(path: str | os.PathLike, pose: Pose, fps: float = 30) -> Pose:
+    """Write the BVH at `fps`; returns the resampled pose it wrote (for checks and CSVs)."""
+    uniform = resample(pose, fps)
+    motion = to_motion(uniform)
+    motion.frame_time = 1.0 / fps
+    write_bvh(path, motion)
+    return uniform
+
+
+def joint_names(rig: Rig) -> list[str]:
+    """Names of `Pose.joint_positions()`'s columns: the root, then each bone's end joint."""
+    return [rig.root_name, *(f"{b.name}_end" for b in rig.bones)]
+
+
+def write_positions_csv(path: str | os.PathLike, pose: Pose) -> None:
+    """Joint world positions per frame: time_s, then x,y,z (m, world frame z up) per joint."""
+    joints = pose.joint_positions()
+    names = joint_names(pose.rig)
+    header = ["time_s"] + [f"{j}_{a}" for j in names for a in "xyz"]
+    data = np.column_stack([pose.times_s, joints.reshape(len(joints), -1)])
+    _write(path, header, data, ["%.7f"] + ["%.6f"] * (data.shape[1] - 1))
+
+
+def write_bones_csv(path: str | os.PathLike, pose: Pose, flags: np.ndarray | None = None) -> None:
+    """Per frame and bone: the final direction (after heading and warp), the world rotation as
+    a quaternion (qw first, as in the directions CSV) and a flag (1: the sensor's frame is not
+    trustworthy: dynamic acceleration, or a bad/interpolated frame)."""
+    rig = pose.rig
+    d = pose.directions
+    q = pose.rotations
+    n = len(pose.times_s)
+    flags = np.zeros((n, len(rig.bones)), bool) if flags is None else np.asarray(flags, bool)
+    header, cols = ["time_s"], [pose.times_s[:, None]]
+    for b, bone in enumerate(rig.bones):
+        header += [f"{bone.name}_{c}" for c in ("dx", "dy", "dz", "qw", "qx", "qy", "qz", "flag")]
+        cols += [d[:, b], q[:, b, 3:4], q[:, b, :3], flags[:, b:b + 1].astype(float)]
+    data = np.concatenate(cols, axis=1)
+    fmt = ["%.7f"] + (["%.6f"] * 7 + ["%d"]) * len(rig.bones)
+    _write(path, header, data, fmt)
+
+
+def _write(path, header, data, fmt) -> None:
+    with open(path, "w", newline="") as f:
+        f.write(",".join(header) + "\n")
+        if len(data):
+            np.savetxt(f, data, fmt=fmt, delimiter=",")

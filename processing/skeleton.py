@@ -1,0 +1,189 @@
+"""The kinematic chain (thesis §5.2, eq. 15–17) and each bone's rotation for export.
+
+Positions follow eq. 16: a bone starts where its parent ends (or at the root
+joint plus its offset) and ends `length × direction` further on. For export
+every bone also needs a full rotation, not only a direction: the rest
+direction aimed at the captured direction, plus a twist about the bone.
+
+Twist (docs/RIG.md, "Twist"): a reference frame is parallel-transported
+along the direction curve (each frame turned by the smallest rotation from
+the previous direction to the next), which can never flip. Where the
+sensor's tilt quaternion tells the twist (the bone is not near vertical, so
+gravity shows the roll), the twist is taken from it, measured against that
+reference, unwrapped, and interpolated across the stretches where it is
+not observable. Without tilts the reference frame is the rotation.
+
+Quaternions crossing this module's boundary are scalar-LAST (scipy).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .heading import HeadingCurve, heading_rotations
+from .rig import Rig
+
+X_AXIS = np.array([1.0, 0.0, 0.0])  # the limb frame's x: along the bone (SIGNAL.md)
+# Roll about the bone is unobservable when the bone is near vertical (gravity along it);
+# beyond this elevation the tilt's twist is replaced by interpolation.
+TWIST_MAX_ELEVATION_DEG = 75.0
+WARP_CHANGED_TOL = 1e-9  # a warped direction differing less than this from the input is unchanged
+
+Warp = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (times (n,), directions (n, bones, 3)) -> directions
+
+
+def swing(a: np.ndarray, b: np.ndarray) -> Rotation:
+    """The smallest rotations taking unit vectors a to b (broadcast over (..., 3)); 180° about a
+    perpendicular axis where they are opposite."""
+    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+    a = a.reshape(-1, 3)
+    b = b.reshape(-1, 3)
+    q = np.concatenate([np.cross(a, b), 1.0 + np.einsum("ij,ij->i", a, b)[:, None]], axis=1)
+    opposite = q[:, 3] < 1e-9
+    if np.any(opposite):
+        ao = a[opposite]
+        helper = np.where(np.abs(ao[:, :1]) < 0.9, X_AXIS, np.array([0.0, 1.0, 0.0]))
+        perp = np.cross(ao, helper)
+        q[opposite] = np.concatenate([perp / np.linalg.norm(perp, axis=1, keepdims=True),
+                                      np.zeros((len(ao), 1))], axis=1)
+    return Rotation.from_quat(q / np.linalg.norm(q, axis=1, keepdims=True))
+
+
+def _cumulative(steps: Rotation) -> Rotation:
+    """Prefix products P_k = s_k · … · s_1 · s_0, vectorised (Hillis–Steele scan, log2 n passes)."""
+    q = steps.as_quat()
+    shift = 1
+    while shift < len(q):
+        q[shift:] = (Rotation.from_quat(q[shift:]) * Rotation.from_quat(q[:-shift])).as_quat()
+        shift *= 2
+    return Rotation.from_quat(q)
+
+
+def transported_frames(directions: np.ndarray, rest: np.ndarray) -> Rotation:
+    """(n,) rotations R with R·rest = directions, moving from frame to frame by the smallest
+    rotation (parallel transport): continuous whatever the directions do, no flips."""
+    d = np.asarray(directions, float)
+    first = swing(rest, d[:1])
+    if len(d) == 1:
+        return first
+    steps = swing(d[:-1], d[1:])
+    return _cumulative(Rotation.concatenate([first, steps]))
+
+
+def twisted_frames(directions: np.ndarray, rest: np.ndarray, tilts: Rotation) -> Rotation:
+    """Rotations aiming `rest` at `directions` with the twist the tilt quaternions (limb to
+    world) show where the bone is not near vertical; never flipping between frames."""
+    d = np.asarray(directions, float)
+    ref = transported_frames(d, rest)
+    # The rest pose relates to calibration pose A (limb x forward, z up) by the smallest
+    # rotation from the rest direction to x: a T-pose arm keeps its up, a leg's front faces forward.
+    rest_to_limb = swing(rest, X_AXIS)
+    cand = tilts * rest_to_limb
+    cand = swing(cand.apply(rest), d) * cand  # aim exactly at the direction, keep the twist
+    rv = (cand * ref.inv()).as_rotvec()  # a rotation about d: twist of cand against ref
+    phi = np.einsum("ij,ij->i", rv, d)
+    seen = np.flatnonzero(np.abs(d[:, 2]) < np.sin(np.radians(TWIST_MAX_ELEVATION_DEG)))
+    if len(seen) == 0:
+        return ref
+    phi = np.interp(np.arange(len(d)), seen, np.unwrap(phi[seen]))
+    return Rotation.from_rotvec(phi[:, None] * d) * ref
+
+
+@dataclass
+class Pose:
+    """A posed rig over time: every bone's world rotation; positions follow from it."""
+    rig: Rig
+    times_s: np.ndarray  # (n,)
+    rotations: np.ndarray  # (n, bones, 4) world rotation of each bone from its rest pose, scalar-last
+    root_m: np.ndarray  # (n, 3) root joint position, world frame
+
+    def rotation(self, b: int) -> Rotation:
+        return Rotation.from_quat(self.rotations[:, b])
+
+    @property
+    def directions(self) -> np.ndarray:
+        """(n, bones, 3) unit direction of each bone (the eq. 15 aim)."""
+        return np.stack([self.rotation(b).apply(bone.rest) for b, bone in enumerate(self.rig.bones)], axis=1)
+
+    def joint_positions(self) -> np.ndarray:
+        """(n, 1 + bones, 3): the root, then each bone's end joint (eq. 16), metres."""
+        return chain_positions(self.rig, self.directions, self.root_m)
+
+    def local_rotations(self) -> np.ndarray:
+        """(n, bones, 4) each bone's rotation relative to its parent's (scalar-last)."""
+        out = self.rotations.copy()
+        for b, bone in enumerate(self.rig.bones):
+            if bone.parent >= 0:
+                out[:, b] = (self.rotation(bone.parent).inv() * self.rotation(b)).as_quat()
+        return out
+
+
+def chain_positions(rig: Rig, directions: np.ndarray, root_m: np.ndarray) -> np.ndarray:
+    """Eq. 16: j_n = j_(n-1) + l_n · B_n, over (n, bones, 3) unit directions."""
+    n = directions.shape[0]
+    out = np.empty((n, 1 + len(rig.bones), 3))
+    out[:, 0] = root_m
+    for b, bone in enumerate(rig.bones):
+        start = out[:, 0] + bone.offset_m if bone.parent < 0 else out[:, 1 + bone.parent]
+        out[:, 1 + b] = start + bone.length_m * directions[:, b]
+    return out
+
+
+def bone_starts(rig: Rig, joints: np.ndarray) -> np.ndarray:
+    """(n, bones, 3) each bone's start joint from `chain_positions`' output."""
+    return np.stack([joints[:, 0] + bone.offset_m if bone.parent < 0 else joints[:, 1 + bone.parent]
+                     for bone in rig.bones], axis=1)
+
+
+def solve_pose(rig: Rig, times_s: np.ndarray, directions: dict[str, np.ndarray],
+               tilts: dict[str, np.ndarray] | None = None,
+               headings: dict[str, HeadingCurve] | None = None,
+               warp: Warp | None = None) -> Pose:
+    """The rig posed by the sensors' directions ((n, 3) per sensor name, world frame, unit) and
+    optionally their tilt quaternions ((n, 4) scalar-last, limb to world), with per-bone heading
+    curves (eq. 17) and then a warp of the bone directions (eq. 24–25) applied in that order."""
+    t = np.asarray(times_s, float)
+    n = len(t)
+    rig.check_sensors(directions.keys(), "the directions")
+    headings = headings or {}
+    for name in headings:
+        rig.index(name)
+    identity = Rotation.identity(n)
+
+    def follow(b: int, placed: list[Rotation]) -> Rotation:
+        bone = rig.bones[b]
+        base = placed[bone.parent] if bone.unsensed == "parent" and bone.parent >= 0 else identity
+        return heading_rotations(t, headings.get(bone.name)) * base if bone.name in headings else base
+
+    first: list[Rotation] = []
+    for b, bone in enumerate(rig.bones):
+        if bone.sensor:
+            turn = heading_rotations(t, headings.get(bone.name))
+            d = turn.apply(_unit(directions[bone.sensor]))
+            if tilts is not None and bone.sensor in tilts:
+                first.append(twisted_frames(d, bone.rest, turn * Rotation.from_quat(tilts[bone.sensor])))
+            else:
+                first.append(transported_frames(d, bone.rest))
+        else:
+            first.append(follow(b, first))
+    placed = first
+    if warp is not None:
+        before = np.stack([r.apply(bone.rest) for r, bone in zip(first, rig.bones)], axis=1)
+        after = np.asarray(warp(t, before.copy()), float)
+        changed = np.max(np.linalg.norm(after - before, axis=2), axis=0) > WARP_CHANGED_TOL
+        placed = []
+        for b, bone in enumerate(rig.bones):
+            base = first[b] if bone.sensor else follow(b, placed)
+            if changed[b]:
+                base = swing(base.apply(bone.rest), _unit(after[:, b])) * base
+            placed.append(base)
+    rotations = np.stack([r.as_quat() for r in placed], axis=1)
+    return Pose(rig=rig, times_s=t, rotations=rotations, root_m=rig.root_positions(t))
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
