@@ -1,0 +1,153 @@
+"""ALSA capture: the only module that imports `alsaaudio`.
+
+`Capture.read()` returns `(block, lost_frames)`: the bytes of one period and
+how many frames were lost just before them (an overrun, or a device that
+vanished and was reopened). Losses are data, not exceptions, so the caller
+can fill them with silence and keep sample index = time.
+
+How a loss is measured: ALSA does not say how long an overrun lasted. We keep
+an anchor, (CLOCK_MONOTONIC time, frames delivered), refreshed whenever a read
+had to wait for its period (so the buffer was empty and the period's last
+frame was captured just now). After a loss, the first good period ends at
+`t`; the stream then ought to have delivered `(t - t_anchor) * rate` frames
+since the anchor; what is missing is the loss.
+"""
+from __future__ import annotations
+
+import errno
+import logging
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+from .config import CaptureConfig
+from .errors import CaptureError
+from .formats import FORMATS
+
+log = logging.getLogger("recorderd.capture")
+
+# A read that took at least this share of a period waited for the hardware:
+# the buffer was empty, so its data ends now (see the module docstring).
+_BLOCKED_SHARE = 0.5
+
+
+@dataclass(frozen=True)
+class Granted:
+    """What ALSA actually gave us after opening (recorded in every sidecar)."""
+    device: str
+    rate_hz: int
+    channels: int
+    format: str
+    period_frames: int
+    buffer_frames: int
+
+
+def _alsa_pcm(cfg: CaptureConfig):
+    import alsaaudio  # the one import of the C binding in the daemon
+
+    fmt = getattr(alsaaudio, f"PCM_FORMAT_{cfg.format}")
+    try:
+        return alsaaudio.PCM(alsaaudio.PCM_CAPTURE, alsaaudio.PCM_NORMAL, device=cfg.device,
+                             channels=cfg.channels, rate=cfg.rate_hz, format=fmt,
+                             periodsize=cfg.period_frames, periods=cfg.periods)
+    except alsaaudio.ALSAAudioError as e:
+        raise CaptureError(f'capture device "{cfg.device}": cannot open ({e})') from None
+
+
+def _check(cfg: CaptureConfig, info: dict) -> Granted:
+    """A rate, format or channel count ALSA silently changed is an error, not a surprise."""
+    want = {"rate": cfg.rate_hz, "channels": cfg.channels, "format_name": cfg.format}
+    for k, v in want.items():
+        if info.get(k) != v:
+            raise CaptureError(f'capture device "{cfg.device}" granted {k} {info.get(k)}, '
+                               f"configured {v}; use a plughw: device or change capture.{k.split('_')[0]}")
+    return Granted(cfg.device, info["rate"], info["channels"], info["format_name"],
+                   int(info["period_size"]), int(info["buffer_size"]))
+
+
+class Capture:
+    """One long-lived capture stream. `pcm_factory(cfg) -> PCM-like` is for test doubles."""
+
+    def __init__(self, cfg: CaptureConfig, *, pcm_factory: Callable | None = None,
+                 clock: Callable[[], float] = time.monotonic):
+        self.cfg = cfg
+        self._factory = pcm_factory or _alsa_pcm
+        self._clock = clock
+        self._pcm = None
+        self.granted: Granted | None = None
+        self.frame_bytes = 0
+        self.delivered = 0  # frames handed out, silence included
+        self._anchor: tuple[float, int] | None = None  # (time, delivered) when data ended "now"
+        self._lost_pending = False
+
+    @property
+    def is_open(self) -> bool:
+        return self._pcm is not None
+
+    def open(self) -> Granted:
+        pcm = self._factory(self.cfg)
+        try:
+            self.granted = _check(self.cfg, pcm.info())
+        except CaptureError:
+            pcm.close()
+            raise
+        self._pcm = pcm
+        self.frame_bytes = self.granted.channels * FORMATS[self.cfg.format].bytes
+        if self._anchor is not None:  # reopened after a loss: measure the gap on the next read
+            self._lost_pending = True
+        return self.granted
+
+    def close(self) -> None:
+        if self._pcm is not None:
+            try:
+                self._pcm.close()
+            finally:
+                self._pcm = None
+
+    def read(self) -> tuple[bytes, int]:
+        """One period: `(data, lost_frames_before_it)`; `(b"", 0)` if nothing came.
+
+        Raises CaptureError when the device failed (vanished, I/O error); the
+        stream's clock is kept, so after `open()` again the next read reports
+        the time the device was away as lost frames.
+        """
+        if self._pcm is None:
+            raise CaptureError(f'capture device "{self.cfg.device}" is not open')
+        t0 = self._clock()
+        try:
+            n, data = self._pcm.read()
+        except Exception as e:  # alsaaudio.ALSAAudioError: device gone, I/O error
+            self.close()
+            raise CaptureError(f'capture device "{self.cfg.device}": read failed ({e})') from None
+        t1 = self._clock()
+        if n == -errno.EPIPE:  # overrun: ALSA has already re-prepared the stream
+            log.warning("overrun on %s", self.cfg.device)
+            self._lost_pending = True
+            return b"", 0
+        if n < 0:
+            self.close()
+            raise CaptureError(f'capture device "{self.cfg.device}": read failed '
+                               f"({errno.errorcode.get(-n, n)})")
+        n = len(data) // self.frame_bytes
+        data = data[: n * self.frame_bytes]
+        if n == 0:
+            return b"", 0
+        rate = self.granted.rate_hz
+        lost = 0
+        if self._lost_pending and self._anchor is not None:
+            t_a, k_a = self._anchor
+            expected = round((t1 - t_a) * rate)  # frames the stream made since the anchor
+            lost = max(0, expected - (self.delivered - k_a) - n)
+            self._lost_pending = False
+            self._anchor = (t1, self.delivered + lost + n)
+        elif self._anchor is None or (t1 - t0) >= _BLOCKED_SHARE * n / rate:
+            self._anchor = (t1, self.delivered + n)
+        self.delivered += lost + n
+        return data, lost
+
+    def time_of(self, frame: int) -> float:
+        """CLOCK_MONOTONIC estimate of when stream frame `frame` was captured."""
+        if self._anchor is None:
+            return self._clock()
+        t_a, k_a = self._anchor
+        return t_a - (k_a - frame) / self.granted.rate_hz

@@ -1,0 +1,52 @@
+"""`recorderd --config PATH [--check-config]`: the device daemon's entry point."""
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+
+from . import __version__
+from .config import DEFAULT_PATH, load_config
+from .errors import RecorderError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="recorderd", description="line-in recorder daemon")
+    p.add_argument("--config", default=DEFAULT_PATH, metavar="PATH",
+                   help=f"TOML configuration (default {DEFAULT_PATH})")
+    p.add_argument("--check-config", action="store_true",
+                   help="validate the configuration, print a summary and exit")
+    p.add_argument("--version", action="version", version=f"recorderd {__version__}")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        cfg = load_config(args.config)
+        if args.check_config:
+            c, s = cfg.capture, cfg.segments
+            print(f"{cfg.path}: ok: {c.device} {c.rate_hz} Hz {c.format}, segments of "
+                  f"{s.max_duration_s:g} s in {s.dir}, decode {'on' if cfg.decode.enabled else 'off'}")
+            return 0
+        logging.basicConfig(stream=sys.stderr, level=cfg.daemon.log_level.upper(),
+                            format="%(levelname)s %(name)s: %(message)s")
+        from .service import Service
+        svc = Service(cfg)
+        signal.signal(signal.SIGTERM, svc.request_stop)
+        signal.signal(signal.SIGINT, svc.request_stop)
+        signal.signal(signal.SIGHUP, svc.request_reload)
+        signal.signal(signal.SIGUSR1, svc.request_rotate)
+        return svc.run()
+    except RecorderError as e:
+        print(f"recorderd: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"recorderd: error: {where}{e.strerror or e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,389 @@
+"""The segment writer: one thread that owns the files.
+
+The capture loop hands it periods (`put`), losses (`gap`) and requests
+(`rotate`, `close`); it cuts the one stream into WAV segments at exact frame
+counts, so segment N+1 starts with the frame after segment N's last even when
+a period straddles the boundary.
+
+Crash safety, on every `sync_interval_s`: fdatasync the data, then patch the
+header's sizes to what is now durable. The header therefore never claims more
+than the disk holds; after power loss or kill -9 at most the last interval is
+missing, and `repair_dir` at start-up fixes the header of whatever a crash left
+(`NAME.wav.part`) and renames it. A file with no usable header is rebuilt from
+its sidecar, or, without one, moved to `quarantine/` (never deleted).
+"""
+from __future__ import annotations
+
+import errno
+import logging
+import os
+import queue
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+from . import __version__
+from .capture import Granted
+from .config import SegmentConfig
+from .formats import FORMATS, SampleFormat
+from .sidecar import SIDECAR_VERSION, read_sidecar, sidecar_path, write_sidecar
+from .wavfile import HEADER_BYTES, parse_header, wav_header
+
+log = logging.getLogger("recorderd.segments")
+
+_SILENCE_CHUNK_FRAMES = 1 << 16  # a long gap is written in pieces of this many frames
+_RESUME_MIN_BYTES = 1_000_000  # free space needed to resume after a write hit ENOSPC
+
+
+def free_bytes(path: str) -> int:
+    st = os.statvfs(path)
+    return st.f_bavail * st.f_frsize
+
+
+@dataclass(frozen=True)
+class WriterStatus:
+    segment: str  # name of the segment being written ("" when none)
+    segments_done: int
+    frames_written: int  # into segments, silence included
+    frames_dropped: int  # not written because the disk was full
+    overruns: int
+    overrun_frames: int
+    disk_full: bool
+    free_mb: float
+    error: str  # last write error ("" if none)
+
+
+class _Segment:
+    def __init__(self, part: str, fd: int, doc: dict):
+        self.part, self.fd, self.doc = part, fd, doc
+        self.final = part[: -len(".part")]
+        self.sidecar = sidecar_path(self.final)
+        self.frames = 0
+        self.dirty = False  # sidecar has news (an overrun) not yet written
+
+
+class SegmentWriter(threading.Thread):
+    def __init__(self, cfg: SegmentConfig, granted: Granted, *, calibration: dict | None = None,
+                 free: Callable[[str], int] = free_bytes, clock: Callable[[], float] = time.monotonic):
+        super().__init__(name="segment-writer", daemon=True)
+        self.cfg, self.granted, self.calibration = cfg, granted, calibration
+        self.fmt: SampleFormat = FORMATS[granted.format]
+        self.fb = granted.channels * self.fmt.bytes
+        self.limit = max(1, min(round(cfg.max_duration_s * granted.rate_hz),
+                                (cfg.max_bytes - HEADER_BYTES) // self.fb))
+        self._free, self._clock = free, clock
+        self._q: queue.Queue = queue.Queue()
+        self.ready = threading.Event()  # set once the first period is durable on disk
+        os.makedirs(cfg.dir, exist_ok=True)
+        self.stream = _stream_name(cfg.dir, cfg.prefix)
+        self._cur: _Segment | None = None
+        self._index = 0
+        self._stream_frame = 0
+        self._written = self._dropped = self._overruns = self._overrun_frames = 0
+        self._done = 0
+        self._disk_full = False
+        self._free_mb = free(cfg.dir) / 1e6
+        self._error = ""
+        self._last_sync = clock()
+
+    # --- called from the capture thread -------------------------------------------------
+    def put(self, data: bytes, t_mono: float, t_wall: float) -> None:
+        self._q.put(("data", data, t_mono, t_wall))
+
+    def gap(self, frames: int, t_mono: float, t_wall: float) -> None:
+        self._q.put(("gap", frames, t_mono, t_wall))
+
+    def rotate(self) -> None:
+        self._q.put(("rotate",))
+
+    def close(self, timeout: float = 2.0) -> None:
+        self._q.put(("stop",))
+        self.join(timeout)
+
+    def status(self) -> WriterStatus:
+        cur = self._cur
+        return WriterStatus(os.path.basename(cur.final) if cur else "", self._done, self._written,
+                            self._dropped, self._overruns, self._overrun_frames, self._disk_full,
+                            self._free_mb, self._error)
+
+    # --- the thread ---------------------------------------------------------------------
+    def run(self) -> None:
+        while True:
+            wait = max(0.0, self.cfg.sync_interval_s - (self._clock() - self._last_sync))
+            try:
+                item = self._q.get(timeout=wait)
+            except queue.Empty:
+                item = None
+            if item is None:
+                pass
+            elif item[0] == "data":
+                self._write(item[1], item[2], item[3], silence=False)
+            elif item[0] == "gap":
+                self._gap(*item[1:])
+            elif item[0] == "rotate":
+                self._finish()
+            elif item[0] == "stop":
+                self._finish()
+                return
+            if self._clock() - self._last_sync >= self.cfg.sync_interval_s:
+                self._sync()
+
+    def _gap(self, frames: int, t_mono: float, t_wall: float) -> None:
+        self._overruns += 1
+        self._overrun_frames += frames
+        rate = self.granted.rate_hz
+        done = 0
+        while done < frames:
+            k = min(_SILENCE_CHUNK_FRAMES, frames - done)
+            self._write(bytes(k * self.fb), t_mono + done / rate, t_wall + done / rate, silence=True)
+            done += k
+
+    def _write(self, data: bytes, t_mono: float, t_wall: float, *, silence: bool) -> None:
+        n, off, rate = len(data) // self.fb, 0, self.granted.rate_hz
+        while off < n:
+            if self._cur is None and not self._open(t_mono + off / rate, t_wall + off / rate):
+                self._dropped += n - off
+                self._stream_frame += n - off
+                return
+            cur = self._cur
+            k = min(n - off, self.limit - cur.frames)
+            if silence:
+                cur.doc["overruns"].append({"frame": cur.frames, "stream_frame": self._stream_frame,
+                                            "frames": k})
+                cur.dirty = True
+            wrote = self._os_write(cur, data[off * self.fb:(off + k) * self.fb])
+            cur.frames += wrote
+            self._written += wrote
+            self._stream_frame += wrote
+            off += wrote
+            if wrote < k:  # disk full mid-write: keep what is whole, stop writing
+                self._dropped += n - off
+                self._stream_frame += n - off
+                self._finish()
+                return
+            if not self.ready.is_set():
+                os.fdatasync(cur.fd)
+                self._patch(cur)
+                self.ready.set()
+            if cur.frames >= self.limit:
+                self._finish()
+
+    def _os_write(self, cur: _Segment, buf: bytes) -> int:
+        """Write whole frames; on ENOSPC return how many made it (a partial frame is cut off)."""
+        view, done = memoryview(buf), 0
+        try:
+            while done < len(buf):
+                done += os.write(cur.fd, view[done:])
+            return len(buf) // self.fb
+        except OSError as e:
+            if e.errno not in (errno.ENOSPC, errno.EDQUOT):
+                self._error = f"{cur.part}: {e.strerror}"
+                log.error("write failed: %s", self._error)
+            self._disk_full = True
+            log.error("DISK FULL: stopped writing %s; recording resumes when space returns",
+                      os.path.basename(cur.final))
+            whole = done // self.fb
+            os.ftruncate(cur.fd, HEADER_BYTES + (cur.frames + whole) * self.fb)
+            return whole
+
+    def _may_write(self) -> bool:
+        need = self.cfg.min_free_mb * 1e6
+        if self._disk_full:  # after ENOSPC, resume only with room for more than a few periods
+            need = max(need, _RESUME_MIN_BYTES)
+        free = self._free(self.cfg.dir)
+        if free < need and self.cfg.purge_offloaded:
+            free = _purge_offloaded(self.cfg.dir, need, self._free)
+        self._free_mb = free / 1e6
+        if free < need:
+            if not self._disk_full:
+                log.error("DISK FULL: %.1f MB free in %s, below segments.min_free_mb = %g; "
+                          "not writing (nothing deleted), still decoding and streaming",
+                          free / 1e6, self.cfg.dir, self.cfg.min_free_mb)
+            self._disk_full = True
+            return False
+        if self._disk_full:
+            log.warning("disk space back (%.1f MB free): recording resumes", free / 1e6)
+        self._disk_full = False
+        return True
+
+    def _open(self, t_mono: float, t_wall: float) -> bool:
+        if self._disk_full:
+            return False  # _sync re-checks the disk once per interval, not per period
+        if not self._may_write():
+            return False
+        self._index += 1
+        part = os.path.join(self.cfg.dir, f"{self.stream}-{self._index:04d}.wav.part")
+        g = self.granted
+        doc = {"version": SIDECAR_VERSION, "segment": os.path.basename(part[:-5]),
+               "stream": self.stream, "index": self._index, "first_frame": self._stream_frame,
+               "monotonic_s": round(t_mono, 6), "wall_time_s": round(t_wall, 6),
+               "wall_time": time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(t_wall))
+               + f".{int(t_wall % 1 * 1e6):06d}Z",
+               "rate_hz": g.rate_hz, "channels": g.channels, "format": g.format, "device": g.device,
+               "period_frames": g.period_frames, "buffer_frames": g.buffer_frames,
+               "overruns": [], "daemon_version": __version__, "calibration": self.calibration,
+               "frames": None, "complete": False}
+        try:
+            fd = os.open(part, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            os.write(fd, wav_header(g.rate_hz, g.channels, self.fmt, 0))
+            cur = _Segment(part, fd, doc)
+            write_sidecar(cur.sidecar, doc)
+        except OSError as e:
+            self._error = f"{part}: {e.strerror}"
+            log.error("cannot start segment: %s", self._error)
+            self._disk_full = e.errno in (errno.ENOSPC, errno.EDQUOT)
+            try:
+                os.close(fd)
+                os.unlink(part)
+            except (OSError, UnboundLocalError):
+                pass
+            return False
+        self._cur = cur
+        log.info("segment %s started at stream frame %d", doc["segment"], self._stream_frame)
+        return True
+
+    def _patch(self, cur: _Segment) -> None:
+        g = self.granted
+        os.pwrite(cur.fd, wav_header(g.rate_hz, g.channels, self.fmt, cur.frames), 0)
+
+    def _sync(self) -> None:
+        self._last_sync = self._clock()
+        cur = self._cur
+        if cur is not None:
+            try:
+                os.fdatasync(cur.fd)  # the data first ...
+                self._patch(cur)  # ... then a header that claims no more than is durable
+                if cur.dirty:
+                    write_sidecar(cur.sidecar, cur.doc)
+                    cur.dirty = False
+            except OSError as e:
+                self._error = f"{cur.part}: {e.strerror}"
+                log.error("sync failed: %s", self._error)
+        if not self._may_write() and cur is not None:
+            self._finish()  # below the threshold during a segment: close it cleanly
+
+    def _finish(self) -> None:
+        cur, self._cur = self._cur, None
+        if cur is None:
+            return
+        try:
+            self._patch(cur)
+            os.fdatasync(cur.fd)
+        finally:
+            os.close(cur.fd)
+        cur.doc.update(frames=cur.frames, complete=True)
+        try:
+            write_sidecar(cur.sidecar, cur.doc)
+        except OSError as e:  # full disk: the start-of-segment sidecar is still there
+            log.error("sidecar %s not updated: %s", cur.sidecar, e.strerror)
+        os.replace(cur.part, cur.final)
+        _fsync_dir(self.cfg.dir)
+        self._done += 1
+        log.info("segment %s closed: %d frames", os.path.basename(cur.final), cur.frames)
+
+
+def _stream_name(d: str, prefix: str) -> str:
+    base = f"{prefix}-{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}"
+    names = os.listdir(d)
+    name, i = base, 1
+    while any(n.startswith(name + "-") for n in names):
+        i += 1
+        name = f"{base}.{i}"
+    return name
+
+
+def _fsync_dir(d: str) -> None:
+    fd = os.open(d, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _purge_offloaded(d: str, need: float, free: Callable[[str], int]) -> int:
+    """Delete segments marked offloaded (`NAME.offloaded`), oldest first, until `need` is free."""
+    marks = sorted((n for n in os.listdir(d) if n.endswith(".offloaded")),
+                   key=lambda n: os.path.getmtime(os.path.join(d, n)))
+    have = free(d)
+    for m in marks:
+        if have >= need:
+            break
+        stem = os.path.join(d, m[: -len(".offloaded")])
+        for p in (stem + ".wav", stem + ".json", stem + ".offloaded"):
+            try:
+                os.unlink(p)
+            except FileNotFoundError:
+                pass
+        log.warning("purged offloaded segment %s", os.path.basename(stem))
+        have = free(d)
+    return have
+
+
+# --- start-up repair -------------------------------------------------------------------
+
+def repair_dir(d: str) -> list[str]:
+    """Fix what a crash left in `d`; returns one line per action taken."""
+    if not os.path.isdir(d):
+        return []
+    actions = []
+    for n in sorted(os.listdir(d)):
+        p = os.path.join(d, n)
+        if n.endswith(".json.tmp"):
+            os.unlink(p)
+        elif n.endswith(".wav.part") or n.endswith(".wav"):
+            a = _repair_one(d, p)
+            if a:
+                actions.append(a)
+                log.warning("%s", a)
+    if actions:
+        _fsync_dir(d)
+    return actions
+
+
+def _repair_one(d: str, p: str) -> str | None:
+    part = p.endswith(".part")
+    final = p[: -len(".part")] if part else p
+    side = sidecar_path(final)
+    doc = read_sidecar(side)
+    size = os.path.getsize(p)
+    with open(p, "rb") as f:
+        hdr = parse_header(f.read(HEADER_BYTES))
+    if hdr is None:
+        fmt = FORMATS.get((doc or {}).get("format", ""))
+        if fmt is None or not doc.get("rate_hz") or not doc.get("channels"):
+            qd = os.path.join(d, "quarantine")
+            os.makedirs(qd, exist_ok=True)
+            os.replace(p, os.path.join(qd, os.path.basename(p)))
+            if os.path.exists(side):
+                os.replace(side, os.path.join(qd, os.path.basename(side)))
+            return f"{os.path.basename(p)}: no WAV header and no sidecar; moved to quarantine/"
+        channels, rate, claimed = doc["channels"], doc["rate_hz"], None
+        data = max(0, size - HEADER_BYTES) if size >= HEADER_BYTES else 0
+    else:
+        tag, channels, rate, bits, claimed = hdr
+        fmt = next((f for f in FORMATS.values() if f.wav_tag == tag and f.bits == bits), None)
+        if fmt is None:
+            return None  # not one of ours
+        data = size - HEADER_BYTES
+    fb = channels * fmt.bytes
+    frames = data // fb
+    if not part and claimed == frames * fb and data == claimed:
+        return None  # a complete, consistent segment
+    with open(p, "r+b") as f:
+        if size < HEADER_BYTES:
+            f.truncate(0)
+        f.truncate(HEADER_BYTES + frames * fb)
+        f.seek(0)
+        f.write(wav_header(rate, channels, fmt, frames))
+        f.flush()
+        os.fdatasync(f.fileno())
+    if doc is not None:
+        doc.update(frames=frames, complete=False,
+                   repaired={"header_claimed_frames": None if claimed is None else claimed // fb,
+                             "file_held_frames": frames})
+        write_sidecar(side, doc)
+    if part:
+        os.replace(p, final)
+    what = "no header" if claimed is None else f"header claimed {claimed // fb} frames"
+    return f"{os.path.basename(p)}: {what}, file holds {frames}; repaired as {os.path.basename(final)}"

@@ -1,0 +1,244 @@
+"""The main loop: capture, hand periods to the writer (and the live decoder), keep systemd told.
+
+Threads, one job each: this loop reads periods and queues them (its tick is
+the blocking read of one period, never a sleep); `SegmentWriter` owns the
+files; `LiveDecoder` (only when decode is on) decodes and emits frames;
+`ControlPort` answers localhost requests. Signal handlers only set flags.
+
+Health for an LED or a supervisor: pass `on_status=callback` (called with a
+frozen `status.Status` about once a second and when `health` changes) or set
+`daemon.status_file`.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import time
+from dataclasses import replace
+from typing import Callable
+
+from . import __version__
+from .capture import Capture
+from .config import Config
+from .errors import CaptureError
+from .sdnotify import Notifier
+from .segments import SegmentWriter, free_bytes, repair_dir
+from .status import Health, Status, health_of, write_status_file
+
+log = logging.getLogger("recorderd")
+
+STATUS_INTERVAL_S = 1.0  # STATUS= line, status callback and status file
+REOPEN_FIRST_S = 0.25  # first wait before reopening a failed device; doubles up to reopen_max_s
+
+
+class Service:
+    def __init__(self, cfg: Config, *, pcm_factory: Callable | None = None,
+                 free: Callable[[str], int] = free_bytes, notifier: Notifier | None = None,
+                 on_status: Callable[[Status], None] | None = None, max_frames: int | None = None):
+        self.cfg = cfg
+        self.capture = Capture(cfg.capture, pcm_factory=pcm_factory)
+        self._free = free
+        self.notifier = notifier or Notifier()
+        self._listeners = [on_status] if on_status else []
+        self.max_frames = max_frames  # stop after this many frames (tests, benchmarks)
+        self._stop = self._rotate = self._reload = False
+        self._wake = threading.Event()
+        self.writer: SegmentWriter | None = None
+        self.live = None
+        self.control = None
+        self._t0 = time.monotonic()
+        self._last_audio = None
+        self._ready_sent = False
+        self._last_status = 0.0
+        self._last_ping = 0.0
+        self._error = ""
+        self.status: Status | None = None
+
+    # --- flags (safe from signal handlers and other threads) -------------------------------
+    def request_stop(self, *_):
+        self._stop = True
+        self._wake.set()
+
+    def request_rotate(self, *_):
+        self._rotate = True
+
+    def request_reload(self, *_):
+        self._reload = True
+
+    def add_status_listener(self, callback: Callable[[Status], None]) -> None:
+        self._listeners.append(callback)
+
+    # --- the loop --------------------------------------------------------------------------
+    def run(self) -> int:
+        for line in repair_dir(self.cfg.segments.dir):
+            log.warning("repaired at start-up: %s", line)
+        backoff = REOPEN_FIRST_S
+        while not self._stop and not self.capture.is_open:  # the first open
+            if self._try_open():
+                break
+            self._tick(time.monotonic())
+            self._wake.wait(backoff)
+            backoff = min(backoff * 2, self.cfg.capture.reopen_max_s)
+        if self._stop:
+            return self._shutdown()
+        g = self.capture.granted
+        self.writer = SegmentWriter(self.cfg.segments, g, calibration=None, free=self._free)
+        self.writer.start()
+        self._start_live()
+        self._start_control()
+        backoff = REOPEN_FIRST_S
+        total = 0
+        while not self._stop:
+            if not self.capture.is_open:
+                self._tick(time.monotonic())
+                self._wake.wait(backoff)
+                backoff = min(backoff * 2, self.cfg.capture.reopen_max_s)
+                if not self._stop and self._try_open():
+                    backoff = REOPEN_FIRST_S
+                continue
+            try:
+                data, lost = self.capture.read()
+            except CaptureError as e:
+                self._fail(str(e))
+                continue
+            fb = self.capture.frame_bytes
+            n = len(data) // fb
+            first_lost = self.capture.delivered - n - lost  # stream index of the gap's first frame
+            if self.max_frames is not None:
+                room = self.max_frames - total
+                lost = min(lost, room)
+                n = min(n, room - lost)
+                data = data[: n * fb]
+            if lost:
+                t = self.capture.time_of(first_lost)
+                self.writer.gap(lost, t, _wall(t))
+                if self.live:
+                    self.live.gap(lost)
+            if n:
+                t = self.capture.time_of(first_lost + lost)
+                self.writer.put(data, t, _wall(t))
+                if self.live:
+                    self.live.put(data)
+                self._last_audio = time.monotonic()
+                self._error = ""
+            total += lost + n
+            self._tick(time.monotonic())
+            if self.max_frames is not None and total >= self.max_frames:
+                break
+        return self._shutdown()
+
+    def _try_open(self) -> bool:
+        try:
+            g = self.capture.open()
+        except CaptureError as e:
+            self._fail(str(e))
+            return False
+        log.info("capturing %s: %d Hz, %d ch, %s, period %d, buffer %d frames",
+                 g.device, g.rate_hz, g.channels, g.format, g.period_frames, g.buffer_frames)
+        return True
+
+    def _fail(self, msg: str) -> None:
+        if msg != self._error:
+            log.error("%s", msg)
+        self._error = msg
+
+    def _tick(self, now: float) -> None:
+        if self._rotate:
+            self._rotate = False
+            if self.writer:
+                log.info("rotating on request (SIGUSR1)")
+                self.writer.rotate()
+        if self._reload:
+            self._reload = False
+            self.notifier.send("RELOADING=1", f"MONOTONIC_USEC={int(time.monotonic() * 1e6)}")
+            if self.live:
+                self.live.reload()
+            log.info("reloaded outputs and calibration (SIGHUP)")
+            self.notifier.send("READY=1")
+        w = self.writer
+        if not self._ready_sent and w is not None and self._last_audio is not None and \
+                (w.ready.is_set() or w.status().disk_full):
+            self._ready_sent = True
+            self.notifier.send("READY=1", f"STATUS={self._make_status().line()}")
+        wd = self.notifier.watchdog_interval_s
+        if wd is not None and now - self._last_ping >= wd and self._last_audio is not None \
+                and now - self._last_audio < wd:
+            self.notifier.send("WATCHDOG=1")
+            self._last_ping = now
+        st = None
+        if now - self._last_status >= STATUS_INTERVAL_S:
+            st = self._make_status()
+        elif self.status is not None and self._current_health() != self.status.health:
+            st = self._make_status()
+        if st is not None:
+            self._publish(st, now)
+
+    def _current_health(self) -> Health:
+        w = self.writer.status() if self.writer else None
+        locked = self.live.status().locked if self.live else None
+        fresh = self._last_audio is not None and time.monotonic() - self._last_audio < 1.0
+        return health_of(device_ok=self.capture.is_open and (fresh or self._last_audio is None)
+                         and not self._error, ready=bool(self.writer and self.writer.ready.is_set()),
+                         disk_full=bool(w and w.disk_full), locked=locked)
+
+    def _make_status(self) -> Status:
+        w = self.writer.status() if self.writer else None
+        ls = self.live.status() if self.live else None
+        return Status(self._current_health(), w.segment if w else "",
+                      w.free_mb if w else self._free(self.cfg.segments.dir) / 1e6,
+                      w.overruns if w else 0, w.overrun_frames if w else 0,
+                      w.frames_written if w else 0, w.frames_dropped if w else 0,
+                      ls.decoded_hz if ls else None, ls.locked if ls else None,
+                      self._error or (w.error if w else ""), time.monotonic() - self._t0)
+
+    def _publish(self, st: Status, now: float) -> None:
+        changed = self.status is None or st.health != self.status.health
+        self.status, self._last_status = st, now
+        if changed:
+            log.info("status: %s", st.line())
+        self.notifier.send(f"STATUS={st.line()}")
+        if self.cfg.daemon.status_file:
+            try:
+                write_status_file(self.cfg.daemon.status_file, st)
+            except OSError as e:
+                log.debug("status file: %s", e)
+        for cb in self._listeners:
+            try:
+                cb(st)
+            except Exception:  # a broken LED must never stop the recording
+                log.exception("status listener failed")
+
+    def _start_live(self) -> None:
+        d = self.cfg.decode
+        if not d.enabled:
+            if self.cfg.output.serial or self.cfg.output.udp:
+                log.warning("output.* set but decode.enabled = false: no frames are sent")
+            return
+        from .live import LiveDecoder  # the only path to processing.core
+        self.live = LiveDecoder(self.cfg, self.capture.granted)
+        self.live.start()
+
+    def _start_control(self) -> None:
+        if self.cfg.control.port:
+            from .control import ControlPort
+            self.control = ControlPort(self.cfg.control, self)
+            self.control.start()
+
+    def _shutdown(self) -> int:
+        self.notifier.send("STOPPING=1")
+        if self.writer:
+            self.writer.close(timeout=2.0)
+        if self.live:
+            self.live.close(timeout=1.0)
+        if self.control:
+            self.control.close()
+        self.capture.close()
+        if self._listeners or self.cfg.daemon.status_file:
+            self._publish(replace(self._make_status(), health=Health.STOPPING), time.monotonic())
+        log.info("stopped")
+        return 0
+
+
+def _wall(t_mono: float) -> float:
+    return t_mono + (time.time() - time.monotonic())
