@@ -1,0 +1,98 @@
+"""Dynamic acceleration: how far a reading is from gravity alone, and flagging it.
+
+A sensor at rest reads 1 g; any other magnitude, or a magnitude that changes fast,
+means the body's own acceleration is in the reading and the tilt from it is off.
+`measure` gives per frame and sensor | |f| - 1 | (g) and d|f|/dt (g/s); `flag` marks
+the frames where either exceeds its limit, widened by a margin on both sides.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import binary_dilation
+
+
+@dataclass(frozen=True)
+class DynamicSettings:
+    max_dev_g: float = 0.05  # | |f| - 1 g | above this: the tilt may be off by ~3 degrees
+    max_rate_g_per_s: float = 1.0  # a magnitude changing faster than this is a jolt
+    margin_s: float = 0.05  # flag this much around each flagged frame
+
+
+def magnitude_deviation(f: np.ndarray) -> np.ndarray:
+    """(n, k, 3) readings in g -> (n, k) | |f| - 1 |."""
+    return np.abs(np.linalg.norm(f, axis=-1) - 1.0)
+
+
+def measure(time_s: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(deviation (n, k) in g, rate of |f| (n, k) in g/s)."""
+    mag = np.linalg.norm(f, axis=-1)
+    rate = np.gradient(mag, time_s, axis=0) if len(time_s) > 1 else np.zeros_like(mag)
+    return np.abs(mag - 1.0), np.abs(rate)
+
+
+@dataclass(frozen=True)
+class CompensationSettings:
+    gravity_hz: float = 0.7  # gravity's direction, low-passed: below the gait's 1-2 Hz stride
+    energy_hz: float = 2.0  # how fast the trust in the raw reading may change
+    trust_g: float = 0.03  # local | |f| - 1 | at which raw and low-passed weigh equally
+    order: int = 2  # Butterworth order (run forwards and backwards: zero phase)
+
+
+def _lowpass(x, fs, hz, order):
+    from scipy.signal import butter, sosfiltfilt
+
+    sos = butter(order, min(hz, 0.45 * fs), fs=fs, output="sos")
+    pad = 3 * (2 * len(sos) + 1)
+    if len(x) <= pad:
+        return None
+    return sosfiltfilt(sos, x, axis=0)
+
+
+def _segment_compensate(time_s, f, s: CompensationSettings):
+    """One gap-free run, all sensors: (gravity estimate (n, k, 3), dynamic part (n, k), g)."""
+    dev = magnitude_deviation(f)
+    n = np.linalg.norm(f, axis=-1, keepdims=True)
+    u = f / np.where(n > 0, n, 1)
+    if len(time_s) < 2:
+        return u, dev
+    fs = 1.0 / float(np.median(np.diff(time_s)))
+    slow = _lowpass(u, fs, s.gravity_hz, s.order)
+    energy = _lowpass(dev ** 2, fs, s.energy_hz, s.order)
+    if slow is None or energy is None:
+        return u, dev
+    w = (1.0 / (1.0 + np.maximum(energy, 0) / s.trust_g ** 2))[..., None]
+    g = w * u + (1 - w) * slow
+    g /= np.linalg.norm(g, axis=-1, keepdims=True)
+    return g, np.linalg.norm(f - g, axis=-1)
+
+
+def compensate(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray,
+               s: CompensationSettings = CompensationSettings()) -> tuple[np.ndarray, np.ndarray]:
+    """Gravity's direction from limb-frame readings f (n, k, 3), using the whole take.
+
+    Gravity turns with the limb, smoothly; the body's own acceleration comes in bursts
+    (steps, swings) that change the reading's magnitude. Where the magnitude has stayed
+    near 1 g the reading is trusted as it is; during bursts the estimate leans on the
+    zero-phase low-passed direction, i.e. on the gravity directions before and after
+    (docs/ORIENTATION.md, "Dynamic acceleration"). Never across a gap in seq.
+    Returns unit gravity estimates (n, k, 3) and the dynamic part |f - g| (n, k) in g.
+    """
+    f = np.asarray(f, float)
+    out, dyn = np.empty_like(f), np.empty(f.shape[:2])
+    cut = np.flatnonzero(np.diff(np.asarray(seq)) != 1) + 1
+    for a, b in zip(np.concatenate([[0], cut]), np.concatenate([cut, [len(seq)]])):
+        out[a:b], dyn[a:b] = _segment_compensate(time_s[a:b], f[a:b], s)
+    return out, dyn
+
+
+def flag(time_s: np.ndarray, f: np.ndarray, s: DynamicSettings = DynamicSettings()) -> np.ndarray:
+    """(n, k) bool: frames whose tilt the body's acceleration may have corrupted."""
+    dev, rate = measure(time_s, f)
+    bad = (dev > s.max_dev_g) | (rate > s.max_rate_g_per_s) | ~np.isfinite(dev)
+    if len(time_s) > 1:
+        w = int(round(s.margin_s / np.median(np.diff(time_s))))
+        if w > 0:
+            bad = binary_dilation(bad, structure=np.ones((2 * w + 1, 1), bool))
+    return bad

@@ -1,0 +1,87 @@
+"""Limb directions on disk: the CSV `mocap orient` writes.
+
+Header: `seq,time_s,s1_dx,s1_dy,s1_dz,...,s5_dz,s1_dyn,...,s5_dyn,s1_qw,s1_qx,s1_qy,s1_qz,...`
+- `sK_d*`: unit direction of limb K's bone (its x axis) in the world frame, z up;
+- `sK_dyn`: dynamic acceleration at the sensor in g (how far the reading is from gravity);
+- `sK_q*`: the limb's tilt as a quaternion, scalar first (w, x, y, z), limb -> world.
+`# key: value` lines before the header carry metadata (JSON values), as in captures.
+"""
+from __future__ import annotations
+
+import io
+import json
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .core.layout import N_SENSORS
+from .errors import InputError
+
+DIR_COLS = tuple(f"s{s + 1}_d{a}" for s in range(N_SENSORS) for a in "xyz")
+DYN_COLS = tuple(f"s{s + 1}_dyn" for s in range(N_SENSORS))
+QUAT_COLS = tuple(f"s{s + 1}_q{a}" for s in range(N_SENSORS) for a in "wxyz")
+HEADER = ("seq", "time_s", *DIR_COLS, *DYN_COLS, *QUAT_COLS)
+
+
+@dataclass
+class Directions:
+    seq: np.ndarray  # (n,) int64
+    time_s: np.ndarray  # (n,)
+    direction: np.ndarray  # (n, 5, 3) unit vectors, world frame, z up
+    dyn: np.ndarray  # (n, 5) dynamic acceleration, g
+    quat: np.ndarray  # (n, 5, 4) scalar first, limb -> world
+    meta: dict = field(default_factory=dict)
+
+
+def write_directions(path, d: Directions) -> None:
+    n = len(d.seq)
+    cols = np.column_stack([d.seq, d.time_s, d.direction.reshape(n, -1), d.dyn, d.quat.reshape(n, -1)])
+    buf = io.StringIO()
+    for k, v in d.meta.items():
+        buf.write(f"# {k}: {json.dumps(v)}\n")
+    buf.write(",".join(HEADER) + "\n")
+    if n:
+        np.savetxt(buf, cols, delimiter=",",
+                   fmt=["%d", "%.7f"] + ["%.6f"] * len(DIR_COLS) + ["%.4f"] * len(DYN_COLS)
+                   + ["%.6f"] * len(QUAT_COLS))
+    with open(path, "w") as f:
+        f.write(buf.getvalue())
+
+
+def read_directions(path) -> Directions:
+    path = os.fspath(path)
+    meta, header, rows = {}, None, []
+    try:
+        f = open(path)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    with f:
+        for line in f:
+            if line.startswith("#"):
+                k, _, v = line[1:].partition(":")
+                try:
+                    meta[k.strip()] = json.loads(v)
+                except json.JSONDecodeError:
+                    meta[k.strip()] = v.strip()
+            elif header is None:
+                header = line.strip().split(",")
+            elif line.strip():
+                rows.append(line)
+    missing = [c for c in HEADER if c not in (header or [])]
+    if missing:
+        raise InputError(f"{path}: not a directions CSV (lacks {', '.join(missing[:3])}...); "
+                         f"expected the header `mocap orient` writes")
+    try:
+        a = np.loadtxt(rows, delimiter=",", ndmin=2) if rows else np.zeros((0, len(header)))
+    except ValueError as e:
+        raise InputError(f"{path}: malformed directions row ({e})") from None
+    col = {c: i for i, c in enumerate(header)}
+    n = len(a)
+
+    def take(names):
+        return a[:, [col[c] for c in names]]
+
+    return Directions(seq=a[:, col["seq"]].astype(np.int64), time_s=a[:, col["time_s"]],
+                      direction=take(DIR_COLS).reshape(n, N_SENSORS, 3), dyn=take(DYN_COLS),
+                      quat=take(QUAT_COLS).reshape(n, N_SENSORS, 4), meta=meta)

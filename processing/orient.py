@@ -1,0 +1,113 @@
+"""From decoded frames and a board's range calibration to limb directions (a take).
+
+    d, session = orient_take(frames, cal, OrientSettings(), pose_a=(0.5, 1.8), pose_b=(3.2, 4.8))
+
+Steps: range calibration -> pose intervals (given, or the first two still poses found)
+-> mounting rotations -> limb-frame readings -> dynamic-acceleration compensation ->
+smoothing (never across a gap) -> tilt (method "pitch-roll" or "paper").
+Only good frames (locked, unclipped, not suspect) are used and written; the frames
+left out are gaps in `seq`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .core import dynamic
+from .core.calibration import CalibrationError, RangeCalibration, angle_deg, pose_calibrate
+from .core.frames import Frames
+from .core.layout import N_SENSORS
+from .core.orientation import limb_force, tilt
+from .core.still import StillSettings, in_intervals, still_intervals, still_mask
+from .directions import Directions
+from .errors import InputError
+from .smoothing import Smoothing, smooth
+
+POSE_STILL = StillSettings(window_s=0.3, max_std=0.01, min_duration_s=0.5, trim_s=0.1)
+POSE_MAX_STD_G = 0.03  # a given pose interval whose readings wander more is not still
+POSE_MIN_APART_DEG = 45.0  # pose B must differ from pose A by this much on every sensor
+
+
+@dataclass(frozen=True)
+class OrientSettings:
+    method: str = "pitch-roll"  # or "paper" (thesis 4.3)
+    pose_method: str = "wahba"  # or "two" (thesis 4.2)
+    dynamic: str = "compensate"  # or "none": gravity alone, as the thesis
+    smoothing: Smoothing | None = None
+    still: StillSettings = POSE_STILL
+
+
+def find_poses(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray, s: StillSettings = POSE_STILL):
+    """The first still interval (pose A) and the next one that differs on every sensor (B)."""
+    mask = np.all([still_mask(time_s, f[:, k], 1.0, s, seq) for k in range(N_SENSORS)], axis=0)
+    found = still_intervals(time_s, mask, s)
+    if not found:
+        raise InputError("no still interval in the take: it must start with pose A then pose B, "
+                         f"each held for at least {s.min_duration_s} s (or give --pose-a/--pose-b)")
+    a = found[0]
+    ma = f[in_intervals(time_s, [a])].mean(0)
+    for b in found[1:]:
+        mb = f[in_intervals(time_s, [b])].mean(0)
+        if np.all(angle_deg(ma, mb) > POSE_MIN_APART_DEG):
+            return a, b
+    raise InputError(f"found pose A at {a[0]:.1f}-{a[1]:.1f} s but no later still pose that differs "
+                     "from it on every sensor (pose B: limbs hanging); give --pose-a/--pose-b")
+
+
+def _pose_mean(time_s, f, interval, name):
+    m = in_intervals(time_s, [interval])
+    if m.sum() < 3:
+        raise InputError(f"pose {name} {interval[0]:g}:{interval[1]:g} s holds {m.sum()} good frames; "
+                         "expected an interval inside the take")
+    sd = f[m].std(0).max(1)
+    if np.any(sd > POSE_MAX_STD_G):
+        k = int(np.argmax(sd))
+        raise InputError(f"pose {name} {interval[0]:g}:{interval[1]:g} s is not still: sensor {k + 1} "
+                         f"varies by {sd[k]:.2f} g (at most {POSE_MAX_STD_G} g)")
+    return f[m].mean(0)
+
+
+def calibrate_poses(time_s, f, pose_a, pose_b, method="wahba"):
+    """Mountings (5, 3, 3) and the per-sensor report table for the session file."""
+    ma, mb = _pose_mean(time_s, f, pose_a, "A"), _pose_mean(time_s, f, pose_b, "B")
+    Ms, rows = [], []
+    for k in range(N_SENSORS):
+        try:
+            M, rep = pose_calibrate(np.array([ma[k], mb[k]]), method=method, sensor=k)
+        except CalibrationError as e:
+            raise InputError(str(e)) from None
+        Ms.append(M)
+        rows.append({"mounting": M.tolist(), "angle_deg": round(rep.angle_deg, 3),
+                     "residual_deg": round(rep.residual_deg, 4)})
+    return np.array(Ms), rows
+
+
+def orient_take(frames: Frames, cal: RangeCalibration, s: OrientSettings = OrientSettings(),
+                pose_a=None, pose_b=None, mountings=None) -> tuple[Directions, dict]:
+    fr = frames[frames.good]
+    if len(fr) < 3:
+        raise InputError(f"the capture holds {len(fr)} good frames; nothing to orient")
+    f = cal.apply(fr.values)
+    if mountings is None:
+        if pose_a is None or pose_b is None:
+            pose_a, pose_b = find_poses(fr.time_s, fr.seq, f, s.still)
+        mountings, rows = calibrate_poses(fr.time_s, f, pose_a, pose_b, s.pose_method)
+        pose = {"method": s.pose_method, "pose_a_s": list(pose_a), "pose_b_s": list(pose_b), "sensor": rows}
+    else:
+        pose = {"method": "given"}
+    fl = limb_force(f, mountings)
+    if s.dynamic == "compensate":
+        fl, dyn = dynamic.compensate(fr.time_s, fr.seq, fl)
+    elif s.dynamic == "none":
+        dyn = dynamic.magnitude_deviation(fl)
+    else:
+        raise InputError(f"unknown dynamic mode {s.dynamic!r}; expected 'compensate' or 'none'")
+    if s.smoothing is not None:
+        fl = smooth(fr.seq, fl, s.smoothing)
+    d, q = tilt(fl, s.method)
+    meta = {"method": s.method, "dynamic": s.dynamic, "dyn_flag_g": dynamic.DynamicSettings().max_dev_g,
+            "quaternion": "scalar first (w, x, y, z), limb -> world; world z up, x facing at pose A"}
+    if s.smoothing is not None:
+        meta["smoothing"] = [s.smoothing.width, s.smoothing.order]
+    return Directions(fr.seq, fr.time_s, d, dyn, q, meta), pose
