@@ -32,6 +32,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from .errors import MocapError
+from .skeleton import bone_starts, chain_positions
 
 MODES = ("offset", "scale")
 # A scale key is d_k / B_k: below this |B_k| the factor would exceed 1/0.05 = 20 and amplify noise
@@ -125,7 +126,8 @@ def parse_constraints(entries) -> list[WarpConstraint]:
         except TypeError:
             raise MocapError(f"edits [[warp]] entry {i}: 'dir'/'pos' must be arrays of three numbers") from None
         except MocapError as err:
-            raise MocapError(f"edits [[warp]] entry {i}: {err}") from None
+            detail = str(err).replace(f"warp constraint on {e['bone']}: ", "")
+            raise MocapError(f"edits [[warp]] entry {i} ({e['bone']}): {detail}") from None
     return out
 
 
@@ -220,38 +222,55 @@ class _Target:
 
 def apply_warp(times, directions, bone_names, constraints, chain=None):
     """Warp `directions` (n, bones, 3; world frame after heading) at `times` (n,) so that every
-    constraint holds at the frame nearest its time. `chain` (a processing.rig.Rig, or anything with
-    `bones` having .name/.parent/.length_m/.offset_m and `root_positions(times)`) is needed for
-    position constraints. Returns (warped directions, warnings)."""
+    constraint holds at the frame nearest its time. `chain` (a processing.rig.Rig: bones with
+    name/parent/length_m/offset_m and root_positions(times)) is needed for position constraints.
+    Returns (warped directions, warnings). Frames no curve reaches are returned untouched."""
+    out, _, warnings = _solve(times, directions, bone_names, constraints, chain)
+    return out, warnings
+
+
+def warp_curves(times, directions, bone_names, constraints, chain=None) -> dict[str, dict[tuple[str, int], Curve]]:
+    """The displacement curves apply_warp uses, per constrained bone: {(mode, channel): Curve}."""
+    return _solve(times, directions, bone_names, constraints, chain)[1]
+
+
+def _solve(times, directions, bone_names, constraints, chain):
     times = np.asarray(times, float)
     b_in = np.asarray(directions, float)
     names = list(bone_names)
     n = len(times)
-    if times.ndim != 1 or n == 0 or (n > 1 and np.any(np.diff(times) <= 0)) or not np.all(np.isfinite(times)):
+    if times.ndim != 1 or n == 0 or not np.all(np.isfinite(times)) or (n > 1 and np.any(np.diff(times) <= 0)):
         raise MocapError("warp: times must be a non-empty, strictly increasing 1-D array of seconds")
     if b_in.shape != (n, len(names), 3):
         raise MocapError(f"warp: directions must have shape ({n}, {len(names)}, 3), got {b_in.shape}")
     out = b_in.copy()
     warnings: list[str] = []
+    curves_by_bone: dict[str, dict] = {}
     if not constraints:
-        return out, warnings
+        return out, curves_by_bone, warnings
     by_bone = _check(times, names, constraints, chain)
-    order = _bone_order(names, chain)
-    for b in order:
+    for b in _bone_order(names, chain):
         if b not in by_bone:
             continue
         targets = [_target(times, out, names, b, i, c, chain, warnings) for i, c in by_bone[b]]
-        w = _warp_bone(times, b_in[:, b], targets, names[b], warnings)
-        if w is not None:
-            covered, vec = w
-            norm = np.linalg.norm(vec, axis=1)
-            if norm.min() < MIN_WARPED_NORM:
-                k = int(np.argmin(norm))
-                warnings.append(f"bone {names[b]}: the warped direction nearly vanishes at "
-                                f"{times[covered][k]:.3f} s (|B·s+o| = {norm[k]:.3f}), so it turns fast there; "
-                                "add a key in between or give the constraints a radius")
-            out[covered, b] = vec / np.maximum(norm, 1e-300)[:, None]
-    return out, warnings
+        curves = curves_by_bone[names[b]] = _bone_curves(times, b_in[:, b], targets, names[b], warnings)
+        covered = np.zeros(n, bool)
+        for c in curves.values():
+            covered |= c.covers(times)
+        if not covered.any():
+            continue
+        t = times[covered]
+        s = np.stack([curves["scale", k](t) for k in range(3)], axis=1)
+        o = np.stack([curves["offset", k](t) for k in range(3)], axis=1)
+        vec = b_in[covered, b] * s + o  # eq. 24, channel by channel
+        norm = np.linalg.norm(vec, axis=1)
+        if norm.min() < MIN_WARPED_NORM:
+            k = int(np.argmin(norm))
+            warnings.append(f"bone {names[b]}: the warped direction nearly vanishes at {t[k]:.3f} s "
+                            f"(|B·s+o| = {norm[k]:.3f}), so it turns fast there; "
+                            "add a key in between or give the constraints a radius")
+        out[covered, b] = vec / np.maximum(norm, 1e-300)[:, None]
+    return out, curves_by_bone, warnings
 
 
 def _check(times, names, constraints, chain) -> dict[int, list]:
@@ -306,25 +325,20 @@ def _target(times, warped, names, b, index, c, chain, warnings) -> _Target:
 
 
 def _joint_start(t, frame_dirs, names, bone, chain) -> tuple[np.ndarray, float]:
-    """Start joint of `bone` at time t from the chain (eq. 16: j_n = j_{n-1} + l_n·B_n) and its length."""
-    bones = {bb.name: (k, bb) for k, bb in enumerate(chain.bones)}
-    if bone not in bones:
+    """Start joint of `bone` at time t through the chain (eq. 16) and the bone's length."""
+    rig_names = [bb.name for bb in chain.bones]
+    if bone not in rig_names:
         raise MocapError(f"warp: the rig has no bone {bone!r}")
-    root = np.asarray(chain.root_positions(np.array([t])), float)[0]
-    k, bb = bones[bone]
-    path = []  # the ancestors, nearest first
-    while bb.parent >= 0:
-        bb = chain.bones[bb.parent]
-        path.append(bb)
-    pos = root + np.asarray(bb.offset_m, float)  # bb: the root's child at the top of the path
-    for p in reversed(path):
-        if p.name not in names:
-            raise MocapError(f"warp: the rig's bone {p.name!r} has no direction in the take")
-        pos = pos + p.length_m * frame_dirs[names.index(p.name)]
-    return pos, float(chain.bones[k].length_m)
+    dirs = np.array([frame_dirs[names.index(n)] if n in names else np.full(3, np.nan) for n in rig_names])
+    root = np.asarray(chain.root_positions(np.array([t])), float)
+    k = rig_names.index(bone)
+    start = bone_starts(chain, chain_positions(chain, dirs[None], root))[0, k]
+    if not np.all(np.isfinite(start)):
+        raise MocapError(f"warp: bone {bone!r} hangs from a rig bone that has no direction in the take")
+    return start, float(chain.bones[k].length_m)
 
 
-def bone_curves(times, bone_dirs, targets, bone, warnings) -> dict[tuple[str, int], Curve]:
+def _bone_curves(times, bone_dirs, targets, bone, warnings) -> dict[tuple[str, int], Curve]:
     """The six curves of one bone: {("scale"|"offset", channel): Curve}."""
     t_first, t_last = float(times[0]), float(times[-1])
     curves = {}
@@ -343,17 +357,3 @@ def bone_curves(times, bone_dirs, targets, bone, warnings) -> dict[tuple[str, in
             other = keys["offset" if mode == "scale" else "scale"]
             curves[mode, k] = build_curve(identity, keys[mode], [t for t, _, _ in other], t_first, t_last)
     return curves
-
-
-def _warp_bone(times, bone_dirs, targets, bone, warnings):
-    """(covered frames mask, B∘s + o there) for one bone, or None if nothing moves."""
-    curves = bone_curves(times, bone_dirs, targets, bone, warnings)
-    covered = np.zeros(len(times), bool)
-    for c in curves.values():
-        covered |= c.covers(times)
-    if not covered.any():
-        return None
-    t = times[covered]
-    s = np.stack([curves["scale", k](t) for k in range(3)], axis=1)
-    o = np.stack([curves["offset", k](t) for k in range(3)], axis=1)
-    return covered, bone_dirs[covered] * s + o  # eq. 24, per channel
