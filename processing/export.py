@@ -84,6 +84,19 @@ def _held(r: Rotation, order: str, angles: np.ndarray, first: float) -> np.ndarr
     return best
 
 
+AUTO_ORDERS = {"X": "ZXY", "Y": "ZYX", "Z": "XZY"}
+
+
+def euler_order(rig: Rig, b: int) -> str:
+    """The bone's Euler order: the rig's, or with "auto" the bone's own rest axis (in export
+    axes) in the middle, so that gimbal lock needs a 90° twist about the bone rather than a
+    common swing (a knee bent 90°, an arm hanging down)."""
+    if rig.euler_order != "auto":
+        return rig.euler_order
+    axis = "XYZ"[int(np.argmax(np.abs(rig.export_axes @ rig.bones[b].rest)))]
+    return AUTO_ORDERS[axis]
+
+
 def to_motion(pose: Pose) -> Motion:
     """The pose as a BVH Motion in the rig's export axes and units (frames at pose.times_s)."""
     rig = pose.rig
@@ -93,10 +106,11 @@ def to_motion(pose: Pose) -> Motion:
     rest = rig.rest_vectors()
     joints = [Joint(rig.root_name, -1, np.zeros(3),
                     ("Xposition", "Yposition", "Zposition", *(_CHANNEL[c] for c in EULER_ORDER)))]
+    orders = [euler_order(rig, b) for b in range(len(rig.bones))]
     for b, bone in enumerate(rig.bones):
         offset = bone.offset_m if bone.parent < 0 else rest[bone.parent]
         joints.append(Joint(bone.name, 0 if bone.parent < 0 else 1 + bone.parent, m @ offset * u,
-                            tuple(_CHANNEL[c] for c in EULER_ORDER)))
+                            tuple(_CHANNEL[c] for c in orders[b])))
     for b in range(len(rig.bones)):
         if not rig.children(b):
             joints[1 + b].end_site = m @ rest[b] * u
@@ -104,7 +118,7 @@ def to_motion(pose: Pose) -> Motion:
     n = len(pose.times_s)
     cols = [pose.root_m @ m.T * u, np.zeros((n, 3))]
     for b in range(len(rig.bones)):
-        cols.append(continuous_euler(mr * Rotation.from_quat(local[:, b]) * mr.inv()))
+        cols.append(continuous_euler(mr * Rotation.from_quat(local[:, b]) * mr.inv(), orders[b]))
     frame_time = float(np.median(np.diff(pose.times_s))) if n > 1 else 1.0 / 30
     return Motion(joints, frame_time, np.concatenate(cols, axis=1))
 

@@ -28,7 +28,8 @@ ROOT = "root"  # the parent name of bones attached to the root joint
 
 _BONE_KEYS = {"name", "parent", "length_m", "rest", "sensor", "unsensed", "offset_m"}
 _ROOT_KEYS = {"name", "position_m", "keys"}
-_EXPORT_KEYS = {"units_per_m", "x", "y", "z"}
+_EXPORT_KEYS = {"units_per_m", "x", "y", "z", "euler"}
+EULER_ORDERS = ("auto", "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 _TOP_KEYS = {"name", "description", "root", "export", "bone"}
 
 
@@ -52,6 +53,7 @@ class Rig:
     root_keys: np.ndarray | None  # (k, 4): time_s, x, y, z (m); None: the root stays put
     export_axes: np.ndarray  # (3, 3) world vector -> export vector (a proper rotation)
     units_per_m: float  # export length unit (100: centimetres)
+    euler_order: str = "auto"  # BVH rotation order for every joint, or "auto": per bone (export.py)
 
     @property
     def names(self) -> list[str]:
@@ -159,6 +161,9 @@ def parse_rig(data: dict, default_name: str = "rig") -> Rig:
     if not isinstance(units, (int, float)) or not units > 0:
         raise InputError(f"[export] units_per_m must be a positive number, got {units!r}")
 
+    euler = export.get("euler", "auto")
+    if euler not in EULER_ORDERS:
+        raise InputError(f"[export] euler must be one of {', '.join(EULER_ORDERS)}, got {euler!r}")
     keys = None
     if "keys" in root:
         try:
@@ -208,7 +213,8 @@ def parse_rig(data: dict, default_name: str = "rig") -> Rig:
         raise InputError(f"sensor {dup[0]} drives more than one bone")
     return Rig(name=name, bones=tuple(bones), root_name=str(root.get("name", "root")),
                root_position_m=_vec(root.get("position_m", [0, 0, 0]), "[root] position_m"),
-               root_keys=keys, export_axes=_axes(export), units_per_m=float(units))
+               root_keys=keys, export_axes=_axes(export), units_per_m=float(units),
+               euler_order=euler)
 
 
 def _topological(by_name: dict[str, dict]) -> list[str]:

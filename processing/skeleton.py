@@ -30,6 +30,9 @@ X_AXIS = np.array([1.0, 0.0, 0.0])  # the limb frame's x: along the bone (SIGNAL
 # Roll about the bone is unobservable when the bone is near vertical (gravity along it);
 # beyond this elevation the tilt's twist is replaced by interpolation.
 TWIST_MAX_ELEVATION_DEG = 75.0
+# Without a tilt the twist is the smallest rotation from rest, except within this angle of the
+# opposite of the rest direction, where that rotation is undefined.
+REST_OPPOSITE_DEG = 60.0
 WARP_CHANGED_TOL = 1e-9  # a warped direction differing less than this from the input is unchanged
 
 Warp = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (times (n,), directions (n, bones, 3)) -> directions
@@ -73,19 +76,35 @@ def transported_frames(directions: np.ndarray, rest: np.ndarray) -> Rotation:
     return _cumulative(Rotation.concatenate([first, steps]))
 
 
+def aimed_frames(directions: np.ndarray, rest: np.ndarray) -> Rotation:
+    """Rotations aiming `rest` at `directions` without a tilt to tell the twist: the smallest
+    rotation from the rest direction (no twist relative to the rest pose, whatever the path),
+    except near the opposite of the rest direction, where that is undefined and the twist is
+    carried over continuously instead."""
+    d = np.asarray(directions, float)
+    seen = np.einsum("ij,j->i", d, rest) > -np.cos(np.radians(REST_OPPOSITE_DEG))
+    return _with_twist(d, rest, swing(rest, d), seen)
+
+
 def twisted_frames(directions: np.ndarray, rest: np.ndarray, tilts: Rotation) -> Rotation:
     """Rotations aiming `rest` at `directions` with the twist the tilt quaternions (limb to
     world) show where the bone is not near vertical; never flipping between frames."""
     d = np.asarray(directions, float)
-    ref = transported_frames(d, rest)
     # The rest pose relates to calibration pose A (limb x forward, z up) by the smallest
     # rotation from the rest direction to x: a T-pose arm keeps its up, a leg's front faces forward.
-    rest_to_limb = swing(rest, X_AXIS)
-    cand = tilts * rest_to_limb
-    cand = swing(cand.apply(rest), d) * cand  # aim exactly at the direction, keep the twist
-    rv = (cand * ref.inv()).as_rotvec()  # a rotation about d: twist of cand against ref
+    cand = tilts * swing(rest, X_AXIS)
+    seen = np.abs(d[:, 2]) < np.sin(np.radians(TWIST_MAX_ELEVATION_DEG))
+    return _with_twist(d, rest, cand, seen)
+
+
+def _with_twist(d: np.ndarray, rest: np.ndarray, wanted: Rotation, seen: np.ndarray) -> Rotation:
+    """Rotations aiming rest at d, twisted about d like `wanted` where `seen`; elsewhere the
+    twist (measured against a parallel-transported frame, unwrapped) is interpolated."""
+    ref = transported_frames(d, rest)
+    wanted = swing(wanted.apply(rest), d) * wanted  # aim exactly at d, keep the twist
+    rv = (wanted * ref.inv()).as_rotvec()  # a rotation about d: the twist of `wanted` against ref
     phi = np.einsum("ij,ij->i", rv, d)
-    seen = np.flatnonzero(np.abs(d[:, 2]) < np.sin(np.radians(TWIST_MAX_ELEVATION_DEG)))
+    seen = np.flatnonzero(seen)
     if len(seen) == 0:
         return ref
     phi = np.interp(np.arange(len(d)), seen, np.unwrap(phi[seen]))
@@ -166,7 +185,7 @@ def solve_pose(rig: Rig, times_s: np.ndarray, directions: dict[str, np.ndarray],
             if tilts is not None and bone.sensor in tilts:
                 first.append(twisted_frames(d, bone.rest, turn * Rotation.from_quat(tilts[bone.sensor])))
             else:
-                first.append(transported_frames(d, bone.rest))
+                first.append(aimed_frames(d, bone.rest))
         else:
             first.append(follow(b, first))
     placed = first
