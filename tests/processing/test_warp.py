@@ -222,3 +222,58 @@ def test_parse_constraints_round_trips_the_edits_tables():
 def test_bad_edits_entries_are_refused_naming_the_entry(entry, message):
     with pytest.raises(MocapError, match=r"edits \[\[warp\]\] " + message):
         parse_constraints([entry])
+
+
+# ---------------------------------------------------------------- mocap warp
+
+
+def mocap(*argv) -> int:
+    from processing.cli import main
+
+    return main([str(a) for a in argv])
+
+
+def test_cli_adds_lists_and_removes_keeping_the_other_edits(tmp_path, capsys):
+    import tomllib
+
+    edits = tmp_path / "edits.toml"
+    edits.write_text('[[heading]]\nbone = "forearm"\nat = 1.0\ndeg = 30.0\n\n[retime]\npeaks = [1.5, 2.5]\n')
+    assert mocap("warp", tmp_path, "--bone", "forearm", "--at", "3.20", "--dir", "0.2,0.9,-0.4") == 0
+    assert mocap("warp", tmp_path, "--bone", "hand", "--at", "1.5", "--pos=-0.1,0.2,1.3",
+                 "--mode", "scale", "--radius", "0.5") == 0
+    doc = tomllib.loads(edits.read_text())
+    assert doc["heading"] == [{"bone": "forearm", "at": 1.0, "deg": 30.0}] and doc["retime"] == {"peaks": [1.5, 2.5]}
+    assert parse_constraints(doc["warp"]) == [
+        WarpConstraint("forearm", 3.2, direction=(0.2, 0.9, -0.4)),
+        WarpConstraint("hand", 1.5, position=(-0.1, 0.2, 1.3), mode="scale", radius_s=0.5)]
+    capsys.readouterr()
+    assert mocap("warp", tmp_path, "--list") == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "1: forearm at 3.200 s: dir (0.2, 0.9, -0.4), offset, whole take",
+        "2: hand at 1.500 s: pos (-0.1, 0.2, 1.3) m, scale, radius 0.5 s"]
+    assert mocap("warp", tmp_path, "--remove", "1") == 0
+    doc = tomllib.loads(edits.read_text())
+    assert [w["bone"] for w in doc["warp"]] == ["hand"] and "heading" in doc and "retime" in doc
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--bone", "hand", "--at", "1"], "give --bone, --at and --dir or --pos to add a constraint"),
+    (["--bone", "hand", "--at", "1", "--dir", "0,0,0"], "'dir' must be a non-zero direction"),
+    (["--bone", "hand", "--at", "1", "--dir", "0,1", ], "expected three comma-separated numbers"),
+    (["--bone", "hand", "--at", "1", "--dir", "0,0,1", "--radius", "0"], "'radius' must be a positive time"),
+    (["--remove", "3"], "no constraint 3 (it has 0; see --list)"),
+])
+def test_cli_refuses_bad_requests_in_one_line(tmp_path, capsys, argv, message):
+    code = None
+    try:
+        code = mocap("warp", tmp_path, *argv)
+    except SystemExit as e:  # argparse's own usage errors
+        code = e.code
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and "Traceback" not in err
+    assert not (tmp_path / "edits.toml").exists()
+
+
+def test_cli_needs_a_take_folder(tmp_path, capsys):
+    assert mocap("warp", tmp_path / "nope", "--list") == 2
+    assert "nope: not a take folder" in capsys.readouterr().err
