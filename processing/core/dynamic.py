@@ -34,10 +34,11 @@ def measure(time_s: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class CompensationSettings:
-    gravity_hz: float = 0.7  # gravity's direction, low-passed: below the gait's 1-2 Hz stride
+    gravity_hz: float = 1.0  # gravity's direction, low-passed: below the 2 Hz of walking steps
     energy_hz: float = 2.0  # how fast the trust in the raw reading may change
-    trust_g: float = 0.03  # local | |f| - 1 | at which raw and low-passed weigh equally
+    trust_g: float = 0.1  # local | |f| - 1 | at which raw and low-passed weigh equally
     order: int = 2  # Butterworth order (run forwards and backwards: zero phase)
+    max_bridge_frames: int = 15  # losses up to 0.25 s are bridged for the filter; longer split
 
 
 def _lowpass(x, fs, hz, order):
@@ -76,14 +77,23 @@ def compensate(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray,
     (steps, swings) that change the reading's magnitude. Where the magnitude has stayed
     near 1 g the reading is trusted as it is; during bursts the estimate leans on the
     zero-phase low-passed direction, i.e. on the gravity directions before and after
-    (docs/ORIENTATION.md, "Dynamic acceleration"). Never across a gap in seq.
+    (docs/ORIENTATION.md, "Dynamic acceleration"). Losses of up to max_bridge_frames are
+    bridged for the filter (the lost frames stay lost); longer gaps split the take.
     Returns unit gravity estimates (n, k, 3) and the dynamic part |f - g| (n, k) in g.
     """
     f = np.asarray(f, float)
+    seq = np.asarray(seq)
     out, dyn = np.empty_like(f), np.empty(f.shape[:2])
-    cut = np.flatnonzero(np.diff(np.asarray(seq)) != 1) + 1
+    cut = np.flatnonzero(np.diff(seq) > s.max_bridge_frames + 1) + 1
     for a, b in zip(np.concatenate([[0], cut]), np.concatenate([cut, [len(seq)]])):
-        out[a:b], dyn[a:b] = _segment_compensate(time_s[a:b], f[a:b], s)
+        # Short losses inside a run are bridged on the cycle grid, for the filter only.
+        q = seq[a:b] - seq[a]
+        grid = np.arange(q[-1] + 1)
+        tg = np.interp(grid, q, time_s[a:b])
+        fg = np.stack([[np.interp(grid, q, f[a:b, k, i]) for i in range(3)]
+                       for k in range(f.shape[1])]).transpose(2, 0, 1)
+        g, d = _segment_compensate(tg, fg, s)
+        out[a:b], dyn[a:b] = g[q], d[q]
     return out, dyn
 
 
