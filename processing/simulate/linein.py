@@ -1,0 +1,62 @@
+"""The board's two line-level outputs, in continuous time (SIGNAL.md, "The board").
+
+Left: the multiplexer staircase. Each slot holds its input's voltage; at the
+slot's start the output settles exponentially from the previous level (so the
+waveform is continuous and its sub-sample timing survives sampling) and,
+now and then, carries a short glitch, both within the first quarter of the slot.
+Right: the counter's most significant bit, low in slots 0-7 and high in 8-15,
+with a few-microsecond edge.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.layout import N_SLOTS, SYNC_HIGH_FIRST_SLOT
+
+SETTLED_TO = 1e-6  # the transient has decayed to this fraction of the step at settle_fraction
+SYNC_EDGE_S = 2e-6  # rise/fall time constant of the MSB line
+GLITCH_START = (0.02, 0.14)  # glitch onset, fraction of the slot (uniform)
+GLITCH_WIDTH = (0.01, 0.06)  # glitch length, fraction of the slot: ends before 20 % of it
+
+
+def slot_levels(bounds: np.ndarray, volts_at, ref_v: float) -> np.ndarray:
+    """Voltage each slot holds: input k % 16 sampled at the slot's centre; input 15 is the reference."""
+    centres = 0.5 * (bounds[1:] + bounds[:-1])
+    inputs = np.arange(len(centres)) % N_SLOTS
+    volts = volts_at(centres)  # (n_slots, 15)
+    levels = np.full(len(centres), float(ref_v))
+    axis = inputs < N_SLOTS - 1
+    levels[axis] = volts[np.flatnonzero(axis), inputs[axis]]
+    return levels
+
+
+def analog_outputs(t: np.ndarray, bounds: np.ndarray, levels: np.ndarray, s, rng: np.random.Generator,
+                   sync_present: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(mux volts, MSB in recorded full-scale units) at times t; s is a LineInSettings.
+
+    sync_present: bool per sample, False where the sync line is disconnected (reads 0).
+    """
+    n_slots = len(levels)
+    k = np.clip(np.searchsorted(bounds, t, "right") - 1, 0, n_slots - 1)
+    start = bounds[k]
+    u = (t - start) / (bounds[k + 1] - start)  # position within the slot, 0..1
+    prev = levels[np.maximum(k - 1, 0)]
+    tau = s.settle_fraction / np.log(1 / SETTLED_TO)
+    mux = levels[k] + (prev - levels[k]) * np.exp(-u / tau)
+
+    has = rng.random(n_slots) < s.glitch_prob
+    g0 = rng.uniform(*GLITCH_START, n_slots)
+    g1 = g0 + rng.uniform(*GLITCH_WIDTH, n_slots)
+    amp = rng.uniform(-s.glitch_v, s.glitch_v, n_slots)
+    on = has[k] & (u >= g0[k]) & (u < g1[k])
+    mux[on] += amp[k[on]]
+    if s.board_noise_v:
+        mux += rng.normal(0.0, s.board_noise_v, len(t))
+
+    half = SYNC_HIGH_FIRST_SLOT
+    inp = k % N_SLOTS
+    target = np.where(inp >= half, s.sync_fs, -s.sync_fs)
+    edge = bounds[k - (k % half)]
+    sync = target * (1 - 2 * np.exp(-(t - edge) / SYNC_EDGE_S))
+    sync[~sync_present] = 0.0
+    return mux, sync
