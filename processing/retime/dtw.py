@@ -1,0 +1,259 @@
+"""Dynamic time warping with a band and a slope limit (the thesis's §7 future work).
+
+`align(x, y, settings)` returns the warping path between feature sequences
+x (n, d) and y (m, d): pairs (i, j), both non-decreasing.
+
+Step pattern: Sakoe and Chiba's symmetric one generalised to a slope limit K.
+A cell (i, j) is reached from (i-1, j-1), from (i-1, j-k) through the cells
+(i, j-k+1 .. j), or from (i-k, j-1) through (i-k+1 .. i, j), for k = 2..K.
+The first cell entered by a step weighs 2 and the others 1, so every complete
+path weighs (n-1) + (m-1) + 2 and none is favoured for being short; the local
+slope stays within [1/K, K] (a local speed ratio the actor cannot exceed).
+
+Every step starts in an EARLIER row, so a row's cumulative cost depends only on
+earlier rows and is one vectorised numpy expression per step kind; only the
+band's cells are stored (compactly, row i holding columns lo[i]..hi[i]), so time
+and memory are O(n * band). Long inputs are aligned coarse to fine: the full
+band on a decimated copy, then a narrow corridor around the coarse path at full
+rate.
+
+Ends: the first sequence (the keys) is matched whole; with `open_ends` = psi
+the path may start anywhere in the first psi samples of the second (the
+performance may begin a little before the action) and end in its last psi
+(dtaidistance's psi relaxation, on one side); paths are then compared by mean
+cost per unit weight.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import MocapError
+
+_START = np.int8(0)
+_DIAG = np.int8(1)  # codes: 1 diagonal, +k from (i-1, j-k), -k from (i-k, j-1)
+
+
+@dataclass(frozen=True)
+class DtwSettings:
+    band: float = 0.3  # Sakoe-Chiba half-width as a fraction of the longer sequence
+    band_min: int = 30  # ... but at least this many samples
+    max_slope: int = 2  # K: the local speed ratio stays within [1/K, K]
+    open_ends: int = 0  # psi: free start/end within this many samples of either start/end
+    coarse_above: int = 3_000_000  # band cells above which coarse-to-fine is used
+    coarse_factor: int = 8  # decimation of the coarse pass
+    corridor: int = 16  # half-width (full-rate samples) of the refinement corridor
+
+
+def sakoe_band(n: int, m: int, half_width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-row column bounds [lo, hi] of a band around the line (0, 0)-(n-1, m-1)."""
+    centre = np.arange(n) * ((m - 1) / max(n - 1, 1))
+    lo = np.clip(np.floor(centre - half_width), 0, m - 1).astype(np.int64)
+    hi = np.clip(np.ceil(centre + half_width), 0, m - 1).astype(np.int64)
+    return lo, hi
+
+
+def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                max_slope: int = 2, open_start: int = 0, open_end: int = 0) -> tuple[np.ndarray, float]:
+    """DTW restricted to columns lo[i]..hi[i] of each row i (both non-decreasing).
+    Returns (path (L, 2) int64, mean local cost per unit weight)."""
+    x = np.asarray(x, float).reshape(len(x), -1)
+    y = np.asarray(y, float).reshape(len(y), -1)
+    n, m, K = len(x), len(y), int(max_slope)
+    if K < 2:
+        raise MocapError("DTW max_slope must be at least 2")
+    lo = np.asarray(lo, np.int64)
+    hi = np.asarray(hi, np.int64)
+    # Row i is stored at [P, P + wd) of a padded row: stored column P + p is j = lo[i] + p.
+    # A cell (i - r, j - s) is then the slice starting at P + (lo[i] - lo[i-r]) - s, so every
+    # step is a slice, not a gather. Padding holds inf.
+    wd = int(np.max(hi - lo)) + 1
+    P = K
+    jump = int(np.max(lo[K:] - lo[:-K])) if n > K else int(lo[-1] - lo[0])
+    full = P + wd + max(jump, 0) + K
+    D = np.full((n, full), np.inf)
+    C = np.full((n, full), np.inf)
+    track = open_start > 0
+    S = np.zeros((n, full), np.int64) if track else None  # i0 + j0 of each cell's start
+    steps = np.zeros((n, wd), np.int8)
+    one_d = x.shape[1] == 1
+    x1, y1 = x[:, 0], y[:, 0]
+    codes = [_DIAG] + [np.int8(k) for k in range(2, K + 1)] + [np.int8(-k) for k in range(2, K + 1)]
+    for i in range(n):
+        a, b = int(lo[i]), int(hi[i])
+        w = b - a + 1
+        if one_d:
+            d = y1[a:b + 1] - x1[i]
+            c = d * d
+        else:
+            d = y[a:b + 1] - x[i]
+            c = np.einsum("jd,jd->j", d, d)
+        C[i, P:P + w] = c
+        if i >= 1:
+            def sl(arr, r, s):  # arr at (i - r, j - s) for this row's j
+                o = P + a - int(lo[i - r]) - s
+                if o >= full:
+                    return np.full(w, np.inf if arr is not S else 0)
+                v = arr[i - r, o:o + w]
+                return v if v.size == w else np.concatenate([v, np.full(w - v.size, np.inf)])
+            cands = [sl(D, 1, 1) + 2 * c]
+            origins = [(1, 1)]
+            crow = C[i]
+            for k in range(2, K + 1):  # (i-1, j-k) -> (i, j-k+1) [x2] -> (i, j-k+2 .. j)
+                run = 2 * crow[P - k + 1:P - k + 1 + w]
+                for q in range(k - 2, -1, -1):
+                    run = run + crow[P - q:P - q + w]
+                cands.append(sl(D, 1, k) + run)
+                origins.append((1, k))
+            for k in range(2, K + 1):  # (i-k, j-1) -> (i-k+1, j) [x2] -> (i-k+2 .. i, j)
+                if i - k < 0:
+                    cands.append(np.full(w, np.inf))
+                else:
+                    run = 2 * sl(C, k - 1, 0) + c
+                    for r in range(1, k - 1):
+                        run = run + sl(C, r, 0)
+                    cands.append(sl(D, k, 1) + run)
+                origins.append((k, 1))
+            stack = np.stack(cands)
+            choice = np.argmin(stack, axis=0)
+            best = stack[choice, np.arange(w)]
+            code = np.asarray(codes, np.int8)[choice]
+            if track:
+                starts = np.stack([sl(S, r, s_) for r, s_ in origins])
+                sbest = starts[choice, np.arange(w)]
+        else:
+            best = np.full(w, np.inf)
+            code = np.zeros(w, np.int8)
+            sbest = np.zeros(w, np.int64)
+        # Starts: (0, j <= psi). No step reaches row 0, so its cells are starts or unreachable.
+        if i == 0:
+            j = np.arange(a, b + 1)
+            take = j <= open_start
+            best = np.where(take, 2 * c, best)
+            code = np.where(take, _START, code)
+            if track:
+                sbest = np.where(take, i + j, sbest)
+        D[i, P:P + w] = best
+        if track:
+            S[i, P:P + w] = sbest
+        steps[i, :w] = code
+    return _finish(D, S, steps, lo, hi, n, m, int(open_end), P)
+
+
+def _finish(D, S, steps, lo, hi, n, m, psi, P):
+    ends = [(n - 1, jj) for jj in range(max(lo[n - 1], m - 1 - psi), hi[n - 1] + 1)]
+    scored = []
+    for i, jj in ends:
+        k = P + jj - lo[i]
+        weight = i + jj + 2 - (S[i, k] if S is not None else 0)
+        if np.isfinite(D[i, k]):
+            scored.append((D[i, k] / weight, i, jj))
+    if not scored:
+        raise MocapError("DTW found no path inside the band: widen --band or raise --max-slope")
+    mean_cost, i, jj = min(scored)
+    path = [(i, jj)]
+    while True:
+        code = int(steps[i, jj - lo[i]])
+        if code == 0:
+            break
+        if code == 1:
+            i, jj = i - 1, jj - 1
+            path.append((i, jj))
+        elif code > 0:
+            for _ in range(code - 1):
+                jj -= 1
+                path.append((i, jj))
+            i, jj = i - 1, jj - 1
+            path.append((i, jj))
+        else:
+            for _ in range(-code - 1):
+                i -= 1
+                path.append((i, jj))
+            i, jj = i - 1, jj - 1
+            path.append((i, jj))
+    return np.array(path[::-1], np.int64), float(mean_cost)
+
+
+def decimate_features(x: np.ndarray, factor: int) -> np.ndarray:
+    """Block means of `factor` samples (the last partial block kept)."""
+    n = len(x)
+    blocks = -(-n // factor)
+    padded = np.concatenate([x, np.repeat(x[-1:], blocks * factor - n, axis=0)])
+    return padded.reshape(blocks, factor, -1).mean(axis=1)
+
+
+def corridor_from_path(path: np.ndarray, factor: int, n: int, m: int, radius: int) -> tuple[np.ndarray, np.ndarray]:
+    """Full-rate band bounds covering a coarse path (in decimated cells) widened by `radius`."""
+    ci = path[:, 0]
+    jlo = np.full(ci.max() + 1, np.iinfo(np.int64).max)
+    jhi = np.full(ci.max() + 1, -1)
+    np.minimum.at(jlo, ci, path[:, 1])
+    np.maximum.at(jhi, ci, path[:, 1])
+    rows = np.arange(n) // factor
+    rows = np.minimum(rows, ci.max())
+    lo = jlo[rows] * factor - radius
+    hi = jhi[rows] * factor + factor - 1 + radius
+    lo = np.minimum.accumulate(np.clip(lo, 0, m - 1)[::-1])[::-1]  # keep non-decreasing
+    hi = np.maximum.accumulate(np.clip(hi, 0, m - 1))
+    return lo.astype(np.int64), hi.astype(np.int64)
+
+
+def align(x: np.ndarray, y: np.ndarray, settings: DtwSettings = DtwSettings(),
+          anchors: list[tuple[int, int]] | None = None) -> tuple[np.ndarray, float]:
+    """Warping path between x (n, d) and y (m, d). `anchors`: (i, j) pairs the path must
+    pass through (e.g. user-confirmed peak pairs); segments between them are aligned
+    separately with closed ends there. Returns (path, mean cost per unit weight)."""
+    x = np.asarray(x, float).reshape(len(x), -1)
+    y = np.asarray(y, float).reshape(len(y), -1)
+    if len(x) < 2 or len(y) < 2:
+        raise MocapError("DTW needs at least two samples on each side")
+    if anchors:
+        return _align_anchored(x, y, settings, sorted(anchors))
+    return _align(x, y, settings)
+
+
+def _align(x, y, settings: DtwSettings, open_start: int | None = None, open_end: int | None = None):
+    open_start = settings.open_ends if open_start is None else open_start
+    open_end = settings.open_ends if open_end is None else open_end
+    n, m = len(x), len(y)
+    half = max(settings.band_min, int(np.ceil(settings.band * max(n, m))), abs(n - m) + 2)
+    if n * (2 * half + 1) <= settings.coarse_above or min(n, m) < 8 * settings.coarse_factor:
+        lo, hi = sakoe_band(n, m, half)
+        return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end)
+    f = settings.coarse_factor
+    xc, yc = decimate_features(x, f), decimate_features(y, f)
+    coarse = DtwSettings(band=settings.band, band_min=max(2, settings.band_min // f),
+                         max_slope=settings.max_slope, coarse_above=np.iinfo(np.int64).max)
+    cpath, _ = _align(xc, yc, coarse, -(-open_start // f), -(-open_end // f))
+    lo, hi = corridor_from_path(cpath, f, n, m, settings.corridor)
+    lo[0] = 0  # the free starts stay reachable
+    hi[0] = max(hi[0], open_start)
+    lo[-1] = min(lo[-1], m - 1 - open_end)
+    lo = np.minimum.accumulate(lo[::-1])[::-1]
+    hi = np.maximum.accumulate(hi)
+    return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end)
+
+
+def _align_anchored(x, y, settings, anchors):
+    n, m = len(x), len(y)
+    cuts = [(0, 0)] + [(int(i), int(j)) for i, j in anchors] + [(n - 1, m - 1)]
+    for (i0, j0), (i1, j1) in zip(cuts, cuts[1:]):
+        if i1 < i0 or j1 < j0:
+            raise MocapError(f"DTW anchors must increase on both curves: ({i0}, {j0}) then ({i1}, {j1})")
+    parts, total, weight = [], 0.0, 0
+    for k, ((i0, j0), (i1, j1)) in enumerate(zip(cuts, cuts[1:])):
+        first, last = k == 0, k == len(cuts) - 2
+        if i1 - i0 < 1 or j1 - j0 < 1:
+            p = np.array([(i, j) for i, j in zip(np.linspace(i0, i1, max(i1 - i0, j1 - j0) + 1).round(),
+                                                  np.linspace(j0, j1, max(i1 - i0, j1 - j0) + 1).round())],
+                         np.int64)
+            cost = 0.0
+        else:
+            p, cost = _align(x[i0:i1 + 1], y[j0:j1 + 1], settings,
+                             settings.open_ends if first else 0, settings.open_ends if last else 0)
+            p = p + (i0, j0)
+        parts.append(p if not parts else p[1:])
+        w = (i1 - i0) + (j1 - j0) + 2
+        total, weight = total + cost * w, weight + w
+    return np.concatenate(parts), total / weight

@@ -1,0 +1,137 @@
+"""From the keyed object's curve and the sensor's curve to a time map.
+
+Both curves are sampled uniformly at `rate_hz`: the keyed one in the keys'
+time from `key_t0_s`, the sensor's in the performance's time from
+`perf_t0_s`. Methods:
+- "peaks": the thesis's (§5.3): eq. 19 on the object, eq. 21 on the sensor,
+  eq. 20 peaks on both, paired in order, linear in between (pairing.py);
+- "dtw": its future work (§7): banded, slope-limited DTW of amplitude-invariant
+  features (features.py) of the object's PREDICTED sensor curve
+  | |a - g| - 1 g | and the sensor's eq. 21 curve, optionally through the
+  paired peaks as anchors.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import MocapError
+from . import accel
+from .dtw import DtwSettings, align
+from .features import FeatureSettings, features
+from .pairing import pair, peaks_map
+from .peaks import PeakSettings, find_peaks
+from .timemap import TimeMap, from_path, with_confidence
+
+METHODS = ("dtw", "peaks")
+OBJECT_CURVES = ("sensor", "eq19")
+
+
+@dataclass(frozen=True)
+class RetimeSettings:
+    method: str = "dtw"
+    rate_hz: float = 60.0  # both curves are resampled to this rate
+    object_curve: str | None = None  # "sensor" (predicted eq. 21) or "eq19"; None: dtw->sensor, peaks->eq19
+    features: FeatureSettings = field(default_factory=FeatureSettings)
+    dtw: DtwSettings = field(default_factory=DtwSettings)
+    open_s: float = 0.5  # DTW: the match may start/end this much into either curve
+    peaks: PeakSettings = field(default_factory=PeakSettings)
+    sensor_peaks: PeakSettings | None = None  # None: same as `peaks`
+    pairing: str = "strict"  # "strict" or "in-order" (pairing.py)
+    anchor_peaks: bool = False  # DTW through the paired peaks
+    map_smooth_s: float = 0.25  # smoothing of the DTW path (it is a staircase)
+    segment_s: float = 1.0  # length of a confidence segment, keyed time
+
+
+@dataclass(frozen=True)
+class Curves:
+    rate_hz: float
+    key_t0_s: float
+    key_eq19: np.ndarray  # object |a| in g (eq. 19)
+    key_sensor: np.ndarray  # object's predicted | |a - g| - 1 | in g
+    perf_t0_s: float
+    perf: np.ndarray  # sensor | |a| - 1 | in g (eq. 21)
+
+    def key_curve(self, which: str) -> np.ndarray:
+        return self.key_sensor if which == "sensor" else self.key_eq19
+
+    @property
+    def key_end_s(self) -> float:
+        return self.key_t0_s + (len(self.key_eq19) - 1) / self.rate_hz
+
+    @property
+    def perf_end_s(self) -> float:
+        return self.perf_t0_s + (len(self.perf) - 1) / self.rate_hz
+
+
+@dataclass(frozen=True)
+class Result:
+    time_map: TimeMap
+    method: str
+    object_peaks_s: np.ndarray | None
+    sensor_peaks_s: np.ndarray | None
+    pairs: tuple[np.ndarray, np.ndarray] | None  # (object time, sensor time)
+    cost: float = float("nan")  # DTW mean cost per unit weight
+
+
+def make_curves(position: np.ndarray, key_t0_s: float, unit_m: float, up: np.ndarray,
+                sensor_t_s: np.ndarray, sensor_acc_g: np.ndarray, rate_hz: float) -> Curves:
+    """`position`: (n, 3) the object's world position sampled at rate_hz from key_t0_s;
+    `sensor_acc_g`: (m, 3) calibrated accelerations at times sensor_t_s."""
+    dt = 1.0 / rate_hz
+    grid, h = accel.resample_uniform(sensor_t_s, accel.sensor_magnitude(sensor_acc_g), rate_hz)
+    return Curves(rate_hz, key_t0_s, accel.object_magnitude(position, dt, unit_m),
+                  accel.predicted_sensor_magnitude(position, dt, unit_m, up), float(grid[0]), h)
+
+
+def detect_peaks(curves: Curves, settings: RetimeSettings, which: str):
+    key = find_peaks(curves.key_curve(which), curves.rate_hz, settings.peaks, curves.key_t0_s,
+                     name="keyed object's acceleration")
+    perf = find_peaks(curves.perf, curves.rate_hz, settings.sensor_peaks or settings.peaks,
+                      curves.perf_t0_s, name="sensor's acceleration")
+    return key, perf
+
+
+def retime(curves: Curves, settings: RetimeSettings = RetimeSettings(),
+           given_peaks: tuple[np.ndarray, np.ndarray] | None = None) -> Result:
+    """The time map for the chosen method. `given_peaks`: (object, sensor) peak times from
+    a peaks file, used instead of detection."""
+    if settings.method not in METHODS:
+        raise MocapError(f"retime method {settings.method!r}: expected one of {', '.join(METHODS)}")
+    which = settings.object_curve or ("sensor" if settings.method == "dtw" else "eq19")
+    if which not in OBJECT_CURVES:
+        raise MocapError(f"object curve {which!r}: expected one of {', '.join(OBJECT_CURVES)}")
+    obj_pk = sen_pk = pairs = None
+    if given_peaks is not None:
+        obj_pk, sen_pk = given_peaks
+    elif settings.method == "peaks" or settings.anchor_peaks:
+        k, p = detect_peaks(curves, settings, which)
+        obj_pk, sen_pk = k.time_s, p.time_s
+    if obj_pk is not None and (settings.method == "peaks" or settings.anchor_peaks):
+        pairs = pair(obj_pk, sen_pk, settings.pairing)
+    if settings.method == "peaks":
+        return Result(_check_span(peaks_map(*pairs), curves), "peaks", obj_pk, sen_pk, pairs)
+    r = curves.rate_hz
+    fx = features(curves.key_curve(which), r, settings.features)
+    fy = features(curves.perf, r, settings.features)
+    anchors = None
+    if pairs is not None:
+        anchors = [(int(round((a - curves.key_t0_s) * r)), int(round((b - curves.perf_t0_s) * r)))
+                   for a, b in zip(*pairs)]
+    dtw = DtwSettings(**{**settings.dtw.__dict__, "open_ends": int(round(settings.open_s * r))})
+    path, cost = align(fx, fy, dtw, anchors)
+    tm = from_path(path, r, curves.key_t0_s, curves.perf_t0_s, settings.map_smooth_s)
+    tm = with_confidence(tm, fx, fy, r, curves.key_t0_s, curves.perf_t0_s, settings.segment_s)
+    return Result(tm, "dtw", obj_pk, sen_pk, pairs, cost)
+
+
+def _check_span(tm: TimeMap, curves: Curves) -> TimeMap:
+    """The thesis's first/last-key rule can push keys outside the performance: say so."""
+    tol = 0.5 / curves.rate_hz
+    first, last = tm(np.array([curves.key_t0_s, curves.key_end_s]))
+    if first < curves.perf_t0_s - tol or last > curves.perf_end_s + tol:
+        raise MocapError(f"keys outside the performance: the keys' {curves.key_t0_s:.2f}-{curves.key_end_s:.2f} s "
+                         f"map to {first:.2f}-{last:.2f} s, the performance spans "
+                         f"{curves.perf_t0_s:.2f}-{curves.perf_end_s:.2f} s")
+    return tm

@@ -1,0 +1,114 @@
+"""The time map: keyed (original) time -> performance time, strictly increasing.
+
+Built from a DTW path or from paired peaks; evaluated piecewise linearly
+between its samples (which keeps it monotone) and extrapolated with slope 1
+(the keys' own spacing) beyond them. Each sample carries the confidence of its
+segment: the correlation, in [0, 1], of the two feature curves over that
+segment once the map is applied (1: the curves agree in shape after warping;
+0: no agreement, the map there is a guess).
+"""
+from __future__ import annotations
+
+import csv
+import os
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from ..errors import InputError, MocapError
+
+MIN_SLOPE = 1e-3  # a strictly increasing map: never flatter than this (s per s)
+
+
+@dataclass(frozen=True)
+class TimeMap:
+    src_s: np.ndarray  # keyed time, strictly increasing
+    dst_s: np.ndarray  # performance time, strictly increasing
+    confidence: np.ndarray  # per sample, [0, 1]; NaN where unknown
+
+    def __post_init__(self) -> None:
+        if self.src_s.size < 2 or np.any(np.diff(self.src_s) <= 0) or np.any(np.diff(self.dst_s) <= 0):
+            raise MocapError("a time map needs at least two strictly increasing samples")
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, float)
+        out = np.interp(t, self.src_s, self.dst_s)
+        out = np.where(t < self.src_s[0], self.dst_s[0] + (t - self.src_s[0]), out)
+        return np.where(t > self.src_s[-1], self.dst_s[-1] + (t - self.src_s[-1]), out)
+
+    def inverse(self, t: np.ndarray) -> np.ndarray:
+        return TimeMap(self.dst_s, self.src_s, self.confidence)(t)
+
+    def confidence_at(self, t: np.ndarray) -> np.ndarray:
+        idx = np.clip(np.searchsorted(self.src_s, t), 0, self.src_s.size - 1)
+        return self.confidence[idx]
+
+
+def strictly_increasing(v: np.ndarray, step: float) -> np.ndarray:
+    """The smallest change to v that makes it increase by at least `step` per sample."""
+    ramp = np.arange(v.size) * step
+    return np.maximum.accumulate(v - ramp) + ramp
+
+
+def from_path(path: np.ndarray, rate_hz: float, src_t0: float = 0.0, dst_t0: float = 0.0,
+              smooth_s: float = 0.25) -> TimeMap:
+    """A DTW path's rows averaged to one performance sample per keyed sample, smoothed
+    over `smooth_s` (the path is a staircase), and made strictly increasing."""
+    i, j = path[:, 0], path[:, 1]
+    rows = np.arange(i.min(), i.max() + 1)
+    jbar = np.bincount(i - i.min(), weights=j) / np.bincount(i - i.min())
+    win = int(round(smooth_s * rate_hz)) | 1
+    if win > 3 and rows.size > win:
+        jbar = savgol_filter(jbar, win, 2, mode="interp")
+    jbar = strictly_increasing(jbar, MIN_SLOPE)
+    return TimeMap(src_t0 + rows / rate_hz, dst_t0 + jbar / rate_hz, np.full(rows.size, np.nan))
+
+
+def with_confidence(tm: TimeMap, x: np.ndarray, y: np.ndarray, rate_hz: float,
+                    src_t0: float, dst_t0: float, segment_s: float = 1.0) -> TimeMap:
+    """Attach per-segment confidence: correlation of feature x (keyed, sampled from
+    src_t0) with feature y (performance, from dst_t0) read through the map."""
+    x = np.asarray(x, float).reshape(len(x), -1)
+    y = np.asarray(y, float).reshape(len(y), -1)
+    xi = np.clip(np.round((tm.src_s - src_t0) * rate_hz).astype(int), 0, len(x) - 1)
+    yj = (tm.dst_s - dst_t0) * rate_hz
+    yv = np.stack([np.interp(yj, np.arange(len(y)), col) for col in y.T], axis=1)
+    xv = x[xi]
+    seg = np.floor((tm.src_s - tm.src_s[0]) / segment_s).astype(int)
+    conf = np.full(tm.src_s.size, np.nan)
+    for s in np.unique(seg):
+        sel = seg == s
+        a = (xv[sel] - xv[sel].mean(0)).ravel()
+        b = (yv[sel] - yv[sel].mean(0)).ravel()
+        den = np.sqrt((a * a).sum() * (b * b).sum())
+        conf[sel] = max(0.0, float((a * b).sum() / den)) if den > 0 else 0.0
+    return TimeMap(tm.src_s, tm.dst_s, conf)
+
+
+def piecewise_linear(src: np.ndarray, dst: np.ndarray) -> TimeMap:
+    """Through given (src, dst) pairs (peaks); both must increase strictly."""
+    src, dst = np.asarray(src, float), np.asarray(dst, float)
+    if np.any(np.diff(src) <= 0) or np.any(np.diff(dst) <= 0):
+        raise MocapError("paired peaks must be in the same order on both curves (times strictly increasing)")
+    return TimeMap(src, dst, np.full(src.size, np.nan))
+
+
+def write_csv(path: str | os.PathLike, tm: TimeMap) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["key_time_s", "performance_time_s", "confidence"])
+        for a, b, c in zip(tm.src_s, tm.dst_s, tm.confidence):
+            w.writerow([f"{a:.6f}", f"{b:.6f}", "" if np.isnan(c) else f"{c:.3f}"])
+
+
+def read_csv(path: str | os.PathLike) -> TimeMap:
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        src = np.array([float(r["key_time_s"]) for r in rows])
+        dst = np.array([float(r["performance_time_s"]) for r in rows])
+        conf = np.array([float(r["confidence"]) if r["confidence"] else np.nan for r in rows])
+    except (KeyError, ValueError) as e:
+        raise InputError(f"{path}: not a time map CSV (key_time_s,performance_time_s,confidence): {e}")
+    return TimeMap(src, dst, conf)

@@ -1,0 +1,186 @@
+#!/usr/bin/env python3
+"""Retiming benchmark with ground truth (issue 7; docs/BENCHMARKS.md, "Retiming").
+
+For every real motion in ../shared/data/bvh and a hand or foot joint:
+- the actor's performance is the motion at its own timing, with a still lead-in
+  and lead-out, seen by a sensor on that joint: specific force from the motion's
+  kinematics (f = R^T (a - g), whose magnitude needs no R) plus noise, sampled at
+  an uneven ~60 Hz cycle rate  [--sensor kinematic], or rendered to a line-in
+  recording by the simulator, decoded and calibrated  [--sensor rendered];
+- the animator's keys are the same joint's path pushed through a known smooth
+  monotone time warp and thinned to keys every --key-step seconds (cubic);
+- each method retimes the keys; the error of a key is |map(key) - true time| in
+  frames at 60 fps.
+
+    .venv/bin/python tools/bench_retime.py [--warps 4] [--sensor kinematic|rendered]
+    .venv/bin/python tools/bench_retime.py --pair      # raise-up 001 keys vs 002 performance
+    .venv/bin/python tools/bench_retime.py --speed     # a 10-minute take
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from processing.bvh import read_bvh  # noqa: E402
+from processing.errors import MocapError  # noqa: E402
+from processing.retime import accel  # noqa: E402
+from processing.retime.dtw import DtwSettings  # noqa: E402
+from processing.retime.features import FeatureSettings  # noqa: E402
+from processing.retime.keys import Channel, KeyedAnimation  # noqa: E402
+from processing.retime.pipeline import RetimeSettings, make_curves, retime  # noqa: E402
+
+DATA = ROOT / "../shared/data/bvh"
+FRAME_S = 1 / 60  # errors are counted in frames at 60 fps
+G = accel.G_MPS2
+UNIT_M = {"cmu_131": 0.056444, "bandai": 0.01, "cmuiclone": 0.01}  # SOURCES.md
+CASES = [  # file, joint (the sensor rides on it), root_position mode
+    ("bandai2_raise-up-both-hands_normal_001.bvh", "Hand_R", "replace"),
+    ("bandai2_raise-up-both-hands_normal_002.bvh", "Hand_L", "replace"),
+    ("cmu_131_02_start_walk_stop.bvh", "RightAnkle", "replace"),
+    ("cmu_131_02_start_walk_stop.bvh", "rhand", "replace"),
+    ("cmuiclone_006_05_basketball_forward_dribble.bvh", "CC_Base_R_Hand", "add"),
+    ("cmuiclone_006_05_basketball_forward_dribble.bvh", "CC_Base_L_Foot", "add"),
+    ("cmuiclone_007_01_walk.bvh", "CC_Base_R_Foot", "replace"),
+    ("cmuiclone_007_01_walk.bvh", "CC_Base_L_Hand", "replace"),
+]
+LEAD_S = 0.4  # still time before and after the action in the performance
+NOISE_G = 0.01  # sensor noise per axis, rms (after calibration)
+CYCLE_HZ = 58.7  # the performance's cycle rate (an RC timer, not 60 Hz)
+
+
+def unit_m(name: str) -> float:
+    return next(v for k, v in UNIT_M.items() if name.startswith(k))
+
+
+def joint_path(name: str, joint: str, root_position: str):
+    m = read_bvh(DATA / name, root_position=root_position)
+    pos, _ = m.world_transforms()
+    return m.times, pos[:, m.index(joint)] * unit_m(name), m
+
+
+def smooth_warp(duration: float, rng: np.random.Generator, strength: float = 0.35):
+    """s = w(t) on [0, T]: w' = scale * (1 + sum a_k cos(pi k t / T)), sum |a_k| <= strength."""
+    k = np.arange(1, 5)
+    a = rng.uniform(-1, 1, k.size)
+    a *= strength * rng.uniform(0.6, 1.0) / np.abs(a).sum()
+    scale = rng.uniform(0.85, 1.2)
+    t = np.linspace(0, duration, 2001)
+    u = t / duration
+    w = scale * (t + duration * np.sum(a[:, None] * np.sin(np.pi * k[:, None] * u) / (np.pi * k[:, None]), axis=0))
+    return t, w  # monotone: w' >= scale * (1 - strength) > 0
+
+
+def kinematic_sensor(t_m: np.ndarray, p_m: np.ndarray, rng: np.random.Generator):
+    """Sensor on the joint: |f| = |a - g_vec| with Y-up BVH axes, noise, uneven cycle times."""
+    spline = CubicSpline(t_m, p_m, axis=0)
+    T = t_m[-1]
+    n = int((T + 2 * LEAD_S) * CYCLE_HZ)
+    ts = np.arange(n) / CYCLE_HZ + rng.normal(0, 2e-4, n)
+    ts = np.sort(ts)
+    tm_ = np.clip(ts - LEAD_S, 0, T)
+    a = spline(tm_, 2) / G
+    a[(ts < LEAD_S) | (ts > LEAD_S + T)] = 0.0
+    f = a + np.array([0.0, 1.0, 0.0])  # specific force, g (world frame; |f| is what matters)
+    # an unknown sensor rotation does not change |f|; give it one anyway, then noise per axis
+    from scipy.spatial.transform import Rotation
+    f = Rotation.random(random_state=int(rng.integers(1 << 31))).apply(f)
+    f = f + rng.normal(0, NOISE_G, f.shape)
+    return ts, np.clip(f, -2.0, 2.0)  # the LIS3L02AQ's +-2 g range
+
+
+def make_keys(t_m, p_m, t_w, w, key_step_s):
+    """Keys every key_step_s of animator time: the path at the true time w^-1(s)."""
+    spline = CubicSpline(t_m, p_m, axis=0)
+    s_end = w[-1]
+    s = np.arange(0.0, s_end + 1e-9, key_step_s)
+    if s_end - s[-1] > 0.3 * key_step_s:
+        s = np.r_[s, s_end]
+    true_t = np.interp(s, w, t_w)
+    vals = spline(true_t)
+    chans = {c: Channel(s, vals[:, k], "cubic") for k, c in enumerate(("location_x", "location_y", "location_z"))}
+    return KeyedAnimation({"obj": chans}, unit_m=1.0, up="y"), s, true_t
+
+
+def run_case(anim: KeyedAnimation, sensor_t, sensor_f, settings: RetimeSettings):
+    r = settings.rate_hz
+    s0, s1 = anim.span("obj")
+    grid = s0 + np.arange(int(np.floor((s1 - s0) * r)) + 1) / r
+    curves = make_curves(anim.position("obj", grid), s0, anim.unit_m, anim.up_vector, sensor_t, sensor_f, r)
+    return retime(curves, settings)
+
+
+METHODS = {
+    "dtw": RetimeSettings(method="dtw"),
+    "peaks": RetimeSettings(method="peaks", pairing="in-order"),
+}
+
+
+def bench_cases(warps: int, key_step_s: float, methods: dict, seed: int = 7, verbose: bool = True):
+    rng = np.random.default_rng(seed)
+    rows = []
+    for name, joint, rp in CASES:
+        t_m, p_m, _ = joint_path(name, joint, rp)
+        for wk in range(warps):
+            t_w, w = smooth_warp(t_m[-1], rng)
+            anim, s_keys, true_t = make_keys(t_m, p_m, t_w, w, key_step_s)
+            st, sf = kinematic_sensor(t_m, p_m, rng)
+            for label, settings in methods.items():
+                t0 = time.perf_counter()
+                try:
+                    res = run_case(anim, st, sf, settings)
+                    err = np.abs(res.time_map(s_keys) - (true_t + LEAD_S)) / FRAME_S
+                    status = "ok"
+                except MocapError as e:
+                    err, status = np.full(s_keys.size, np.nan), f"failed: {e}"
+                rows.append(dict(case=f"{name.split('.')[0]}:{joint}", warp=wk, method=label,
+                                 median=float(np.median(err)), p95=float(np.percentile(err, 95)),
+                                 max=float(np.max(err)), keys=int(s_keys.size), err=err,
+                                 seconds=time.perf_counter() - t0, status=status))
+                if verbose:
+                    r_ = rows[-1]
+                    print(f"{r_['case']:60s} w{wk} {label:8s} med {r_['median']:6.2f} p95 {r_['p95']:6.2f} "
+                          f"max {r_['max']:6.1f} {status[:60]}", flush=True)
+    return rows
+
+
+def summary(rows, methods):
+    out = {}
+    for label in methods:
+        rs = [r for r in rows if r["method"] == label]
+        e = np.concatenate([r["err"] for r in rs])
+        failed = sum(r["status"] != "ok" for r in rs)
+        e = e[np.isfinite(e)]
+        out[label] = dict(cases=len(rs), failed=failed, keys=int(e.size),
+                          median=float(np.median(e)) if e.size else None,
+                          p95=float(np.percentile(e, 95)) if e.size else None,
+                          case_median_worst=float(np.nanmax([r["median"] for r in rs])))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--warps", type=int, default=4, help="time warps per motion and joint")
+    ap.add_argument("--key-step", type=float, default=0.1, help="animator key spacing, s")
+    ap.add_argument("--json", help="write the summary here")
+    args = ap.parse_args(argv)
+    rows = bench_cases(args.warps, args.key_step, METHODS)
+    s = summary(rows, METHODS)
+    print(json.dumps(s, indent=1))
+    if args.json:
+        Path(args.json).write_text(json.dumps(s, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
