@@ -1,8 +1,351 @@
-"""Streaming line-in decoder (SIGNAL.md). INTERFACE ONLY for now: being implemented.
+"""Streaming line-in decoder: stereo samples in, one frame per cycle out (SIGNAL.md).
 
     d = StreamDecoder(DecoderSettings(sample_rate_hz=48000))
     frames = Frames.concat([d.feed(block) for block in blocks] + [d.flush()])
 
-`block` is float32/float64 of shape (n, 2) (left, right as recorded, full scale ±1).
-`decode(x, settings)` is exactly `feed(x)` + `flush()`.
+Batch decoding is the same code: `decode(x, settings)` is `feed(x)` + `flush()`,
+and any split of the input gives identical frames, because every decision is
+taken on windows fixed in absolute sample positions:
+
+1. Acquire: the first `analysis_s` of audio decide which channel is the sync,
+   the polarity, the sync edges' settling, the AC-coupling corner and the hum
+   (sync.py, coupling.py). Without a sync the next window is tried.
+2. Track: sync edges are found as threshold crossings; consecutive slot-0
+   edges with one half-cycle edge between them make a cycle (slots.py).
+3. Measure: each cycle's samples, from the previous cycle's reference slot to
+   its own end, are integrated locally to undo the coupling; each slot's hold
+   mean minus the reference (interpolated in time between the previous and
+   this cycle's reference slot) is the value.
 """
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from . import coupling as cpl
+from . import faults, slots, sync
+from .frames import Frames
+from .layout import CYCLE_HZ_RANGE, N_SLOTS, N_VALUES, REF_SLOT
+
+RECENT = 8  # periods remembered for the torn-cycle test
+PAD = 3  # samples around a cycle's window for fractional indexing
+
+
+@dataclass(frozen=True)
+class DecoderSettings:
+    sample_rate_hz: float
+    sync_channel: int | None = None  # 0 left, 1 right; None: find it
+    inverted: bool | None = None  # None: find it
+    corner_hz: float | None = None  # mux channel AC-coupling corner; 0 DC; None: measure
+    remove_hum: bool = True
+    analysis_s: float = 3.0  # audio used to measure the above before the first frame
+
+
+@dataclass(frozen=True)
+class DecoderStatus:
+    state: str  # "acquiring", "locked", "searching" (lost sync), "no_sync"
+    locked: bool
+    sync_channel: int | None
+    inverted: bool | None
+    polarity_certain: bool
+    corner_hz: float | None
+    hum_hz: tuple
+    cycle_hz: float | None
+    frames: int
+    cycles_lost: int
+    clipped_cycles: int
+    samples_in: int
+    peak: float  # largest |sample| seen, full scale 1
+
+
+@dataclass(frozen=True)
+class _Lock:
+    """What acquisition measured; fixed for the rest of the stream."""
+
+    sync_col: int
+    sign: float  # +1, or -1 when the recording is inverted
+    polarity_certain: bool
+    threshold: float  # sync crossing level (recording units, before sign)
+    min_step: float
+    tau: float  # sync edges' settling time constant, samples
+    coupling: cpl.Coupling
+    period: float  # samples, at acquisition
+
+
+class StreamDecoder:
+    def __init__(self, settings: DecoderSettings):
+        if not settings.sample_rate_hz > 0:
+            raise ValueError(f"sample_rate_hz must be positive, not {settings.sample_rate_hz!r}")
+        if settings.sync_channel not in (None, 0, 1):
+            raise ValueError(f"sync_channel must be 0, 1 or None, not {settings.sync_channel!r}")
+        self.settings = settings
+        self.fs = float(settings.sample_rate_hz)
+        self._analysis = max(int(round(settings.analysis_s * self.fs)), int(self.fs * 0.25))
+        self._win = sync.EdgeWindows(self.fs)
+        self._buf = np.zeros((0, 2), np.float32)
+        self._start = 0  # absolute index of _buf[0]
+        self._lock: _Lock | None = None
+        self._tried_to = 0  # acquisition windows before this index had no sync
+        self._edges = np.zeros(0)  # pending edge positions (absolute samples)
+        self._rising = np.zeros(0, bool)
+        self._scan = 0  # crossings before this absolute index have been measured
+        self._periods = np.zeros(0)  # recent clean periods (samples)
+        self._last = None  # (slot-0 position, seq, end) of the last frame's cycle
+        self._frames = self._lost = self._clipped = 0
+        self._peak = 0.0
+        self._n_in = 0
+        self._locked = False
+
+    # -- public ---------------------------------------------------------------
+    def feed(self, block: np.ndarray) -> Frames:
+        block = np.asarray(block)
+        if block.ndim != 2 or block.shape[1] != 2:
+            raise ValueError(f"block must have shape (n, 2), not {block.shape}")
+        if len(block):
+            self._peak = max(self._peak, float(np.abs(block).max()))
+        self._n_in += len(block)
+        self._buf = np.concatenate([self._buf, block.astype(np.float32, copy=False)])
+        return self._run(final=False)
+
+    def feed_gap(self, n_samples: int) -> Frames:
+        """`n_samples` known lost (a recorder overrun): decoded as silence,
+        which no frame spans and which `seq` counts through."""
+        return self.feed(np.zeros((int(n_samples), 2), np.float32))
+
+    def flush(self) -> Frames:
+        out = self._run(final=True)
+        self._locked = False
+        return out
+
+    def status(self) -> DecoderStatus:
+        lk = self._lock
+        period = np.median(self._periods) if len(self._periods) else (lk.period if lk else None)
+        if lk is None:
+            state = "no_sync" if self._tried_to > 0 else "acquiring"
+        else:
+            state = "locked" if self._locked else "searching"
+        return DecoderStatus(
+            state=state, locked=self._locked and lk is not None,
+            sync_channel=lk.sync_col if lk else None,
+            inverted=(lk.sign < 0) if lk else None,
+            polarity_certain=lk.polarity_certain if lk else False,
+            corner_hz=lk.coupling.corner_hz if lk else None,
+            hum_hz=lk.coupling.hum_hz if lk else (),
+            cycle_hz=self.fs / period if period else None,
+            frames=self._frames, cycles_lost=self._lost, clipped_cycles=self._clipped,
+            samples_in=self._n_in, peak=self._peak)
+
+    # -- acquisition ----------------------------------------------------------
+    def _run(self, final: bool) -> Frames:
+        while self._lock is None:
+            have = self._start + len(self._buf) - self._tried_to
+            if have < self._analysis and not final:
+                return Frames.empty()
+            lo = self._tried_to - self._start
+            window = self._buf[lo: lo + self._analysis]
+            if len(window) == 0:
+                return Frames.empty()
+            self._lock = self._acquire(window, self._tried_to)
+            if self._lock is None:
+                self._tried_to += len(window)
+                self._drop_before(self._tried_to)
+                self._scan = self._tried_to
+        return self._track(final)
+
+    def _acquire(self, x: np.ndarray, t0: int) -> _Lock | None:
+        """Measure the stream's constants on x, whose first sample is absolute t0."""
+        s = self.settings
+        if len(x) < 16 * self._win.margin:
+            return None
+        x = x.astype(np.float64)
+        if s.sync_channel is None:
+            scores = [sync.sync_score(x[:, c], self.fs) for c in (0, 1)]
+            col = int(np.argmin(scores))
+            if not np.isfinite(scores[col]):
+                return None
+        else:
+            col = s.sync_channel
+        y = x[:, col]
+        thr = float(np.median(y))
+        idx = sync.crossings(y, thr)
+        idx = idx[(idx >= self._win.margin) & (idx < len(y) - self._win.margin)]
+        _, step = sync.measure_edges(y, idx, self._win)
+        if len(step) < 8:
+            return None
+        big = np.abs(step) >= 0.5 * np.median(np.abs(step))
+        min_step = sync.MIN_STEP_FRACTION * float(np.median(np.abs(step[big])))
+        tau = sync.settle_tau(y, idx[np.abs(step) >= min_step], self._win)
+        pos, rising = sync.find_edges(y, thr, min_step, self._win, tau, offset=t0)
+        falls = pos[~rising]
+        if len(falls) < 4:
+            return None
+        period = float(np.median(np.diff(falls)))
+        if not self.fs / (CYCLE_HZ_RANGE[1] * 1.05) < period < self.fs / (CYCLE_HZ_RANGE[0] * 0.95):
+            return None
+        mux = x[:, 1 - col]
+        # Cycles taken from falling edges: if the recording is inverted they
+        # are half a cycle off, but every hold window is still a hold window.
+        f0, h, f1, ok = self._cycles(pos, rising, False, np.full(RECENT, period))
+        if ok.sum() < 4:
+            return None
+        f0, h, f1 = f0[ok], h[ok], f1[ok]
+        a, b = slots.hold_windows(f0, h, f1, (f1 - h) / 8)
+        est = cpl.estimate(mux, a[:, 1:].ravel() - t0, b[:, 1:].ravel() - t0, self.fs, t0 / self.fs)
+        coupling = est if s.corner_hz is None else replace(est, corner_hz=float(s.corner_hz))
+        if not s.remove_hum:
+            coupling = cpl.Coupling(corner_hz=coupling.corner_hz)
+        if s.inverted is None:
+            sign, certain = self._polarity(mux, t0, f0, h, f1, coupling)
+        else:
+            sign, certain = (-1.0 if s.inverted else 1.0), True
+        return _Lock(sync_col=col, sign=sign, polarity_certain=certain, threshold=thr,
+                     min_step=min_step, tau=tau, coupling=coupling, period=period)
+
+    def _polarity(self, mux, t0, f0, h, f1, coupling):
+        """The reference is the one input that never moves. Cycles taken from
+        falling edges put it in slot 15 if the recording is not inverted, in
+        slot 7 if it is: pick the candidate against which the other inputs
+        move least."""
+        lv = self._levels(mux, t0, f0, h, f1, coupling)[:, 1:]  # slots 0..15
+        cost = []
+        for ref in (REF_SLOT, REF_SLOT - 8):
+            rel = lv - lv[:, [ref]]
+            cost.append(np.var(np.delete(rel, ref, axis=1), axis=0).sum())
+        sign = 1.0 if cost[0] <= cost[1] else -1.0
+        return sign, bool(max(cost) > 2.0 * min(cost))
+
+    # -- tracking ---------------------------------------------------------------
+    def _drop_before(self, index: int) -> None:
+        cut = min(max(index - self._start, 0), len(self._buf))
+        if cut:
+            self._buf = self._buf[cut:]
+            self._start += cut
+
+    def _track(self, final: bool) -> Frames:
+        lk = self._lock
+        end = self._start + len(self._buf)
+        lo = max(self._scan - self._win.margin - self._start, 0)
+        y = self._buf[lo:, lk.sync_col].astype(np.float64)
+        first = self._scan - (self._start + lo)
+        pos, rising = sync.find_edges(y, lk.threshold, lk.min_step, self._win, lk.tau, first,
+                                      offset=self._start + lo)
+        if len(self._edges) and len(pos):
+            keep = pos > self._edges[-1] + self._win.margin
+            pos, rising = pos[keep], rising[keep]
+        self._edges = np.concatenate([self._edges, pos])
+        self._rising = np.concatenate([self._rising, rising])
+        self._scan = max(end - self._win.margin, self._scan)
+        return self._emit(end)
+
+    def _cycles(self, pos, rising, inverted, recent):
+        """Candidate cycles between consecutive slot-0 edges (see slots.pair_cycles)."""
+        zero_edge = rising == inverted
+        zero, half = pos[zero_edge], pos[~zero_edge]
+        if len(zero) < 2:
+            e = np.zeros(0)
+            return e, e, e, np.zeros(0, bool)
+        p = np.concatenate([recent[-RECENT:], np.diff(zero)])
+        ref = np.median(np.lib.stride_tricks.sliding_window_view(p, RECENT)[: len(zero) - 1], axis=1)
+        return slots.pair_cycles(zero, half, ref)
+
+    def _emit(self, end: int) -> Frames:
+        lk = self._lock
+        recent = self._periods if len(self._periods) else np.full(RECENT, lk.period)
+        recent = np.concatenate([np.full(RECENT, recent[0]), recent])[-RECENT:]
+        f0, h, f1, ok = self._cycles(self._edges, self._rising, lk.sign < 0, recent)
+        # A cycle is measured once its window and its fault look-ahead are in.
+        n = int(np.sum(f1 + PAD + faults.GAP_RUN < end - self._win.margin))
+        if n == 0:
+            self._forget(end, None)
+            return Frames.empty()
+        f0, h, f1, ok = f0[:n], h[:n], f1[:n], ok[:n]
+        period = f1 - f0
+        self._periods = np.concatenate([self._periods, period[ok]])[-RECENT:]
+        first_prev = self._last is not None and self._last[2] == f0[0]
+        prev_ok = np.concatenate([[first_prev], ok[:-1]])
+        # A cycle right after one torn short (samples dropped) is decoded, but
+        # how many cycles the drop swallowed is unknown, so its seq is a guess.
+        after_drop = np.concatenate([[False], ~ok[:-1] & (period[:-1] < recent[-1] * (1 - slots.PERIOD_TOL))])
+        good = np.flatnonzero(ok)
+        out, torn = self._measure(f0[good], h[good], f1[good], prev_ok[good])
+        out.suspect |= after_drop[good]
+        keep = ~torn  # cycles torn by a filled gap are left out: a gap in seq
+        good, out = good[keep], out[keep]
+        if len(good):
+            # seq: whole cycles elapsed since the previous frame, lost ones included.
+            p = period[good]
+            if self._last is None:
+                seq0 = int(np.floor(f0[good[0]] / p[0] + 0.25))
+            else:
+                gap = (f0[good[0]] - self._last[0]) / p[0]
+                seq0 = self._last[1] + max(int(round(gap)), 1)
+            steps = np.maximum(np.round(np.diff(f0[good]) / p[:-1]).astype(np.int64), 1)
+            out.seq = seq0 + np.concatenate([[0], np.cumsum(steps)])
+            prev_seq = self._last[1] if self._last is not None else -1
+            self._lost += int(out.seq[-1] - prev_seq - len(out))
+            self._last = (float(f0[good[-1]]), int(out.seq[-1]), float(f1[good[-1]]))
+            self._frames += len(out)
+            self._clipped += int(out.clipped.sum())
+        self._locked = bool(ok[-1])
+        self._forget(end, f1[n - 1])
+        return out
+
+    def _forget(self, end: int, next_f0) -> None:
+        """Drop edges and samples no future cycle can use."""
+        lk = self._lock
+        longest = self.fs / CYCLE_HZ_RANGE[0] * 1.1
+        horizon = end - self._win.margin - 2 * longest
+        if next_f0 is not None:
+            horizon = max(horizon, next_f0 - 1.0)
+        k = np.searchsorted(self._edges, horizon)
+        self._edges, self._rising = self._edges[k:], self._rising[k:]
+        oldest = self._edges[0] if len(self._edges) else end - self._win.margin
+        slot = (self._periods[-1] if len(self._periods) else lk.period) / N_SLOTS
+        self._drop_before(int(np.floor(min(oldest, self._scan) - 2 * slot)) - PAD - self._win.margin)
+
+    def _levels(self, mux, t0, f0, h, f1, coupling):
+        """Hold means (n, 17) of the reconstructed mux channel: the previous
+        cycle's reference slot, then slots 0..15. mux[0] is absolute sample t0."""
+        a, b = slots.hold_windows(f0, h, f1, (f1 - h) / 8)
+        base = np.floor(a[:, 0]).astype(np.int64) - PAD
+        width = int(np.ceil((b[:, -1] - base).max())) + PAD
+        idx = base[:, None] + np.arange(width) - t0
+        y = mux[np.clip(idx, 0, len(mux) - 1)].astype(np.float64)
+        lv = cpl.window_means(y, a - base[:, None], b - base[:, None], self.fs, coupling)
+        return lv + cpl.hum_means(coupling, a / self.fs, b / self.fs)
+
+    def _measure(self, f0, h, f1, prev_ok) -> Frames:
+        lk = self._lock
+        n = len(f0)
+        if n == 0:
+            return Frames.empty(), np.zeros(0, bool)
+        mux_col = 1 - lk.sync_col
+        lv = self._levels(self._buf[:, mux_col], self._start, f0, h, f1, lk.coupling)
+        a, b = slots.hold_windows(f0, h, f1, (f1 - h) / 8)
+        c = 0.5 * (a + b)
+        # The reference, interpolated in time between the previous cycle's and
+        # this cycle's reference slot: this removes any slow drift exactly to
+        # first order (the previous one is unusable after a break).
+        ref_prev, ref = lv[:, 0], lv[:, 1 + REF_SLOT]
+        w = (c[:, 1:1 + N_VALUES] - c[:, [0]]) / (c[:, [1 + REF_SLOT]] - c[:, [0]])
+        ref_prev = np.where(prev_ok, ref_prev, ref)
+        ref_at = ref_prev[:, None] + (ref - ref_prev)[:, None] * w
+        values = lk.sign * (lv[:, 1:1 + N_VALUES] - ref_at)
+        # Faults in the samples the cycle used.
+        lo = np.floor(a[:, 0]).astype(np.int64) - self._start
+        width = int(np.ceil((f1 - a[:, 0]).max())) + faults.GAP_RUN + 1
+        idx = lo[:, None] + np.arange(width)
+        inside = idx < (f1 - self._start)[:, None]
+        win = self._buf[np.minimum(idx, len(self._buf) - 1)]
+        clipped = faults.clipped(win, inside)
+        torn = faults.filled_gap(win[:, :, mux_col], inside)
+        frames = Frames(seq=np.zeros(n, np.int64), time_s=f0 / self.fs, values=values,
+                        locked=np.ones(n, bool), clipped=clipped, suspect=np.zeros(n, bool))
+        return frames, torn
+
+
+def decode(x: np.ndarray, settings: DecoderSettings) -> Frames:
+    """Decode a whole recording held in memory: feed + flush."""
+    d = StreamDecoder(settings)
+    return Frames.concat([d.feed(x), d.flush()])

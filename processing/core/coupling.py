@@ -1,0 +1,128 @@
+"""Undoing the recorder's AC coupling, and measuring it from the recording.
+
+A line input passes the multiplexer's staircase x through a first-order
+high-pass y' = x' - wc*y (SIGNAL.md). Integrating gives back x up to a
+constant:
+
+    x(t) = y(t) + wc * integral(y) + const
+
+With the bilinear (trapezoid) discretisation used here,
+x[k] = g*y[k] + (wc/fs) * P[k], where P is the exclusive prefix sum of y and
+g = 1 + wc/(2 fs). The constant never matters: every value is a difference
+against the reference slot measured from the same local window.
+
+The corner wc is not known. Within the hold part of every slot x is flat, so
+the right wc is the one that makes the reconstruction flat: a linear
+least-squares problem over the deviations of y, its integral, time (a DC
+offset c on y integrates to a ramp wc*c*t) and mains-hum sinusoids from their
+hold means (docs/DECODER.md). Hum is removed with the coefficients found.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+HUM_HZ = (50.0, 60.0, 100.0, 120.0, 150.0, 180.0)  # mains and its first harmonics
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """The mux channel's inverse model: corner and hum (all in recording units)."""
+
+    corner_hz: float = 0.0  # 0: DC-coupled
+    hum_hz: tuple = ()
+    hum_cos: tuple = ()  # hum in x as sum(c*cos(2 pi f t) + s*sin(2 pi f t)), t in seconds
+    hum_sin: tuple = ()
+
+    def wc(self) -> float:
+        return 2 * np.pi * self.corner_hz
+
+
+def local_cumsums(y: np.ndarray):
+    """Exclusive prefix sums along the last axis: P[k] = sum(y[:k]), R[k] = sum(P[:k])."""
+    shape = y.shape[:-1] + (1,)
+    p = np.concatenate([np.zeros(shape), np.cumsum(y, axis=-1, dtype=np.float64)], axis=-1)
+    r = np.cumsum(p, axis=-1)
+    r = np.concatenate([np.zeros(shape), r[..., :-1]], axis=-1)
+    return p, r
+
+
+def window_means(y: np.ndarray, a: np.ndarray, b: np.ndarray, fs: float, coupling: Coupling):
+    """Mean of the reconstructed x over fractional windows [a, b).
+
+    y: (n, W) local sample windows; a, b: (n, m) positions in those windows.
+    The reconstruction's constant differs per row, so only differences within
+    a row are meaningful.
+    """
+    p, r = local_cumsums(y)
+    k = coupling.wc() / fs
+    g = 1.0 + 0.5 * k
+    rows = np.arange(y.shape[0])[:, None]
+
+    def big_x(t):
+        i = np.floor(t).astype(np.int64)
+        f = t - i
+        xi = g * y[rows, i] + k * p[rows, i]
+        return g * p[rows, i] + k * r[rows, i] + f * xi
+
+    return (big_x(b) - big_x(a)) / (b - a)
+
+
+def hum_means(coupling: Coupling, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
+    """Mean of the hum over windows [t0, t1) (seconds, absolute)."""
+    out = np.zeros(np.shape(t0))
+    for f, c, s in zip(coupling.hum_hz, coupling.hum_cos, coupling.hum_sin):
+        w = 2 * np.pi * f
+        d = w * (t1 - t0)
+        out += (c * (np.sin(w * t1) - np.sin(w * t0)) - s * (np.cos(w * t1) - np.cos(w * t0))) / d
+    return out
+
+
+def estimate(y: np.ndarray, starts: np.ndarray, ends: np.ndarray, fs: float,
+             t_offset: float = 0.0) -> Coupling:
+    """Fit the corner and hum from hold windows [starts, ends) (sample indices of y).
+
+    Only whole samples inside each window are used; y is one contiguous
+    stretch of the mux channel starting at time t_offset (seconds).
+    """
+    lo = np.ceil(starts).astype(np.int64)
+    hi = np.floor(ends).astype(np.int64)
+    ok = (hi - lo >= 4) & (lo >= 1) & (hi <= len(y))
+    lo, hi = lo[ok], hi[ok]
+    if len(lo) < 32:
+        return Coupling()
+    width = int((hi - lo).max())
+    idx = lo[:, None] + np.arange(width)
+    mask = idx < hi[:, None]
+    idx = np.minimum(idx, len(y) - 1)
+    p = np.concatenate([[0.0], np.cumsum(y, dtype=np.float64)])
+    yy = y[idx].astype(np.float64)
+    pp = p[idx] / fs + 0.5 * yy / fs  # trapezoid integral up to each sample
+    tt = idx / fs + t_offset
+    cols = [pp, tt]
+    for f in HUM_HZ:
+        cols += [np.cos(2 * np.pi * f * tt), np.sin(2 * np.pi * f * tt)]
+
+    def dev(z):
+        m = (z * mask).sum(axis=1, keepdims=True) / mask.sum(axis=1, keepdims=True)
+        return ((z - m) * mask)[mask]
+
+    a = np.column_stack([dev(c) for c in cols])
+    rhs = dev(yy)
+    scale = np.sqrt((a ** 2).sum(axis=0)) + 1e-300
+    coef = np.linalg.lstsq(a / scale, -rhs, rcond=None)[0] / scale
+    wc = max(float(coef[0]), 0.0)
+    hum = coef[2:].reshape(-1, 2)
+    # Keep only hum lines that stand out of the fit's noise: a spurious line
+    # would add its own error.
+    resid = rhs + a @ coef
+    sigma = np.sqrt(np.sum(resid ** 2) / max(len(rhs) - a.shape[1], 1))
+    se = sigma / scale[2:].reshape(-1, 2)
+    keep = np.hypot(*(hum / se).T) > 6.0
+    return Coupling(
+        corner_hz=wc / (2 * np.pi),
+        hum_hz=tuple(f for f, k in zip(HUM_HZ, keep) if k),
+        hum_cos=tuple(float(c) for (c, _), k in zip(hum, keep) if k),
+        hum_sin=tuple(float(s) for (_, s), k in zip(hum, keep) if k),
+    )
