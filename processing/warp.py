@@ -319,8 +319,8 @@ def _target(times, warped, names, b, index, c, chain, warnings) -> _Target:
             raise MocapError(f"warp constraint {index} ({c.describe()}): the position is the bone's own start joint")
         if abs(dist - length) > POSITION_LENGTH_TOL * length:
             warnings.append(f"warp constraint {index} ({c.describe()}): the position is {dist:.3f} m from the "
-                            f"bone's start but the bone is {length:.3f} m long; it points at it, "
-                            f"{abs(dist - length):.3f} m {'short' if dist > length else 'beyond'}")
+                            f"bone's start but the bone is {length:.3f} m long: it points at it, its end "
+                            f"{1000 * abs(dist - length):.1f} mm {'short of' if dist > length else 'beyond'} it")
     return _Target(index, frame, float(times[frame]), d / np.linalg.norm(d), c.mode, c.radius_s)
 
 

@@ -175,7 +175,7 @@ def test_a_reachable_position_puts_the_end_joint_there():
     np.testing.assert_allclose(chain_positions(RIG, warped, RIG.root_positions(times))[frame, 3], target, atol=1e-9)
     far = WarpConstraint("hand", float(times[frame]), position=tuple(target + [0.0, 0.0, 0.5]))
     _, warnings = apply_warp(times, dirs, NAMES, [far], RIG)
-    assert len(warnings) == 1 and "the bone is 0.090 m long; it points at it" in warnings[0]
+    assert len(warnings) == 1 and "the bone is 0.090 m long: it points at it, its end" in warnings[0] and warnings[0].endswith("mm short of it")
 
 
 @pytest.mark.parametrize("at", [0.1, 5.0])
