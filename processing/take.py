@@ -1,0 +1,432 @@
+"""A take folder and its processing: decode -> calibrate -> orient (with smoothing) -> export
+(heading, warp, chain, files), each stage cached under a hash of its inputs (docs/TAKE.md).
+
+    TAKE/
+      take.toml       what the take is made of (optional: defaults below)
+      *.wav [*.json]  the recording's segments (recorderd's, with sidecars) or any WAVs
+      edits.toml      every user edit (heading keys, warp constraints, retiming peaks)
+      .cache/         one file per stage result, named by its key
+      out/            take.bvh, positions.csv, bones.csv, directions.csv, session.toml
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .directions import Directions, write_directions
+from .edits import Edits, load_edits
+from .errors import InputError
+from .rig import Rig, load_rig
+from .skeleton import Pose, solve_pose
+
+TAKE_FILE = "take.toml"
+EDITS_FILE = "edits.toml"
+CACHE_DIR = ".cache"
+OUT_DIR = "out"
+CACHE_VERSION = 1  # bump when a stage's output format or meaning changes
+SMALL_FILE_BYTES = 1 << 20  # files up to this size are fingerprinted by content, larger by size+mtime
+STAGES = ("decode", "calibrate", "orient", "export")
+_TAKE_KEYS = {"segments", "range", "session", "pose_a", "pose_b", "pose_method", "rig", "orient", "export"}
+_ORIENT_KEYS = {"method", "dynamic", "smooth"}
+_EXPORT_KEYS = {"fps"}
+
+
+@dataclass(frozen=True)
+class TakeConfig:
+    root: Path
+    segments: tuple[Path, ...]
+    range: Path
+    session: Path | None  # a session pose calibration to reuse; None: from this take's poses
+    pose_a: tuple[float, float] | None
+    pose_b: tuple[float, float] | None
+    pose_method: str
+    rig: str  # a rig file (relative to the take) or a preset name
+    method: str
+    dynamic: str
+    smooth: tuple[int, int] | None
+    fps: int
+
+    @property
+    def edits_path(self) -> Path:
+        return self.root / EDITS_FILE
+
+
+@dataclass
+class TakeResult:
+    config: TakeConfig
+    ran: list[str] = field(default_factory=list)  # stages computed this time
+    cached: list[str] = field(default_factory=list)  # stages loaded from the cache
+    frames: object = None
+    directions: Directions | None = None
+    pose: Pose | None = None
+    outputs: dict[str, Path] = field(default_factory=dict)
+
+
+# ------------------------------------------------------------------ the take folder
+def load_take(path: str | os.PathLike) -> TakeConfig:
+    root = Path(path)
+    if not root.is_dir():
+        raise InputError(f"{root}: not a take folder (expected a directory with the recording's WAVs)")
+    spec: dict = {}
+    if (root / TAKE_FILE).exists():
+        try:
+            spec = tomllib.loads((root / TAKE_FILE).read_text())
+        except tomllib.TOMLDecodeError as e:
+            raise InputError(f"{root / TAKE_FILE}: not valid TOML ({e})") from None
+    where = root / TAKE_FILE
+    extra = sorted(set(spec) - _TAKE_KEYS)
+    if extra:
+        raise InputError(f"{where}: unknown key {extra[0]!r} (expected {', '.join(sorted(_TAKE_KEYS))})")
+    orient, export = spec.get("orient", {}), spec.get("export", {})
+    for table, keys, name in ((orient, _ORIENT_KEYS, "[orient]"), (export, _EXPORT_KEYS, "[export]")):
+        bad = sorted(set(table) - keys)
+        if bad:
+            raise InputError(f"{where}: {name}: unknown key {bad[0]!r} (expected {', '.join(sorted(keys))})")
+
+    if "segments" in spec:
+        segments = tuple(root / s for s in spec["segments"])
+        for s in segments:
+            if not s.exists():
+                raise InputError(f"{s}: segment listed in {TAKE_FILE} is missing")
+    else:
+        segments = tuple(sorted(root.glob("*.wav")))
+    if not segments:
+        raise InputError(f"{root}: no WAV segments in the take folder")
+    check_segments(segments, root)
+
+    if "range" not in spec:
+        raise InputError(f"{where}: needs range = \"...\", the board's range calibration "
+                         "(from `mocap calibrate-range`)")
+    rng = root / spec["range"]
+    if not rng.exists():
+        raise InputError(f"{rng}: the board's range calibration named in {TAKE_FILE} does not exist")
+    session = root / spec["session"] if "session" in spec else None
+    if session is not None and not session.exists():
+        raise InputError(f"{session}: the session calibration named in {TAKE_FILE} does not exist "
+                         "(remove `session` to calibrate from this take's poses)")
+
+    def interval(name):
+        v = spec.get(name)
+        if v is None:
+            return None
+        if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v)
+                and 0 <= v[0] < v[1]):
+            raise InputError(f"{where}: {name} must be [t0, t1] in seconds with 0 <= t0 < t1, got {v!r}")
+        return float(v[0]), float(v[1])
+
+    pose_a, pose_b = interval("pose_a"), interval("pose_b")
+    if (pose_a is None) != (pose_b is None):
+        raise InputError(f"{where}: give both pose_a and pose_b, or neither (then they are found)")
+    smooth = orient.get("smooth")
+    if smooth is not None:
+        if not (isinstance(smooth, list) and len(smooth) == 2 and all(isinstance(x, int) for x in smooth)):
+            raise InputError(f"{where}: [orient] smooth must be [width, order], got {smooth!r}")
+        from .smoothing import Smoothing
+        try:
+            Smoothing(*smooth)
+        except ValueError as e:
+            raise InputError(f"{where}: [orient] smooth: {e}") from None
+        smooth = tuple(smooth)
+    fps = export.get("fps", 30)
+    rig = spec.get("rig", "full_body")
+    rig_path = root / rig
+    return TakeConfig(root=root, segments=segments, range=rng, session=session, pose_a=pose_a, pose_b=pose_b,
+                      pose_method=spec.get("pose_method", "wahba"),
+                      rig=str(rig_path) if rig_path.exists() else rig,
+                      method=orient.get("method", "pitch-roll"), dynamic=orient.get("dynamic", "compensate"),
+                      smooth=smooth, fps=fps)
+
+
+def check_segments(segments, root: Path) -> None:
+    """Each WAV against its sidecar (recorderd's NAME.json), and the sidecars' continuity."""
+    from .wav import read_info
+
+    docs = []
+    for wav in segments:
+        info = read_info(wav)
+        side = Path(wav).with_suffix(".json")
+        if not side.exists():
+            continue
+        try:
+            doc = json.loads(side.read_text())
+        except (OSError, ValueError) as e:
+            raise InputError(f"{side}: unreadable sidecar ({e})") from None
+        for key, have, unit in (("rate_hz", info.rate, "Hz"), ("channels", info.channels, "channels"),
+                                ("frames", info.n_frames, "frames")):
+            said = doc.get(key)
+            if said is not None and said != have:
+                raise InputError(f"{side}: sidecar says {key} = {said} but {Path(wav).name} has {have} {unit}")
+        if doc.get("segment") not in (None, Path(wav).name):
+            raise InputError(f"{side}: sidecar is for segment {doc['segment']!r}, not {Path(wav).name}")
+        docs.append((wav, doc))
+    # Sidecars in the folder whose WAV is absent: a missing segment.
+    for side in sorted(root.glob("*.json")):
+        try:
+            doc = json.loads(side.read_text())
+        except (OSError, ValueError):
+            continue
+        seg = doc.get("segment") if isinstance(doc, dict) else None
+        if isinstance(seg, str) and seg.endswith(".wav") and not (root / seg).exists():
+            raise InputError(f"{root / seg}: segment missing (its sidecar {side.name} is in the take)")
+    # Consecutive segments of one stream: indices and first frames must join up.
+    docs = [(w, d) for w, d in docs if isinstance(d.get("index"), int)]
+    docs.sort(key=lambda wd: (str(wd[1].get("stream")), wd[1]["index"]))
+    for (w0, d0), (w1, d1) in zip(docs, docs[1:]):
+        if d0.get("stream") != d1.get("stream"):
+            continue
+        if d1["index"] != d0["index"] + 1:
+            raise InputError(f"{Path(w1).name}: segment index {d1['index']} follows {d0['index']} "
+                             f"({Path(w0).name}): a segment in between is missing")
+        f0, n0, f1 = d0.get("first_frame"), d0.get("frames"), d1.get("first_frame")
+        if None not in (f0, n0, f1) and f0 + n0 != f1:
+            raise InputError(f"{Path(w1).name}: starts at stream frame {f1} but {Path(w0).name} ends at "
+                             f"{f0 + n0}: frames are missing between them")
+
+
+# ------------------------------------------------------------------ cache
+def _fingerprint(path: Path) -> list:
+    st = path.stat()
+    if st.st_size <= SMALL_FILE_BYTES:
+        return [path.name, hashlib.sha256(path.read_bytes()).hexdigest()]
+    return [path.name, st.st_size, st.st_mtime_ns]
+
+
+def _key(stage: str, *inputs) -> str:
+    blob = json.dumps([stage, CACHE_VERSION, *inputs], sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+class _Cache:
+    def __init__(self, root: Path):
+        self.dir = root / CACHE_DIR
+
+    def path(self, stage: str, key: str) -> Path:
+        return self.dir / f"{stage}-{key}.npz"
+
+    def load(self, stage: str, key: str):
+        p = self.path(stage, key)
+        if not p.exists():
+            return None
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                return {k: z[k] for k in z.files}
+        except (OSError, ValueError):
+            return None  # a damaged cache file is recomputed
+
+    def save(self, stage: str, key: str, arrays: dict) -> None:
+        self.dir.mkdir(exist_ok=True)
+        for old in self.dir.glob(f"{stage}-*.npz"):  # one result per stage: the current one
+            old.unlink()
+        tmp = self.dir / f".{stage}-{key}.tmp.npz"
+        np.savez(tmp, **arrays)
+        os.replace(tmp, self.path(stage, key))
+
+
+# ------------------------------------------------------------------ the stages
+Progress = Callable[[str], None]
+
+
+def _stderr(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def decode_segments(segments, progress: Progress | None = None):
+    """Consecutive segments decoded as one stream (a cycle may span a boundary)."""
+    try:
+        from .decode import decode_files
+    except ImportError:
+        decode_files = None
+    if decode_files is not None:
+        out = decode_files([str(s) for s in segments])
+        return out[0] if isinstance(out, tuple) else out
+    from .core.decoder import DecoderSettings, StreamDecoder
+    from .core.frames import Frames
+    from .wav import iter_blocks, read_info
+
+    infos = [read_info(s) for s in segments]
+    rates = {i.rate for i in infos}
+    if len(rates) != 1:
+        raise InputError(f"segments have different sample rates ({sorted(rates)} Hz)")
+    dec = StreamDecoder(DecoderSettings(sample_rate_hz=infos[0].rate))
+    parts = []
+    for k, info in enumerate(infos, 1):
+        if info.channels != 2:
+            raise InputError(f"{info.path}: {info.channels} channels; expected a stereo line-in recording")
+        if progress:
+            progress(f"  decoding {Path(info.path).name} ({k}/{len(infos)}, {info.n_frames / info.rate:.1f} s)")
+        for block in iter_blocks(info):
+            parts.append(dec.feed(block))
+    parts.append(dec.flush())
+    return Frames.concat(parts)
+
+
+def _frames_arrays(fr) -> dict:
+    return {"seq": fr.seq, "time_s": fr.time_s, "values": fr.values, "locked": fr.locked,
+            "clipped": fr.clipped, "suspect": fr.suspect}
+
+
+def _frames_from(a: dict):
+    from .core.frames import Frames
+    return Frames(seq=a["seq"], time_s=a["time_s"], values=a["values"], locked=a["locked"],
+                  clipped=a["clipped"], suspect=a["suspect"])
+
+
+def _directions_arrays(d: Directions) -> dict:
+    return {"seq": d.seq, "time_s": d.time_s, "direction": d.direction, "dyn": d.dyn, "quat": d.quat,
+            "meta": np.array(json.dumps(d.meta))}
+
+
+def _directions_from(a: dict) -> Directions:
+    return Directions(seq=a["seq"], time_s=a["time_s"], direction=a["direction"], dyn=a["dyn"],
+                      quat=a["quat"], meta=json.loads(str(a["meta"])))
+
+
+def pose_from_directions(d: Directions, rig: Rig, edits: Edits | None = None,
+                         progress: Progress | None = None) -> tuple[Pose, np.ndarray]:
+    """Heading (eq. 17), then warp (eq. 24), then the chain (eq. 16) for the directions; also
+    each bone's flag per frame (its sensor's dynamic acceleration above the orient threshold)."""
+    edits = edits or Edits()
+    edits.check(rig)
+    names = [f"s{k + 1}" for k in range(d.direction.shape[1])]
+    rig.check_sensors(names, "the directions")
+    if len(d.time_s) < 2:
+        raise InputError(f"the directions hold {len(d.time_s)} frames; need at least two")
+    if np.any(np.diff(d.time_s) <= 0):
+        raise InputError("the directions' frame times must increase")
+    dirs = {n: d.direction[:, k] for k, n in enumerate(names)}
+    tilts = {n: d.quat[:, k][:, [1, 2, 3, 0]] for k, n in enumerate(names)}  # scalar first -> last
+    constraints = edits.warp_constraints()
+    warp = None
+    if constraints:
+        from .warp import apply_warp
+
+        def warp(t, directions):
+            out, notes = apply_warp(t, directions, rig.names, constraints, rig)
+            for n in notes:
+                if progress:
+                    progress(f"  warp: {n}")
+            return out
+    pose = solve_pose(rig, d.time_s, dirs, tilts, edits.headings, warp)
+    limit = float(d.meta.get("dyn_flag_g", np.inf)) if isinstance(d.meta, dict) else np.inf
+    flags = np.zeros((len(d.time_s), len(rig.bones)), bool)
+    for b, bone in enumerate(rig.bones):
+        if bone.sensor:
+            flags[:, b] = d.dyn[:, names.index(bone.sensor)] > limit
+    return pose, flags
+
+
+def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -> TakeResult:
+    """Run the take's stages, reusing every cached result whose inputs did not change."""
+    from .calibfile import read_range, read_session, write_session
+    from .orient import OrientSettings, calibrate_poses, find_poses, orient_take
+    from .smoothing import Smoothing
+
+    cfg = load_take(path)
+    res = TakeResult(cfg)
+    cache = _Cache(cfg.root)
+    say = progress or (lambda msg: None)
+    t_all = time.perf_counter()
+
+    def stage(i, name, key, compute, load):
+        t0 = time.perf_counter()
+        hit = cache.load(name, key)
+        if hit is not None:
+            try:
+                value = load(hit)
+                res.cached.append(name)
+                say(f"[{i}/{len(STAGES)}] {name}: cached")
+                return value
+            except (KeyError, ValueError):
+                pass  # an incompatible cache file: recompute
+        say(f"[{i}/{len(STAGES)}] {name} ...")
+        value, arrays = compute()
+        cache.save(name, key, arrays)
+        res.ran.append(name)
+        say(f"[{i}/{len(STAGES)}] {name}: done in {time.perf_counter() - t0:.2f} s")
+        return value
+
+    # 1. decode
+    k_decode = _key("decode", [_fingerprint(s) for s in cfg.segments])
+
+    def do_decode():
+        fr = decode_segments(cfg.segments, say)
+        if len(fr) == 0:
+            raise InputError(f"{cfg.root}: no frames decoded from the segments (is the sync channel there?)")
+        return fr, _frames_arrays(fr)
+
+    frames = stage(1, "decode", k_decode, do_decode, _frames_from)
+    res.frames = frames
+
+    # 2. calibrate: the board's range calibration and the session's pose calibration (mountings)
+    cal, source = read_range(cfg.range)
+    k_cal = _key("calibrate", k_decode, _fingerprint(cfg.range),
+                 _fingerprint(cfg.session) if cfg.session else None, cfg.pose_a, cfg.pose_b, cfg.pose_method)
+
+    def do_calibrate():
+        if cfg.session is not None:
+            _, mountings, pose = read_session(cfg.session)
+        else:
+            fr = frames[frames.good]
+            f = cal.apply(fr.values)
+            pa, pb = cfg.pose_a, cfg.pose_b
+            if pa is None:
+                pa, pb = find_poses(fr.time_s, fr.seq, f)
+            mountings, rows = calibrate_poses(fr.time_s, f, pa, pb, cfg.pose_method)
+            pose = {"method": cfg.pose_method, "pose_a_s": list(pa), "pose_b_s": list(pb), "sensor": rows}
+        return (mountings, pose), {"mountings": mountings, "pose": np.array(json.dumps(pose))}
+
+    mountings, pose_table = stage(2, "calibrate", k_cal, do_calibrate,
+                                  lambda a: (a["mountings"], json.loads(str(a["pose"]))))
+
+    # 3. orient (with smoothing)
+    k_orient = _key("orient", k_cal, cfg.method, cfg.dynamic, cfg.smooth)
+
+    def do_orient():
+        sm = Smoothing(*cfg.smooth) if cfg.smooth else None
+        s = OrientSettings(method=cfg.method, dynamic=cfg.dynamic, smoothing=sm)
+        d, _ = orient_take(frames, cal, s, mountings=mountings)
+        return d, _directions_arrays(d)
+
+    directions = stage(3, "orient", k_orient, do_orient, _directions_from)
+    res.directions = directions
+
+    # 4. export: heading -> warp -> chain -> BVH and CSVs
+    rig = load_rig(cfg.rig)
+    rig_fp = _fingerprint(Path(cfg.rig)) if Path(cfg.rig).exists() else cfg.rig
+    edits_fp = _fingerprint(cfg.edits_path) if cfg.edits_path.exists() else None
+    k_export = _key("export", k_orient, rig_fp, edits_fp, cfg.fps)
+    out = cfg.root / OUT_DIR
+    outputs = {"bvh": out / "take.bvh", "positions": out / "positions.csv", "bones": out / "bones.csv",
+               "directions": out / "directions.csv", "session": out / "session.toml"}
+    if not all(p.exists() for p in outputs.values()):
+        for old in cache.dir.glob("export-*.npz"):
+            old.unlink()  # an output was deleted: redo the stage that writes it
+
+    def do_export():
+        from .export import export_bvh, write_bones_csv, write_positions_csv
+        edits = load_edits(cfg.edits_path)
+        pose, flags = pose_from_directions(directions, rig, edits, say)
+        out.mkdir(exist_ok=True)
+        export_bvh(outputs["bvh"], pose, cfg.fps)
+        write_positions_csv(outputs["positions"], pose)
+        write_bones_csv(outputs["bones"], pose, flags)
+        write_directions(outputs["directions"], directions)
+        write_session(outputs["session"], cal, source or cfg.range.name, pose_table)
+        return pose, {"times_s": pose.times_s, "rotations": pose.rotations, "root_m": pose.root_m}
+
+    res.pose = stage(4, "export", k_export, do_export,
+                     lambda a: Pose(rig, a["times_s"], a["rotations"], a["root_m"]))
+    res.outputs = outputs
+    say(f"{cfg.root}: {len(directions.time_s)} frames, {directions.time_s[-1] - directions.time_s[0]:.1f} s; "
+        f"ran {', '.join(res.ran) or 'nothing (all cached)'} in {time.perf_counter() - t_all:.2f} s; "
+        f"BVH: {outputs['bvh']}")
+    return res

@@ -1,0 +1,207 @@
+"""The take workflow (processing/take.py, edits.py, `mocap process`, `mocap export`)."""
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from processing.bvh import bvh_to_world, read_bvh
+from processing.cli import main
+from processing.edits import Edits, load_edits, save_edits
+from processing.errors import InputError
+from processing.motions import builtin, DEFAULT_BONES
+from processing.take import load_take, process_take
+from processing.wav import write_wav
+
+SPEED = 0.25  # slow-motion acting
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory):
+    """A range recording, its board calibration, and a slow take of a vertical-plane motion."""
+    from processing.simulate import render_range, render_take
+    base = tmp_path_factory.mktemp("takes")
+    render_range().write(base, "range")
+    assert main(["calibrate-range", str(base / "range.wav"), "-o", str(base / "board.toml")]) == 0
+    render_take(builtin("reach"), speed=SPEED).write(base / "src", "rec")
+    return base
+
+
+@pytest.fixture
+def take(rendered, tmp_path):
+    t = tmp_path / "take"
+    t.mkdir()
+    (t / "rec.wav").symlink_to(rendered / "src" / "rec.wav")
+    shutil.copy(rendered / "board.toml", tmp_path / "board.toml")
+    (t / "take.toml").write_text('range = "../board.toml"\nrig = "full_body"\n[export]\nfps = 30\n')
+    return t
+
+
+def _source_directions(times_s, timeline_start):
+    """The source motion's bone directions (world frame) at take times: its own FK, not the
+    simulator's truth file."""
+    m = builtin("reach")
+    pos, _ = m.world_transforms()
+    tau = np.clip((times_s - timeline_start) * SPEED, 0, m.times[-1])
+    out = []
+    for spec in DEFAULT_BONES:
+        a, b = (m.index(n) for n in spec.split("->"))
+        v = bvh_to_world(pos[:, b] - pos[:, a])
+        v /= np.linalg.norm(v, axis=1, keepdims=True)
+        out.append(np.stack([np.interp(tau, m.times, v[:, k]) for k in range(3)], axis=1))
+    return np.stack(out, axis=1)
+
+
+def test_vertical_plane_motion_tracks_the_source_within_3cm(take, rendered):
+    from processing.skeleton import solve_pose
+    res = process_take(take, progress=None)
+    truth = json.loads((rendered / "src" / "rec.truth.json").read_text())
+    t = res.directions.time_s
+    moving = t >= truth["motion_start_s"]
+    src = _source_directions(t, truth["motion_start_s"])
+    rig = res.pose.rig
+    # Root and scale aligned: the source's directions on our rig's root and bone lengths.
+    ref = solve_pose(rig, t, {f"s{k + 1}": src[:, k] for k in range(5)}).joint_positions()
+    ours = res.pose.joint_positions()
+    sensed = [1 + b for b, bone in enumerate(rig.bones) if bone.sensor]
+    err = np.linalg.norm(ours[moving][:, sensed] - ref[moving][:, sensed], axis=2)
+    assert np.sqrt(np.mean(err ** 2)) < 0.03
+
+
+def test_rerun_uses_the_cache_and_heading_edits_recompute_only_the_export(take):
+    first = process_take(take, progress=None)
+    assert first.ran == ["decode", "calibrate", "orient", "export"]
+    again = process_take(take, progress=None)
+    assert again.ran == [] and again.cached == ["decode", "calibrate", "orient", "export"]
+    before = first.pose.directions
+    edits = load_edits(take / "edits.toml")
+    edits.set_heading("upper_arm_r", [[0.0, 90.0]], "linear")
+    save_edits(take / "edits.toml", edits)
+    edited = process_take(take, progress=None)
+    assert edited.ran == ["export"]
+    b = first.pose.rig.index("upper_arm_r")
+    after = edited.pose.directions
+    # Turned 90 degrees about world z: x -> y, elevation unchanged; other bones untouched.
+    np.testing.assert_allclose(after[:, b, 1], before[:, b, 0], atol=1e-6)
+    np.testing.assert_allclose(after[:, b, 2], before[:, b, 2], atol=1e-9)
+    other = first.pose.rig.index("thigh_r")
+    np.testing.assert_allclose(after[:, other], before[:, other], atol=1e-12)
+    motion = read_bvh(take / "out" / "take.bvh")
+    assert motion.frame_time == pytest.approx(1 / 30)
+
+
+def test_a_deleted_cache_entry_or_output_is_recomputed_alone(take):
+    process_take(take, progress=None)
+    for p in (take / ".cache").glob("orient-*.npz"):
+        p.unlink()
+    assert process_take(take, progress=None).ran == ["orient"]
+    (take / "out" / "take.bvh").unlink()
+    assert process_take(take, progress=None).ran == ["export"]
+    assert (take / "out" / "take.bvh").exists()
+
+
+def test_settings_changes_recompute_from_their_stage(take):
+    process_take(take, progress=None)
+    (take / "take.toml").write_text('range = "../board.toml"\nrig = "arm_leg"\n[orient]\nsmooth = [9, 3]\n')
+    assert process_take(take, progress=None).ran == ["orient", "export"]
+
+
+def test_export_command_applies_edits_to_a_directions_file(take, tmp_path, capsys):
+    process_take(take, progress=None)
+    edits = tmp_path / "edits.toml"
+    save_edits(edits, Edits(headings={}, other={"note": {"who": "test"}}))
+    e = load_edits(edits)
+    e.set_heading("forearm_r", [[0.0, 0.0], [20.0, 45.0]], "cubic")
+    save_edits(edits, e)
+    out = tmp_path / "x.bvh"
+    rc = main(["export", str(take / "out" / "directions.csv"), "--rig", "full_body", "-o", str(out),
+               "--fps", "25", "--edits", str(edits), "--positions", str(tmp_path / "p.csv")])
+    assert rc == 0
+    assert read_bvh(out).frame_time == pytest.approx(1 / 25)
+    assert (tmp_path / "p.csv").read_text().startswith("time_s,hips_x")
+    # Unknown sections survive a load/save round trip.
+    assert load_edits(edits).other == {"note": {"who": "test"}}
+
+
+def _wav(path, seconds=0.1, rate=48000):
+    write_wav(path, rate, np.zeros((int(seconds * rate), 2), np.float32))
+
+
+def _sidecar(path, **kw):
+    doc = {"version": 1, "segment": path.with_suffix(".wav").name, "stream": "s", "rate_hz": 48000,
+           "channels": 2, "frames": 4800, "first_frame": 0, "index": 1, **kw}
+    path.with_suffix(".json").write_text(json.dumps(doc))
+
+
+def _folder(tmp_path):
+    t = tmp_path / "bad"
+    t.mkdir()
+    (tmp_path / "board.toml").write_text("")
+    (t / "take.toml").write_text('range = "../board.toml"\n')
+    return t
+
+
+def test_a_sidecar_contradicting_its_wav_is_named(tmp_path):
+    t = _folder(tmp_path)
+    _wav(t / "s-0001.wav")
+    _sidecar(t / "s-0001.wav", rate_hz=44100)
+    with pytest.raises(InputError, match=r"s-0001.json: sidecar says rate_hz = 44100 but s-0001.wav has 48000 Hz"):
+        load_take(t)
+    _sidecar(t / "s-0001.wav", frames=9999)
+    with pytest.raises(InputError, match=r"sidecar says frames = 9999 but s-0001.wav has 4800 frames"):
+        load_take(t)
+
+
+def test_a_missing_segment_is_named(tmp_path, capsys):
+    t = _folder(tmp_path)
+    _wav(t / "s-0001.wav")
+    _sidecar(t / "s-0001.wav")
+    _sidecar(t / "s-0002.wav", index=2, first_frame=4800)  # its WAV is gone
+    with pytest.raises(InputError, match=r"s-0002.wav: segment missing \(its sidecar s-0002.json is in the take\)"):
+        load_take(t)
+    (t / "s-0002.json").unlink()
+    _wav(t / "s-0003.wav")
+    _sidecar(t / "s-0003.wav", index=3, first_frame=9600)
+    with pytest.raises(InputError, match="s-0003.wav: segment index 3 follows 1 .*a segment in between is missing"):
+        load_take(t)
+    (t / "take.toml").write_text('range = "../board.toml"\nsegments = ["s-0001.wav", "s-0009.wav"]\n')
+    assert main(["process", str(t)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("s-0009.wav: segment listed in take.toml is missing") and "\n" not in err
+
+
+def test_bad_take_files_give_one_line(tmp_path):
+    t = _folder(tmp_path)
+    _wav(t / "a.wav")
+    (t / "take.toml").write_text('range = "../nothere.toml"\n')
+    with pytest.raises(InputError, match="nothere.toml: the board's range calibration named in take.toml does not exist"):
+        load_take(t)
+    (t / "take.toml").write_text('range = "../board.toml"\nrgi = "arm"\n')
+    with pytest.raises(InputError, match="unknown key 'rgi'"):
+        load_take(t)
+    (t / "take.toml").write_text('range = "../board.toml"\n[orient]\nsmooth = [4, 3]\n')
+    with pytest.raises(InputError, match="smoothing width must be an odd number"):
+        load_take(t)
+
+
+def test_edits_file_validation(tmp_path):
+    p = tmp_path / "edits.toml"
+    p.write_text('[[heading]]\nbone = "a"\nkeys = [[1.0, 0.0], [0.5, 3.0]]\n')
+    with pytest.raises(InputError, match="key times must be strictly increasing"):
+        load_edits(p)
+    p.write_text('[[heading]]\nbone = "a"\ninterp = "bezier"\nkeys = [[1.0, 0.0]]\n')
+    with pytest.raises(InputError, match="interp must be one of linear, cubic"):
+        load_edits(p)
+    p.write_text('[[warp]]\nbone = "a"\nat = 1.0\n')
+    with pytest.raises(InputError, match="give exactly one of 'dir' or 'pos'"):
+        load_edits(p)
+    p.write_text('[retime]\npeaks = [1.0, 2.0]\n[[heading]]\nbone = "a"\nkeys = [[1.0, 5.0]]\n'
+                 '[[warp]]\nbone = "a"\nat = 1.0\ndir = [0, 0, 1]\n[mine]\nx = 1\n')
+    e = load_edits(p)
+    save_edits(p, e)
+    again = load_edits(p)
+    assert again.retime == {"peaks": [1.0, 2.0]} and again.other == {"mine": {"x": 1}}
+    assert again.warp == e.warp and list(again.headings) == ["a"]
