@@ -132,18 +132,24 @@ def fit_ellipsoid(values: np.ndarray, still: np.ndarray, cross: bool = False) ->
     return _with_residual(cal, values, still)
 
 
-def check_coverage(cal: RangeCalibration, values: np.ndarray, still: np.ndarray) -> None:
-    """Every axis of every sensor must have pointed both up and down while still."""
-    f = cal.apply(values)
+def check_coverage(values: np.ndarray, still: np.ndarray) -> None:
+    """Every axis of every sensor must have been held still pointing up and down.
+
+    Judged before any fit, on values scaled by the sensor's typical still magnitude
+    (~ its gain: offsets are a fraction of a g): an axis points up or down when it
+    carries most of the reading, beyond COVERAGE_G of it.
+    """
     for s in range(N_SENSORS):
+        v = values[still[:, s], 3 * s:3 * s + 3]
+        scale = np.median(np.linalg.norm(v, axis=1)) if len(v) else 1.0
+        c = v / (scale if scale > 0 else 1.0)
+        dominant = c ** 2 > 0.5 * np.sum(c ** 2, axis=1, keepdims=True)
         for a in range(3):
-            x = f[still[:, s], s, a]
-            hi, lo = x.max(initial=-np.inf), x.min(initial=np.inf)
-            if hi < COVERAGE_G or lo > -COVERAGE_G:
-                side = "up" if hi < COVERAGE_G else "down"
-                raise CalibrationError(
-                    f"sensor {s + 1} axis {AXES[a]} was never held still pointing {side} in the range "
-                    f"recording (its still readings span {lo:+.2f}..{hi:+.2f} g); hold each sensor in all six orientations")
+            for side, sign in (("up", 1), ("down", -1)):
+                if not np.any(dominant[:, a] & (sign * c[:, a] > COVERAGE_G)):
+                    raise CalibrationError(
+                        f"sensor {s + 1} axis {AXES[a]} was never held still pointing {side} in the "
+                        "range recording; hold each sensor still in all six orientations")
 
 
 # ---- pose calibration -------------------------------------------------------------

@@ -40,11 +40,15 @@ class Coupling:
 
 
 def local_cumsums(y: np.ndarray):
-    """Exclusive prefix sums along the last axis: P[k] = sum(y[:k]), R[k] = sum(P[:k])."""
-    shape = y.shape[:-1] + (1,)
-    p = np.concatenate([np.zeros(shape), np.cumsum(y, axis=-1, dtype=np.float64)], axis=-1)
-    r = np.cumsum(p, axis=-1)
-    r = np.concatenate([np.zeros(shape), r[..., :-1]], axis=-1)
+    """Exclusive prefix sums along the last axis of a 2-D array, in float64:
+    P[k] = sum(y[:k]), R[k] = sum(P[:k])."""
+    n, w = y.shape
+    p = np.empty((n, w + 1))
+    p[:, 0] = 0.0
+    np.cumsum(y, axis=1, dtype=np.float64, out=p[:, 1:])
+    r = np.empty_like(p)
+    r[:, 0] = 0.0
+    np.cumsum(p[:, :-1], axis=1, out=r[:, 1:])
     return p, r
 
 
@@ -111,7 +115,9 @@ def estimate(y: np.ndarray, starts: np.ndarray, ends: np.ndarray, fs: float,
     a = np.column_stack([dev(c) for c in cols])
     rhs = dev(yy)
     scale = np.sqrt((a ** 2).sum(axis=0)) + 1e-300
-    coef = np.linalg.lstsq(a / scale, -rhs, rcond=None)[0] / scale
+    an = a / scale
+    # Normal equations: 14 unknowns over ~10^5 samples.
+    coef = np.linalg.solve(an.T @ an, -(an.T @ rhs)) / scale
     wc = max(float(coef[0]), 0.0)
     hum = coef[2:].reshape(-1, 2)
     # Keep only hum lines that stand out of the fit's noise: a spurious line

@@ -29,6 +29,9 @@ from .frames import Frames
 from .layout import CYCLE_HZ_RANGE, N_SLOTS, N_VALUES, REF_SLOT
 
 RECENT = 8  # periods remembered for the torn-cycle test
+# The polarity is called certain when the wrong reference candidate moves
+# this many times more than the right one.
+POLARITY_MARGIN = 3.0
 PAD = 3  # samples around a cycle's window for fractional indexing
 
 
@@ -205,15 +208,13 @@ class StreamDecoder:
     def _polarity(self, mux, t0, f0, h, f1, coupling):
         """The reference is the one input that never moves. Cycles taken from
         falling edges put it in slot 15 if the recording is not inverted, in
-        slot 7 if it is: pick the candidate against which the other inputs
-        move least."""
+        slot 7 if it is: pick the candidate that moves least against the
+        average of the other inputs (a sensor input moves with its limb)."""
         lv = self._levels(mux, t0, f0, h, f1, coupling)[:, 1:]  # slots 0..15
-        cost = []
-        for ref in (REF_SLOT, REF_SLOT - 8):
-            rel = lv - lv[:, [ref]]
-            cost.append(np.var(np.delete(rel, ref, axis=1), axis=0).sum())
+        cost = [np.var(lv[:, r] - np.delete(lv, r, axis=1).mean(axis=1))
+                for r in (REF_SLOT, REF_SLOT - 8)]
         sign = 1.0 if cost[0] <= cost[1] else -1.0
-        return sign, bool(max(cost) > 2.0 * min(cost))
+        return sign, bool(max(cost) > POLARITY_MARGIN * min(cost))
 
     # -- tracking ---------------------------------------------------------------
     def _drop_before(self, index: int) -> None:
@@ -226,7 +227,7 @@ class StreamDecoder:
         lk = self._lock
         end = self._start + len(self._buf)
         lo = max(self._scan - self._win.margin - self._start, 0)
-        y = self._buf[lo:, lk.sync_col].astype(np.float64)
+        y = self._buf[lo:, lk.sync_col]
         first = self._scan - (self._start + lo)
         pos, rising = sync.find_edges(y, lk.threshold, lk.min_step, self._win, lk.tau, first,
                                       offset=self._start + lo)
@@ -262,16 +263,19 @@ class StreamDecoder:
         f0, h, f1, ok = f0[:n], h[:n], f1[:n], ok[:n]
         period = f1 - f0
         self._periods = np.concatenate([self._periods, period[ok]])[-RECENT:]
+        clipped, torn = faults.cycle_faults(self._buf, self._start,
+                                            f0 - period / N_SLOTS, f1, 1 - lk.sync_col)
+        usable = ok & ~torn  # a cycle torn by a filled gap is left out: a gap in seq
         first_prev = self._last is not None and self._last[2] == f0[0]
-        prev_ok = np.concatenate([[first_prev], ok[:-1]])
+        prev_ok = np.concatenate([[first_prev], usable[:-1]])
         # A cycle right after one torn short (samples dropped) is decoded, but
         # how many cycles the drop swallowed is unknown, so its seq is a guess.
-        after_drop = np.concatenate([[False], ~ok[:-1] & (period[:-1] < recent[-1] * (1 - slots.PERIOD_TOL))])
-        good = np.flatnonzero(ok)
-        out, torn = self._measure(f0[good], h[good], f1[good], prev_ok[good])
-        out.suspect |= after_drop[good]
-        keep = ~torn  # cycles torn by a filled gap are left out: a gap in seq
-        good, out = good[keep], out[keep]
+        short = period[:-1] < recent[-1] * (1 - slots.PERIOD_TOL)
+        after_drop = np.concatenate([[False], ~ok[:-1] & short])
+        good = np.flatnonzero(usable)
+        out = self._measure(f0[good], h[good], f1[good], prev_ok[good])
+        out.clipped = clipped[good]
+        out.suspect = after_drop[good]
         if len(good):
             # seq: whole cycles elapsed since the previous frame, lost ones included.
             p = period[good]
@@ -311,7 +315,7 @@ class StreamDecoder:
         base = np.floor(a[:, 0]).astype(np.int64) - PAD
         width = int(np.ceil((b[:, -1] - base).max())) + PAD
         idx = base[:, None] + np.arange(width) - t0
-        y = mux[np.clip(idx, 0, len(mux) - 1)].astype(np.float64)
+        y = mux[np.clip(idx, 0, len(mux) - 1)]
         lv = cpl.window_means(y, a - base[:, None], b - base[:, None], self.fs, coupling)
         return lv + cpl.hum_means(coupling, a / self.fs, b / self.fs)
 
@@ -319,9 +323,8 @@ class StreamDecoder:
         lk = self._lock
         n = len(f0)
         if n == 0:
-            return Frames.empty(), np.zeros(0, bool)
-        mux_col = 1 - lk.sync_col
-        lv = self._levels(self._buf[:, mux_col], self._start, f0, h, f1, lk.coupling)
+            return Frames.empty()
+        lv = self._levels(self._buf[:, 1 - lk.sync_col], self._start, f0, h, f1, lk.coupling)
         a, b = slots.hold_windows(f0, h, f1, (f1 - h) / 8)
         c = 0.5 * (a + b)
         # The reference, interpolated in time between the previous cycle's and
@@ -332,17 +335,8 @@ class StreamDecoder:
         ref_prev = np.where(prev_ok, ref_prev, ref)
         ref_at = ref_prev[:, None] + (ref - ref_prev)[:, None] * w
         values = lk.sign * (lv[:, 1:1 + N_VALUES] - ref_at)
-        # Faults in the samples the cycle used.
-        lo = np.floor(a[:, 0]).astype(np.int64) - self._start
-        width = int(np.ceil((f1 - a[:, 0]).max())) + faults.GAP_RUN + 1
-        idx = lo[:, None] + np.arange(width)
-        inside = idx < (f1 - self._start)[:, None]
-        win = self._buf[np.minimum(idx, len(self._buf) - 1)]
-        clipped = faults.clipped(win, inside)
-        torn = faults.filled_gap(win[:, :, mux_col], inside)
-        frames = Frames(seq=np.zeros(n, np.int64), time_s=f0 / self.fs, values=values,
-                        locked=np.ones(n, bool), clipped=clipped, suspect=np.zeros(n, bool))
-        return frames, torn
+        return Frames(seq=np.zeros(n, np.int64), time_s=f0 / self.fs, values=values,
+                      locked=np.ones(n, bool), clipped=np.zeros(n, bool), suspect=np.zeros(n, bool))
 
 
 def decode(x: np.ndarray, settings: DecoderSettings) -> Frames:

@@ -1,7 +1,7 @@
-"""Faults a recorder puts in the audio: clipping and gaps it filled with a constant.
+"""Faults a recorder puts in the audio: clipping, and gaps it filled with a constant.
 
-Both are judged per cycle on the cycle's own window of samples, so a frame is
-flagged the same way however the stream was cut into blocks.
+Both are judged per cycle from the samples around the cycle only, so a frame
+is flagged the same way however the stream was cut into blocks.
 """
 from __future__ import annotations
 
@@ -13,18 +13,35 @@ CLIP_LEVEL = 0.999  # of full scale: a sample this large may have been clipped
 GAP_RUN = 12
 
 
-def clipped(win: np.ndarray, inside: np.ndarray) -> np.ndarray:
-    """win: (n, W, channels) samples; inside: (n, W) which belong to the cycle."""
-    return ((np.abs(win).max(axis=2) >= CLIP_LEVEL) & inside).any(axis=1)
+def cycle_faults(x: np.ndarray, x0: int, starts: np.ndarray, ends: np.ndarray, mux_col: int):
+    """Which cycles [starts, ends) (absolute samples) clipped, and which hold a
+    filled gap on the multiplexer channel. x (n, 2) starts at absolute x0 and
+    must hold GAP_RUN samples beyond the windows on either side."""
+    lo = max(int(np.floor(starts.min())) - x0 - GAP_RUN, 0)
+    hi = min(int(np.ceil(ends.max())) - x0 + GAP_RUN, len(x))
+    region = x[lo:hi]
+    clipped = np.zeros(len(starts), bool)
+    if len(region) and max(-float(region.min()), float(region.max())) >= CLIP_LEVEL:
+        at = np.flatnonzero((np.abs(region) >= CLIP_LEVEL).any(axis=1)) + lo + x0
+        clipped = _hits(at, at + 1, starts, ends)
+    y = region[:, mux_col]
+    # Runs of equal neighbours; a clipped run is clipping, not a gap.
+    same = np.flatnonzero((y[1:] == y[:-1]) & (np.abs(y[1:]) < CLIP_LEVEL))
+    gap = np.zeros(len(starts), bool)
+    if len(same) >= GAP_RUN - 1:
+        brk = np.flatnonzero(np.diff(same) != 1)
+        first = np.concatenate([[0], brk + 1])
+        last = np.concatenate([brk, [len(same) - 1]])
+        long = last - first + 1 >= GAP_RUN - 1
+        if long.any():
+            g0 = same[first[long]] + lo + x0
+            g1 = same[last[long]] + 2 + lo + x0
+            gap = _hits(g0, g1, starts, ends)
+    return clipped, gap
 
 
-def filled_gap(y: np.ndarray, inside: np.ndarray) -> np.ndarray:
-    """Rows of y (n, W) that hold GAP_RUN or more identical samples in a row
-    (a clipped run is not a gap: `clipped` reports it)."""
-    rep = (y[:, 1:] == y[:, :-1]) & inside[:, 1:] & (np.abs(y[:, 1:]) < CLIP_LEVEL)
-    c = np.concatenate([np.zeros((len(y), 1), np.int32), np.cumsum(rep, axis=1, dtype=np.int32)],
-                       axis=1)
-    run = GAP_RUN - 1  # repeated pairs in a run of GAP_RUN samples
-    if c.shape[1] <= run:
-        return np.zeros(len(y), bool)
-    return (c[:, run:] - c[:, :-run] == run).any(axis=1)
+def _hits(a: np.ndarray, b: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """For each window [starts, ends): does any interval [a, b) (sorted) overlap it?"""
+    k = np.searchsorted(a, ends, side="left")  # intervals starting before the window ends
+    last_end = np.concatenate([[-np.inf], np.maximum.accumulate(b)])[k]
+    return last_end > starts

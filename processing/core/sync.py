@@ -51,8 +51,8 @@ def crossings(y: np.ndarray, threshold: float) -> np.ndarray:
 
 
 def _levels(y, idx, w: EdgeWindows):
-    pre = y[idx[:, None] + w.pre] @ w.pre_w.T  # (n, 2): level at the crossing, slope
-    post = y[idx[:, None] + w.post] @ w.post_w.T
+    pre = y[idx[:, None] + w.pre].astype(np.float64) @ w.pre_w.T  # (n, 2): level, slope
+    post = y[idx[:, None] + w.post].astype(np.float64) @ w.post_w.T
     return pre, post
 
 
@@ -75,7 +75,7 @@ def measure_edges(y: np.ndarray, idx: np.ndarray, w: EdgeWindows, tau: float = 0
     pre, post = _levels(y, idx, w)
     d = pre[:, 0] - post[:, 0]
     post_line = post[:, [0]] + post[:, [1]] * w.area[None, :]
-    area = (y[idx[:, None] + w.area] - post_line).sum(axis=1)
+    area = (y[idx[:, None] + w.area].astype(np.float64) - post_line).sum(axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         frac = (w.area[0] - 0.5 - tau) + area / d
     return idx + offset + frac, -d
@@ -92,7 +92,7 @@ def settle_tau(y: np.ndarray, idx: np.ndarray, w: EdgeWindows) -> float:
         return 0.0
     pre, post = _levels(y, idx, w)
     k = np.arange(0, w.post[0])
-    d = (y[idx[:, None] + k] - (post[:, [0]] + post[:, [1]] * k)) / (pre[:, [0]] - post[:, [0]])
+    d = (y[idx[:, None] + k].astype(np.float64) - (post[:, [0]] + post[:, [1]] * k)) / (pre[:, [0]] - post[:, [0]])
     with np.errstate(divide="ignore", invalid="ignore"):
         ld = np.log(np.where(d > 0, d, np.nan))
     use = (d[:, 1:] > TAIL_RANGE[0]) & (d[:, 1:] < TAIL_RANGE[1]) & \
