@@ -38,10 +38,9 @@ def calibrate(frames, method="ellipsoid"):
         raise InputError(f"the range recording holds {len(fr)} good frames; expected several seconds")
     still = range_still(fr.time_s, fr.seq, fr.values)
     try:
-        cover = fit_ellipsoid(fr.values, still)  # also the coverage check for min/max
-        check_coverage(cover, fr.values, still)
+        check_coverage(fr.values, still)
         if method == "ellipsoid":
-            return cover
+            return fit_ellipsoid(fr.values, still)
         if method == "ellipsoid-cross":
             return fit_ellipsoid(fr.values, still, cross=True)
         return fit_minmax(fr.time_s, fr.values, still)
