@@ -183,27 +183,28 @@ def build_curve(identity: float, keys, pins, t_first: float, t_last: float) -> C
 def _piece(inner, lo, hi, t_first, t_last) -> CubicSpline:
     """Clamped spline through `inner` [(t, v)] whose ends meet the identity (finite lo/hi) or level
     off at the take's ends, with zero slope and zero curvature at both ends."""
-    x, v, free = [], [], []  # free: knot indices whose value is solved for zero curvature at an end
     t0, t1 = inner[0][0], inner[-1][0]
+    left, right = [], []  # (t, value, solved): `solved` knots take the value giving zero end curvature
     if math.isfinite(lo):
-        x += [lo, 0.5 * (lo + t0)]; v += [0.0, 0.0]; free.append((1, 0))
+        left = [(lo, 0.0, False), (0.5 * (lo + t0), 0.0, True)]
     elif t0 > t_first + _TIME_TOL_S:
-        x.append(t_first); v.append(0.0); free.append((0, 0))
-    for t, val in inner:
-        x.append(t); v.append(val)
+        left = [(t_first, 0.0, True)]
     if math.isfinite(hi):
-        x += [0.5 * (t1 + hi), hi]; v += [0.0, 0.0]; free.append((len(x) - 2, -1))
+        right = [(0.5 * (t1 + hi), 0.0, True), (hi, 0.0, False)]
     elif t1 < t_last - _TIME_TOL_S:
-        x.append(t_last); v.append(0.0); free.append((len(x) - 1, -1))
-    x, v = np.array(x), np.array(v)
+        right = [(t_last, 0.0, True)]
+    knots = left + [(t, val, False) for t, val in inner] + right
+    x = np.array([k[0] for k in knots])
+    v = np.array([k[1] for k in knots])
     if len(x) == 1:  # a one-frame take: a constant
         return CubicSpline([x[0], x[0] + 1.0], [v[0], v[0]], bc_type="clamped")
-    if free:
+    solved = [i for i, k in enumerate(knots) if k[2]]
+    if solved:
+        ends = [x[0]] * any(k[2] for k in left) + [x[-1]] * any(k[2] for k in right)
         basis = CubicSpline(x, np.eye(len(x)), bc_type="clamped")  # curve(t) = basis(t) @ values
-        unknown = [i for i, _ in free]
-        rows = np.array([basis(x[end], 2) for _, end in free])  # curvature at each solved end
-        known = np.setdiff1d(np.arange(len(x)), unknown)
-        v[unknown] = np.linalg.solve(rows[:, unknown], -rows[:, known] @ v[known])
+        rows = basis(np.array(ends), 2)  # curvature at each end, per knot value
+        known = [i for i in range(len(x)) if i not in solved]
+        v[solved] = np.linalg.solve(rows[:, solved], -rows[:, known] @ v[known])
     return CubicSpline(x, v, bc_type="clamped")
 
 
@@ -269,7 +270,8 @@ def _solve(times, directions, bone_names, constraints, chain):
             warnings.append(f"bone {names[b]}: the warped direction nearly vanishes at {t[k]:.3f} s "
                             f"(|B·s+o| = {norm[k]:.3f}), so it turns fast there; "
                             "add a key in between or give the constraints a radius")
-        out[covered, b] = vec / np.maximum(norm, 1e-300)[:, None]
+        vanished = norm < 1e-12  # B∘s + o exactly zero: no direction at all; keep the captured one
+        out[covered, b] = np.where(vanished[:, None], b_in[covered, b], vec / np.where(vanished, 1.0, norm)[:, None])
     return out, curves_by_bone, warnings
 
 
