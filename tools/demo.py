@@ -1,0 +1,124 @@
+#!/usr/bin/env python3
+"""`make demo`: from the repository alone, render a simulated capture session and run the
+pipeline on it, printing where every output is.
+
+The demo is a list of steps run in order; each is a function taking the shared
+`Demo` context and recording the files it made in `demo.files`. To add a step
+(calibrate, orient, process, plot...), append a function decorated with `@step`
+at the END of this file; it runs after the ones above it and may read
+`demo.files[...]` they left. A step that cannot run yet calls `demo.skip(why)`.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+STEPS = []
+
+
+def step(fn):
+    STEPS.append(fn)
+    return fn
+
+
+class Skip(Exception):
+    pass
+
+
+@dataclass
+class Demo:
+    out: Path
+    files: dict[str, Path] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def skip(self, why: str):
+        raise Skip(why)
+
+    def mocap(self, *argv) -> None:
+        """Run a `mocap` command in this process; a non-zero exit stops the demo."""
+        from processing.cli import main
+        argv = [str(a) for a in argv]
+        rc = main(argv)
+        if rc:
+            raise SystemExit(f"demo: `mocap {' '.join(argv)}` failed (exit {rc})")
+
+    def has_command(self, name: str) -> bool:
+        return (REPO / "processing" / "commands" / f"{name.replace('-', '_')}.py").exists()
+
+
+# --- the simulator (helper H1) ----------------------------------------------
+DEMO_MOTION = "reach"  # built-in: both arms forward, overhead, down
+DEMO_SPEED = 0.25  # acted at a quarter speed, as slow takes are
+DEMO_BOARD = 7
+
+
+@step
+def simulate_range(demo: Demo):
+    """The board's range-calibration recording."""
+    demo.mocap("simulate", "range", "--board-seed", DEMO_BOARD, "--seed", 1, "-o", demo.out / "range", "-q")
+    demo.files["range_wav"] = demo.out / "range.wav"
+    demo.files["range_truth"] = demo.out / "range.truth.json"
+
+
+@step
+def simulate_take(demo: Demo):
+    """A take on the same board: pose A, pose B, then the built-in motion."""
+    demo.mocap("simulate", "take", "--motion", DEMO_MOTION, "--speed", DEMO_SPEED, "--board-seed", DEMO_BOARD,
+               "--seed", 2, "--hp", "10,8", "-o", demo.out / "take", "-q")
+    demo.files["take_wav"] = demo.out / "take.wav"
+    demo.files["take_truth"] = demo.out / "take.truth.json"
+    demo.files["take_truth_csv"] = demo.out / "take.truth.csv"
+
+
+@step
+def decode(demo: Demo):
+    """Decode both recordings, and compare the take's frames with the simulator's truth."""
+    if not demo.has_command("decode"):
+        demo.skip("`mocap decode` is not there yet (processing/commands/decode.py)")
+    for name in ("range", "take"):
+        demo.mocap("decode", demo.out / f"{name}.wav", "-o", demo.out / f"{name}.capture.csv", "-q")
+        demo.files[f"{name}_capture"] = demo.out / f"{name}.capture.csv"
+    import numpy as np
+    from processing.capture import read_capture
+    frames, _ = read_capture(demo.files["take_capture"])
+    truth = np.loadtxt(demo.files["take_truth_csv"], delimiter=",", skiprows=1)
+    good = frames.good
+    j = np.clip(np.searchsorted(truth[:, 1], frames.time_s[good] - 0.004), 0, len(truth) - 1)
+    err = frames.values[good] - truth[j, 5:]
+    swing = np.ptp(truth[:, 5:])
+    demo.notes.append(f"take decoded: {good.sum()} good frames of {len(truth)} cycles, "
+                      f"rms error {100 * np.sqrt(np.mean(err ** 2)) / swing:.3f} % of the swing")
+
+
+# --- steps of later capabilities go below, in pipeline order ------------------
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
+    args = p.parse_args(argv)
+    demo = Demo(Path(args.out))
+    demo.out.mkdir(parents=True, exist_ok=True)
+    for fn in STEPS:
+        t0 = time.perf_counter()
+        try:
+            fn(demo)
+            print(f"demo: {fn.__name__}: done in {time.perf_counter() - t0:.1f} s")
+        except Skip as why:
+            print(f"demo: {fn.__name__}: skipped: {why}")
+    print("demo: outputs")
+    for key, path in demo.files.items():
+        print(f"  {key:16s} {path}")
+    for note in demo.notes:
+        print(f"demo: {note}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
