@@ -44,7 +44,7 @@ DEFAULT_BONES = ("RightArm->RightForeArm", "RightForeArm->RightHand", "LeftArm->
 def ramp(t: np.ndarray, t0: float, t1: float) -> np.ndarray:
     """Minimum-jerk step from 0 (t <= t0) to 1 (t >= t1)."""
     u = np.clip((np.asarray(t, float) - t0) / (t1 - t0), 0, 1)
-    return u ** 3 * (10 - 15 * u + 6 * u ** 2)
+    return np.clip(u ** 3 * (10 - 15 * u + 6 * u ** 2), 0.0, 1.0)  # rounding may overshoot 1
 
 
 def build(angles_deg: dict[str, np.ndarray], root_cm: np.ndarray) -> Motion:

@@ -22,6 +22,9 @@ class Notifier:
         self._sock = None
         if self._addr:
             self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM | socket.SOCK_CLOEXEC)
+            # Never block the capture loop: a datagram socket whose reader is slow (its queue
+            # holds only ~10 messages) would otherwise stall sendto and lose audio.
+            self._sock.setblocking(False)
         usec = env.get("WATCHDOG_USEC", "")
         pid = env.get("WATCHDOG_PID", "")
         mine = not pid or pid == str(os.getpid())
@@ -38,7 +41,7 @@ class Notifier:
         try:
             self._sock.sendto("\n".join(lines).encode(), self._addr)
             return True
-        except OSError as e:  # systemd gone or socket full: never fatal
+        except OSError as e:  # systemd gone or its queue full: drop it, never fatal
             log.debug("sd_notify failed: %s", e)
             return False
 

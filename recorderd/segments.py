@@ -33,7 +33,7 @@ from .wavfile import HEADER_BYTES, parse_header, wav_header
 log = logging.getLogger("recorderd.segments")
 
 _SILENCE_CHUNK_FRAMES = 1 << 16  # a long gap is written in pieces of this many frames
-_RESUME_MIN_BYTES = 1_000_000  # free space needed to resume after a write hit ENOSPC
+_RESUME_MIN_S = 1.0  # audio that must fit before writing resumes after a full disk
 
 
 def free_bytes(path: str) -> int:
@@ -189,8 +189,8 @@ class SegmentWriter(threading.Thread):
 
     def _may_write(self) -> bool:
         need = self.cfg.min_free_mb * 1e6
-        if self._disk_full:  # after ENOSPC, resume only with room for more than a few periods
-            need = max(need, _RESUME_MIN_BYTES)
+        if self._disk_full:  # after ENOSPC, resume only with room for a second of audio
+            need = max(need, _RESUME_MIN_S * self.granted.rate_hz * self.fb)
         free = self._free(self.cfg.dir)
         if free < need and self.cfg.purge_offloaded:
             free = _purge_offloaded(self.cfg.dir, need, self._free)

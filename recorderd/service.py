@@ -234,8 +234,7 @@ class Service:
         if self.control:
             self.control.close()
         self.capture.close()
-        if self._listeners or self.cfg.daemon.status_file:
-            self._publish(replace(self._make_status(), health=Health.STOPPING), time.monotonic())
+        self._publish(replace(self._make_status(), health=Health.STOPPING), time.monotonic())
         log.info("stopped")
         return 0
 

@@ -1,0 +1,145 @@
+"""Overruns and device errors at the Capture boundary: a PCM double that returns -EPIPE on a
+clock it controls, so the loss the daemon measures can be checked against the truth."""
+from __future__ import annotations
+
+import errno
+
+import pytest
+
+from recorderd.capture import Capture
+from recorderd.config import CaptureConfig
+from recorderd.errors import CaptureError
+from recorderd.service import Service
+
+from recorderd_helpers import frame_index, joined, ramp, sidecars
+
+RATE = 48000
+
+
+class FakeClock:
+    def __init__(self):
+        self.t = 1000.0
+
+    def __call__(self):
+        return self.t
+
+
+class FakePCM:
+    """Delivers a ramp one period per read; each read 'waits' one period on the clock.
+    `events[k] = ("xrun", lost)` makes read k an overrun that lost `lost` frames;
+    `("error", None)` makes it fail like a pulled USB device."""
+
+    def __init__(self, cfg, clock, events, pos, fmt="S16_LE", rate=RATE):
+        self.cfg, self.clock, self.events, self.pos = cfg, clock, events, pos
+        self.fmt, self.rate = fmt, rate
+        self.closed = False
+
+    def info(self):
+        return {"rate": self.rate, "channels": 2, "format_name": self.fmt,
+                "period_size": self.cfg.period_frames, "buffer_size": 4 * self.cfg.period_frames}
+
+    def read(self):
+        k = self.pos["reads"]
+        self.pos["reads"] += 1
+        ev = self.events.get(k)
+        p = self.cfg.period_frames
+        if ev and ev[0] == "xrun":  # the buffer filled and `lost` frames were dropped
+            self.pos["frame"] += ev[1]
+            self.clock.t += ev[1] / RATE
+            return -errno.EPIPE, b""
+        if ev and ev[0] == "error":
+            raise OSError("No such device")
+        self.clock.t += p / RATE
+        data = ramp(p, self.pos["frame"])
+        self.pos["frame"] += p
+        return p, data
+
+    def close(self):
+        self.closed = True
+
+
+def fake_factory(clock, events, **kw):
+    pos = {"reads": 0, "frame": 0}
+
+    def factory(cfg):
+        return FakePCM(cfg, clock, events, pos, **kw)
+    return factory, pos
+
+
+def test_overrun_measured_exactly():
+    clock = FakeClock()
+    cfg = CaptureConfig(period_frames=480)
+    factory, _ = fake_factory(clock, {3: ("xrun", 1234)})
+    cap = Capture(cfg, pcm_factory=factory, clock=clock)
+    cap.open()
+    got = [cap.read() for _ in range(6)]
+    assert [lost for _, lost in got] == [0, 0, 0, 0, 1234, 0]
+    assert got[3][0] == b""
+    assert frame_index(got[4][0])[0] == 3 * 480 + 1234
+    assert cap.delivered == 5 * 480 + 1234
+
+
+def test_overrun_gives_silence_of_the_right_length_and_a_sidecar_entry(make_config, tmp_path):
+    clock = FakeClock()
+    factory, _ = fake_factory(clock, {5: ("xrun", 3000), 20: ("xrun", 77)})
+    cfg = make_config(capture={"period_frames": 400}, segments={"max_duration_s": 0.1})
+    svc = Service(cfg, pcm_factory=factory, max_frames=12_000)
+    svc.capture._clock = clock
+    svc.run()
+    d = tmp_path / "segments"
+    got = frame_index(joined(d))
+    want = frame_index(ramp(12_000))
+    lost = [(5 * 400, 3000), (5 * 400 + 3000 + 14 * 400, 77)]
+    for start, n in lost:
+        want[start:start + n] = 0
+    assert len(got) == 12_000 and (got == want).all()
+    entries = [(s["first_frame"] + o["frame"], o["frames"]) for s in sidecars(d) for o in s["overruns"]]
+    # frames 2000..4999 straddle the 4800-frame segment boundary: one entry on each side
+    assert sum(n for _, n in entries) == 3077
+    assert entries[0] == (2000, 2800) and entries[1] == (4800, 200)
+    assert all(o["stream_frame"] == s["first_frame"] + o["frame"] for s in sidecars(d) for o in s["overruns"])
+    assert svc.status.overruns == 2 and svc.status.overrun_frames == 3077
+
+
+def test_vanished_device_is_reopened_and_the_gap_is_silence(make_config, tmp_path):
+    clock = FakeClock()
+    factory, pos = fake_factory(clock, {4: ("error", None)})
+    opened = []
+
+    def counting(cfg):
+        opened.append(1)
+        clock.t += 0.5  # the device was away half a second
+        pos["frame"] += RATE // 2
+        return factory(cfg)
+    cfg = make_config(capture={"period_frames": 1000, "reopen_max_s": 0.1})
+    svc = Service(cfg, pcm_factory=counting, max_frames=40_000)
+    svc.capture._clock = clock
+    assert svc.run() == 0
+    got = frame_index(joined(tmp_path / "segments"))
+    assert len(opened) == 2 and len(got) == 40_000
+    # first open also advanced the fake stream by RATE/2 before reading began
+    assert (got[:4000] == frame_index(ramp(4000, RATE // 2))).all()
+    assert (got[4000:4000 + RATE // 2] == 0).all()
+    assert got[4000 + RATE // 2] == RATE // 2 + 4000 + RATE // 2
+
+
+def test_granted_rate_differs_is_an_error():
+    clock = FakeClock()
+    factory, _ = fake_factory(clock, {}, rate=44100)
+    cap = Capture(CaptureConfig(device="hw:9"), pcm_factory=factory, clock=clock)
+    with pytest.raises(CaptureError, match=r'"hw:9" granted rate 44100, configured 48000'):
+        cap.open()
+
+
+def test_real_alsa_granted_format_is_checked(alsa_file_pcm):
+    dev = alsa_file_pcm(ramp(1000))
+    cap = Capture(CaptureConfig(device=dev, format="S24_3LE", period_frames=100))
+    g = cap.open()  # the file plugin grants what it is asked; the check passes and reports it
+    assert (g.rate_hz, g.format, g.period_frames) == (48000, "S24_3LE", 100)
+    cap.close()
+
+
+def test_unknown_alsa_device_is_one_line(alsa_file_pcm):
+    alsa_file_pcm(ramp(10))
+    with pytest.raises(CaptureError, match=r'capture device "nosuch": cannot open'):
+        Capture(CaptureConfig(device="nosuch")).open()
