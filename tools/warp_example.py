@@ -4,7 +4,7 @@ two pose constraints added with `mocap warp`, and draw before/after pictures.
 
     .venv/bin/python tools/warp_example.py --out out/warp-example
 
-Writes OUT/take/edits.toml (by running `mocap warp`), OUT/warp_elevation.png and
+Writes OUT/take/take.toml and OUT/take/edits.toml (by running `mocap warp`), OUT/warp_elevation.png and
 OUT/warp_strip.png, and prints each constraint's error and the warnings. Needs no data files.
 """
 from __future__ import annotations
@@ -25,8 +25,8 @@ from processing.cli import main as mocap  # noqa: E402
 from processing.motions import reach  # noqa: E402
 from processing.rig import load_rig  # noqa: E402
 from processing.skeleton import bone_starts, chain_positions  # noqa: E402
-from processing.warp import apply_warp, parse_constraints, warp_curves  # noqa: E402
-from processing.commands.warp import edits_path, load_edits  # noqa: E402
+from processing.warp import apply_warp, warp_curves  # noqa: E402
+from processing.edits import load_edits  # noqa: E402
 
 # (BVH joint at the bone's start, at its end (None: the joint's end site)) for the arm rig's bones
 BONES = {"upper_arm_r": ("RightArm", "RightForeArm"), "forearm_r": ("RightForeArm", "RightHand"),
@@ -59,7 +59,8 @@ def main() -> int:
     out = ap.parse_args().out
     take = out / "take"
     take.mkdir(parents=True, exist_ok=True)
-    edits_path(take).unlink(missing_ok=True)
+    (take / "take.toml").write_text('rig = "arm"\n')  # the take's rig, which `mocap warp` checks bones against
+    (take / "edits.toml").unlink(missing_ok=True)
 
     rig = load_rig("arm")
     times, before = arm_directions()
@@ -77,7 +78,7 @@ def main() -> int:
             return 1
     mocap(["warp", str(take), "--list"])
 
-    constraints = parse_constraints(load_edits(edits_path(take)).get("warp"))
+    constraints = load_edits(take / "edits.toml").warp_constraints()
     after, warnings = apply_warp(times, before, rig.names, constraints, rig)
     curves = warp_curves(times, before, rig.names, constraints, rig)
     for w in warnings:

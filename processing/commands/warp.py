@@ -6,16 +6,17 @@ so the edit is non-destructive and `mocap process`/`mocap export` apply it (head
 from __future__ import annotations
 
 import argparse
-import os
 import tomllib
 from pathlib import Path
 
-import tomli_w
-
+from ..directions import read_directions
+from ..edits import load_edits, save_edits
 from ..errors import InputError
-from ..warp import MODES, WarpConstraint, parse_constraints
+from ..rig import load_rig
+from ..take import EDITS_FILE, OUT_DIR, TAKE_FILE
+from ..warp import MODES, WarpConstraint
 
-EDITS_FILE = "edits.toml"
+DEFAULT_RIG = "full_body"  # the rig a take without `rig` in take.toml uses (processing.take.load_take)
 
 
 def add_parser(sub) -> None:
@@ -47,9 +48,11 @@ def _vector(text: str) -> tuple[float, float, float]:
 
 
 def run(args) -> int:
-    path = edits_path(args.take)
-    doc = load_edits(path)
-    constraints = parse_constraints(doc.get("warp"))
+    if not args.take.is_dir():
+        raise InputError(f"{args.take}: not a take folder")
+    path = args.take / EDITS_FILE
+    edits = load_edits(path)
+    constraints = edits.warp_constraints()
     adding = any(v is not None for v in (args.bone, args.at, args.dir, args.pos, args.radius))
     if args.list:
         if adding:
@@ -65,52 +68,35 @@ def run(args) -> int:
         if not 1 <= args.remove <= len(constraints):
             raise InputError(f"{path}: no constraint {args.remove} (it has {len(constraints)}; see --list)")
         gone = constraints.pop(args.remove - 1)
-        save_warp(path, doc, constraints)
+        edits.warp = [c.to_dict() for c in constraints]
+        save_edits(path, edits)
         print(f"removed {args.remove}: {gone.describe()}")
         return 0
     if args.bone is None or args.at is None or (args.dir is None and args.pos is None):
         raise InputError("give --bone, --at and --dir or --pos to add a constraint (or --list, --remove N)")
     c = WarpConstraint(args.bone, args.at, direction=args.dir, position=args.pos, mode=args.mode,
                        radius_s=args.radius)
-    _check_bone(args.take, c.bone)
-    constraints.append(c)
-    save_warp(path, doc, constraints)
-    print(f"added {len(constraints)}: {c.describe()}")
+    check_against_take(args.take, c)
+    edits.warp = [*edits.warp, c.to_dict()]
+    save_edits(path, edits)
+    print(f"added {len(edits.warp)}: {c.describe()}")
     return 0
 
 
-def edits_path(take: Path) -> Path:
-    if not take.is_dir():
-        raise InputError(f"{take}: not a take folder")
-    return take / EDITS_FILE
-
-
-def load_edits(path: Path) -> dict:
-    """The whole edits document ({} if the file does not exist yet)."""
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        return {}
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"{path}: not valid TOML ({e})") from None
-
-
-def save_warp(path: Path, doc: dict, constraints: list[WarpConstraint]) -> None:
-    """Rewrite the [[warp]] array, keeping every other section of the document; atomic."""
-    doc = dict(doc)
-    doc.pop("warp", None)
-    if constraints:
-        doc["warp"] = [c.to_dict() for c in constraints]
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(tomli_w.dumps(doc))
-    os.replace(tmp, path)
-
-
-def _check_bone(take: Path, bone: str) -> None:
-    """If the take has its rig (TAKE/rig.toml), the bone must be one of it; the time range is
-    checked when the warp is applied (the take's frames are needed)."""
-    rig_file = take / "rig.toml"
-    if rig_file.exists():
-        from ..rig import load_rig
-
-        load_rig(rig_file).index(bone)
+def check_against_take(take: Path, c: WarpConstraint) -> None:
+    """The bone must be in the take's rig (take.toml's `rig`, default as processing.take); the
+    time must be inside the take once it has been processed (out/directions.csv). A take not yet
+    processed is checked again when the warp is applied."""
+    rig_name = DEFAULT_RIG
+    if (take / TAKE_FILE).exists():
+        try:
+            rig_name = tomllib.loads((take / TAKE_FILE).read_text()).get("rig", DEFAULT_RIG)
+        except tomllib.TOMLDecodeError as e:
+            raise InputError(f"{take / TAKE_FILE}: not valid TOML ({e})") from None
+    rig = load_rig(take / rig_name if (take / rig_name).exists() else rig_name)
+    rig.index(c.bone)
+    done = take / OUT_DIR / "directions.csv"
+    if done.exists():
+        t = read_directions(done).time_s
+        if len(t) and not t[0] <= c.at_s <= t[-1]:
+            raise InputError(f"--at {c.at_s:g}: outside the take ({t[0]:.3f}–{t[-1]:.3f} s)")

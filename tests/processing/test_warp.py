@@ -233,47 +233,97 @@ def mocap(*argv) -> int:
     return main([str(a) for a in argv])
 
 
-def test_cli_adds_lists_and_removes_keeping_the_other_edits(tmp_path, capsys):
+@pytest.fixture
+def take(tmp_path):
+    """A take folder as far as `mocap warp` looks: its rig (the `arm` preset) in take.toml."""
+    (tmp_path / "take.toml").write_text('rig = "arm"\n')
+    return tmp_path
+
+
+def test_cli_adds_lists_and_removes_keeping_the_other_edits(take, capsys):
     import tomllib
 
-    edits = tmp_path / "edits.toml"
-    edits.write_text('[[heading]]\nbone = "forearm"\nat = 1.0\ndeg = 30.0\n\n[retime]\npeaks = [1.5, 2.5]\n')
-    assert mocap("warp", tmp_path, "--bone", "forearm", "--at", "3.20", "--dir", "0.2,0.9,-0.4") == 0
-    assert mocap("warp", tmp_path, "--bone", "hand", "--at", "1.5", "--pos=-0.1,0.2,1.3",
+    edits = take / "edits.toml"
+    edits.write_text('[[heading]]\nbone = "forearm_r"\ninterp = "linear"\nkeys = [[1.0, 30.0], [2.0, 0.0]]\n\n'
+                     '[retime]\npeaks = [1.5, 2.5]\n')
+    assert mocap("warp", take, "--bone", "forearm_r", "--at", "3.20", "--dir", "0.2,0.9,-0.4") == 0
+    assert mocap("warp", take, "--bone", "hand_r", "--at", "1.5", "--pos=-0.1,0.2,1.3",
                  "--mode", "scale", "--radius", "0.5") == 0
     doc = tomllib.loads(edits.read_text())
-    assert doc["heading"] == [{"bone": "forearm", "at": 1.0, "deg": 30.0}] and doc["retime"] == {"peaks": [1.5, 2.5]}
+    assert doc["heading"] == [{"bone": "forearm_r", "interp": "linear", "keys": [[1.0, 30.0], [2.0, 0.0]]}]
+    assert doc["retime"] == {"peaks": [1.5, 2.5]}
     assert parse_constraints(doc["warp"]) == [
-        WarpConstraint("forearm", 3.2, direction=(0.2, 0.9, -0.4)),
-        WarpConstraint("hand", 1.5, position=(-0.1, 0.2, 1.3), mode="scale", radius_s=0.5)]
+        WarpConstraint("forearm_r", 3.2, direction=(0.2, 0.9, -0.4)),
+        WarpConstraint("hand_r", 1.5, position=(-0.1, 0.2, 1.3), mode="scale", radius_s=0.5)]
     capsys.readouterr()
-    assert mocap("warp", tmp_path, "--list") == 0
+    assert mocap("warp", take, "--list") == 0
     assert capsys.readouterr().out.splitlines() == [
-        "1: forearm at 3.200 s: dir (0.2, 0.9, -0.4), offset, whole take",
-        "2: hand at 1.500 s: pos (-0.1, 0.2, 1.3) m, scale, radius 0.5 s"]
-    assert mocap("warp", tmp_path, "--remove", "1") == 0
+        "1: forearm_r at 3.200 s: dir (0.2, 0.9, -0.4), offset, whole take",
+        "2: hand_r at 1.500 s: pos (-0.1, 0.2, 1.3) m, scale, radius 0.5 s"]
+    assert mocap("warp", take, "--remove", "1") == 0
     doc = tomllib.loads(edits.read_text())
-    assert [w["bone"] for w in doc["warp"]] == ["hand"] and "heading" in doc and "retime" in doc
+    assert [w["bone"] for w in doc["warp"]] == ["hand_r"] and "heading" in doc and "retime" in doc
+
+
+def test_cli_refuses_a_time_outside_a_processed_take(take, capsys):
+    from processing.directions import Directions, write_directions
+
+    n = 5
+    (take / "out").mkdir()
+    write_directions(take / "out" / "directions.csv", Directions(
+        seq=np.arange(n), time_s=np.linspace(0.5, 2.5, n), direction=np.tile([1.0, 0, 0], (n, 5, 1)),
+        dyn=np.zeros((n, 5)), quat=np.tile([1.0, 0, 0, 0], (n, 5, 1))))
+    assert mocap("warp", take, "--bone", "hand_r", "--at", "3", "--dir", "0,0,1") == 2
+    assert "mocap warp: error: --at 3: outside the take (0.500–2.500 s)" in capsys.readouterr().err
+    assert mocap("warp", take, "--bone", "hand_r", "--at", "2.5", "--dir", "0,0,1") == 0
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--bone", "hand", "--at", "1"], "give --bone, --at and --dir or --pos to add a constraint"),
-    (["--bone", "hand", "--at", "1", "--dir", "0,0,0"], "'dir' must be a non-zero direction"),
-    (["--bone", "hand", "--at", "1", "--dir", "0,1", ], "expected three comma-separated numbers"),
-    (["--bone", "hand", "--at", "1", "--dir", "0,0,1", "--radius", "0"], "'radius' must be a positive time"),
+    (["--bone", "hand_r", "--at", "1"], "give --bone, --at and --dir or --pos to add a constraint"),
+    (["--bone", "hand_r", "--at", "1", "--dir", "0,0,0"], "'dir' must be a non-zero direction"),
+    (["--bone", "hand_r", "--at", "1", "--dir", "0,1", ], "expected three comma-separated numbers"),
+    (["--bone", "hand_r", "--at", "1", "--dir", "0,0,1", "--radius", "0"], "'radius' must be a positive time"),
+    (["--bone", "elbow", "--at", "1", "--dir", "0,0,1"], "rig 'arm' has no bone 'elbow' (bones: upper_arm_r,"),
     (["--remove", "3"], "no constraint 3 (it has 0; see --list)"),
 ])
-def test_cli_refuses_bad_requests_in_one_line(tmp_path, capsys, argv, message):
+def test_cli_refuses_bad_requests_in_one_line(take, capsys, argv, message):
     code = None
     try:
-        code = mocap("warp", tmp_path, *argv)
+        code = mocap("warp", take, *argv)
     except SystemExit as e:  # argparse's own usage errors
         code = e.code
     err = capsys.readouterr().err
     assert code == 2 and message in err and "Traceback" not in err
-    assert not (tmp_path / "edits.toml").exists()
+    assert not (take / "edits.toml").exists()
 
 
 def test_cli_needs_a_take_folder(tmp_path, capsys):
     assert mocap("warp", tmp_path / "nope", "--list") == 2
     assert "nope: not a take folder" in capsys.readouterr().err
+
+
+def test_the_take_pipeline_applies_the_constraints_after_heading_and_before_the_chain():
+    """heading -> warp -> chain (eq. 25) through processing.take, as `mocap process` runs it."""
+    from processing.directions import Directions
+    from processing.edits import parse_edits
+    from processing.rig import load_rig
+    from processing.take import pose_from_directions
+
+    rig = load_rig("arm")
+    times, dirs = motion(13)
+    n = len(times)
+    d5 = np.concatenate([dirs, np.tile([1.0, 0, 0], (n, 2, 1))], axis=1)  # sensors s1..s3 drive the arm
+    quat = np.tile([1.0, 0, 0, 0], (n, 5, 1))
+    edits = parse_edits({"heading": [{"bone": "forearm_r", "interp": "linear", "keys": [[0.0, 90.0], [3.0, 90.0]]}],
+                         "warp": [{"bone": "forearm_r", "at": 1.0, "dir": [0.0, 0.6, 0.8], "radius": 0.3},
+                                  {"bone": "hand_r", "at": 1.2, "dir": [0.0, 0.0, -1.0], "mode": "scale"}]})
+    pose, _ = pose_from_directions(Directions(seq=np.arange(n), time_s=times, direction=d5,
+                                              dyn=np.zeros((n, 5)), quat=quat), rig, edits)
+    out = pose.directions
+    for c in edits.warp_constraints():
+        f = int(np.argmin(np.abs(times - c.at_s)))
+        assert angle(out[f, rig.names.index(c.bone)], np.asarray(c.direction)) <= 1e-6
+    # Outside the forearm's region the heading alone acts: the capture turned 90° about z.
+    f = int(np.argmin(np.abs(times - 0.5)))
+    turned = np.array([-dirs[f, 1, 1], dirs[f, 1, 0], dirs[f, 1, 2]])
+    assert angle(out[f, 1], turned) <= 1e-6
