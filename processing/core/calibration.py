@@ -135,12 +135,15 @@ def fit_ellipsoid(values: np.ndarray, still: np.ndarray, cross: bool = False) ->
 def check_coverage(values: np.ndarray, still: np.ndarray) -> None:
     """Every axis of every sensor must have been held still pointing up and down.
 
-    Judged before any fit, on values scaled by the sensor's typical still magnitude
-    (~ its gain: offsets are a fraction of a g): an axis points up or down when it
-    carries most of the reading, beyond COVERAGE_G of it.
+    Judged before any fit: each axis's zero level is taken as the median of its still
+    values (an axis is horizontal in most orientations), the scale as the typical
+    still magnitude about it (~ the gain); an axis points up or down when it carries
+    most of the reading and reaches beyond COVERAGE_G.
     """
     for s in range(N_SENSORS):
         v = values[still[:, s], 3 * s:3 * s + 3]
+        if len(v):
+            v = v - np.median(v, axis=0)
         scale = np.median(np.linalg.norm(v, axis=1)) if len(v) else 1.0
         c = v / (scale if scale > 0 else 1.0)
         dominant = c ** 2 > 0.5 * np.sum(c ** 2, axis=1, keepdims=True)
