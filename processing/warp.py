@@ -67,8 +67,11 @@ class WarpConstraint:
         if (self.direction is None) == (self.position is None):
             raise MocapError(f"warp constraint on {self.bone}: give exactly one of 'dir' or 'pos'")
         for name, v in (("dir", self.direction), ("pos", self.position)):
-            if v is not None and not (len(v) == 3 and all(_is_number(x) for x in v)):
+            if v is not None and not _is_vector(v):
                 raise MocapError(f"warp constraint on {self.bone}: '{name}' must be three numbers, got {v!r}")
+        for name in ("direction", "position"):  # stored as plain float tuples, whatever was given
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, tuple(float(x) for x in getattr(self, name)))
         if self.direction is not None and math.hypot(*self.direction) < 1e-9:
             raise MocapError(f"warp constraint on {self.bone}: 'dir' must be a non-zero direction")
         if self.mode not in MODES:
@@ -96,6 +99,10 @@ class WarpConstraint:
         return f"{self.bone} at {self.at_s:.3f} s: {what}, {self.mode}{radius}"
 
 
+def _is_vector(v) -> bool:
+    return isinstance(v, (list, tuple, np.ndarray)) and len(v) == 3 and all(_is_number(x) for x in v)
+
+
 def _is_number(x) -> bool:
     return isinstance(x, (int, float, np.floating, np.integer)) and not isinstance(x, bool) and math.isfinite(x)
 
@@ -118,15 +125,10 @@ def parse_constraints(entries) -> list[WarpConstraint]:
             if key not in e:
                 raise MocapError(f"edits [[warp]] entry {i}: missing {key!r}")
         try:
-            out.append(WarpConstraint(
-                bone=e["bone"], at_s=e["at"],
-                direction=tuple(e["dir"]) if "dir" in e else None,
-                position=tuple(e["pos"]) if "pos" in e else None,
-                mode=e.get("mode", "offset"), radius_s=e.get("radius")))
-        except TypeError:
-            raise MocapError(f"edits [[warp]] entry {i}: 'dir'/'pos' must be arrays of three numbers") from None
+            out.append(WarpConstraint(bone=e["bone"], at_s=e["at"], direction=e.get("dir"), position=e.get("pos"),
+                                      mode=e.get("mode", "offset"), radius_s=e.get("radius")))
         except MocapError as err:
-            detail = str(err).replace(f"warp constraint on {e['bone']}: ", "")
+            detail = str(err).replace(f"warp constraint on {e['bone']}: ", "").replace("warp constraint: ", "")
             raise MocapError(f"edits [[warp]] entry {i} ({e['bone']}): {detail}") from None
     return out
 
