@@ -99,6 +99,54 @@ def decode(demo: Demo):
 # --- steps of later capabilities go below, in pipeline order ------------------
 
 
+# --- calibration, orientation, plots (helper H3) -----------------------------
+@step
+def calibrate_range(demo: Demo):
+    """The board's offsets and gains from its range recording; checked against the simulator's."""
+    import json
+
+    import numpy as np
+    from processing.calibfile import read_range
+    src = demo.files.get("range_capture", demo.files["range_wav"])
+    demo.files["board"] = demo.out / "board.toml"
+    demo.mocap("calibrate-range", src, "-o", demo.files["board"])
+    cal, _ = read_range(demo.files["board"])
+    tr = json.loads(demo.files["range_truth"].read_text())
+    gain = np.array(tr["sens_v_per_g"]) * tr["gain_fs_per_v"]
+    demo.notes.append(f"range calibration: gains within {100 * np.abs(cal.gain / gain - 1).max():.3f} % "
+                      f"of the board's true ones")
+
+
+@step
+def orient(demo: Demo):
+    """Limb directions of the take (poses found automatically), scored against its truth."""
+    import json
+
+    import numpy as np
+    from processing.directions import read_directions
+    src = demo.files.get("take_capture", demo.files["take_wav"])
+    demo.files["directions"] = demo.out / "directions.csv"
+    demo.mocap("orient", src, "--range", demo.files["board"], "-o", demo.files["directions"])
+    demo.files["session"] = demo.out / "directions.session.toml"
+    d = read_directions(demo.files["directions"])
+    tr = json.loads(demo.files["take_truth"].read_text())
+    tt, td = np.array(tr["time_s"]), np.array(tr["direction"], float)
+    j = np.clip(np.searchsorted(tt, d.time_s - 0.004), 0, len(tt) - 1)
+    el = lambda v: np.degrees(np.arcsin(np.clip(v[..., 2], -1, 1)))
+    m = d.time_s > tr["motion_start_s"]
+    err = (el(d.direction) - el(td[j]))[m]
+    demo.notes.append(f"orientation: limb elevation rms error {np.sqrt(np.mean(err ** 2)):.2f} deg over the motion")
+
+
+@step
+def plot_orientation(demo: Demo):
+    """Elevation per limb (dynamic acceleration shaded) and the range recording's coverage."""
+    demo.mocap("plot", demo.files["directions"], "-o", demo.out / "plots")
+    demo.mocap("plot", demo.files.get("range_capture", demo.files["range_wav"]), "-o", demo.out / "plots")
+    demo.files["elevation_png"] = demo.out / "plots" / "elevation.png"
+    demo.files["coverage_png"] = demo.out / "plots" / "coverage.png"
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
