@@ -47,41 +47,46 @@ def resample(pose: Pose, fps: float) -> Pose:
 
 
 def continuous_euler(rot: Rotation, order: str = EULER_ORDER) -> np.ndarray:
-    """(n, 3) Euler degrees for the rotations, choosing per frame between the two equivalent
-    Tait–Bryan solutions and the 360° multiples the one closest to the previous frame. At
-    gimbal lock (middle angle ±90°, where only the sum or difference of the outer two is
-    defined) the first angle is held at its previous value and the third takes the rest."""
+    """(n, 3) Euler degrees for the rotations, continuous from frame to frame:
+    1. per frame, of the two equivalent Tait–Bryan solutions (a, b, c) and
+       (a + 180°, 180° - b, c + 180°), the one nearer the previous frame's choice;
+    2. at gimbal lock (middle angle ±90°, where only the sum or difference of the outer two is
+       defined) the first angle is held at its last unlocked value and the third takes the rest;
+    3. each angle unwrapped (no ±360° jumps)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # gimbal lock: handled below
         a = rot.as_euler(order)
+    n = len(a)
+    if n == 0:
+        return a
     b = np.stack([a[:, 0] + np.pi, np.pi - a[:, 1], a[:, 2] + np.pi], axis=1)
     locked = np.abs(np.cos(a[:, 1])) < GIMBAL_COS
-    out = np.empty_like(a)
-    prev = a[0] if len(a) else None
-    for i in range(len(a)):
-        if locked[i]:
-            cands = [_held(rot[i], order, a[i], prev[0])]
-        else:
-            cands = [a[i], b[i]]
-        best = None
-        for cand in cands:
-            c = cand + 2 * np.pi * np.round((prev - cand) / (2 * np.pi))
-            if best is None or np.sum(np.abs(c - prev)) < np.sum(np.abs(best - prev)):
-                best = c
-        out[i] = prev = best
-    return np.degrees(out)
+
+    def dist(x, y):  # summed wrapped angle differences, frame i to i+1
+        return np.abs(np.angle(np.exp(1j * (y[1:] - x[:-1])))).sum(axis=1).tolist()
+
+    d = ((dist(a, a), dist(a, b)), (dist(b, a), dist(b, b)))
+    pick = [0] * n
+    state = 0
+    for i in range(n - 1):  # greedy, scalar: cheap
+        state = 0 if d[state][0][i] <= d[state][1][i] else 1
+        pick[i + 1] = state
+    out = np.where(np.array(pick, bool)[:, None], b, a)
+    if locked.any():
+        free = np.where(~locked, np.arange(n), -1)
+        last = np.maximum.accumulate(free)  # the last unlocked frame at or before each frame
+        first = np.where(last >= 0, out[np.maximum(last, 0), 0], 0.0)[locked]
+        out[locked] = _held(rot[np.flatnonzero(locked)], order, a[locked], first)
+    return np.degrees(np.unwrap(out, axis=0))
 
 
-def _held(r: Rotation, order: str, angles: np.ndarray, first: float) -> np.ndarray:
-    """A locked frame's angles with the first one set to `first`: of the two ways the third
-    can compensate (sum or difference), the one that reproduces the rotation."""
-    best, err = None, np.inf
-    for sign in (1.0, -1.0):
-        cand = np.array([first, angles[1], angles[2] + sign * (angles[0] - first)])
-        e = (Rotation.from_euler(order, cand) * r.inv()).magnitude()
-        if e < err:
-            best, err = cand, e
-    return best
+def _held(r: Rotation, order: str, angles: np.ndarray, first: np.ndarray) -> np.ndarray:
+    """Locked frames' angles with the first set to `first`: of the two ways the third can
+    compensate (sum or difference), the one that reproduces the rotation."""
+    cands = [np.stack([first, angles[:, 1], angles[:, 2] + s * (angles[:, 0] - first)], axis=1)
+             for s in (1.0, -1.0)]
+    err = [(Rotation.from_euler(order, c) * r.inv()).magnitude() for c in cands]
+    return np.where((err[0] <= err[1])[:, None], cands[0], cands[1])
 
 
 AUTO_ORDERS = {"X": "ZXY", "Y": "ZYX", "Z": "XZY"}
@@ -101,7 +106,6 @@ def to_motion(pose: Pose) -> Motion:
     """The pose as a BVH Motion in the rig's export axes and units (frames at pose.times_s)."""
     rig = pose.rig
     m = rig.export_axes
-    mr = Rotation.from_matrix(m)
     u = rig.units_per_m
     rest = rig.rest_vectors()
     joints = [Joint(rig.root_name, -1, np.zeros(3),
@@ -118,7 +122,10 @@ def to_motion(pose: Pose) -> Motion:
     n = len(pose.times_s)
     cols = [pose.root_m @ m.T * u, np.zeros((n, 3))]
     for b in range(len(rig.bones)):
-        cols.append(continuous_euler(mr * Rotation.from_quat(local[:, b]) * mr.inv(), orders[b]))
+        # The rotation in export axes, M·R·Mᵀ: the same angle about the axis turned by M.
+        q = local[:, b]
+        cols.append(continuous_euler(Rotation.from_quat(np.concatenate([q[:, :3] @ m.T, q[:, 3:]], 1)),
+                                     orders[b]))
     frame_time = float(np.median(np.diff(pose.times_s))) if n > 1 else 1.0 / 30
     return Motion(joints, frame_time, np.concatenate(cols, axis=1))
 

@@ -56,13 +56,14 @@ def swing(a: np.ndarray, b: np.ndarray) -> Rotation:
 
 
 def _cumulative(steps: Rotation) -> Rotation:
-    """Prefix products P_k = s_k · … · s_1 · s_0, vectorised (Hillis–Steele scan, log2 n passes)."""
-    q = steps.as_quat()
+    """Prefix products P_k = s_k · … · s_1 · s_0, vectorised (Hillis–Steele scan, log2 n passes
+    of batched 3×3 matrix products, re-orthonormalised once at the end by scipy)."""
+    m = steps.as_matrix()
     shift = 1
-    while shift < len(q):
-        q[shift:] = (Rotation.from_quat(q[shift:]) * Rotation.from_quat(q[:-shift])).as_quat()
+    while shift < len(m):
+        m[shift:] = m[shift:] @ m[:-shift]
         shift *= 2
-    return Rotation.from_quat(q)
+    return Rotation.from_matrix(m)
 
 
 def transported_frames(directions: np.ndarray, rest: np.ndarray) -> Rotation:

@@ -430,3 +430,11 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
         f"ran {', '.join(res.ran) or 'nothing (all cached)'} in {time.perf_counter() - t_all:.2f} s; "
         f"BVH: {outputs['bvh']}")
     return res
+
+
+def plot_take(path: str | os.PathLike, out_dir: str | os.PathLike) -> list[Path]:
+    """Process the take (from the cache where possible) and write its PNGs: raw signal around
+    a few cycles with slot boundaries, per-sensor elevation with dynamic shading, stick figures."""
+    from .plot.take import plot_all
+
+    return plot_all(process_take(path, progress=None), out_dir)
