@@ -57,11 +57,12 @@ def test_full_disk_stops_and_resumes(small_fs, make_config, how):
     def fill():
         free = os.statvfs(small_fs).f_bavail * os.statvfs(small_fs).f_frsize
         keep = 100_000 if how == "threshold" else 0  # below min_free_mb, or nothing at all
-        with open(ballast, "wb") as f:
-            try:
-                f.write(b"\xff" * max(0, free - keep))
-            except OSError:
-                pass
+        fd = os.open(ballast, os.O_WRONLY | os.O_CREAT)
+        try:
+            os.write(fd, b"\xff" * max(0, free - keep))
+        except OSError:  # ENOSPC: the disk is as full as it gets
+            pass
+        os.close(fd)
         seen.append(sorted(p.name for p in seg.iterdir()))
 
     clock = FakeClock()
