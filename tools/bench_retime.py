@@ -38,7 +38,7 @@ from processing.retime import accel  # noqa: E402
 from processing.retime.dtw import DtwSettings  # noqa: E402
 from processing.retime.features import FeatureSettings  # noqa: E402
 from processing.retime.keys import Channel, KeyedAnimation  # noqa: E402
-from processing.retime.pipeline import RetimeSettings, make_curves, retime  # noqa: E402
+from processing.retime.pipeline import RetimeSettings, make_curves, retime, sensor_smooth_s  # noqa: E402
 
 DATA = ROOT / "../shared/data/bvh"
 FRAME_S = 1 / 60  # errors are counted in frames at 60 fps
@@ -116,13 +116,17 @@ def run_case(anim: KeyedAnimation, sensor_t, sensor_f, settings: RetimeSettings)
     r = settings.rate_hz
     s0, s1 = anim.span("obj")
     grid = s0 + np.arange(int(np.floor((s1 - s0) * r)) + 1) / r
-    curves = make_curves(anim.position("obj", grid), s0, anim.unit_m, anim.up_vector, sensor_t, sensor_f, r)
+    curves = make_curves(anim.position("obj", grid), s0, anim.unit_m, anim.up_vector, sensor_t, sensor_f, r,
+                         sensor_smooth_s(anim.key_times(), settings))
     return retime(curves, settings)
 
 
 METHODS = {
     "dtw": RetimeSettings(method="dtw"),
-    "peaks": RetimeSettings(method="peaks", pairing="in-order"),
+    "dtw-dtaidistance": RetimeSettings(method="dtw", dtw=DtwSettings(engine="dtaidistance")),
+    # the thesis's method unattended: in-order pairing whatever the counts; the map is
+    # scored even where it moves keys outside the performance (counted as "outside")
+    "peaks": RetimeSettings(method="peaks", pairing="in-order", check_span=False),
 }
 
 
@@ -139,14 +143,17 @@ def bench_cases(warps: int, key_step_s: float, methods: dict, seed: int = 7, ver
                 t0 = time.perf_counter()
                 try:
                     res = run_case(anim, st, sf, settings)
-                    err = np.abs(res.time_map(s_keys) - (true_t + LEAD_S)) / FRAME_S
-                    status = "ok"
+                    new = res.time_map(s_keys)
+                    err = np.abs(new - (true_t + LEAD_S)) / FRAME_S
+                    outside = (new.min() < st[0] - FRAME_S) or (new.max() > st[-1] + FRAME_S)
+                    status = "ok (keys outside the performance)" if outside else "ok"
                 except MocapError as e:
                     err, status = np.full(s_keys.size, np.nan), f"failed: {e}"
                 rows.append(dict(case=f"{name.split('.')[0]}:{joint}", warp=wk, method=label,
                                  median=float(np.median(err)), p95=float(np.percentile(err, 95)),
                                  max=float(np.max(err)), keys=int(s_keys.size), err=err,
                                  seconds=time.perf_counter() - t0, status=status))
+                rows[-1]["seconds"] = time.perf_counter() - t0
                 if verbose:
                     r_ = rows[-1]
                     print(f"{r_['case']:60s} w{wk} {label:8s} med {r_['median']:6.2f} p95 {r_['p95']:6.2f} "
@@ -159,12 +166,14 @@ def summary(rows, methods):
     for label in methods:
         rs = [r for r in rows if r["method"] == label]
         e = np.concatenate([r["err"] for r in rs])
-        failed = sum(r["status"] != "ok" for r in rs)
+        failed = sum(r["status"].startswith("failed") for r in rs)
+        outside = sum("outside" in r["status"] for r in rs)
         e = e[np.isfinite(e)]
-        out[label] = dict(cases=len(rs), failed=failed, keys=int(e.size),
+        out[label] = dict(cases=len(rs), failed=failed, keys_outside=outside, keys=int(e.size),
                           median=float(np.median(e)) if e.size else None,
                           p95=float(np.percentile(e, 95)) if e.size else None,
-                          case_median_worst=float(np.nanmax([r["median"] for r in rs])))
+                          case_median_worst=float(np.nanmax([r["median"] for r in rs])),
+                          seconds_total=float(sum(r["seconds"] for r in rs)))
     return out
 
 

@@ -32,7 +32,8 @@ import numpy as np
 from ..errors import MocapError
 
 _START = np.int8(0)
-_DIAG = np.int8(1)  # codes: 1 diagonal, +k from (i-1, j-k), -k from (i-k, j-1)
+_DIAG = np.int8(1)
+ENGINES = ("numpy", "dtaidistance")  # codes: 1 diagonal, +k from (i-1, j-k), -k from (i-k, j-1)
 
 
 @dataclass(frozen=True)
@@ -43,7 +44,8 @@ class DtwSettings:
     open_ends: int = 0  # psi: free start/end within this many samples of either start/end
     coarse_above: int = 3_000_000  # band cells above which coarse-to-fine is used
     coarse_factor: int = 8  # decimation of the coarse pass
-    corridor: int = 16  # half-width (full-rate samples) of the refinement corridor
+    corridor: int = 16  # half-width (full-rate samples) of the coarse-to-fine corridor
+    engine: str = "numpy"  # "numpy" (this module) or "dtaidistance" (its C code: band, no slope limit)
 
 
 def sakoe_band(n: int, m: int, half_width: int) -> tuple[np.ndarray, np.ndarray]:
@@ -208,9 +210,32 @@ def align(x: np.ndarray, y: np.ndarray, settings: DtwSettings = DtwSettings(),
     y = np.asarray(y, float).reshape(len(y), -1)
     if len(x) < 2 or len(y) < 2:
         raise MocapError("DTW needs at least two samples on each side")
+    if settings.engine not in ENGINES:
+        raise MocapError(f"DTW engine {settings.engine!r}: expected one of {', '.join(ENGINES)}")
     if anchors:
         return _align_anchored(x, y, settings, sorted(anchors))
     return _align(x, y, settings)
+
+
+def align_dtaidistance(x: np.ndarray, y: np.ndarray, half_width: int, open_start: int, open_end: int):
+    """dtaidistance's C warping path with a Sakoe-Chiba window and psi relaxation on y's
+    ends. It has no slope limit (its steps are the plain (1,0), (0,1), (1,1))."""
+    from dtaidistance import dtw, dtw_ndim
+    x = np.ascontiguousarray(x, float)
+    y = np.ascontiguousarray(y, float)
+    # psi as (x start, x end, y start, y end). dtaidistance 2.3's C path tracer returns a
+    # one-cell path when psi meets a window, so the end is chosen here from its C-built
+    # cumulative matrix and traced back with its best_path.
+    _, mat = dtw_ndim.warping_paths_fast(x, y, window=int(half_width), psi=(0, 0, int(open_start), int(open_end)))
+    n, m = len(x), len(y)
+    last = mat[n, max(1, m - int(open_end)):m + 1]
+    ok = np.isfinite(last) & (last >= 0)
+    if not ok.any():
+        raise MocapError("DTW found no path inside the band: widen --band")
+    col = max(1, m - int(open_end)) + int(np.flatnonzero(ok)[np.argmin(last[ok])])
+    path = dtw.best_path(mat, row=n, col=col)
+    p = np.asarray(path, np.int64)
+    return p, float(np.mean(np.sum((x[p[:, 0]] - y[p[:, 1]]) ** 2, axis=1)))
 
 
 def _align(x, y, settings: DtwSettings, open_start: int | None = None, open_end: int | None = None):
@@ -218,6 +243,8 @@ def _align(x, y, settings: DtwSettings, open_start: int | None = None, open_end:
     open_end = settings.open_ends if open_end is None else open_end
     n, m = len(x), len(y)
     half = max(settings.band_min, int(np.ceil(settings.band * max(n, m))), abs(n - m) + 2)
+    if settings.engine == "dtaidistance":
+        return align_dtaidistance(x, y, half, open_start, open_end)
     if n * (2 * half + 1) <= settings.coarse_above or min(n, m) < 8 * settings.coarse_factor:
         lo, hi = sakoe_band(n, m, half)
         return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end)

@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.signal import savgol_filter
 
 from ..errors import MocapError
 from . import accel
@@ -40,8 +41,10 @@ class RetimeSettings:
     sensor_peaks: PeakSettings | None = None  # None: same as `peaks`
     pairing: str = "strict"  # "strict" or "in-order" (pairing.py)
     anchor_peaks: bool = False  # DTW through the paired peaks
-    map_smooth_s: float = 0.25  # smoothing of the DTW path (it is a staircase)
+    map_smooth_s: float = 0.5  # smoothing of the DTW path (it is a staircase)
     segment_s: float = 1.0  # length of a confidence segment, keyed time
+    check_span: bool = True  # peaks: refuse a map that moves keys outside the performance
+    sensor_smooth_keys: float = 2.0  # sensor vector smoothing window, in key spacings (make_curves)
 
 
 @dataclass(frozen=True)
@@ -76,13 +79,27 @@ class Result:
 
 
 def make_curves(position: np.ndarray, key_t0_s: float, unit_m: float, up: np.ndarray,
-                sensor_t_s: np.ndarray, sensor_acc_g: np.ndarray, rate_hz: float) -> Curves:
+                sensor_t_s: np.ndarray, sensor_acc_g: np.ndarray, rate_hz: float,
+                sensor_smooth_s: float = 0.0) -> Curves:
     """`position`: (n, 3) the object's world position sampled at rate_hz from key_t0_s;
-    `sensor_acc_g`: (m, 3) calibrated accelerations at times sensor_t_s."""
+    `sensor_acc_g`: (m, 3) calibrated accelerations at times sensor_t_s.
+    `sensor_smooth_s`: Savitzky-Golay window applied to the acceleration VECTOR before
+    eq. 21, matching the smoothing that sparse keys impose on the keyed curve (a
+    spline through keys every d seconds has no detail much finer than d)."""
     dt = 1.0 / rate_hz
-    grid, h = accel.resample_uniform(sensor_t_s, accel.sensor_magnitude(sensor_acc_g), rate_hz)
+    grid, f = accel.resample_uniform(sensor_t_s, sensor_acc_g, rate_hz)
+    win = int(round(sensor_smooth_s * rate_hz)) | 1
+    if win > 3 and win < len(f):
+        f = savgol_filter(f, win, 2, axis=0, mode="interp")
+    h = accel.sensor_magnitude(f)
     return Curves(rate_hz, key_t0_s, accel.object_magnitude(position, dt, unit_m),
                   accel.predicted_sensor_magnitude(position, dt, unit_m, up), float(grid[0]), h)
+
+
+def sensor_smooth_s(key_times_s: np.ndarray, settings: RetimeSettings) -> float:
+    """The sensor smoothing window matched to the keys' median spacing."""
+    d = np.diff(np.unique(np.asarray(key_times_s, float)))
+    return settings.sensor_smooth_keys * float(np.median(d)) if d.size else 0.0
 
 
 def detect_peaks(curves: Curves, settings: RetimeSettings, which: str):
@@ -111,7 +128,8 @@ def retime(curves: Curves, settings: RetimeSettings = RetimeSettings(),
     if obj_pk is not None and (settings.method == "peaks" or settings.anchor_peaks):
         pairs = pair(obj_pk, sen_pk, settings.pairing)
     if settings.method == "peaks":
-        return Result(_check_span(peaks_map(*pairs), curves), "peaks", obj_pk, sen_pk, pairs)
+        tm = peaks_map(*pairs)
+        return Result(_check_span(tm, curves) if settings.check_span else tm, "peaks", obj_pk, sen_pk, pairs)
     r = curves.rate_hz
     fx = features(curves.key_curve(which), r, settings.features)
     fy = features(curves.perf, r, settings.features)
