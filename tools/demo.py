@@ -147,6 +147,55 @@ def plot_orientation(demo: Demo):
     demo.files["coverage_png"] = demo.out / "plots" / "coverage.png"
 
 
+# --- skeleton, export and the take workflow (helper H4) ----------------------
+@step
+def process_take(demo: Demo):
+    """The take as a take folder (recording + take.toml) run by `mocap process`: BVH and CSVs;
+    then a heading edit re-run, which recomputes only the export stage."""
+    import json
+    import shutil
+
+    import numpy as np
+    from processing.edits import load_edits, save_edits
+    from processing.take import process_take as run
+    folder = demo.out / "take_folder"
+    folder.mkdir(exist_ok=True)
+    shutil.copy(demo.files["take_wav"], folder / "take.wav")
+    (folder / "take.toml").write_text('range = "../board.toml"\nrig = "full_body"\n[export]\nfps = 30\n')
+    (folder / "edits.toml").unlink(missing_ok=True)
+    demo.mocap("process", folder)
+    demo.files["take_folder"] = folder
+    demo.files["take_bvh"] = folder / "out" / "take.bvh"
+    demo.files["positions_csv"] = folder / "out" / "positions.csv"
+    edits = load_edits(folder / "edits.toml")
+    edits.set_heading("upper_arm_l", [[0.0, 0.0], [12.0, 30.0]], "cubic")
+    save_edits(folder / "edits.toml", edits)
+    res = run(folder, progress=None)
+    demo.notes.append(f"take folder: after a heading edit `mocap process` recomputed only: {', '.join(res.ran)}")
+    tr = json.loads(demo.files["take_truth"].read_text())
+    from processing.skeleton import solve_pose
+    tt, td = np.array(tr["time_s"]), np.array(tr["direction"], float)
+    t = res.directions.time_s
+    j = np.clip(np.searchsorted(tt, t - 0.004), 0, len(tt) - 1)
+    edits.headings.clear()
+    save_edits(folder / "edits.toml", edits)
+    res = run(folder, progress=None)
+    ref = solve_pose(res.pose.rig, t, {f"s{k + 1}": td[j, k] for k in range(5)}).joint_positions()
+    sensed = [1 + b for b, bone in enumerate(res.pose.rig.bones) if bone.sensor]
+    m = t > tr["motion_start_s"]
+    err = np.linalg.norm(res.pose.joint_positions()[m][:, sensed] - ref[m][:, sensed], axis=2)
+    demo.notes.append(f"skeleton: sensed joints within {100 * np.sqrt(np.mean(err ** 2)):.2f} cm rms of the "
+                      f"true motion's (same rig), BVH {demo.files['take_bvh']}")
+
+
+@step
+def plot_take(demo: Demo):
+    """`mocap plot TAKE/`: raw cycles with slot boundaries, elevation, stick-figure strip."""
+    demo.mocap("plot", demo.files["take_folder"], "-o", demo.out / "plots" / "take")
+    for name in ("raw", "elevation", "sticks"):
+        demo.files[f"take_{name}_png"] = demo.out / "plots" / "take" / f"{name}.png"
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
