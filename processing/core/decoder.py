@@ -73,7 +73,7 @@ class _Lock:
     min_step: float
     tau: float  # sync edges' settling time constant, samples
     coupling: cpl.Coupling
-    period: float  # samples, at acquisition
+    period: float  # samples, at the start of the acquisition window
 
 
 class StreamDecoder:
@@ -184,6 +184,8 @@ class StreamDecoder:
         if len(falls) < 4:
             return None
         period = float(np.median(np.diff(falls)))
+        # The rate drifts: the first cycles are judged against the first periods.
+        first_period = float(np.median(np.diff(falls)[:RECENT]))
         if not self.fs / (CYCLE_HZ_RANGE[1] * 1.05) < period < self.fs / (CYCLE_HZ_RANGE[0] * 0.95):
             return None
         mux = x[:, 1 - col]
@@ -203,7 +205,7 @@ class StreamDecoder:
         else:
             sign, certain = (-1.0 if s.inverted else 1.0), True
         return _Lock(sync_col=col, sign=sign, polarity_certain=certain, threshold=thr,
-                     min_step=min_step, tau=tau, coupling=coupling, period=period)
+                     min_step=min_step, tau=tau, coupling=coupling, period=first_period)
 
     def _polarity(self, mux, t0, f0, h, f1, coupling):
         """The reference is the one input that never moves. Cycles taken from

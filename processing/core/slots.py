@@ -17,8 +17,8 @@ from .layout import N_SLOTS, SYNC_HIGH_FIRST_SLOT
 HOLD = (0.34, 0.93)
 # A cycle whose halves differ by more than this, or whose period moved more
 # than PERIOD_TOL from the recent ones, was torn by lost samples.
-HALF_TOL = 0.006
-PERIOD_TOL = 0.02
+HALF_TOL = 0.004
+PERIOD_TOL = 0.012
 
 
 def slot_starts(f0: np.ndarray, half: np.ndarray, f1: np.ndarray) -> np.ndarray:
