@@ -255,6 +255,10 @@ def _solve(times, directions, bone_names, constraints, chain):
     for b in _bone_order(names, chain):
         if b not in by_bone:
             continue
+        bad = ~np.all(np.isfinite(b_in[:, b]), axis=1) | (np.linalg.norm(b_in[:, b], axis=1) < 1e-9)
+        if bad.any():
+            raise MocapError(f"warp: bone {names[b]} has no direction at {times[bad][0]:.3f} s "
+                             f"({bad.sum()} frames), so its constraints cannot be applied")
         targets = [_target(times, out, names, b, i, c, chain, warnings) for i, c in by_bone[b]]
         curves = curves_by_bone[names[b]] = _bone_curves(times, b_in[:, b], targets, names[b], warnings)
         covered = np.zeros(n, bool)

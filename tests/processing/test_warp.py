@@ -2,6 +2,8 @@
 C2 curves, bone lengths kept, bad constraints refused."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -193,9 +195,11 @@ def test_constraints_outside_the_take_are_refused(at):
      r"warp constraint 2 .*: constraint 1 already acts on bone hand at frame"),
     ([WarpConstraint("hand", 1.0, direction=(0, 0, 1), radius_s=0.001)], r"radius 0.001 s is shorter than a frame"),
     ([WarpConstraint("hand", 1.0, position=(0, 0, 1))], r"a position constraint needs the rig's chain"),
+    ([WarpConstraint("upper", 1.0, direction=(0, 0, 1))], r"warp: bone upper has no direction at 0.3.. s \(1 frames\)"),
 ])
 def test_bad_constraints_are_refused_with_one_clear_line(constraints, message):
     times, dirs = motion(1)
+    dirs[0, 0] = 0.0  # a bone with no direction in one frame
     with pytest.raises(MocapError, match=message):
         apply_warp(times, dirs, NAMES, constraints)
 
@@ -327,3 +331,31 @@ def test_the_take_pipeline_applies_the_constraints_after_heading_and_before_the_
     f = int(np.argmin(np.abs(times - 0.5)))
     turned = np.array([-dirs[f, 1, 1], dirs[f, 1, 0], dirs[f, 1, 2]])
     assert angle(out[f, 1], turned) <= 1e-6
+
+
+CMU_WALK = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "bvh" / "cmu_131_02_start_walk_stop.bvh"
+
+
+@pytest.mark.skipif(not CMU_WALK.exists(), reason="../shared/data/bvh not present")
+def test_real_captured_arm_motion_meets_its_constraints_and_keeps_the_rest():
+    """CMU 131_02 (start, walk, stop): the right arm's upper arm, forearm and hand directions."""
+    from processing.bvh import bvh_to_world, read_bvh
+
+    m = read_bvh(CMU_WALK)
+    pos, _ = m.world_transforms()
+    chain = [m.index(n) for n in ("RightShoulder", "RightElbow", "RightWrist", "RFingers")]
+    d = bvh_to_world(pos[:, chain[1:]] - pos[:, chain[:-1]])
+    dirs = d / np.linalg.norm(d, axis=2, keepdims=True)
+    times = m.times
+    constraints = [WarpConstraint("forearm", 4.0, direction=(0.3, -0.2, 0.9), radius_s=0.8),
+                   WarpConstraint("forearm", 5.0, direction=(0.9, 0.1, -0.3), mode="scale", radius_s=0.8),
+                   WarpConstraint("hand", 8.0, direction=(0.0, -1.0, 0.0)),
+                   WarpConstraint("upper", 2.0, direction=(0.5, -0.5, -0.7), mode="scale")]
+    warped, _ = apply_warp(times, dirs, NAMES, constraints)
+    for c in constraints:
+        f = int(np.argmin(np.abs(times - c.at_s)))
+        assert angle(warped[f, NAMES.index(c.bone)], np.asarray(c.direction)) <= 1e-6
+    snapped = [times[np.argmin(np.abs(times - t))] for t in (4.0, 5.0)]  # the forearm's key frames
+    outside = (times < snapped[0] - 0.8) | (times > snapped[1] + 0.8)
+    assert np.array_equal(warped[outside, 1], dirs[outside, 1])
+    np.testing.assert_allclose(np.linalg.norm(warped, axis=2), 1.0, atol=1e-12)
