@@ -9,7 +9,9 @@ from .kinematics import Trajectory
 from .render import RangeRecording, Recording, Take, render_linein, render_range, render_recording, render_take
 from .scenes import RangeSchedule, TakeTimeline
 from .settings import LineInSettings
+from .sweep import signal_range_settings
 from .truth import Truth
 
 __all__ = ["Board", "LineInSettings", "RangeRecording", "RangeSchedule", "Recording", "Take", "TakeTimeline",
-           "Trajectory", "Truth", "make_board", "render_linein", "render_range", "render_recording", "render_take"]
+           "Trajectory", "Truth", "make_board", "render_linein", "render_range", "render_recording", "render_take",
+           "signal_range_settings"]

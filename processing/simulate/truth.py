@@ -2,7 +2,8 @@
 
 One row per complete multiplexer cycle: `seq` (cycles since the recording's
 first sample, lost ones counted), `time_s` (start of slot 0 on the recording's
-own sample clock: after dropped samples that clock runs behind the board's),
+own sample clock: after dropped samples that clock runs behind the board's; a
+cycle starting inside a dropped run gets the time of the cut),
 `lost` (the cycle overlaps samples the recorder lost), `sync_lost`, `clipped`,
 and the 15 values, (V_i - V_ref) x recorder gain in WAV full-scale units, as if
 DC-coupled and not inverted. Files have the layout of ../shared/data/recordings/*.truth.csv.
@@ -69,9 +70,12 @@ def cycle_truth(bounds: np.ndarray, k0: int, levels: np.ndarray, s, n_samples: i
     i0 = np.clip(np.ceil(t0 * fs).astype(np.int64), 0, n_samples)
     i1 = np.clip(np.ceil(t1 * fs).astype(np.int64), 0, n_samples)
     was_clipped = c[i1] > c[i0]
+    # The recording's clock: every dropped sample before a cycle's start is missing from it;
+    # a cycle that starts inside a dropped run is put where the run was cut out (so time_s
+    # never decreases).
     shift = np.zeros(len(t0))
     for g0, g1, mode in gaps:
         if mode == "drop":
-            shift += np.where(t0 >= g1 / fs, (g1 - g0) / fs, 0.0)
+            shift += np.clip(t0 - g0 / fs, 0.0, (g1 - g0) / fs)
     return Truth(seq=np.arange(len(starts), dtype=np.int64), time_s=t0 - shift, lost=lost,
                  sync_lost=sync_lost, clipped=was_clipped, values=values, board_time_s=t0)

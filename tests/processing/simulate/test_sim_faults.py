@@ -49,6 +49,9 @@ def test_dropped_samples_shorten_the_file_and_shift_the_clock():
     after = whole.truth.time_s >= 2.031
     np.testing.assert_allclose(tr.time_s[after], whole.truth.time_s[after] - n_drop / 48000, atol=1e-12)
     assert 2 <= tr.lost.sum() <= 4 and not tr.lost[after & (whole.truth.time_s > 2.05)].any()
+    inside = (whole.truth.time_s > 2.0) & (whole.truth.time_s < 2.031)
+    np.testing.assert_allclose(tr.time_s[inside], 2.0, atol=1e-12)  # the cut's place on the recording
+    assert np.all(np.diff(tr.time_s) >= 0)
 
 
 def test_sync_loss_flattens_the_sync_channel_and_flags_its_cycles():

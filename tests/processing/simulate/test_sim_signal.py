@@ -160,3 +160,27 @@ def test_bad_settings_are_one_line_errors(kw, message):
     with pytest.raises(MocapError) as e:
         LineInSettings(**kw)
     assert message in str(e.value) and "\n" not in str(e.value)
+
+
+def test_sweep_settings_stay_inside_signal_md():
+    from processing.simulate import signal_range_settings
+    draws = [signal_range_settings(k, duration_s=10) for k in range(300)]
+    for s in draws:
+        assert s.fs in (44100, 48000, 88200, 96000) and s.fmt in ("int16", "int24", "float32")
+        assert 50 <= s.cycle_hz <= 70 and 50 <= s.cycle_hz * (1 + s.drift_per_s * 10) <= 70
+        assert abs(s.drift_per_s) <= 0.005
+        assert all(fc is None or 1 <= fc <= 30 for fc in s.hp_corner_hz)
+    assert {s.invert for s in draws} == {True, False} and {s.swap for s in draws} == {True, False}
+    assert any(s.gaps for s in draws) and any(s.sync_loss for s in draws)
+    assert any(None in s.hp_corner_hz for s in draws)
+
+
+def test_a_swept_render_has_a_consistent_truth():
+    from processing.simulate import signal_range_settings
+    s = signal_range_settings(0, duration_s=4)
+    rec = render_recording(s)
+    tr = rec.truth
+    assert np.all(np.diff(tr.seq) == 1) and np.all(np.diff(tr.time_s) >= 0)
+    assert tr.lost.any() == bool(s.gaps) and tr.sync_lost.any() == bool(s.sync_loss)
+    n_drop = sum(round((t + d) * s.fs) - round(t * s.fs) for t, d, m in s.gaps if m == "drop")
+    assert len(rec.audio) == round(4 * s.fs) - n_drop
