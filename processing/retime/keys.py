@@ -158,3 +158,35 @@ def bvh_joint_position(motion, joint: str) -> np.ndarray:
     """(n_frames, 3) world position of a BVH joint (file units, file axes)."""
     pos, _ = motion.world_transforms()
     return pos[:, motion.index(joint)]
+
+
+@dataclass(frozen=True)
+class ObjectPath:
+    """The keyed object's world position sampled every 1/rate_hz s from t0_s."""
+    t0_s: float
+    position: np.ndarray  # (n, 3), file units
+    unit_m: float
+    up: np.ndarray  # unit vector
+    key_times: np.ndarray  # the keys' times (for matching the sensor's smoothing)
+
+
+def _grid(t0: float, t1: float, rate_hz: float) -> np.ndarray:
+    n = int(np.floor((t1 - t0) * rate_hz + 1e-9)) + 1
+    if n < 3:
+        raise MocapError(f"the keys span {t1 - t0:.3f} s: too short to retime (need 3 samples at {rate_hz:g} Hz)")
+    return t0 + np.arange(n) / rate_hz
+
+
+def object_path_from_keys(anim: KeyedAnimation, name: str, rate_hz: float) -> ObjectPath:
+    t0, t1 = anim.span(name)
+    grid = _grid(t0, t1, rate_hz)
+    times = np.unique(np.concatenate([anim.object(name)[c].times for c in POSITION if c in anim.object(name)]))
+    return ObjectPath(t0, anim.position(name, grid), anim.unit_m, anim.up_vector, times)
+
+
+def object_path_from_bvh(motion, joint: str, rate_hz: float, unit_m: float = 0.01, up: str = "y") -> ObjectPath:
+    p = bvh_joint_position(motion, joint)
+    t = motion.times
+    grid = _grid(t[0], t[-1], rate_hz)
+    pos = CubicSpline(t, p, axis=0, bc_type="natural")(grid) if len(t) >= 3 else np.interp(grid, t, p)
+    return ObjectPath(float(t[0]), pos, unit_m, AXES[up], t)

@@ -102,6 +102,13 @@ def sensor_smooth_s(key_times_s: np.ndarray, settings: RetimeSettings) -> float:
     return settings.sensor_smooth_keys * float(np.median(d)) if d.size else 0.0
 
 
+def object_curve_for(settings: RetimeSettings) -> str:
+    which = settings.object_curve or ("sensor" if settings.method == "dtw" else "eq19")
+    if which not in OBJECT_CURVES:
+        raise MocapError(f"object curve {which!r}: expected one of {', '.join(OBJECT_CURVES)}")
+    return which
+
+
 def detect_peaks(curves: Curves, settings: RetimeSettings, which: str):
     key = find_peaks(curves.key_curve(which), curves.rate_hz, settings.peaks, curves.key_t0_s,
                      name="keyed object's acceleration")
@@ -116,9 +123,7 @@ def retime(curves: Curves, settings: RetimeSettings = RetimeSettings(),
     a peaks file, used instead of detection."""
     if settings.method not in METHODS:
         raise MocapError(f"retime method {settings.method!r}: expected one of {', '.join(METHODS)}")
-    which = settings.object_curve or ("sensor" if settings.method == "dtw" else "eq19")
-    if which not in OBJECT_CURVES:
-        raise MocapError(f"object curve {which!r}: expected one of {', '.join(OBJECT_CURVES)}")
+    which = object_curve_for(settings)
     obj_pk = sen_pk = pairs = None
     if given_peaks is not None:
         obj_pk, sen_pk = given_peaks

@@ -76,6 +76,8 @@ def with_confidence(tm: TimeMap, x: np.ndarray, y: np.ndarray, rate_hz: float,
     yv = np.stack([np.interp(yj, np.arange(len(y)), col) for col in y.T], axis=1)
     xv = x[xi]
     seg = np.floor((tm.src_s - tm.src_s[0]) / segment_s).astype(int)
+    if seg.max() > 0 and (tm.src_s[-1] - tm.src_s[0]) - seg.max() * segment_s < 0.5 * segment_s:
+        seg[seg == seg.max()] -= 1  # a short tail joins the segment before it
     conf = np.full(tm.src_s.size, np.nan)
     for s in np.unique(seg):
         sel = seg == s

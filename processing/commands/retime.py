@@ -1,0 +1,137 @@
+"""`mocap retime`: move an animation's keys to the timing the actor performed (docs/RETIMING.md).
+
+    mocap retime keys.json --object hand --take TAKE/ --sensor s3 -o retimed.json
+    mocap retime anim.bvh --object RightHand --capture cap.csv --calibration board.toml \\
+        --sensor s3 -o retimed.bvh --plot retime.png
+    mocap retime ... --method peaks --peaks peaks.json   # the thesis's method, edited peaks
+
+Writes the retimed animation, the time map (OUT.timemap.csv) and the peaks file
+(OUT.peaks.json, or --peaks FILE when it does not exist yet; an existing --peaks
+FILE is read and re-applied instead of detecting peaks).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def add_parser(sub):
+    p = sub.add_parser("retime", help="retime keyframes to the actor's performance (sensor acceleration)",
+                       description=__doc__, formatter_class=_raw())
+    p.add_argument("keys", help="the keyed animation: a key file (.json) or a BVH")
+    p.add_argument("--object", required=True, help="the keyed object (JSON) or joint (BVH) the sensor rode on")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--take", help="the performance: a take folder")
+    src.add_argument("--capture", help="the performance: a capture (.csv/.npz) with --calibration")
+    p.add_argument("--calibration", help="board or session calibration for --capture")
+    p.add_argument("--sensor", required=True, help="s1..s5, or the rig bone it drives (take)")
+    p.add_argument("-o", "--output", required=True, help="retimed animation (.json for keys, .bvh for a BVH)")
+    p.add_argument("--method", choices=("dtw", "peaks"), default="dtw",
+                   help="dtw (default) or the thesis's paired peaks")
+    p.add_argument("--peaks", help="peaks file: read if it exists (user-edited), else written")
+    p.add_argument("--anchor-peaks", action="store_true", help="dtw: pass through the paired peaks")
+    p.add_argument("--pairing", choices=("strict", "in-order"), default="strict",
+                   help="peaks: strict = equal counts required; in-order = pair the first ones")
+    p.add_argument("--threshold", type=float, help="peak threshold, g (default from the curve)")
+    p.add_argument("--epsilon", type=float, help="peak slope-change threshold, g/s (default from the curve)")
+    p.add_argument("--band", type=float, default=0.3, help="dtw band half-width, fraction of the duration")
+    p.add_argument("--max-slope", type=int, default=2, help="dtw slope limit K: speed ratio within [1/K, K]")
+    p.add_argument("--open", type=float, default=0.5, help="dtw: the action may start/end this many s "
+                   "into the performance's start/end")
+    p.add_argument("--unit-m", type=float, default=0.01, help="BVH: metres per file unit (default 0.01, cm)")
+    p.add_argument("--up", choices=("x", "y", "z"), default="y", help="BVH: the up axis (default y)")
+    p.add_argument("--map", help="time map CSV (default OUT.timemap.csv)")
+    p.add_argument("--plot", help="write a PNG of both curves, peaks, pairs and the time map")
+    p.set_defaults(func=run)
+
+
+def _raw():
+    import argparse
+
+    return argparse.RawDescriptionHelpFormatter
+
+
+def run(args) -> int:
+    from ..bvh import read_bvh, write_bvh
+    from ..errors import InputError, MocapError
+    from ..retime import apply, keys, pairing, performance, timemap
+    from ..retime.peaks import PeakSettings
+    from ..retime.dtw import DtwSettings
+    from ..retime.pipeline import (RetimeSettings, detect_peaks, make_curves, object_curve_for, retime,
+                                   sensor_smooth_s)
+
+    src, out = Path(args.keys), Path(args.output)
+    is_bvh = src.suffix.lower() == ".bvh"
+    if is_bvh != (out.suffix.lower() == ".bvh"):
+        raise InputError(f"{out}: a {'BVH' if is_bvh else 'key file'} retimes to a "
+                         f"{'.bvh' if is_bvh else '.json'} output")
+    if args.capture and not args.calibration:
+        raise InputError("--capture needs --calibration (board.toml from `mocap calibrate-range`)")
+    settings = RetimeSettings(method=args.method, pairing=args.pairing, anchor_peaks=args.anchor_peaks,
+                              open_s=args.open,
+                              peaks=PeakSettings(threshold_g=args.threshold, epsilon_g_per_s=args.epsilon),
+                              dtw=DtwSettings(band=args.band, max_slope=args.max_slope))
+    rate = settings.rate_hz
+    if is_bvh:
+        motion = read_bvh(src)
+        path = keys.object_path_from_bvh(motion, args.object, rate, args.unit_m, args.up)
+    else:
+        anim = keys.read_keys(src)
+        path = keys.object_path_from_keys(anim, args.object, rate)
+    perf = (performance.from_take(args.take, args.sensor) if args.take
+            else performance.from_capture(args.capture, args.calibration, args.sensor))
+    curves = make_curves(path.position, path.t0_s, path.unit_m, path.up, perf.time_s, perf.acc_g, rate,
+                         sensor_smooth_s(path.key_times, settings))
+    peaks_path = Path(args.peaks) if args.peaks else out.with_suffix(".peaks.json")
+    given = pairing.read_peaks(peaks_path) if args.peaks and peaks_path.exists() else None
+    wrote = False
+    if given is None:
+        # Detected peaks go to the peaks file BEFORE pairing, so that when the counts do not
+        # pair the user has the file to edit. With dtw they are only for editing/anchoring.
+        needed = settings.method == "peaks" or settings.anchor_peaks
+        try:
+            k, q = detect_peaks(curves, settings, object_curve_for(settings))
+        except MocapError:
+            if needed:
+                raise
+            k = q = None
+        if k is not None:
+            pairing.write_peaks(peaks_path, args.object, perf.sensor, k.time_s, q.time_s,
+                                {"threshold_g": k.threshold_g, "epsilon_g_per_s": k.epsilon_g_per_s,
+                                 "sensor_threshold_g": q.threshold_g, "sensor_epsilon_g_per_s": q.epsilon_g_per_s,
+                                 "lag_s": settings.peaks.lag_s})
+            wrote = True
+            if needed:
+                given = (k.time_s, q.time_s)
+    try:
+        result = retime(curves, settings, given)
+    except MocapError as e:
+        if wrote:
+            raise MocapError(f"{e} (detected peaks are in {peaks_path})") from None
+        raise
+    tm = result.time_map
+    if is_bvh:
+        new, start = apply.retime_bvh(motion, tm, perf.span)
+        write_bvh(out, new)
+        what = f"{new.n_frames} frames at {motion.fps:g} fps from {start:.3f} s of the performance"
+    else:
+        keys.write_keys(out, apply.retime_keys(anim, tm, perf.span))
+        what = f"{anim.key_times().size} key times moved"
+    map_path = Path(args.map) if args.map else out.with_suffix(".timemap.csv")
+    timemap.write_csv(map_path, tm)
+    if args.plot:
+        from ..plot.retime import plot_retime
+
+        obj_pk, sen_pk = (result.object_peaks_s, result.sensor_peaks_s) if result.object_peaks_s is not None \
+            else ((k.time_s, q.time_s) if wrote else (None, None))
+        plot_retime(args.plot, curves, result, obj_pk, sen_pk)
+    conf = tm.confidence[~_isnan(tm.confidence)]
+    low = f", lowest segment confidence {conf.min():.2f}" if conf.size else ""
+    print(f"retime ({result.method}): {what} -> {out}; time map {map_path}"
+          f"{'; peaks ' + str(peaks_path) if wrote else ''}{low}")
+    return 0
+
+
+def _isnan(v):
+    import numpy as np
+
+    return np.isnan(v)
