@@ -1,0 +1,239 @@
+"""The frame protocol (docs/PROTOCOL.md): pure encode/decode, no I/O.
+
+    wire = FrameEncoder().encode(msg)            # bytes: COBS(msgpack body + CRC-32) + 0x00
+    msgs = FrameDecoder().feed(received_bytes)   # any chunking; corrupt messages counted, skipped
+
+The same bytes go over serial (a stream: the 0x00 delimiter resynchronises
+after any damaged or dropped byte) and over UDP (one message per datagram).
+Field encodings are chosen for the serial budget: five sensors at 60 Hz must
+use at most 60 % of 115200 baud, so directions and quaternions travel as
+int16 fixed point in one msgpack `bin` (docs/PROTOCOL.md has the measured size).
+"""
+from __future__ import annotations
+
+import struct
+import zlib
+from dataclasses import dataclass
+
+import msgpack
+
+SCHEMA_VERSION = 1
+HELLO, DIRECTIONS, RAW = 0, 1, 2
+N_SENSORS, N_VALUES = 5, 15  # the board (processing/core/layout.py), not imported: stay light
+
+UNIT_SCALE = 32767  # direction and quaternion components in [-1, 1] -> int16
+DYN_SCALE = 64  # dynamic acceleration, g -> uint8 steps of 1/64 g (saturates at 3.98 g)
+RAW_SCALE = 8192  # raw values, WAV full scale -> int16 (range +-4 full scale)
+
+LOCKED, CLIPPED, SUSPECT, UNCALIBRATED = 1, 2, 4, 8  # frame flag bits
+
+_SENSOR = struct.Struct("<3h4hB")  # direction x,y,z; quaternion w,x,y,z; dyn
+_RAW = struct.Struct(f"<{N_VALUES}h")
+_CRC = struct.Struct("<I")
+
+
+@dataclass(frozen=True)
+class Hello:
+    """Sent at start and every decode.hello_interval_s, so a receiver joining late can read frames."""
+    stream: str  # the recording's stream name (segment prefix + start time)
+    sensors: tuple[str, ...]  # names of the five sensors (bones), in frame order
+    sample_rate_hz: int
+    cycle_hz: float  # the decoder's current estimate of the multiplexer cycle rate
+    payload: str  # "directions" or "raw": what the frames carry
+    calibration: str  # identity of the range + pose calibration in use ("" = none)
+    daemon_version: str
+    schema: int = SCHEMA_VERSION
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One multiplexer cycle. Directions frames carry direction/quat/dyn, raw frames values."""
+    seq: int  # cycle number since the stream began, lost cycles counted
+    sample_index: int  # sample of the start of the cycle's slot 0, since the stream began
+    time_s: float  # the same instant in seconds on the audio clock (sent in microseconds)
+    flags: int  # LOCKED | CLIPPED | SUSPECT | UNCALIBRATED
+    direction: tuple | None = None  # 5 x (x, y, z): unit vector of each bone, world frame, z up
+    quat: tuple | None = None  # 5 x (w, x, y, z): tilt, scalar first, rotating limb -> world
+    dyn: tuple | None = None  # 5 dynamic accelerations, g
+    values: tuple | None = None  # 15 raw values (input minus reference), WAV full scale
+
+    @property
+    def kind(self) -> int:
+        return RAW if self.values is not None else DIRECTIONS
+
+
+class ProtocolError(ValueError):
+    """A message that passed its CRC but is not a valid message of this schema."""
+
+
+# --- COBS (consistent overhead byte stuffing): no 0x00 inside an encoded message ----------
+
+def cobs_encode(data: bytes) -> bytes:
+    """Each run of up to 254 non-zero bytes is prefixed by its length + 1; zeros vanish."""
+    out = bytearray(b"\0")
+    code_at, code = 0, 1
+    for b in data:
+        if b:
+            out.append(b)
+            code += 1
+        if not b or code == 0xFF:  # a zero, or a full run: close the block
+            out[code_at] = code
+            code_at, code = len(out), 1
+            out.append(0)
+    out[code_at] = code
+    return bytes(out)
+
+
+def cobs_decode(data: bytes) -> bytes:
+    out = bytearray()
+    i, n = 0, len(data)
+    while i < n:
+        code = data[i]
+        end = i + code
+        if code == 0 or end > n or 0 in data[i + 1:end]:
+            raise ProtocolError("bad COBS block")
+        out += data[i + 1:end]
+        i = end
+        if code < 0xFF and i < n:
+            out.append(0)
+    return bytes(out)
+
+
+# --- messages <-> bodies -----------------------------------------------------------------
+
+def _q(x: float, scale: float, lo: int, hi: int) -> int:
+    if x != x:  # NaN (no reading): the most negative value marks it
+        return lo
+    return max(lo + 1, min(hi, round(x * scale)))
+
+
+def _dq(v: int, scale: float, lo: int) -> float:
+    return float("nan") if v == lo else v / scale
+
+
+def pack_message(msg: Hello | Frame) -> bytes:
+    """The msgpack body (no CRC, no framing)."""
+    if isinstance(msg, Hello):
+        return msgpack.packb([HELLO, {
+            "schema": msg.schema, "stream": msg.stream, "sensors": list(msg.sensors),
+            "rate": msg.sample_rate_hz, "cycle_hz": round(float(msg.cycle_hz), 4),
+            "payload": msg.payload, "cal": msg.calibration, "version": msg.daemon_version,
+            "scale": [UNIT_SCALE, DYN_SCALE, RAW_SCALE]}])
+    head = [msg.kind, int(msg.seq), int(msg.sample_index), round(msg.time_s * 1e6), int(msg.flags)]
+    if msg.kind == RAW:
+        blob = _RAW.pack(*(_q(v, RAW_SCALE, -32768, 32767) for v in msg.values))
+    else:
+        parts = []
+        for d, q, g in zip(msg.direction, msg.quat, msg.dyn):
+            parts.append(_SENSOR.pack(*(_q(c, UNIT_SCALE, -32768, 32767) for c in d),
+                                      *(_q(c, UNIT_SCALE, -32768, 32767) for c in q),
+                                      255 if g != g else min(254, max(0, round(g * DYN_SCALE)))))
+        blob = b"".join(parts)
+    return msgpack.packb(head + [blob])
+
+
+def unpack_message(body: bytes) -> Hello | Frame:
+    try:
+        m = msgpack.unpackb(body, raw=False, strict_map_key=True)
+    except Exception as e:
+        raise ProtocolError(f"not msgpack ({e})") from None
+    if not isinstance(m, list) or not m or not isinstance(m[0], int):
+        raise ProtocolError("not a message array")
+    if m[0] == HELLO:
+        if len(m) != 2 or not isinstance(m[1], dict):
+            raise ProtocolError("bad hello")
+        h = m[1]
+        try:
+            if h["schema"] != SCHEMA_VERSION:
+                raise ProtocolError(f"schema version {h['schema']}, this receiver reads {SCHEMA_VERSION}")
+            return Hello(stream=str(h["stream"]), sensors=tuple(h["sensors"]),
+                         sample_rate_hz=int(h["rate"]), cycle_hz=float(h["cycle_hz"]),
+                         payload=str(h["payload"]), calibration=str(h["cal"]),
+                         daemon_version=str(h["version"]), schema=int(h["schema"]))
+        except (KeyError, TypeError, ValueError) as e:
+            raise ProtocolError(f"bad hello ({e})") from None
+    if m[0] not in (DIRECTIONS, RAW) or len(m) != 6 or not isinstance(m[5], bytes) \
+            or not all(isinstance(v, int) for v in m[1:5]):
+        raise ProtocolError("bad frame")
+    kind, seq, sample, t_us, flags, blob = m
+    if kind == RAW:
+        if len(blob) != _RAW.size:
+            raise ProtocolError(f"raw frame of {len(blob)} bytes, expected {_RAW.size}")
+        return Frame(seq, sample, t_us / 1e6, flags,
+                     values=tuple(_dq(v, RAW_SCALE, -32768) for v in _RAW.unpack(blob)))
+    if len(blob) != N_SENSORS * _SENSOR.size:
+        raise ProtocolError(f"directions frame of {len(blob)} bytes, expected {N_SENSORS * _SENSOR.size}")
+    d, q, g = [], [], []
+    for k in range(N_SENSORS):
+        v = _SENSOR.unpack_from(blob, k * _SENSOR.size)
+        d.append(tuple(_dq(c, UNIT_SCALE, -32768) for c in v[0:3]))
+        q.append(tuple(_dq(c, UNIT_SCALE, -32768) for c in v[3:7]))
+        g.append(float("nan") if v[7] == 255 else v[7] / DYN_SCALE)
+    return Frame(seq, sample, t_us / 1e6, flags, direction=tuple(d), quat=tuple(q), dyn=tuple(g))
+
+
+# --- framing -----------------------------------------------------------------------------
+
+class FrameEncoder:
+    def encode(self, msg: Hello | Frame) -> bytes:
+        body = pack_message(msg)
+        return cobs_encode(body + _CRC.pack(zlib.crc32(body))) + b"\0"
+
+
+class FrameDecoder:
+    """Feed bytes in any chunking; get back the messages whose CRC and schema check out.
+
+    `corrupt` counts messages thrown away (bad COBS, CRC, msgpack or schema);
+    `messages` those returned. The bytes before the first delimiter are
+    discarded unless `synced=True` (a datagram always starts a message)."""
+
+    MAX_MESSAGE = 1024  # longer runs without a delimiter are garbage: drop and resync
+
+    def __init__(self, synced: bool = False):
+        self._buf = bytearray()
+        self._synced = synced
+        self.corrupt = 0
+        self.messages = 0
+
+    def feed(self, data: bytes) -> list[Hello | Frame]:
+        out = []
+        self._buf += data
+        while True:
+            i = self._buf.find(0)
+            if i < 0:
+                if len(self._buf) > self.MAX_MESSAGE:
+                    self._buf.clear()
+                    self.corrupt += 1
+                    self._synced = False
+                break
+            chunk = bytes(self._buf[:i])
+            del self._buf[: i + 1]
+            if not self._synced:  # the tail of a message we joined halfway
+                self._synced = True
+                if chunk:
+                    continue
+            if not chunk:
+                continue
+            msg = self._one(chunk)
+            if msg is None:
+                self.corrupt += 1
+            else:
+                self.messages += 1
+                out.append(msg)
+        return out
+
+    @staticmethod
+    def _one(chunk: bytes):
+        try:
+            raw = cobs_decode(chunk)
+        except ProtocolError:
+            return None
+        if len(raw) < 5:
+            return None
+        body, crc = raw[:-4], _CRC.unpack(raw[-4:])[0]
+        if zlib.crc32(body) != crc:
+            return None
+        try:
+            return unpack_message(body)
+        except ProtocolError:
+            return None

@@ -1,0 +1,179 @@
+"""The frame protocol: round trips, resynchronisation after corruption (pure and over a pty
+with pyserial), UDP over loopback, and the serial budget."""
+from __future__ import annotations
+
+import math
+import os
+import random
+import select
+import socket
+
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from recorderd.frames import (CLIPPED, LOCKED, UNIT_SCALE, Frame, FrameDecoder, FrameEncoder, Hello,
+                              cobs_decode, cobs_encode)
+from recorderd.sinks import SerialSink, UdpSink
+
+ENC = FrameEncoder()
+
+
+def unit(rng):
+    v = [rng.gauss(0, 1) for _ in range(3)]
+    n = math.sqrt(sum(c * c for c in v))
+    return tuple(c / n for c in v)
+
+
+def quat(rng):
+    v = [rng.gauss(0, 1) for _ in range(4)]
+    n = math.sqrt(sum(c * c for c in v))
+    return tuple(c / n for c in v)
+
+
+def directions_frame(seq, rng=random.Random(1)):
+    return Frame(seq=seq, sample_index=seq * 800 + 17, time_s=(seq * 800 + 17) / 48000,
+                 flags=LOCKED, direction=tuple(unit(rng) for _ in range(5)),
+                 quat=tuple(quat(rng) for _ in range(5)), dyn=tuple(rng.uniform(0, 2) for _ in range(5)))
+
+
+HELLO = Hello(stream="take-20261213T010000Z", sensors=("l_upperarm", "l_forearm", "r_upperarm",
+              "r_forearm", "chest"), sample_rate_hz=48000, cycle_hz=60.02, payload="directions",
+              calibration="board7:ab12cd34", daemon_version="0.1.0")
+
+
+@given(st.binary(max_size=600))
+def test_cobs_round_trip(data):
+    e = cobs_encode(data)
+    assert 0 not in e and cobs_decode(e) == data
+    assert len(e) <= len(data) + 1 + len(data) // 254
+
+
+def close(a, b, tol):
+    return all(abs(x - y) <= tol for x, y in zip(a, b))
+
+
+@settings(max_examples=50)
+@given(st.integers(0, 2**32), st.integers(0, 7), st.integers(0, 2**32))
+def test_frame_round_trip(seq, flags, seed):
+    f = directions_frame(seq, random.Random(seed))
+    f = Frame(f.seq, f.sample_index, f.time_s, flags, f.direction, f.quat, f.dyn)
+    (g,) = FrameDecoder(synced=True).feed(ENC.encode(f))
+    assert (g.seq, g.sample_index, g.flags) == (f.seq, f.sample_index, flags)
+    assert abs(g.time_s - f.time_s) <= 0.5e-6 + 1e-9
+    for k in range(5):
+        assert close(g.direction[k], f.direction[k], 0.5 / UNIT_SCALE)
+        assert close(g.quat[k], f.quat[k], 0.5 / UNIT_SCALE)
+        assert abs(g.dyn[k] - f.dyn[k]) <= 0.5 / 64
+
+
+def test_raw_frame_and_hello_round_trip():
+    raw = Frame(seq=5, sample_index=4000, time_s=4000 / 48000, flags=CLIPPED,
+                values=tuple((i - 7) / 10 for i in range(15)))
+    dec = FrameDecoder(synced=True)
+    h, g = dec.feed(ENC.encode(HELLO) + ENC.encode(raw))
+    assert h == HELLO
+    assert g.direction is None and close(g.values, raw.values, 0.5 / 8192)
+
+
+def test_nan_survives_as_nan():
+    f = directions_frame(1)
+    f = Frame(1, 0, 0.0, 0, ((math.nan,) * 3,) * 5, ((math.nan,) * 4,) * 5, (math.nan,) * 5)
+    (g,) = FrameDecoder(synced=True).feed(ENC.encode(f))
+    assert all(math.isnan(c) for d in g.direction for c in d) and math.isnan(g.dyn[0])
+
+
+def corrupted_stream(n=200, seed=3):
+    """Wire bytes of n frames with damage on a known set of them; returns (bytes, damaged seqs)."""
+    rng = random.Random(seed)
+    msgs = [bytearray(ENC.encode(directions_frame(i))) for i in range(n)]
+    damaged = set()
+    for i in rng.sample(range(1, n - 1), 30):
+        kind = rng.choice(["flip", "delete", "insert", "drop_delim", "truncate"])
+        m = msgs[i]
+        if kind == "flip":
+            j = rng.randrange(len(m) - 1)
+            m[j] ^= 1 << rng.randrange(8)
+            if m[j] == 0:  # a new delimiter: splits into two bad pieces, still only message i
+                pass
+        elif kind == "delete":
+            del m[rng.randrange(len(m) - 1)]
+        elif kind == "insert":
+            m.insert(rng.randrange(len(m) - 1), rng.randrange(1, 256))
+        elif kind == "drop_delim":  # the two messages run together: both lost
+            del m[-1]
+            damaged.add(i + 1)
+        else:  # the line dropped the rest of the message (and its delimiter survived)
+            del m[rng.randrange(1, len(m) - 1):-1]
+        damaged.add(i)
+    return b"".join(msgs), damaged
+
+
+def test_resync_after_corruption_loses_only_damaged_messages():
+    wire, damaged = corrupted_stream()
+    dec = FrameDecoder()
+    got, i, rng = [], 0, random.Random(9)
+    while i < len(wire):  # arbitrary chunking, as a serial read returns
+        k = rng.randint(1, 97)
+        got += dec.feed(wire[i:i + k])
+        i += k
+    # message 0 is read only once synchronised: the receiver joined at a delimiter-less start
+    assert [f.seq for f in got] == [s for s in range(1, 200) if s not in damaged]
+    assert dec.corrupt > 0  # (two messages run together count once)
+
+
+def test_serial_over_pty_with_injected_corruption(pty_pair):
+    master, path, _ = pty_pair
+    wire, damaged = corrupted_stream(seed=11)
+    sink = SerialSink(path, 115200)
+    dec, got = FrameDecoder(), []
+    sent = 0
+    while sent < len(wire) or select.select([master], [], [], 0.2)[0]:
+        if sent < len(wire):
+            sink._pending += wire[sent:sent + 300]  # raw bytes: the damage is already in them
+            sink.flush()
+            sent += 300
+        while select.select([master], [], [], 0.01)[0]:
+            got += dec.feed(os.read(master, 4096))
+    sink.close()
+    # the sink opens with a delimiter, so even message 0 arrives whole
+    assert [f.seq for f in got] == [s for s in range(200) if s not in damaged]
+
+
+def test_serial_sink_survives_a_vanished_port(tmp_path):
+    sink = SerialSink(str(tmp_path / "ttyUSB9"), 115200)  # not there: counted, not raised
+    sink.send(ENC.encode(HELLO))
+    assert sink.stats().dropped == 1
+    m, s = os.openpty()
+    sink.url = os.ttyname(s)
+    sink._next_open = 0
+    sink.send(ENC.encode(HELLO))
+    assert sink.stats().sent == 1
+    os.close(s)
+    os.close(m)  # the adapter is pulled: writes fail, the sink closes and will retry
+    for _ in range(3):
+        sink.send(ENC.encode(HELLO))
+    assert sink.stats().errors + sink.stats().dropped >= 1
+
+
+def test_udp_loopback():
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(2)
+    sink = UdpSink((f"127.0.0.1:{rx.getsockname()[1]}", "127.0.0.1:9"))
+    for i in range(50):
+        sink.send(ENC.encode(directions_frame(i)))
+    got = []
+    for _ in range(50):
+        got += FrameDecoder(synced=True).feed(rx.recv(2048))  # one message per datagram
+    assert [f.seq for f in got] == list(range(50))
+    sink.close()
+    rx.close()
+
+
+def test_serial_budget_five_sensors_60hz():
+    """Bytes on the line for one second at 60 Hz (+ one hello): at most 60 % of 115200 baud 8N1."""
+    per_s = sum(len(ENC.encode(directions_frame(10**6 + i))) for i in range(60)) + len(ENC.encode(HELLO))
+    line = 115200 / 10  # 8N1: ten bits per byte
+    share = per_s / line
+    print(f"serial: {per_s} B/s = {100 * share:.1f} % of 115200 baud")
+    assert share <= 0.60
