@@ -38,6 +38,7 @@ class CompensationSettings:
     energy_hz: float = 2.0  # how fast the trust in the raw reading may change
     trust_g: float = 0.1  # local | |f| - 1 | at which raw and low-passed weigh equally
     order: int = 2  # Butterworth order (run forwards and backwards: zero phase)
+    median_s: float = 0.2  # running median first: impacts and jolts shorter than half this go
     max_bridge_frames: int = 15  # losses up to 0.25 s are bridged for the filter; longer split
 
 
@@ -53,20 +54,27 @@ def _lowpass(x, fs, hz, order):
 
 def _segment_compensate(time_s, f, s: CompensationSettings):
     """One gap-free run, all sensors: (gravity estimate (n, k, 3), dynamic part (n, k), g)."""
+    from scipy.ndimage import median_filter
+
+    raw = f
+    if len(time_s) < 2:
+        n = np.linalg.norm(f, axis=-1, keepdims=True)
+        return f / np.where(n > 0, n, 1), magnitude_deviation(f)
+    fs = 1.0 / float(np.median(np.diff(time_s)))
+    w = int(round(s.median_s * fs)) | 1
+    if w > 1 and len(f) > w:
+        f = median_filter(f, size=(w, 1, 1), mode="nearest")
     dev = magnitude_deviation(f)
     n = np.linalg.norm(f, axis=-1, keepdims=True)
     u = f / np.where(n > 0, n, 1)
-    if len(time_s) < 2:
-        return u, dev
-    fs = 1.0 / float(np.median(np.diff(time_s)))
     slow = _lowpass(u, fs, s.gravity_hz, s.order)
     energy = _lowpass(dev ** 2, fs, s.energy_hz, s.order)
     if slow is None or energy is None:
-        return u, dev
+        return u, np.linalg.norm(raw - u, axis=-1)
     w = (1.0 / (1.0 + np.maximum(energy, 0) / s.trust_g ** 2))[..., None]
     g = w * u + (1 - w) * slow
     g /= np.linalg.norm(g, axis=-1, keepdims=True)
-    return g, np.linalg.norm(f - g, axis=-1)
+    return g, np.linalg.norm(raw - g, axis=-1)
 
 
 def compensate(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray,
@@ -74,7 +82,8 @@ def compensate(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray,
     """Gravity's direction from limb-frame readings f (n, k, 3), using the whole take.
 
     Gravity turns with the limb, smoothly; the body's own acceleration comes in bursts
-    (steps, swings) that change the reading's magnitude. Where the magnitude has stayed
+    (steps, swings) that change the reading's magnitude. A running median first removes
+    jolts shorter than median_s / 2 (heel strikes). Where the magnitude has stayed
     near 1 g the reading is trusted as it is; during bursts the estimate leans on the
     zero-phase low-passed direction, i.e. on the gravity directions before and after
     (docs/ORIENTATION.md, "Dynamic acceleration"). Losses of up to max_bridge_frames are
