@@ -40,23 +40,31 @@ def analog_outputs(t: np.ndarray, bounds: np.ndarray, levels: np.ndarray, s, rng
     k = np.clip(np.searchsorted(bounds, t, "right") - 1, 0, n_slots - 1)
     start = bounds[k]
     u = (t - start) / (bounds[k + 1] - start)  # position within the slot, 0..1
-    prev = levels[np.maximum(k - 1, 0)]
+    mux = levels[k]
+    # The transient: exponential settling from the previous level, evaluated only where it is
+    # not yet below SETTLED_TO of the step (past that it is exactly the held level).
     tau = s.settle_fraction / np.log(1 / SETTLED_TO)
-    mux = levels[k] + (prev - levels[k]) * np.exp(-u / tau)
+    tr = np.flatnonzero(u < s.settle_fraction)
+    kt = k[tr]
+    mux[tr] += (levels[np.maximum(kt - 1, 0)] - levels[kt]) * np.exp(-u[tr] / tau)
 
     has = rng.random(n_slots) < s.glitch_prob
     g0 = rng.uniform(*GLITCH_START, n_slots)
     g1 = g0 + rng.uniform(*GLITCH_WIDTH, n_slots)
     amp = rng.uniform(-s.glitch_v, s.glitch_v, n_slots)
-    on = has[k] & (u >= g0[k]) & (u < g1[k])
+    early = np.flatnonzero(u < GLITCH_START[1] + GLITCH_WIDTH[1])  # every glitch lies in here
+    cand = early[has[k[early]]]
+    on = cand[(u[cand] >= g0[k[cand]]) & (u[cand] < g1[k[cand]])]
     mux[on] += amp[k[on]]
     if s.board_noise_v:
-        mux += rng.normal(0.0, s.board_noise_v, len(t))
+        mux += s.board_noise_v * rng.standard_normal(len(t), dtype=np.float32)
 
     half = SYNC_HIGH_FIRST_SLOT
-    inp = k % N_SLOTS
-    target = np.where(inp >= half, s.sync_fs, -s.sync_fs)
-    edge = bounds[k - (k % half)]
-    sync = target * (1 - 2 * np.exp(-(t - edge) / SYNC_EDGE_S))
+    high = (k % N_SLOTS) >= half
+    sync = np.where(high, s.sync_fs, -s.sync_fs)
+    # The MSB edge: only the first few time constants after each edge differ from the level.
+    dt = t - bounds[k - (k % half)]
+    near = np.flatnonzero(dt < 30 * SYNC_EDGE_S)
+    sync[near] *= 1 - 2 * np.exp(-dt[near] / SYNC_EDGE_S)
     sync[~sync_present] = 0.0
     return mux, sync
