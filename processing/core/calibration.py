@@ -112,6 +112,17 @@ def _fit_sensor(v: np.ndarray, cross: bool):
     return o, g, T, float(np.sqrt(np.mean(sol.fun ** 2)))
 
 
+def distinct_orientations(v: np.ndarray, apart_deg: float = 20.0) -> int:
+    """How many still readings (m, 3) point at least apart_deg away from all earlier ones."""
+    u = v - np.median(v, axis=0)
+    u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
+    seen: list[np.ndarray] = []
+    for x in u:
+        if all(x @ y < np.cos(np.radians(apart_deg)) for y in seen):
+            seen.append(x)
+    return len(seen)
+
+
 def fit_ellipsoid(values: np.ndarray, still: np.ndarray, cross: bool = False) -> RangeCalibration:
     """Per sensor, the ellipsoid through still readings: |f| = 1 g in every orientation.
 
@@ -124,6 +135,9 @@ def fit_ellipsoid(values: np.ndarray, still: np.ndarray, cross: bool = False) ->
         if still[:, s].sum() < need:
             raise CalibrationError(f"sensor {s + 1}: {still[:, s].sum()} still frames in the range "
                                    f"recording, need at least {need}")
+        if cross and (k := distinct_orientations(values[still[:, s], 3 * s:3 * s + 3])) < need:
+            raise CalibrationError(f"sensor {s + 1}: the cross-axis fit needs {need} distinct still "
+                                   f"orientations, the range recording has {k}; use the axis-aligned ellipsoid")
         o, g, T, r = _fit_sensor(values[still[:, s], 3 * s:3 * s + 3], cross)
         off[3 * s:3 * s + 3], gain[3 * s:3 * s + 3] = o, g
         Ts.append(T)

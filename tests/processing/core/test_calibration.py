@@ -115,3 +115,17 @@ def test_wahba_takes_more_poses_and_averages_noise():
     got2, _ = pose_calibrate(meas[:2], ref[:2])
     err = lambda R: np.degrees(Rotation.from_matrix(R @ M.T).magnitude())
     assert err(got4) < 1.0 and err(got2) < 2.0
+
+
+def test_cross_axis_fit_needs_more_than_six_orientations():
+    rng = np.random.default_rng(4)
+    true = RangeCalibration(np.full(15, 0.01), np.full(15, 0.3), "truth")
+    six = true.to_values(np.repeat(np.repeat(AXES6, 5, axis=0)[:, None, :], 5, axis=1))
+    with pytest.raises(CalibrationError, match="needs 9 distinct still orientations, the range recording has 6"):
+        fit_ellipsoid(six, np.ones((len(six), 5), bool), cross=True)
+    T = np.array([[1, 0.02, -0.01], [0, 1, 0.015], [0, 0, 1]])
+    truec = RangeCalibration(true.offset, true.gain, "truth", cross=np.tile(T, (5, 1, 1)))
+    f = still_readings(rng, n_extra=40)
+    cal = fit_ellipsoid(truec.to_values(f), np.ones((len(f), 5), bool), cross=True)
+    np.testing.assert_allclose(cal.cross, truec.cross, atol=1e-6)
+    np.testing.assert_allclose(cal.gain, truec.gain, rtol=1e-6)
