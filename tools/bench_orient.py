@@ -7,6 +7,7 @@ For every BVH in ../shared/data/bvh at 0.25x and 1x speed, the project's simulat
 ../shared/data/takes are scored the same way. Prints a Markdown table and medians.
 
     .venv/bin/python tools/bench_orient.py [--out DIR] [--quick]
+    .venv/bin/python tools/bench_orient.py --ranges   # range calibration vs each board's truth
 """
 from __future__ import annotations
 
@@ -98,13 +99,40 @@ def cases(work: Path, quick: bool):
             yield name, r["wav"], p["wav"], p["truth_json"]
 
 
+def range_table(work: Path):
+    """Range calibration error against each board's truth, worst axis, % of the gain."""
+    from processing.simulate import render_range
+
+    paths = [SHARED / "data/takes/board7_range"]
+    for seed in range(11, 16):
+        if not (work / f"range{seed}.wav").exists():
+            render_range(board_seed=seed).write(work, f"range{seed}")
+        paths.append(work / f"range{seed}")
+    print("| range recording | method | decoder | gain error % | offset error % of 1 g | residual mg |")
+    print("|---|---|---|---|---|---|")
+    for p in paths:
+        tr = json.loads(Path(f"{p}.truth.json").read_text())
+        gain = np.array(tr["sens_v_per_g"]) * tr["gain_fs_per_v"]
+        offset = (np.array(tr["zero_v"]) - tr["ref_v"]) * tr["gain_fs_per_v"]
+        for dname, dec in (("ours", _decode_ours), ("2006", _decode_2006)):
+            fr = dec(f"{p}.wav")
+            for method in ("ellipsoid", "minmax"):
+                c = calibrate(fr, method)
+                print(f"| {p.name} | {method} | {dname} | {100 * np.abs(c.gain / gain - 1).max():.3f} | "
+                      f"{100 * np.abs((c.offset - offset) / gain).max():.3f} | {1000 * c.residual_g:.2f} |")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", help="keep the rendered takes and directions here")
     ap.add_argument("--quick", action="store_true", help="two BVH files only")
+    ap.add_argument("--ranges", action="store_true", help="range calibration accuracy only")
     a = ap.parse_args(argv)
     work = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="bench_orient_"))
     work.mkdir(parents=True, exist_ok=True)
+    if a.ranges:
+        range_table(work)
+        return 0
     rows = []
     print("| take | ours: motion rms (deg) | ours: still rms | ours on 2006 decoder: motion | still "
           "| 2006: motion rms | 2006: still rms |")
