@@ -44,9 +44,10 @@ class SegmentConfig:
 @dataclass(frozen=True)
 class DecodeConfig:
     enabled: bool = False
-    range_calibration: str = ""  # board range calibration JSON ("" = none: raw values frames)
-    pose_calibration: str = ""  # session pose JSON ("" = STATE_DIR/pose.json when present)
+    range_calibration: str = ""  # board calibration TOML (`mocap calibrate-range`); "" = none
+    pose_calibration: str = ""  # session calibration TOML ("" = STATE_DIR/pose.toml when present)
     hello_interval_s: float = 1.0
+    sensor_names: tuple[str, ...] = ("s1", "s2", "s3", "s4", "s5")  # told to receivers
 
 
 @dataclass(frozen=True)
@@ -127,6 +128,9 @@ _CHECKS: dict[tuple[str, str], tuple[Callable[[Any], bool], str]] = {
     ("decode", "range_calibration"): _STR,
     ("decode", "pose_calibration"): _STR,
     ("decode", "hello_interval_s"): _num_in(0.1, 60),
+    ("decode", "sensor_names"): (lambda v: isinstance(v, list) and len(v) == 5
+                                 and all(isinstance(x, str) and x for x in v),
+                                 "a list of 5 non-empty strings"),
     ("output", "serial"): _STR,
     ("output", "baud"): (lambda v: type(v) is int and 1200 <= v <= 4_000_000, "an integer in 1200..4000000"),
     ("output", "udp"): (lambda v: isinstance(v, list) and all(_host_port(x) for x in v),
@@ -185,7 +189,7 @@ def _cross_checks(cfg: Config, where: str) -> None:
         p = getattr(cfg.decode, name)
         if p and cfg.decode.enabled and not os.path.isfile(p):
             raise ConfigError(f'{where}decode.{name} = "{p}": no such file; expected a '
-                              'calibration JSON or ""')
+                              'calibration TOML or ""')
 
 
 def load_config(path: str | os.PathLike = DEFAULT_PATH) -> Config:

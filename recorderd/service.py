@@ -20,8 +20,8 @@ from typing import Callable
 
 from . import __version__
 from .capture import Capture
-from .config import Config
-from .errors import CaptureError
+from .config import Config, load_config
+from .errors import CaptureError, ConfigError
 from .sdnotify import Notifier
 from .segments import SegmentWriter, free_bytes, repair_dir
 from .status import Health, Status, health_of, write_status_file
@@ -84,8 +84,11 @@ class Service:
             return self._shutdown()
         g = self.capture.granted
         self.writer = SegmentWriter(self.cfg.segments, g, calibration=None, free=self._free)
-        self.writer.start()
         self._start_live()
+        if self.live:  # the sidecars name the calibration the frames were computed with
+            self.writer.calibration = {"identity": self.live.cal.identity,
+                                       "payload": self.live.cal.payload}
+        self.writer.start()
         self._start_control()
         backoff = REOPEN_FIRST_S
         total = 0
@@ -152,9 +155,7 @@ class Service:
         if self._reload:
             self._reload = False
             self.notifier.send("RELOADING=1", f"MONOTONIC_USEC={int(time.monotonic() * 1e6)}")
-            if self.live:
-                self.live.reload()
-            log.info("reloaded outputs and calibration (SIGHUP)")
+            self._reload_config()
             self.notifier.send("READY=1")
         w = self.writer
         if not self._ready_sent and w is not None and self._last_audio is not None and \
@@ -173,6 +174,23 @@ class Service:
             st = self._make_status()
         if st is not None:
             self._publish(st, now)
+
+    def _reload_config(self) -> None:
+        """SIGHUP: re-read the file; outputs and calibration change, capture and segments do not."""
+        if self.cfg.path and os.path.isfile(self.cfg.path):
+            try:
+                new = load_config(self.cfg.path)
+            except ConfigError as e:
+                log.error("reload refused, keeping the running configuration: %s", e)
+                return
+            if (new.capture, new.segments) != (self.cfg.capture, self.cfg.segments):
+                log.warning("reload: [capture] and [segments] changes take effect at restart")
+            self.cfg = replace(self.cfg, decode=replace(new.decode, enabled=self.cfg.decode.enabled),
+                               output=new.output)
+        if self.live:
+            self.live.cfg = self.cfg
+            self.live.reload()
+        log.info("reloaded outputs and calibration (SIGHUP)")
 
     def _current_health(self) -> Health:
         w = self.writer.status() if self.writer else None
@@ -216,7 +234,7 @@ class Service:
                 log.warning("output.* set but decode.enabled = false: no frames are sent")
             return
         from .live import LiveDecoder  # the only path to processing.core
-        self.live = LiveDecoder(self.cfg, self.capture.granted)
+        self.live = LiveDecoder(self.cfg, self.capture.granted, stream=self.writer.stream)
         self.live.start()
 
     def _start_control(self) -> None:

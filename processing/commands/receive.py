@@ -1,0 +1,77 @@
+"""`mocap receive --udp HOST:PORT | --serial DEV [--baud N] -o frames.csv [--plot]`.
+
+Listens to a running recorderd (docs/PROTOCOL.md), checks every message's CRC
+and schema, and writes the good frames: directions frames as the CSV `mocap
+orient` writes, raw values frames as the capture CSV `mocap decode` writes.
+Stops after --duration, --count, --idle seconds without data, or Ctrl-C; then
+prints how many frames arrived, were lost (gaps in seq) and were corrupt.
+"""
+from __future__ import annotations
+
+import socket
+
+from ..errors import InputError
+
+
+def add_parser(sub):
+    p = sub.add_parser("receive", help="frames from recorderd over UDP or serial",
+                       description=__doc__)
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--udp", metavar="HOST:PORT", help="listen for datagrams here")
+    src.add_argument("--serial", metavar="DEV", help="serial device or pyserial URL")
+    p.add_argument("--baud", type=int, default=115200)
+    p.add_argument("-o", "--out", required=True, help="CSV to write")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--count", type=int, metavar="N", help="stop after N frames")
+    p.add_argument("--idle", type=float, metavar="S", help="stop after S seconds without data")
+    p.add_argument("--plot", action="store_true", help="show a live view of the limbs' elevation")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..receive import Receiver, open_serial, open_udp, run_receiver
+
+    if args.baud <= 0:
+        raise InputError(f"--baud {args.baud}: expected a positive number")
+    if args.udp:
+        sock = open_udp(args.udp)
+        sock.settimeout(0.1)
+
+        def read():
+            try:
+                return sock.recv(65536)
+            except socket.timeout:
+                return b""
+        rx, close = Receiver(datagrams=True), sock.close
+    else:
+        port = open_serial(args.serial, args.baud)
+        rx, close = Receiver(), port.close
+
+        def read():
+            return port.read(4096)
+    view = None
+    if args.plot:
+        from ..receive import LiveView  # matplotlib, only when asked
+
+        view = LiveView()
+    try:
+        run_receiver(rx, read, duration_s=args.duration, count=args.count, idle_s=args.idle,
+                     on_frames=view.update if view else None)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        close()
+    _write(args.out, rx)
+    print(f"{args.out}: {rx.stats().line()}")
+    return 0
+
+
+def _write(path, rx) -> None:
+    if rx.hello is not None and rx.hello.payload == "raw":
+        from ..capture import write_capture
+
+        write_capture(path, rx.raw_frames(), {"source": "recorderd", "stream": rx.hello.stream})
+    else:
+        from ..directions import write_directions
+
+        write_directions(path, rx.directions())

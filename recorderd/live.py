@@ -1,0 +1,228 @@
+"""On-device decoding: captured periods -> frames on the configured outputs.
+
+The only way into `processing` from the daemon, and imported only when
+`decode.enabled` is true (a test proves recording alone loads none of it).
+
+Per frame, causally, as `mocap orient --session S --dynamic none` computes it:
+range calibration -> sensor-frame force f (g) -> limb frame with the session's
+mountings -> tilt (direction and quaternion) and |f| - 1 g as the dynamic
+part. Without a session file the frames carry the raw values instead (the
+hello says which). A whole-take method (zero-phase dynamic compensation,
+smoothing) cannot run live; the desktop re-derives those from the segments.
+
+Runs in its own thread with a bounded queue: if decoding ever falls behind,
+periods are dropped from decoding only (never from the recording), and the
+decoder is told they are a gap, so `seq` still counts cycles.
+"""
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import queue
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from processing.core.decoder import DecoderSettings, StreamDecoder
+from processing.core.frames import Frames
+from processing.core.orientation import limb_force, tilt
+
+from . import __version__
+from .capture import Granted
+from .config import Config
+from .formats import FORMATS
+from .frames import CLIPPED, LOCKED, SUSPECT, UNCALIBRATED, Frame, FrameEncoder, Hello
+from .sinks import Outputs
+
+log = logging.getLogger("recorderd.live")
+
+QUEUE_S = 2.0  # audio the decoder may fall behind by before periods are skipped (decode only)
+RATE_WINDOW_S = 5.0  # decoded-frame rate in the status, over this many seconds
+
+
+@dataclass(frozen=True)
+class LiveStatus:
+    locked: bool
+    decoded_hz: float
+    frames_sent: int
+    periods_skipped: int
+    payload: str  # "directions" or "raw"
+    calibration: str
+
+
+@dataclass(frozen=True)
+class Calibration:
+    range: object | None  # processing.core.calibration.RangeCalibration
+    mountings: np.ndarray | None  # (5, 3, 3), limb -> sensor
+    identity: str  # short hash of the files, "" if none
+
+    @property
+    def payload(self) -> str:
+        return "directions" if self.range is not None and self.mountings is not None else "raw"
+
+
+def load_calibration(cfg: Config) -> Calibration:
+    """Session file (range + mountings) if present, else the board file (range only)."""
+    from processing import calibfile
+
+    d = cfg.decode
+    session = d.pose_calibration or os.path.join(cfg.daemon.state_dir, "pose.toml")
+    files, cal, mount = [], None, None
+    if os.path.isfile(session):
+        cal, mount, _ = calibfile.read_session(session)
+        files.append(session)
+    elif d.range_calibration:
+        cal, _ = calibfile.read_range(d.range_calibration)
+        files.append(d.range_calibration)
+    h = hashlib.sha256()
+    for p in files:
+        with open(p, "rb") as f:
+            h.update(f.read())
+    ident = f"{os.path.basename(files[-1])}:{h.hexdigest()[:12]}" if files else ""
+    return Calibration(cal, mount, ident)
+
+
+def to_float(raw: bytes, fmt_name: str, channels: int) -> np.ndarray:
+    """Captured bytes -> float32 (n, channels), full scale +-1."""
+    fmt = FORMATS[fmt_name]
+    if fmt.numpy == "i3":
+        b = np.frombuffer(raw, np.uint8).reshape(-1, 3).astype(np.int32)
+        a = ((b[:, 0] | (b[:, 1] << 8) | (b[:, 2] << 16)) << 8 >> 8).astype(np.float32)
+    else:
+        a = np.frombuffer(raw, fmt.numpy).astype(np.float32)
+    if fmt.full_scale != 1.0:
+        a *= np.float32(1.0 / fmt.full_scale)
+    return a.reshape(-1, channels)
+
+
+def frame_messages(fr: Frames, cal: Calibration, rate_hz: int, method: str = "pitch-roll"):
+    """Decoded frames -> protocol Frames (directions with a session, raw values without)."""
+    if not len(fr):
+        return []
+    flags = (np.where(fr.locked, LOCKED, 0) | np.where(fr.clipped, CLIPPED, 0)
+             | np.where(fr.suspect, SUSPECT, 0))
+    sample = np.floor(fr.time_s * rate_hz).astype(np.int64)
+    if cal.payload == "raw":
+        flags = flags | UNCALIBRATED
+        return [Frame(int(fr.seq[i]), int(sample[i]), float(fr.time_s[i]), int(flags[i]),
+                      values=tuple(fr.values[i].tolist())) for i in range(len(fr))]
+    fl = limb_force(cal.range.apply(fr.values), cal.mountings)
+    d, q = tilt(fl, method)
+    dyn = np.abs(np.linalg.norm(fl, axis=-1) - 1.0)
+    return [Frame(int(fr.seq[i]), int(sample[i]), float(fr.time_s[i]), int(flags[i]),
+                  direction=tuple(map(tuple, d[i].tolist())), quat=tuple(map(tuple, q[i].tolist())),
+                  dyn=tuple(dyn[i].tolist())) for i in range(len(fr))]
+
+
+class LiveDecoder(threading.Thread):
+    def __init__(self, cfg: Config, granted: Granted, *, stream: str = "", outputs=None,
+                 on_sent=None):
+        super().__init__(name="live-decoder", daemon=True)
+        self.cfg, self.g = cfg, granted
+        self.stream = stream
+        self._fb = granted.channels * FORMATS[granted.format].bytes
+        self._q: queue.Queue = queue.Queue(
+            maxsize=max(4, int(QUEUE_S * granted.rate_hz / granted.period_frames)))
+        self._skipped_frames = 0  # audio frames not decoded, not yet reported to the decoder
+        self.periods_skipped = 0
+        self.decoder = StreamDecoder(DecoderSettings(sample_rate_hz=granted.rate_hz))
+        self.enc = FrameEncoder(granted.rate_hz)
+        self.outputs = outputs if outputs is not None else Outputs(cfg.output)
+        self._on_sent = on_sent  # tests/benchmarks: called with (wire, t_sent) per message
+        self.cal = load_calibration(cfg)
+        self._reload = False
+        self.frames_sent = 0
+        self._times: list[float] = []
+        self._last_hello = -1e9
+        log.info("decoding on the device: %s frames, calibration %s", self.cal.payload,
+                 self.cal.identity or "none")
+
+    # --- from the capture thread ---------------------------------------------------------
+    def put(self, data: bytes) -> None:
+        try:
+            self._q.put_nowait(("data", data))
+        except queue.Full:
+            self.periods_skipped += 1
+            self._skipped_frames += len(data) // self._fb
+
+    def gap(self, frames: int) -> None:
+        self._skipped_frames += frames
+
+    def reload(self) -> None:
+        self._reload = True
+
+    def close(self, timeout: float = 1.0) -> None:
+        try:
+            self._q.put(("stop", None), timeout=timeout)
+        except queue.Full:
+            pass
+        self.join(timeout)
+        self.outputs.close()
+
+    def status(self) -> LiveStatus:
+        now = time.monotonic()
+        recent = [t for t in self._times if now - t < RATE_WINDOW_S]
+        span = min(RATE_WINDOW_S, now - recent[0]) if len(recent) > 1 else 0
+        return LiveStatus(bool(self.decoder.status().locked), len(recent) / span if span else 0.0,
+                          self.frames_sent, self.periods_skipped, self.cal.payload, self.cal.identity)
+
+    # --- the thread ------------------------------------------------------------------------
+    def run(self) -> None:
+        hello_s = self.cfg.decode.hello_interval_s
+        while True:
+            try:
+                kind, data = self._q.get(timeout=hello_s)
+            except queue.Empty:
+                kind, data = None, None
+            if self._reload:
+                self._do_reload()
+            frames = []
+            if self._skipped_frames:  # a recorder gap or skipped periods: the decoder counts through
+                n, self._skipped_frames = self._skipped_frames, 0
+                frames.append(self.decoder.feed_gap(n))
+            if kind == "data":
+                frames.append(self.decoder.feed(to_float(data, self.g.format, self.g.channels)))
+            elif kind == "stop":
+                frames.append(self.decoder.flush())
+            self._emit(Frames.concat(frames))
+            if kind == "stop":
+                return
+
+    def _hello(self, now: float) -> None:
+        st = self.decoder.status()
+        names = tuple(self.cfg.decode.sensor_names)
+        self._send(Hello(stream=self.stream, sensors=names, sample_rate_hz=self.g.rate_hz,
+                         cycle_hz=st.cycle_hz or 0.0, payload=self.cal.payload,
+                         calibration=self.cal.identity, daemon_version=__version__))
+        self._last_hello = now
+
+    def _emit(self, fr: Frames) -> None:
+        now = time.monotonic()
+        if now - self._last_hello >= self.cfg.decode.hello_interval_s:
+            self._hello(now)
+        for m in frame_messages(fr, self.cal, self.g.rate_hz):
+            self._send(m)
+            self.frames_sent += 1
+            self._times.append(now)
+        if len(self._times) > 1000:
+            self._times = [t for t in self._times if now - t < RATE_WINDOW_S]
+
+    def _send(self, msg) -> None:
+        wire = self.enc.encode(msg)
+        self.outputs.send(wire)
+        if self._on_sent:
+            self._on_sent(wire, time.monotonic())
+
+    def _do_reload(self) -> None:
+        self._reload = False
+        try:
+            self.cal = load_calibration(self.cfg)
+        except Exception as e:  # a bad file keeps the old calibration, loudly
+            log.error("calibration not reloaded: %s", e)
+        self.outputs.close()
+        self.outputs = Outputs(self.cfg.output)
+        self._last_hello = -1e9  # tell receivers at once
+        log.info("reloaded: %s frames, calibration %s", self.cal.payload, self.cal.identity or "none")
