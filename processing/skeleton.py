@@ -74,7 +74,13 @@ def transported_frames(directions: np.ndarray, rest: np.ndarray) -> Rotation:
     if len(d) == 1:
         return first
     steps = swing(d[:-1], d[1:])
-    return _cumulative(Rotation.concatenate([first, steps]))
+    return _exact(_cumulative(Rotation.concatenate([first, steps])), rest, d)
+
+
+def _exact(r: Rotation, rest: np.ndarray, d: np.ndarray) -> Rotation:
+    """r corrected by the (tiny, well-conditioned) swing that makes r·rest equal d to rounding:
+    a swing between nearly opposite vectors, and long products of them, lose digits."""
+    return swing(r.apply(rest), d) * r
 
 
 def aimed_frames(directions: np.ndarray, rest: np.ndarray) -> Rotation:
@@ -109,7 +115,7 @@ def _with_twist(d: np.ndarray, rest: np.ndarray, wanted: Rotation, seen: np.ndar
     if len(seen) == 0:
         return ref
     phi = np.interp(np.arange(len(d)), seen, np.unwrap(phi[seen]))
-    return Rotation.from_rotvec(phi[:, None] * d) * ref
+    return _exact(Rotation.from_rotvec(phi[:, None] * d) * ref, rest, d)
 
 
 @dataclass

@@ -16,6 +16,7 @@ import os
 import sys
 import time
 import tomllib
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -219,7 +220,7 @@ class _Cache:
         try:
             with np.load(p, allow_pickle=False) as z:
                 return {k: z[k] for k in z.files}
-        except (OSError, ValueError):
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile):
             return None  # a damaged cache file is recomputed
 
     def save(self, stage: str, key: str, arrays: dict) -> None:

@@ -158,3 +158,12 @@ def test_missing_sensor_and_unknown_heading_bone_are_named():
     with pytest.raises(InputError, match="has no bone 'elbow'"):
         solve_pose(rig, np.arange(5) / 60, {"s1": d, "s2": d, "s3": d},
                    headings={"elbow": HeadingCurve("elbow", np.array([[0.0, 1.0]]))})
+
+
+def test_rotations_aim_exactly_even_from_nearly_opposite_the_rest():
+    rest = np.array([0.0, -1.0, 0.0])
+    t = np.linspace(0, 1, 300)
+    d = _unit(np.stack([1e-6 + 0.5 * t, np.ones_like(t), 0.3 * t], axis=1))  # starts ~ -rest
+    for r in (transported_frames(d, rest),
+              twisted_frames(d, rest, swing(np.array([1.0, 0, 0]), d))):
+        assert np.abs(r.apply(rest) - d).max() < 1e-12

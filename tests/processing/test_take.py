@@ -103,6 +103,33 @@ def test_a_deleted_cache_entry_or_output_is_recomputed_alone(take):
     assert (take / "out" / "take.bvh").exists()
 
 
+def test_a_damaged_cache_file_is_recomputed(take):
+    process_take(take, progress=None)
+    for p in (take / ".cache").glob("calibrate-*.npz"):
+        p.write_bytes(b"not a zip")
+    assert process_take(take, progress=None).ran == ["calibrate"]
+
+
+def test_processed_take_bvh_matches_the_chain_in_bvhio(take):
+    """With the sensors' tilts driving the twist, the BVH still reproduces our chain."""
+    bvhio = pytest.importorskip("bvhio")
+    from processing.export import resample
+    from processing.skeleton import bone_starts
+    res = process_take(take, progress=None)
+    up = resample(res.pose, 30)
+    rig = up.rig
+    starts = bone_starts(rig, up.joint_positions())
+    ref = bvhio.readAsHierarchy(str(take / "out" / "take.bvh"))
+    joints = {j.Name: j for j, _, _ in ref.layout()}
+    worst = 0.0
+    for f in range(0, len(up.times_s), 7):
+        ref.loadPose(f)
+        for b, bone in enumerate(rig.bones):
+            p = np.array(joints[bone.name].PositionWorld) / rig.units_per_m
+            worst = max(worst, np.abs(p - rig.export_axes @ starts[f, b]).max())
+    assert worst < 1e-3
+
+
 def test_settings_changes_recompute_from_their_stage(take):
     process_take(take, progress=None)
     (take / "take.toml").write_text('range = "../board.toml"\nrig = "arm_leg"\n[orient]\nsmooth = [9, 3]\n')
