@@ -10,6 +10,7 @@ import os
 import re
 import shutil
 import subprocess
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -24,7 +25,7 @@ pytestmark = [
 
 
 def install(root: Path, *args: str) -> subprocess.CompletedProcess:
-    r = subprocess.run([str(REPO / "tools" / "install-device"), "--root", str(root), *args],
+    r = subprocess.run([str(SRC / "tools" / "install-device"), "--root", str(root), *args],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     return r
@@ -50,8 +51,21 @@ def passwd_entry(root: Path, name: str, db: str = "passwd") -> list[str]:
     raise AssertionError(f"{name} not in {db}")
 
 
+SRC = REPO  # replaced by a snapshot of the checkout in the fixture
+
+
 @pytest.fixture(scope="module")
 def root(tmp_path_factory):
+    """A snapshot of the checkout (so that the sources cannot change between two runs),
+    installed into an empty scratch root."""
+    global SRC
+    SRC = tmp_path_factory.mktemp("checkout")
+    for part in ("pyproject.toml", "README.md", "processing", "recorderd", "tools", "systemd"):
+        src = REPO / part
+        if src.is_dir():
+            shutil.copytree(src, SRC / part, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy2(src, SRC / part)
     root = tmp_path_factory.mktemp("scratch-root")
     yield root, install(root)
 
@@ -59,12 +73,12 @@ def root(tmp_path_factory):
 def test_tree_has_unit_user_dirs_config_and_is_enabled(root):
     root, _ = root
     unit = root / "usr/local/lib/systemd/system/recorderd.service"
-    assert unit.read_text() == (REPO / "systemd/recorderd.service").read_text()
+    assert unit.read_text() == (SRC / "systemd/recorderd.service").read_text()
     assert (root / "usr/local/lib/sysusers.d/recorderd.conf").read_bytes() == \
-        (REPO / "systemd/sysusers.d/recorderd.conf").read_bytes()
+        (SRC / "systemd/sysusers.d/recorderd.conf").read_bytes()
     assert (root / "usr/local/lib/tmpfiles.d/recorderd.conf").read_bytes() == \
-        (REPO / "systemd/tmpfiles.d/recorderd.conf").read_bytes()
-    default = (REPO / "systemd/recorderd.toml").read_text()
+        (SRC / "systemd/tmpfiles.d/recorderd.conf").read_bytes()
+    default = (SRC / "systemd/recorderd.toml").read_text()
     assert (root / "etc/recorderd/recorderd.toml").read_text() == default
     assert (root / PREFIX / "share/linein-mocap/recorderd.toml").read_text() == default
     wants = root / "etc/systemd/system/multi-user.target.wants/recorderd.service"
@@ -115,10 +129,8 @@ def test_drop_ins_follow_the_config(root):
     default = config.read_text()
     dropin = root / "etc/systemd/system/recorderd.service.d/50-network.conf"
     try:
-        config.write_text(default + '\n[output]\nudp = ["192.168.7.2:9000", "127.0.0.1:9001"]\n'
-                          if "[output]" not in default else
-                          re.sub(r"(?m)^#?\s*udp\s*=.*$", 'udp = ["192.168.7.2:9000", "127.0.0.1:9001"]',
-                                 default, count=1))
+        assert "output" not in tomllib.loads(default)  # so a table can be appended
+        config.write_text(default + '\n[output]\nudp = ["192.168.7.2:9000", "127.0.0.1:9001"]\n')
         install(root, "--allow", "10.0.0.0/24")
         text = dropin.read_text()
         assert re.findall(r"^IPAddressAllow=(\S+)$", text, re.M) == ["192.168.7.2/32", "10.0.0.0/24"]
@@ -139,7 +151,7 @@ def test_uninstall_removes_it_and_keeps_the_recordings(root):
     root, _ = root
     take = root / "var/lib/recorderd/segments/take-20261213-0001.wav"
     take.write_bytes(b"RIFF")
-    r = subprocess.run([str(REPO / "tools/uninstall-device"), "--root", str(root)],
+    r = subprocess.run([str(SRC / "tools/uninstall-device"), "--root", str(root)],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     for gone in ("usr/local/lib/systemd/system/recorderd.service",
@@ -149,6 +161,6 @@ def test_uninstall_removes_it_and_keeps_the_recordings(root):
         assert not (root / gone).exists() and not (root / gone).is_symlink(), gone
     assert take.read_bytes() == b"RIFF"
     before = snapshot(root)
-    r = subprocess.run([str(REPO / "tools/uninstall-device"), "--root", str(root)],
+    r = subprocess.run([str(SRC / "tools/uninstall-device"), "--root", str(root)],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and snapshot(root) == before
