@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core import dynamic
+from .core.dynamic import CompensationSettings
 from .core.calibration import CalibrationError, RangeCalibration, angle_deg, pose_calibrate
 from .core.frames import Frames
 from .core.layout import N_SENSORS
@@ -36,6 +37,7 @@ class OrientSettings:
     dynamic: str = "compensate"  # or "none": gravity alone, as the thesis
     smoothing: Smoothing | None = None
     still: StillSettings = POSE_STILL
+    compensation: CompensationSettings = CompensationSettings()
 
 
 def find_poses(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray, s: StillSettings = POSE_STILL):
@@ -98,7 +100,7 @@ def orient_take(frames: Frames, cal: RangeCalibration, s: OrientSettings = Orien
         pose = {"method": "given"}
     fl = limb_force(f, mountings)
     if s.dynamic == "compensate":
-        fl, dyn = dynamic.compensate(fr.time_s, fr.seq, fl)
+        fl, dyn = dynamic.compensate(fr.time_s, fr.seq, fl, s.compensation)
     elif s.dynamic == "none":
         dyn = dynamic.magnitude_deviation(fl)
     else:

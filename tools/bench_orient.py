@@ -8,6 +8,7 @@ For every BVH in ../shared/data/bvh at 0.25x and 1x speed, the project's simulat
 
     .venv/bin/python tools/bench_orient.py [--out DIR] [--quick]
     .venv/bin/python tools/bench_orient.py --ranges   # range calibration vs each board's truth
+    .venv/bin/python tools/bench_orient.py --ablation # dynamic-acceleration variants
 """
 from __future__ import annotations
 
@@ -122,16 +123,63 @@ def range_table(work: Path):
                       f"{100 * np.abs((c.offset - offset) / gain).max():.3f} | {1000 * c.residual_g:.2f} |")
 
 
+def ablation(work: Path, quick: bool):
+    """Elevation rms over the motion for each dynamic-acceleration variant, every take."""
+    from dataclasses import replace
+
+    from processing.core.dynamic import CompensationSettings
+
+    base = CompensationSettings()
+    variants = {
+        "none (gravity only)": OrientSettings(dynamic="none"),
+        "low-pass only (1 Hz)": OrientSettings(compensation=replace(base, median_s=0.0, trust_g=1e-9)),
+        "blend, no median": OrientSettings(compensation=replace(base, median_s=0.0)),
+        "median only": OrientSettings(compensation=replace(base, trust_g=1e9)),
+        "median + blend (default)": OrientSettings(),
+    }
+    names = list(variants)
+    print("| take | " + " | ".join(names) + " |")
+    print("|---|" + "---|" * len(names))
+    cal_cache = {}
+    table = []
+    for name, rng, tk, tj in cases(work, quick):
+        truth = json.loads(Path(tj).read_text())
+        if rng not in cal_cache:
+            cal_cache[rng] = calibrate(_decode_ours(rng))
+        frames = _decode_ours(tk)
+        row = []
+        for label, st in variants.items():
+            try:
+                d, _ = orient_take(frames, cal_cache[rng], st, truth["pose_a_s"], truth["pose_b_s"])
+                csv = work / f"{Path(tk).stem}.ablation.csv"
+                write_directions(csv, d)
+                v = score(tj, csv)["elev_rms_deg"]
+            except Exception:
+                v = None
+            row.append(np.nan if v is None else v)
+        table.append((name, row))
+        print(f"| {name} | " + " | ".join(f"{v:.2f}" for v in row) + " |", flush=True)
+    for speed in ("0.25", "1"):
+        sel = [r for n, r in table if n.endswith("@" + speed)]
+        if sel:
+            print(f"| **median, rendered @{speed}x** | " + " | ".join(
+                f"{v:.2f}" for v in np.nanmedian(np.array(sel), axis=0)) + " |")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", help="keep the rendered takes and directions here")
     ap.add_argument("--quick", action="store_true", help="two BVH files only")
     ap.add_argument("--ranges", action="store_true", help="range calibration accuracy only")
+    ap.add_argument("--ablation", action="store_true", help="dynamic-acceleration variants only")
     a = ap.parse_args(argv)
     work = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="bench_orient_"))
     work.mkdir(parents=True, exist_ok=True)
     if a.ranges:
         range_table(work)
+        return 0
+    if a.ablation:
+        ablation(work, a.quick)
         return 0
     rows = []
     print("| take | ours: motion rms (deg) | ours: still rms | ours on 2006 decoder: motion | still "
