@@ -48,6 +48,7 @@ class DecodeConfig:
     pose_calibration: str = ""  # session calibration TOML ("" = STATE_DIR/pose.toml when present)
     hello_interval_s: float = 1.0
     sensor_names: tuple[str, ...] = ("s1", "s2", "s3", "s4", "s5")  # told to receivers
+    auto_pose_calibration: bool = False  # look for poses A then B at every start
 
 
 @dataclass(frozen=True)
@@ -128,6 +129,7 @@ _CHECKS: dict[tuple[str, str], tuple[Callable[[Any], bool], str]] = {
     ("decode", "range_calibration"): _STR,
     ("decode", "pose_calibration"): _STR,
     ("decode", "hello_interval_s"): _num_in(0.1, 60),
+    ("decode", "auto_pose_calibration"): _BOOL,
     ("decode", "sensor_names"): (lambda v: isinstance(v, list) and len(v) == 5
                                  and all(isinstance(x, str) and x for x in v),
                                  "a list of 5 non-empty strings"),

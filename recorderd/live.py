@@ -40,6 +40,8 @@ from .sinks import Outputs
 log = logging.getLogger("recorderd.live")
 
 QUEUE_S = 2.0  # audio the decoder may fall behind by before periods are skipped (decode only)
+POSE_WINDOW_S = 60.0  # after a calibrate request, poses A then B must be held within this long
+POSE_TRY_S = 1.0  # how often the buffered frames are searched for the two poses
 RATE_WINDOW_S = 5.0  # decoded-frame rate in the status, over this many seconds
 
 
@@ -64,12 +66,17 @@ class Calibration:
         return "directions" if self.range is not None and self.mountings is not None else "raw"
 
 
-def load_calibration(cfg: Config) -> Calibration:
+def device_session_path(cfg: Config) -> str:
+    """Where a calibration made on the device is stored (and found again after a restart)."""
+    return os.path.join(cfg.daemon.state_dir, "pose.toml")
+
+
+def load_calibration(cfg: Config, session: str | None = None) -> Calibration:
     """Session file (range + mountings) if present, else the board file (range only)."""
     from processing import calibfile
 
     d = cfg.decode
-    session = d.pose_calibration or os.path.join(cfg.daemon.state_dir, "pose.toml")
+    session = session or d.pose_calibration or device_session_path(cfg)
     files, cal, mount = [], None, None
     if os.path.isfile(session):
         cal, mount, _ = calibfile.read_session(session)
@@ -133,12 +140,17 @@ class LiveDecoder(threading.Thread):
         self.outputs = outputs if outputs is not None else Outputs(cfg.output)
         self._on_sent = on_sent  # tests/benchmarks: called with (wire, t_sent) per message
         self.cal = load_calibration(cfg)
+        self._session: str | None = None  # a session calibrated on the device, once there is one
         self._reload = False
+        self._pose: dict | None = None  # buffered good frames while a pose calibration runs
+        self.pose_result = ""  # outcome of the last pose calibration, for the control port
         self.frames_sent = 0
         self._times: list[float] = []
         self._last_hello = -1e9
         log.info("decoding on the device: %s frames, calibration %s", self.cal.payload,
                  self.cal.identity or "none")
+        if cfg.decode.auto_pose_calibration:  # every take starts with the two poses
+            self.request_pose_calibration()
 
     # --- from the capture thread ---------------------------------------------------------
     def put(self, data: bytes) -> None:
@@ -153,6 +165,15 @@ class LiveDecoder(threading.Thread):
 
     def reload(self) -> None:
         self._reload = True
+
+    def request_pose_calibration(self) -> str:
+        """Start looking for pose A then pose B in the frames from now on."""
+        if self.cal.range is None:
+            return "no range calibration: set decode.range_calibration"
+        self._pose = {"since": None, "last_try": -1e9, "parts": []}  # times on the audio clock
+        self.pose_result = "waiting for pose A then pose B"
+        log.info("pose calibration: hold pose A, then pose B")
+        return self.pose_result
 
     def close(self, timeout: float = 1.0) -> None:
         try:
@@ -187,9 +208,54 @@ class LiveDecoder(threading.Thread):
                 frames.append(self.decoder.feed(to_float(data, self.g.format, self.g.channels)))
             elif kind == "stop":
                 frames.append(self.decoder.flush())
-            self._emit(Frames.concat(frames))
+            fr = Frames.concat(frames)
+            self._emit(fr)
+            if self._pose is not None:
+                self._pose_step(fr)
             if kind == "stop":
                 return
+
+    def _pose_step(self, fr: Frames) -> None:
+        from processing import calibfile
+        from processing.errors import InputError
+        from processing.orient import calibrate_poses, find_poses
+
+        p = self._pose
+        p["parts"].append(fr[fr.good])
+        if not len(fr):
+            return
+        now = float(fr.time_s[-1])  # audio time: the search runs as fast as the audio comes
+        if p["since"] is None:
+            p["since"] = now
+        if now - p["last_try"] < POSE_TRY_S:
+            return
+        p["last_try"] = now
+        buf = Frames.concat(p["parts"])
+        p["parts"] = [buf]
+        try:
+            f = self.cal.range.apply(buf.values)
+            a, b = find_poses(buf.time_s, buf.seq, f)
+            mount, rows = calibrate_poses(buf.time_s, f, a, b)
+        except InputError as e:
+            if now - p["since"] > POSE_WINDOW_S:
+                self._pose = None
+                self.pose_result = f"failed: {e}"
+                log.error("pose calibration failed: %s", e)
+            return
+        path = device_session_path(self.cfg)
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        pose = {"method": "wahba", "pose_a_s": list(a), "pose_b_s": list(b), "sensor": rows,
+                "source": f"recorderd {self.stream}"}
+        calibfile.write_session(path + ".tmp", self.cal.range, self.cal.identity, pose)
+        os.replace(path + ".tmp", path)
+        self._pose = None
+        self._session = path
+        self.cal = load_calibration(self.cfg, path)
+        self._last_hello = -1e9
+        worst = max(r["residual_deg"] for r in rows)
+        self.pose_result = f"done: poses A {a[0]:.1f}-{a[1]:.1f} s, B {b[0]:.1f}-{b[1]:.1f} s, " \
+                           f"worst residual {worst:.2f} deg; {path}"
+        log.info("pose calibration %s", self.pose_result)
 
     def _hello(self, now: float) -> None:
         st = self.decoder.status()
@@ -219,7 +285,7 @@ class LiveDecoder(threading.Thread):
     def _do_reload(self) -> None:
         self._reload = False
         try:
-            self.cal = load_calibration(self.cfg)
+            self.cal = load_calibration(self.cfg, self._session)
         except Exception as e:  # a bad file keeps the old calibration, loudly
             log.error("calibration not reloaded: %s", e)
         self.outputs.close()

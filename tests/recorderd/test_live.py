@@ -1,0 +1,215 @@
+"""End to end: the daemon on a rendered take (real pyalsaaudio through a file PCM) decodes on
+the device and sends frames over UDP and over a pty; `mocap receive` on each writes the
+directions CSV; both equal `mocap orient --session S --dynamic none` on the same WAV (same
+decoder and calibration), and the recorded segments decode to the same frames."""
+from __future__ import annotations
+
+import os
+import select
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from processing.cli import main as mocap
+from processing.decode import decode_files
+from processing.directions import read_directions
+from processing.wav import read_info
+from recorderd.frames import UNIT_SCALE
+from recorderd.service import Service
+from recorderd_helpers import SHARED, segments
+
+TAKE = SHARED / "takes" / "board7_take_raise_slow.wav"
+RANGE = SHARED / "takes" / "board7_range.wav"
+
+
+@pytest.fixture(scope="module")
+def calibrated(tmp_path_factory):
+    """board.toml from the range recording, session.toml and the reference directions."""
+    if not TAKE.is_file():
+        pytest.skip("../shared/data/takes not present")
+    d = tmp_path_factory.mktemp("cal")
+    py = [sys.executable, "-m", "processing.cli"]
+    subprocess.run(py + ["calibrate-range", str(RANGE), "-o", str(d / "board.toml")],
+                   check=True, capture_output=True)
+    subprocess.run(py + ["orient", str(TAKE), "--range", str(d / "board.toml"),
+                         "-o", str(d / "first.csv"), "--session-out", str(d / "session.toml")],
+                   check=True, capture_output=True)
+    subprocess.run(py + ["orient", str(TAKE), "--range", str(d / "board.toml"), "--session",
+                         str(d / "session.toml"), "--dynamic", "none", "-o", str(d / "ref.csv")],
+                   check=True, capture_output=True)
+    return d
+
+
+def _free_udp_port():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def _bound(port):
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        s.bind(("127.0.0.1", port))
+        return False
+    except OSError:
+        return True
+    finally:
+        s.close()
+
+
+def _forward(src_fd, dst_fd, stop):
+    """Copy one pty's master to another's: the 'cable' between daemon and receiver."""
+    while not stop.is_set():
+        if select.select([src_fd], [], [], 0.05)[0]:
+            os.write(dst_fd, os.read(src_fd, 4096))
+
+
+def test_end_to_end_udp_and_serial(calibrated, alsa_file_pcm, make_config, tmp_path, monkeypatch):
+    import recorderd.live as live
+    monkeypatch.setattr(live, "QUEUE_S", 60.0)  # the file PCM runs faster than real time
+    info = read_info(TAKE)
+    with open(TAKE, "rb") as f:
+        f.seek(info.data_offset)
+        raw = f.read(info.n_frames * info.frame_bytes)
+    dev = alsa_file_pcm(raw + bytes(8192 * info.frame_bytes), "take")
+    m_a, s_a = os.openpty()  # daemon side
+    m_b, s_b = os.openpty()  # receiver side
+    stop = threading.Event()
+    fwd = threading.Thread(target=_forward, args=(m_a, m_b, stop), daemon=True)
+    fwd.start()
+    port = _free_udp_port()
+    out_u, out_s = tmp_path / "udp.csv", tmp_path / "serial.csv"
+    rx = [threading.Thread(target=mocap, args=(a,)) for a in (
+        ["receive", "--udp", f"127.0.0.1:{port}", "--idle", "1.0", "-o", str(out_u)],
+        ["receive", "--serial", os.ttyname(s_b), "--idle", "1.0", "-o", str(out_s)])]
+    for t in rx:
+        t.start()
+    end = time.monotonic() + 10
+    while not _bound(port) and time.monotonic() < end:
+        time.sleep(0.01)
+    time.sleep(0.2)  # the serial receiver opens its port
+    cfg = make_config(capture={"device": dev, "period_frames": 1024},
+                      segments={"max_duration_s": 5.0},
+                      decode={"enabled": True, "pose_calibration": str(calibrated / "session.toml")},
+                      output={"udp": [f"127.0.0.1:{port}"], "serial": os.ttyname(s_a)})
+    svc = Service(cfg, max_frames=info.n_frames)
+    assert svc.run() == 0
+    for t in rx:
+        t.join(15)
+    stop.set()
+    fwd.join(2)
+    for fd in (m_a, s_a, m_b, s_b):
+        os.close(fd)
+    ref = read_directions(calibrated / "ref.csv")
+    assert len(ref.seq) > 600
+    for out in (out_u, out_s):
+        got = read_directions(out)
+        assert np.array_equal(got.seq, ref.seq), out.name  # every frame, none lost
+        assert np.abs(got.time_s - ref.time_s).max() <= 1 / 48000 / 256 + 1e-6
+        assert np.abs(got.direction - ref.direction).max() <= 1 / UNIT_SCALE
+        assert np.abs(np.abs(got.quat) - np.abs(ref.quat)).max() <= 1 / UNIT_SCALE
+    # the segments hold the take byte for byte and decode to the same frames as the WAV
+    segs = segments(tmp_path / "segments")
+    assert len(segs) == 3
+    fr_seg, _, _ = decode_files([str(p) for p in segs])
+    fr_wav, _, _ = decode_files([str(TAKE)])
+    assert fr_seg.equals(fr_wav)
+    assert svc.live.status().frames_sent == len(fr_wav)
+
+
+def test_raw_frames_without_a_session(alsa_file_pcm, make_config, tmp_path, monkeypatch):
+    import recorderd.live as live
+    from processing.receive import Receiver
+    if not TAKE.is_file():
+        pytest.skip("../shared/data/takes not present")
+    monkeypatch.setattr(live, "QUEUE_S", 60.0)
+    info = read_info(TAKE)
+    n = 5 * 48000
+    with open(TAKE, "rb") as f:
+        f.seek(info.data_offset)
+        raw = f.read(n * 4)
+    dev = alsa_file_pcm(raw + bytes(8192 * 4), "take")
+    got = []
+    cfg = make_config(capture={"device": dev}, decode={"enabled": True})
+    rxr = Receiver(datagrams=True)
+
+    class Sink:
+        def send(self, wire):
+            got.append(wire)
+
+        def close(self):
+            pass
+    svc = Service(cfg, max_frames=n)
+    orig = live.LiveDecoder.__init__
+
+    def init(self, *a, **kw):
+        orig(self, *a, **kw, outputs=Sink())
+    monkeypatch.setattr(live.LiveDecoder, "__init__", init)
+    svc.run()
+    for w in got:
+        rxr.feed(w)
+    fr = rxr.raw_frames()
+    ref, _, _ = decode_files([str(TAKE)])
+    ref = ref[ref.time_s < fr.time_s[-1] + 1e-6]
+    assert rxr.hello.payload == "raw" and np.array_equal(fr.seq, ref.seq[: len(fr)])
+    assert np.abs(fr.values - ref.values[: len(fr)]).max() <= 0.5 / 8192 + 1e-9
+
+
+def test_pose_calibration_on_the_device_via_the_control_port(calibrated, alsa_file_pcm, make_config,
+                                                             tmp_path, monkeypatch):
+    import json
+
+    import recorderd.live as live
+    from processing.calibfile import read_session
+    from processing.receive import Receiver
+    monkeypatch.setattr(live, "QUEUE_S", 60.0)
+    info = read_info(TAKE)
+    with open(TAKE, "rb") as f:
+        f.seek(info.data_offset)
+        raw = f.read(info.n_frames * 4)
+    dev = alsa_file_pcm(raw + bytes(8192 * 4), "take")
+    port = _free_udp_port()
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.setblocking(False)
+    cfg = make_config(capture={"device": dev},
+                      decode={"enabled": True, "range_calibration": str(calibrated / "board.toml")},
+                      output={"udp": [f"127.0.0.1:{rx.getsockname()[1]}"]},
+                      control={"port": port})
+    replies = []
+
+    def on_status(st):
+        if not replies:
+            c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            c.settimeout(3)
+            c.sendto(b"calibrate", ("127.0.0.1", port))
+            replies.append(json.loads(c.recv(4096)))
+            c.sendto(b"bogus", ("127.0.0.1", port))
+            replies.append(json.loads(c.recv(4096)))
+            c.close()
+    svc = Service(cfg, max_frames=info.n_frames, on_status=on_status)
+    svc.run()
+    assert replies[0]["ok"] and "pose A" in replies[0]["pose"]
+    assert not replies[1]["ok"] and "unknown request 'bogus'" in replies[1]["error"]
+    assert svc.live.pose_result.startswith("done"), svc.live.pose_result
+    _, mine, _ = read_session(tmp_path / "state" / "pose.toml")
+    _, desk, _ = read_session(calibrated / "session.toml")
+    for a, b in zip(mine, desk):  # the same mountings as the desktop found, within half a degree
+        cosang = (np.trace(a.T @ b) - 1) / 2
+        assert np.degrees(np.arccos(min(1.0, cosang))) < 0.5
+    r = Receiver(datagrams=True)
+    while True:
+        try:
+            r.feed(rx.recv(4096))
+        except BlockingIOError:
+            break
+    assert r.hello.payload == "directions" and r.frames[0].values is not None
+    assert r.frames[-1].direction is not None  # raw until calibrated, directions after
