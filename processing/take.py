@@ -188,9 +188,11 @@ def check_segments(segments, root: Path) -> None:
             raise InputError(f"{Path(w1).name}: segment index {d1['index']} follows {d0['index']} "
                              f"({Path(w0).name}): a segment in between is missing")
         f0, n0, f1 = d0.get("first_frame"), d0.get("frames"), d1.get("first_frame")
-        if None not in (f0, n0, f1) and f0 + n0 != f1:
-            raise InputError(f"{Path(w1).name}: starts at stream frame {f1} but {Path(w0).name} ends at "
-                             f"{f0 + n0}: frames are missing between them")
+        # A later start is a pause (recorderd stops writing on a full disk; the decoder places
+        # the gap); an earlier one contradicts the previous segment.
+        if None not in (f0, n0, f1) and f1 < f0 + n0:
+            raise InputError(f"{Path(w1).name}: starts at stream frame {f1}, inside {Path(w0).name} "
+                             f"(frames {f0}..{f0 + n0 - 1}): the sidecars contradict each other")
 
 
 # ------------------------------------------------------------------ cache
@@ -247,7 +249,7 @@ def decode_segments(segments, progress: Progress | None = None):
     except ImportError:
         decode_files = None
     if decode_files is not None:
-        out = decode_files([str(s) for s in segments])
+        out = decode_files([str(s) for s in segments], progress=progress is not None and sys.stderr.isatty())
         return out[0] if isinstance(out, tuple) else out
     from .core.decoder import DecoderSettings, StreamDecoder
     from .core.frames import Frames
@@ -356,7 +358,9 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
         return value
 
     # 1. decode
-    k_decode = _key("decode", [_fingerprint(s) for s in cfg.segments])
+    sidecars = [s.with_suffix(".json") for s in cfg.segments]
+    k_decode = _key("decode", [_fingerprint(s) for s in cfg.segments],
+                    [_fingerprint(p) for p in sidecars if p.exists()])
 
     def do_decode():
         fr = decode_segments(cfg.segments, say)

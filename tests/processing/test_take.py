@@ -194,6 +194,11 @@ def test_a_missing_segment_is_named(tmp_path, capsys):
     _sidecar(t / "s-0003.wav", index=3, first_frame=9600)
     with pytest.raises(InputError, match="s-0003.wav: segment index 3 follows 1 .*a segment in between is missing"):
         load_take(t)
+    _sidecar(t / "s-0003.wav", index=2, first_frame=100)
+    with pytest.raises(InputError, match="s-0003.wav: starts at stream frame 100, inside s-0001.wav"):
+        load_take(t)
+    _sidecar(t / "s-0003.wav", index=2, first_frame=50000)  # a pause (full disk): allowed
+    load_take(t)
     (t / "take.toml").write_text('range = "../board.toml"\nsegments = ["s-0001.wav", "s-0009.wav"]\n')
     assert main(["process", str(t)]) == 2
     err = capsys.readouterr().err.strip()
