@@ -9,6 +9,8 @@ with a few-microsecond edge.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..core.layout import N_SLOTS, SYNC_HIGH_FIRST_SLOT
@@ -30,11 +32,27 @@ def slot_levels(bounds: np.ndarray, volts_at, ref_v: float) -> np.ndarray:
     return levels
 
 
-def analog_outputs(t: np.ndarray, bounds: np.ndarray, levels: np.ndarray, s, rng: np.random.Generator,
-                   sync_present: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(mux volts, MSB in recorded full-scale units) at times t; s is a LineInSettings.
+@dataclass(frozen=True)
+class Glitches:
+    """Per slot: whether it glitches, where (fractions of the slot) and by how much (volts)."""
+    has: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+    volts: np.ndarray
+
+
+def draw_glitches(n_slots: int, s, rng: np.random.Generator) -> Glitches:
+    start = rng.uniform(*GLITCH_START, n_slots)
+    return Glitches(rng.random(n_slots) < s.glitch_prob, start, start + rng.uniform(*GLITCH_WIDTH, n_slots),
+                    rng.uniform(-s.glitch_v, s.glitch_v, n_slots))
+
+
+def analog_outputs(t: np.ndarray, bounds: np.ndarray, levels: np.ndarray, glitches: Glitches, s,
+                   rng: np.random.Generator, sync_present: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(mux volts, MSB in recorded full-scale units) at times t (any block); s is a LineInSettings.
 
     sync_present: bool per sample, False where the sync line is disconnected (reads 0).
+    rng: draws the board noise of this block.
     """
     n_slots = len(levels)
     k = np.clip(np.searchsorted(bounds, t, "right") - 1, 0, n_slots - 1)
@@ -48,14 +66,11 @@ def analog_outputs(t: np.ndarray, bounds: np.ndarray, levels: np.ndarray, s, rng
     kt = k[tr]
     mux[tr] += (levels[np.maximum(kt - 1, 0)] - levels[kt]) * np.exp(-u[tr] / tau)
 
-    has = rng.random(n_slots) < s.glitch_prob
-    g0 = rng.uniform(*GLITCH_START, n_slots)
-    g1 = g0 + rng.uniform(*GLITCH_WIDTH, n_slots)
-    amp = rng.uniform(-s.glitch_v, s.glitch_v, n_slots)
+    g = glitches
     early = np.flatnonzero(u < GLITCH_START[1] + GLITCH_WIDTH[1])  # every glitch lies in here
-    cand = early[has[k[early]]]
-    on = cand[(u[cand] >= g0[k[cand]]) & (u[cand] < g1[k[cand]])]
-    mux[on] += amp[k[on]]
+    cand = early[g.has[k[early]]]
+    on = cand[(u[cand] >= g.start[k[cand]]) & (u[cand] < g.end[k[cand]])]
+    mux[on] += g.volts[k[on]]
     if s.board_noise_v:
         mux += s.board_noise_v * rng.standard_normal(len(t), dtype=np.float32)
 

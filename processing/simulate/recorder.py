@@ -30,14 +30,17 @@ def preroll_s(s) -> float:
     return max(0.2, 10 / (2 * np.pi * min(corners))) if corners else 0.2
 
 
-def record(mux_v: np.ndarray, sync_fs: np.ndarray, s, rng: np.random.Generator, t0: float) -> tuple[np.ndarray, np.ndarray]:
-    """Oversampled analog outputs -> (audio (n, 2) at s.fs, clipped bool (n,)) before overruns.
+def line_level(mux_v: np.ndarray, sync_fs: np.ndarray, s) -> np.ndarray:
+    """The board's two outputs as the recorder's input stage sees them, (n, 2) full scale."""
+    return np.stack([s.gain_fs_per_v * (mux_v - ZERO_G_V), sync_fs], axis=1)
+
+
+def record(x_os: np.ndarray, s, rng: np.random.Generator, t0: float) -> tuple[np.ndarray, np.ndarray]:
+    """Oversampled line level (n_os, 2) -> (audio (n, 2) at s.fs, clipped bool (n,)) before overruns.
 
     t0: the time of the first oversampled point (sample j of the output is at t0 + j/fs).
     """
-    x = np.stack([s.gain_fs_per_v * (mux_v - ZERO_G_V), sync_fs], axis=1)
-    if s.adc_oversample > 1:
-        x = signal.resample_poly(x, 1, s.adc_oversample, axis=0)
+    x = signal.resample_poly(x_os, 1, s.adc_oversample, axis=0) if s.adc_oversample > 1 else x_os.copy()
     for ch, fc in enumerate(s.hp_corner_hz):
         sos = coupling_sos(fc, s.fs)
         if sos is not None:

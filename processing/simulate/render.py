@@ -19,11 +19,13 @@ from ..wav import write_wav
 from . import recorder
 from .board import Board, make_board
 from .kinematics import Trajectory
-from .linein import analog_outputs, slot_levels
+from .linein import analog_outputs, draw_glitches, slot_levels
 from .scenes import RangeSchedule, TakeTimeline, range_trajectory, take_trajectory, tumbling_trajectory
 from .settings import LineInSettings
 from .timing import slot_boundaries
 from .truth import Truth, cycle_truth
+
+BLOCK = 1 << 20  # oversampled samples rendered at a time
 
 
 @dataclass
@@ -97,12 +99,18 @@ def render_linein(settings: LineInSettings, trajectory: Trajectory, board: Board
     levels = slot_levels(bounds, lambda t: board.volts(trajectory.specific_force_g(t, mount)), board.ref_v)
 
     os_rate = s.fs * s.adc_oversample
-    t = t_start + np.arange((n_pre + n_rec) * s.adc_oversample) / os_rate
-    present = np.ones(len(t), bool)
-    for a, d in s.sync_loss:
-        present &= ~((t >= a) & (t < a + d))
-    mux, sync = analog_outputs(t, bounds, levels, s, rng, present)
-    x, clipped = recorder.record(mux, sync, s, rng, t_start)
+    n_os = (n_pre + n_rec) * s.adc_oversample
+    glitches = draw_glitches(len(levels), s, rng)
+    x_os = np.empty((n_os, 2))
+    for a in range(0, n_os, BLOCK):  # in blocks: the analog signal's temporaries stay small
+        t = t_start + np.arange(a, min(n_os, a + BLOCK)) / os_rate
+        present = np.ones(len(t), bool)
+        for t_loss, d in s.sync_loss:
+            present &= ~((t >= t_loss) & (t < t_loss + d))
+        mux, sync = analog_outputs(t, bounds, levels, glitches, s, rng, present)
+        x_os[a:a + len(t)] = recorder.line_level(mux, sync, s)
+    x, clipped = recorder.record(x_os, s, rng, t_start)
+    del x_os
     x, clipped = x[n_pre:n_pre + n_rec], clipped[n_pre:n_pre + n_rec]
     truth = cycle_truth(bounds, k0, levels, s, n_rec, clipped, recorder.gap_samples(s, n_rec))
     return recorder.finish(x, s), truth

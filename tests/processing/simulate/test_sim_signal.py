@@ -55,7 +55,7 @@ def test_cycle_times_follow_the_configured_rate():
     steady = render_recording(LineInSettings(cycle_hz=57.0, drift_per_s=0, wobble=0, jitter=0, duration_s=2.0))
     np.testing.assert_allclose(np.diff(steady.truth.time_s), 1 / 57.0, rtol=1e-9)
     s = LineInSettings(cycle_hz=52.0, drift_per_s=0.005, wobble=0.02, jitter=0.0005, duration_s=20.0, seed=10,
-                       hp_corner_hz=None)
+                       hp_corner_hz=None, fs=44100, adc_oversample=1)
     t = render_recording(s).truth.time_s
     rate = 1 / np.diff(t)
     # The wobble's phase is random: the rate stays inside the drift-and-wobble envelope, and its
@@ -82,7 +82,7 @@ def test_ac_coupling_is_first_order_with_the_given_corner(fc):
     s = LineInSettings(fs=fs, hp_corner_hz=(fc, None), adc_oversample=1, hiss_fs=0.0)
     n = fs // 2
     step = np.r_[np.zeros(100), np.ones(n - 100)]
-    x, _ = recorder.record(ZERO_G_V + step / s.gain_fs_per_v * 0.5, 0.1 * step, s,
+    x, _ = recorder.record(recorder.line_level(ZERO_G_V + step / s.gain_fs_per_v * 0.5, 0.1 * step, s), s,
                            np.random.default_rng(0), 0.0)
     t = (np.arange(n - 100)) / fs
     np.testing.assert_allclose(x[100:, 0], 0.5 * np.exp(-2 * np.pi * fc * t), atol=2e-3 * 0.5)
@@ -184,3 +184,11 @@ def test_a_swept_render_has_a_consistent_truth():
     assert tr.lost.any() == bool(s.gaps) and tr.sync_lost.any() == bool(s.sync_loss)
     n_drop = sum(round((t + d) * s.fs) - round(t * s.fs) for t, d, m in s.gaps if m == "drop")
     assert len(rec.audio) == round(4 * s.fs) - n_drop
+
+
+def test_rendering_in_blocks_does_not_change_the_audio(monkeypatch):
+    from processing.simulate import render
+    s = LineInSettings(seed=8, duration_s=1.0, fmt="float32", sync_loss=[(0.3, 0.2)], glitch_prob=0.2)
+    whole = render_recording(s)
+    monkeypatch.setattr(render, "BLOCK", 12345)
+    np.testing.assert_array_equal(render_recording(s).audio, whole.audio)
