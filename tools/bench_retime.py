@@ -177,12 +177,97 @@ def summary(rows, methods):
     return out
 
 
+def pose_alignment(m_a, m_b, rate_hz: float = 60.0):
+    """Reference: DTW on joint positions (hips-relative, every joint) between two takes,
+    as a map from take a's time to take b's."""
+    from processing.retime.dtw import align
+    from processing.retime.timemap import from_path
+
+    def feats(m):
+        pos, _ = m.world_transforms()
+        rel = pos - pos[:, m.index("Hips")][:, None]
+        grid = np.arange(0, m.duration_s + 1e-9, 1 / rate_hz)
+        return CubicSpline(m.times, rel.reshape(len(rel), -1), axis=0)(grid)
+
+    fa, fb = feats(m_a), feats(m_b)
+    mu, sd = fb.mean(0), fb.std(0) + 1e-6
+    path, _ = align((fa - mu) / sd, (fb - mu) / sd, DtwSettings(band=0.3))
+    return from_path(path, rate_hz)
+
+
+def bench_pair(joint: str = "Hand_R", seed: int = 11):
+    """Retime take 001's keys (its BVH, every frame a key) to take 002's performance;
+    compare with the pose-based alignment of the two takes."""
+    from processing.retime.keys import object_path_from_bvh
+
+    rng = np.random.default_rng(seed)
+    a = "bandai2_raise-up-both-hands_normal_001.bvh"
+    b = "bandai2_raise-up-both-hands_normal_002.bvh"
+    m_a, m_b = read_bvh(DATA / a), read_bvh(DATA / b)
+    t_b, p_b, _ = joint_path(b, joint, "replace")
+    st, sf = kinematic_sensor(t_b, p_b, rng)
+    out = {}
+    ref = pose_alignment(m_a, m_b)
+    for label, settings in METHODS.items():
+        path = object_path_from_bvh(m_a, joint, settings.rate_hz, unit_m=0.01, up="y")
+        curves = make_curves(path.position, path.t0_s, path.unit_m, path.up, st, sf, settings.rate_hz,
+                             sensor_smooth_s(path.key_times, settings))
+        try:
+            tm = retime(curves, settings).time_map
+            d = np.abs((tm(m_a.times) - LEAD_S) - ref(m_a.times)) / FRAME_S
+            out[label] = dict(median=float(np.median(d)), p95=float(np.percentile(d, 95)), max=float(d.max()))
+        except MocapError as e:
+            out[label] = dict(failed=str(e))
+    return out
+
+
+def long_take(minutes: float, seed: int = 3):
+    """A long performance: CMU 131 (start, walk, stop) played forwards and backwards in turn
+    (continuous: it starts and ends at rest) for `minutes`; keys through a slow warp."""
+    t_m, p_m, _ = joint_path("cmu_131_02_start_walk_stop.bvh", "RightAnkle", "replace")
+    T = t_m[-1]
+    reps = int(np.ceil(minutes * 60 / T))
+    dt = t_m[1] - t_m[0]
+    parts = [p_m if k % 2 == 0 else p_m[::-1] for k in range(reps)]
+    p_long = np.concatenate([parts[0]] + [q[1:] for q in parts[1:]])
+    t_long = np.arange(len(p_long)) * dt
+    rng = np.random.default_rng(seed)
+    t_w, w = smooth_warp(t_long[-1], rng, strength=0.3)
+    # plus local tempo changes every ~20 s (the warp above is slow over 10 minutes)
+    wiggle = 0.15 * np.sin(2 * np.pi * t_w / 20.0) * 20.0 / (2 * np.pi)
+    w = w + wiggle - wiggle[0]
+    return t_long, p_long, t_w, w
+
+
+def bench_speed(minutes: float = 10.0):
+    rng = np.random.default_rng(5)
+    t_m, p_m, t_w, w = long_take(minutes)
+    anim, s_keys, true_t = make_keys(t_m, p_m, t_w, w, 0.1)
+    st, sf = kinematic_sensor(t_m, p_m, rng)
+    settings = METHODS["dtw"]
+    t0 = time.perf_counter()
+    res = run_case(anim, st, sf, settings)
+    seconds = time.perf_counter() - t0
+    err = np.abs(res.time_map(s_keys) - (true_t + LEAD_S)) / FRAME_S
+    rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return dict(minutes=minutes, keys=int(s_keys.size), sensor_frames=int(st.size), seconds=seconds,
+                peak_rss_mb=rss_mb, median=float(np.median(err)), p95=float(np.percentile(err, 95)))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--warps", type=int, default=4, help="time warps per motion and joint")
     ap.add_argument("--key-step", type=float, default=0.1, help="animator key spacing, s")
     ap.add_argument("--json", help="write the summary here")
+    ap.add_argument("--pair", action="store_true", help="raise-up 001 keys vs 002 performance")
+    ap.add_argument("--speed", type=float, metavar="MINUTES", help="time one long take")
     args = ap.parse_args(argv)
+    if args.pair:
+        print(json.dumps(bench_pair(), indent=1))
+        return 0
+    if args.speed:
+        print(json.dumps(bench_speed(args.speed), indent=1))
+        return 0
     rows = bench_cases(args.warps, args.key_step, METHODS)
     s = summary(rows, METHODS)
     print(json.dumps(s, indent=1))

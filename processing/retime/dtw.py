@@ -14,8 +14,8 @@ Every step starts in an EARLIER row, so a row's cumulative cost depends only on
 earlier rows and is one vectorised numpy expression per step kind; only the
 band's cells are stored (compactly, row i holding columns lo[i]..hi[i]), so time
 and memory are O(n * band). Long inputs are aligned coarse to fine: the full
-band on a decimated copy, then a narrow corridor around the coarse path at full
-rate.
+band on a copy decimated by `coarse_factor`, then a narrow corridor around the
+up-sampled coarse path at full rate.
 
 Ends: the first sequence (the keys) is matched whole; with `open_ends` = psi
 the path may start anywhere in the first psi samples of the second (the
@@ -33,7 +33,8 @@ from ..errors import MocapError
 
 _START = np.int8(0)
 _DIAG = np.int8(1)
-ENGINES = ("numpy", "dtaidistance")  # codes: 1 diagonal, +k from (i-1, j-k), -k from (i-k, j-1)
+ENGINES = ("numpy", "dtaidistance")
+SINGLE_ABOVE = 4_000_000  # band cells above which costs are stored in float32 (memory)  # codes: 1 diagonal, +k from (i-1, j-k), -k from (i-k, j-1)
 
 
 @dataclass(frozen=True)
@@ -57,9 +58,12 @@ def sakoe_band(n: int, m: int, half_width: int) -> tuple[np.ndarray, np.ndarray]
 
 
 def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                max_slope: int = 2, open_start: int = 0, open_end: int = 0) -> tuple[np.ndarray, float]:
+                max_slope: int = 2, open_start: int = 0, open_end: int = 0,
+                normalise: bool = True) -> tuple[np.ndarray, float]:
     """DTW restricted to columns lo[i]..hi[i] of each row i (both non-decreasing).
-    Returns (path (L, 2) int64, mean local cost per unit weight)."""
+    Returns (path (L, 2) int64, mean local cost per unit weight). `normalise`: compare
+    free starts by mean cost (tracks each cell's start; off in corridor passes, where
+    the start is already known to within the corridor and the weights barely differ)."""
     x = np.asarray(x, float).reshape(len(x), -1)
     y = np.asarray(y, float).reshape(len(y), -1)
     n, m, K = len(x), len(y), int(max_slope)
@@ -67,78 +71,68 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         raise MocapError("DTW max_slope must be at least 2")
     lo = np.asarray(lo, np.int64)
     hi = np.asarray(hi, np.int64)
-    # Row i is stored at [P, P + wd) of a padded row: stored column P + p is j = lo[i] + p.
-    # A cell (i - r, j - s) is then the slice starting at P + (lo[i] - lo[i-r]) - s, so every
-    # step is a slice, not a gather. Padding holds inf.
+    # Row i is stored at [P, P + w) of a padded row: stored column P + p is j = lo[i] + p.
+    # A cell (i - r, j - s) is then the slice starting at P + (lo[i] - lo[i-r]) - s, which
+    # lies inside the padded row for r, s <= K; every step is a slice, never a gather.
     wd = int(np.max(hi - lo)) + 1
     P = K
     jump = int(np.max(lo[K:] - lo[:-K])) if n > K else int(lo[-1] - lo[0])
     full = P + wd + max(jump, 0) + K
-    D = np.full((n, full), np.inf)
-    C = np.full((n, full), np.inf)
-    track = open_start > 0
-    S = np.zeros((n, full), np.int64) if track else None  # i0 + j0 of each cell's start
+    dtype = np.float32 if n * full > SINGLE_ABOVE else np.float64
+    D = np.empty((n, full), dtype)
+    C = np.empty((n, full), dtype)
+    track = normalise and open_start > 0
+    S = np.empty((n, full), np.int32) if track else None  # i0 + j0 of each cell's start
     steps = np.zeros((n, wd), np.int8)
-    one_d = x.shape[1] == 1
-    x1, y1 = x[:, 0], y[:, 0]
-    codes = [_DIAG] + [np.int8(k) for k in range(2, K + 1)] + [np.int8(-k) for k in range(2, K + 1)]
+    ncand = 1 + 2 * (K - 1)
+    buf = np.empty((ncand, wd), dtype)
+    sbuf = np.empty((ncand, wd), np.int32) if track else None
+    codes = np.array([_DIAG] + list(range(2, K + 1)) + [-k for k in range(2, K + 1)], np.int8)
+    origins = [(1, 1)] + [(1, k) for k in range(2, K + 1)] + [(k, 1) for k in range(2, K + 1)]
+    cols = np.arange(wd)
+    inf = np.inf
     for i in range(n):
         a, b = int(lo[i]), int(hi[i])
         w = b - a + 1
-        if one_d:
-            d = y1[a:b + 1] - x1[i]
-            c = d * d
-        else:
-            d = y[a:b + 1] - x[i]
-            c = np.einsum("jd,jd->j", d, d)
-        C[i, P:P + w] = c
-        if i >= 1:
-            def sl(arr, r, s):  # arr at (i - r, j - s) for this row's j
-                o = P + a - int(lo[i - r]) - s
-                if o >= full:
-                    return np.full(w, np.inf if arr is not S else 0)
-                v = arr[i - r, o:o + w]
-                return v if v.size == w else np.concatenate([v, np.full(w - v.size, np.inf)])
-            cands = [sl(D, 1, 1) + 2 * c]
-            origins = [(1, 1)]
-            crow = C[i]
-            for k in range(2, K + 1):  # (i-1, j-k) -> (i, j-k+1) [x2] -> (i, j-k+2 .. j)
-                run = 2 * crow[P - k + 1:P - k + 1 + w]
-                for q in range(k - 2, -1, -1):
-                    run = run + crow[P - q:P - q + w]
-                cands.append(sl(D, 1, k) + run)
-                origins.append((1, k))
-            for k in range(2, K + 1):  # (i-k, j-1) -> (i-k+1, j) [x2] -> (i-k+2 .. i, j)
-                if i - k < 0:
-                    cands.append(np.full(w, np.inf))
-                else:
-                    run = 2 * sl(C, k - 1, 0) + c
-                    for r in range(1, k - 1):
-                        run = run + sl(C, r, 0)
-                    cands.append(sl(D, k, 1) + run)
-                origins.append((k, 1))
-            stack = np.stack(cands)
-            choice = np.argmin(stack, axis=0)
-            best = stack[choice, np.arange(w)]
-            code = np.asarray(codes, np.int8)[choice]
-            if track:
-                starts = np.stack([sl(S, r, s_) for r, s_ in origins])
-                sbest = starts[choice, np.arange(w)]
-        else:
-            best = np.full(w, np.inf)
+        d = y[a:b + 1] - x[i]
+        c = np.einsum("jd,jd->j", d, d)
+        Ci, Di = C[i], D[i]
+        Ci[:P] = inf
+        Ci[P:P + w] = c
+        Ci[P + w:] = inf
+        if i == 0:  # starts: (0, j <= psi); no step reaches row 0
+            best = np.where(np.arange(a, b + 1) <= open_start, 2 * c, inf)
             code = np.zeros(w, np.int8)
-            sbest = np.zeros(w, np.int64)
-        # Starts: (0, j <= psi). No step reaches row 0, so its cells are starts or unreachable.
-        if i == 0:
-            j = np.arange(a, b + 1)
-            take = j <= open_start
-            best = np.where(take, 2 * c, best)
-            code = np.where(take, _START, code)
             if track:
-                sbest = np.where(take, i + j, sbest)
-        D[i, P:P + w] = best
-        if track:
-            S[i, P:P + w] = sbest
+                S[0, P:P + w] = np.arange(a, b + 1)
+        else:
+            for q, (r, s_) in enumerate(origins):
+                if i - r < 0:
+                    buf[q, :w] = inf
+                    continue
+                o = P + a - int(lo[i - r]) - s_
+                if r == 1:  # (i-1, j-k) -> (i, j-k+1) [x2] -> (i, j-k+2 .. j)
+                    v = D[i - 1, o:o + w] + 2 * Ci[P - s_ + 1:P - s_ + 1 + w]
+                    for t in range(s_ - 2, -1, -1):
+                        v = v + Ci[P - t:P - t + w]
+                else:  # (i-r, j-1) -> (i-r+1, j) [x2] -> (i-r+2 .. i, j)
+                    v = D[i - r, o:o + w] + c
+                    o1 = P + a - int(lo[i - r + 1])
+                    v = v + 2 * C[i - r + 1, o1:o1 + w]
+                    for t in range(1, r - 1):
+                        ot = P + a - int(lo[i - t])
+                        v = v + C[i - t, ot:ot + w]
+                buf[q, :w] = v
+                if track:
+                    sbuf[q, :w] = S[i - r, o:o + w]
+            choice = np.argmin(buf[:, :w], axis=0)
+            best = buf[choice, cols[:w]]
+            code = codes[choice]
+            if track:
+                S[i, P:P + w] = sbuf[choice, cols[:w]]
+        Di[:P] = inf
+        Di[P:P + w] = best
+        Di[P + w:] = inf
         steps[i, :w] = code
     return _finish(D, S, steps, lo, hi, n, m, int(open_end), P)
 
@@ -250,6 +244,8 @@ def _align(x, y, settings: DtwSettings, open_start: int | None = None, open_end:
         return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end)
     f = settings.coarse_factor
     xc, yc = decimate_features(x, f), decimate_features(y, f)
+    # One coarse level only: decimating further would average away the rhythm of steps
+    # (about 1 Hz), so a large coarse band is stored in single precision instead.
     coarse = DtwSettings(band=settings.band, band_min=max(2, settings.band_min // f),
                          max_slope=settings.max_slope, coarse_above=np.iinfo(np.int64).max)
     cpath, _ = _align(xc, yc, coarse, -(-open_start // f), -(-open_end // f))
@@ -259,7 +255,7 @@ def _align(x, y, settings: DtwSettings, open_start: int | None = None, open_end:
     lo[-1] = min(lo[-1], m - 1 - open_end)
     lo = np.minimum.accumulate(lo[::-1])[::-1]
     hi = np.maximum.accumulate(hi)
-    return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end)
+    return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end, normalise=False)
 
 
 def _align_anchored(x, y, settings, anchors):

@@ -78,13 +78,19 @@ def with_confidence(tm: TimeMap, x: np.ndarray, y: np.ndarray, rate_hz: float,
     seg = np.floor((tm.src_s - tm.src_s[0]) / segment_s).astype(int)
     if seg.max() > 0 and (tm.src_s[-1] - tm.src_s[0]) - seg.max() * segment_s < 0.5 * segment_s:
         seg[seg == seg.max()] -= 1  # a short tail joins the segment before it
-    conf = np.full(tm.src_s.size, np.nan)
-    for s in np.unique(seg):
-        sel = seg == s
-        a = (xv[sel] - xv[sel].mean(0)).ravel()
-        b = (yv[sel] - yv[sel].mean(0)).ravel()
-        den = np.sqrt((a * a).sum() * (b * b).sum())
-        conf[sel] = max(0.0, float((a * b).sum() / den)) if den > 0 else 0.0
+    # Pearson r per segment from per-segment sums (all feature columns pooled)
+    k = seg.max() + 1
+    cnt = np.bincount(seg, minlength=k) * xv.shape[1]
+
+    def total(v):
+        return np.bincount(np.repeat(seg, xv.shape[1]), weights=v.ravel(), minlength=k)
+
+    sx, sy = total(xv), total(yv)
+    sxx, syy, sxy = total(xv * xv), total(yv * yv), total(xv * yv)
+    cov = sxy - sx * sy / cnt
+    den = np.sqrt(np.maximum(sxx - sx**2 / cnt, 0) * np.maximum(syy - sy**2 / cnt, 0))
+    r = np.where(den > 0, cov / np.where(den > 0, den, 1), 0.0)
+    conf = np.clip(r, 0.0, 1.0)[seg]
     return TimeMap(tm.src_s, tm.dst_s, conf)
 
 
