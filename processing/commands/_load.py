@@ -14,12 +14,11 @@ def load_frames(path) -> tuple[Frames, str]:
             magic = f.read(4)
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
-    if magic == b"RIFF" or magic == b"RF64":
-        from ..core.decoder import DecoderSettings, decode
-        from ..wav import read_wav
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder, expected a WAV recording or a capture") from None
+    if magic in (b"RIFF", b"RF64"):
+        from ..decode import decode_files
 
-        rate, x = read_wav(path)
-        if x.shape[1] != 2:
-            raise InputError(f"{path}: {x.shape[1]} channels; expected a stereo line-in recording")
-        return decode(x, DecoderSettings(sample_rate_hz=rate)), "recording"
+        frames, _, _ = decode_files([path])
+        return frames, "recording"
     return read_capture(path)[0], "capture"

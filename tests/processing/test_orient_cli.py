@@ -106,6 +106,24 @@ def test_bad_input_is_one_line_and_nonzero(files, capsys, argv, message):
     assert message in err and err.count("\n") == 1, err
 
 
+def test_plot_of_a_take_folder_calls_plot_take(files, capsys, monkeypatch, tmp_path):
+    import types
+    calls = []
+    fake = types.ModuleType("processing.take")
+    fake.plot_take = lambda path, out: calls.append((path, out)) or [str(out) + "/take.png"]
+    monkeypatch.setitem(sys.modules, "processing.take", fake)
+    code, out, _ = run(capsys, "plot", tmp_path, "-o", tmp_path / "p")
+    assert code == 0 and calls == [(str(tmp_path), str(tmp_path / "p"))] and "take.png" in out
+
+
+def test_wav_inputs_are_decoded(tmp_path, capsys):
+    """A WAV goes through the decoder: a file of silence is refused in one line."""
+    from processing.wav import write_wav
+    write_wav(tmp_path / "silence.wav", 48000, np.zeros((48000, 2)))
+    code, _, err = run(capsys, "calibrate-range", tmp_path / "silence.wav", "-o", tmp_path / "b.toml")
+    assert code != 0 and err.count("\n") == 1 and "silence.wav" in err
+
+
 @pytest.mark.skipif(not (DATA / "board7_range.wav").exists(), reason="../shared/data absent")
 def test_board7_range_calibration_within_0_2_percent(tmp_path, capsys):
     code, *_ = run(capsys, "calibrate-range", DATA / "board7_range.wav", "-o", tmp_path / "b.toml")

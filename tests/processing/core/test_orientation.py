@@ -59,3 +59,14 @@ def test_bad_readings_give_nan_and_bad_method_is_refused():
     assert np.isnan(d).all() and np.isnan(q).all()
     with pytest.raises(ValueError, match="unknown orientation method 'euler'"):
         tilt(np.zeros((1, 1, 3)), "euler")
+
+
+def test_core_modules_import_nothing_of_ours_outside_core():
+    import subprocess
+    import sys
+    code = ("import sys; import processing.core.calibration, processing.core.orientation, "
+            "processing.core.dynamic, processing.core.still; "
+            "bad = [m for m in sys.modules if m.startswith('processing.') and not m.startswith('processing.core')]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr

@@ -1,0 +1,32 @@
+import numpy as np
+import pytest
+
+from processing.directions import HEADER, Directions, read_directions, write_directions
+from processing.errors import InputError
+
+
+def test_round_trip_and_header(tmp_path):
+    rng = np.random.default_rng(0)
+    n = 20
+    d = rng.standard_normal((n, 5, 3))
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    q = rng.standard_normal((n, 5, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    x = Directions(np.arange(n) + 3, np.arange(n) / 60, d, np.abs(rng.standard_normal((n, 5))), q,
+                   {"method": "pitch-roll"})
+    write_directions(tmp_path / "d.csv", x)
+    first = [ln for ln in (tmp_path / "d.csv").read_text().splitlines() if not ln.startswith("#")][0]
+    assert first.split(",")[:5] == ["seq", "time_s", "s1_dx", "s1_dy", "s1_dz"]
+    assert first.split(",")[17:19] == ["s1_dyn", "s2_dyn"] and first.split(",")[22:26] == \
+        ["s1_qw", "s1_qx", "s1_qy", "s1_qz"]
+    y = read_directions(tmp_path / "d.csv")
+    np.testing.assert_array_equal(y.seq, x.seq)
+    np.testing.assert_allclose(y.direction, d, atol=1e-6)
+    np.testing.assert_allclose(y.quat, q, atol=1e-6)
+    assert y.meta == {"method": "pitch-roll"} and len(HEADER) == 2 + 15 + 5 + 20
+
+
+def test_not_a_directions_csv(tmp_path):
+    (tmp_path / "x.csv").write_text("seq,time_s,s1_x\n0,0,0\n")
+    with pytest.raises(InputError, match=r"x.csv: not a directions CSV \(lacks s1_dx"):
+        read_directions(tmp_path / "x.csv")
