@@ -163,8 +163,8 @@ class Service:
             self._ready_sent = True
             self.notifier.send("READY=1", f"STATUS={self._make_status().line()}")
         wd = self.notifier.watchdog_interval_s
-        if wd is not None and now - self._last_ping >= wd and self._last_audio is not None \
-                and now - self._last_audio < wd:
+        if wd is not None and self._ready_sent and now - self._last_ping >= wd \
+                and self._last_audio is not None and now - self._last_audio < wd:
             self.notifier.send("WATCHDOG=1")
             self._last_ping = now
         st = None

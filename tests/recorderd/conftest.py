@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import os
 import socket
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -50,21 +52,31 @@ def make_config(tmp_path):
 
 @pytest.fixture
 def notify_socket(tmp_path, monkeypatch):
-    """An AF_UNIX datagram socket standing in for systemd; returns a `messages()` reader."""
+    """An AF_UNIX datagram socket standing in for systemd, drained by a thread as systemd
+    would; `messages()` is everything received so far, in order (`with_times=True`: with
+the CLOCK_MONOTONIC time each arrived)."""
     path = str(tmp_path / "notify.sock")
     s = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
     s.bind(path)
-    s.setblocking(False)
+    s.settimeout(0.05)
     monkeypatch.setenv("NOTIFY_SOCKET", path)
-    got = []
+    got, done = [], threading.Event()
 
-    def messages():
-        while True:
+    def drain():
+        while not done.is_set():
             try:
-                got.append(s.recv(4096).decode())
-            except BlockingIOError:
-                return list(got)
+                got.append((time.monotonic(), s.recv(4096).decode()))
+            except (socket.timeout, OSError):
+                pass
+    t = threading.Thread(target=drain, daemon=True)
+    t.start()
+
+    def messages(with_times=False):
+        time.sleep(0.1)  # what is in flight
+        return list(got) if with_times else [m for _, m in got]
     yield messages
+    done.set()
+    t.join(1)
     s.close()
 
 

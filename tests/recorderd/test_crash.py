@@ -113,7 +113,6 @@ def test_kill9_at_random_moments(tmp_path, notify_socket):
         worst_header_lag = max(worst_header_lag, lag)
         assert lag <= (SYNC_S * 1.5) * RATE + 2 * PERIOD, (run, lag)  # at most one sync interval
         proc.stderr.close()
-        notify_socket()  # drain, as systemd would
     # one more start repairs the last crash; SIGTERM then finishes cleanly within 2 s
     fifo = tmp_path / "last.fifo"
     os.mkfifo(fifo)
