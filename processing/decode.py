@@ -18,7 +18,7 @@ from .core.frames import Frames
 from .errors import InputError
 from .wav import WavInfo, iter_blocks, read_info
 
-BLOCK_FRAMES = 1 << 16
+BLOCK_FRAMES = 1 << 18  # 5.5 s at 48 kHz: few calls, a few MB
 
 
 def sidecar_of(path: str | os.PathLike) -> Path:
@@ -95,7 +95,7 @@ def decode_files(paths, settings: dict | None = None, progress: bool = False):
                                  f"previous segment (which ends at {expected})")
             if first > expected:
                 parts.append(d.feed_gap(first - expected))
-        for block in iter_blocks(info, BLOCK_FRAMES):
+        for block in iter_blocks(info, BLOCK_FRAMES, native=True):
             parts.append(d.feed(block))
             done += len(block)
             if bar:

@@ -105,11 +105,14 @@ def read_info(path: str | os.PathLike, *, allow_truncated: bool = False) -> WavI
     return WavInfo(path, rate, channels, bits, is_float, min(claimed, available), data_offset)
 
 
-def _to_float32(raw: bytes, info: WavInfo) -> np.ndarray:
+def _to_float32(raw: bytes, info: WavInfo, native: bool = False) -> np.ndarray:
+    if native and not info.is_float and info.bits in (16, 32):
+        return np.frombuffer(raw, f"<i{info.bits // 8}").reshape(-1, info.channels)
     if info.is_float:
         a = np.frombuffer(raw, "<f4" if info.bits == 32 else "<f8").astype(np.float32, copy=False)
     elif info.bits == 16:
-        a = np.frombuffer(raw, "<i2").astype(np.float32) * np.float32(1 / 32768)
+        a = np.frombuffer(raw, "<i2").astype(np.float32)
+        a *= np.float32(1 / 32768)
     elif info.bits == 24:
         b = np.frombuffer(raw, np.uint8).reshape(-1, 3).astype(np.int32)
         a = ((b[:, 0] | (b[:, 1] << 8) | (b[:, 2] << 16)) << 8 >> 8).astype(np.float32)
@@ -119,8 +122,9 @@ def _to_float32(raw: bytes, info: WavInfo) -> np.ndarray:
     return a.reshape(-1, info.channels)
 
 
-def iter_blocks(info: WavInfo, block_frames: int = 1 << 16) -> Iterator[np.ndarray]:
-    """Yield float32 blocks of shape (n, channels), full scale = ±1."""
+def iter_blocks(info: WavInfo, block_frames: int = 1 << 16, native: bool = False) -> Iterator[np.ndarray]:
+    """Yield float32 blocks of shape (n, channels), full scale = ±1; with
+    `native`, 16- and 32-bit integer files yield their integers as stored."""
     with open(info.path, "rb") as f:
         f.seek(info.data_offset)
         left = info.n_frames
@@ -130,7 +134,7 @@ def iter_blocks(info: WavInfo, block_frames: int = 1 << 16) -> Iterator[np.ndarr
             if not raw:
                 return
             n = len(raw) // info.frame_bytes
-            yield _to_float32(raw[: n * info.frame_bytes], info)
+            yield _to_float32(raw[: n * info.frame_bytes], info, native)
             left -= n
 
 

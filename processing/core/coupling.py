@@ -39,47 +39,45 @@ class Coupling:
         return 2 * np.pi * self.corner_hz
 
 
-def local_cumsums(y: np.ndarray):
-    """Exclusive prefix sums along the last axis of a 2-D array, in float64:
-    P[k] = sum(y[:k]), R[k] = sum(P[:k])."""
-    n, w = y.shape
-    p = np.empty((n, w + 1))
-    p[:, 0] = 0.0
-    np.cumsum(y, axis=1, dtype=np.float64, out=p[:, 1:])
-    r = np.empty_like(p)
-    r[:, 0] = 0.0
-    np.cumsum(p[:, :-1], axis=1, out=r[:, 1:])
-    return p, r
-
-
 def window_means(y: np.ndarray, a: np.ndarray, b: np.ndarray, fs: float, coupling: Coupling):
-    """Mean of the reconstructed x over fractional windows [a, b).
+    """Mean of the reconstructed x over sample windows [a, b).
 
-    y: (n, W) local sample windows; a, b: (n, m) positions in those windows.
-    The reconstruction's constant differs per row, so only differences within
-    a row are meaningful.
+    y: (n, W) rows of local samples; a, b: (n, m) integer positions in those
+    rows, with gaps between consecutive windows. With P the prefix sum of y
+    from the row's first window, the reconstruction is
+    x[j] = g*y[j] + (wc/fs)*P[j], so over a window
+    sum(x[a:b]) = g*S0 + (wc/fs)*((b - a)*P[a] + sum((b - 1 - j)*y[j])),
+    where S0 = sum(y[a:b]). Only window and gap sums and first moments are
+    needed: no per-sample prefix array. The constant of integration differs
+    per row, so only differences within a row mean anything.
     """
-    p, r = local_cumsums(y)
+    n, w = y.shape
+    rows = np.arange(n)[:, None]
+    bounds = (np.stack([a, b], axis=2) + rows[:, :, None] * w).ravel()
+    seg = np.add.reduceat(y.ravel(), bounds).reshape(n, -1)  # windows at even, gaps at odd
+    s0 = seg[:, 0::2].astype(np.float64)
     k = coupling.wc() / fs
-    g = 1.0 + 0.5 * k
-    rows = np.arange(y.shape[0])[:, None]
-
-    def big_x(t):
-        i = np.floor(t).astype(np.int64)
-        f = t - i
-        xi = g * y[rows, i] + k * p[rows, i]
-        return g * p[rows, i] + k * r[rows, i] + f * xi
-
-    return (big_x(b) - big_x(a)) / (b - a)
+    if k == 0.0:
+        return s0 / (b - a)
+    run = np.cumsum(seg[:, :-1], axis=1, dtype=np.float64)
+    before = np.concatenate([np.zeros((n, 1)), run[:, 1::2]], axis=1)  # P at each window start
+    ramp = np.arange(w, dtype=np.float32)
+    s1 = np.add.reduceat((y * ramp).ravel(), bounds).reshape(n, -1)[:, 0::2]
+    moment = (b - 1) * s0 - s1  # sum((b - 1 - j) * y[j]) over the window
+    return ((1.0 + 0.5 * k) * s0 + k * ((b - a) * before + moment)) / (b - a)
 
 
 def hum_means(coupling: Coupling, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
-    """Mean of the hum over windows [t0, t1) (seconds, absolute)."""
+    """Mean of the hum correction over windows [t0, t1) (seconds, absolute):
+    the mean of cos(w t) over a window is sinc(w d/2) cos(w t_centre)."""
     out = np.zeros(np.shape(t0))
+    if not coupling.hum_hz:
+        return out
+    tc, half = 0.5 * (t0 + t1), 0.5 * (t1 - t0)
     for f, c, s in zip(coupling.hum_hz, coupling.hum_cos, coupling.hum_sin):
         w = 2 * np.pi * f
-        d = w * (t1 - t0)
-        out += (c * (np.sin(w * t1) - np.sin(w * t0)) - s * (np.cos(w * t1) - np.cos(w * t0))) / d
+        e = np.exp(1j * w * tc)
+        out += np.sinc(w * half / np.pi) * (c * e.real + s * e.imag)
     return out
 
 

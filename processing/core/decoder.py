@@ -43,6 +43,9 @@ class DecoderSettings:
     corner_hz: float | None = None  # mux channel AC-coupling corner; 0 DC; None: measure
     remove_hum: bool = True
     analysis_s: float = 3.0  # audio used to measure the above before the first frame
+    # Short blocks are gathered until this much audio is pending: latency for
+    # throughput. 0 decodes on every block (the device's low-latency setting).
+    batch_s: float = 0.25
 
 
 @dataclass(frozen=True)
@@ -86,12 +89,16 @@ class StreamDecoder:
         self.fs = float(settings.sample_rate_hz)
         self._analysis = max(int(round(settings.analysis_s * self.fs)), int(self.fs * 0.25))
         self._win = sync.EdgeWindows(self.fs)
+        self._batch = int(round(settings.batch_s * self.fs))
+        self._pending: list[np.ndarray] = []
+        self._n_pending = 0
         self._buf = np.zeros((0, 2), np.float32)
         self._start = 0  # absolute index of _buf[0]
         self._lock: _Lock | None = None
         self._tried_to = 0  # acquisition windows before this index had no sync
         self._edges = np.zeros(0)  # pending edge positions (absolute samples)
         self._rising = np.zeros(0, bool)
+        self._clips = np.zeros(0, np.int64)  # absolute positions of clipped samples
         self._scan = 0  # crossings before this absolute index have been measured
         self._periods = np.zeros(0)  # recent clean periods (samples)
         self._last = None  # (slot-0 position, seq, end) of the last frame's cycle
@@ -102,14 +109,40 @@ class StreamDecoder:
 
     # -- public ---------------------------------------------------------------
     def feed(self, block: np.ndarray) -> Frames:
+        """Decode what `block` completes. Float blocks are full scale ±1;
+        integer PCM (int16, int32) is scaled to that on the way in. Blocks
+        shorter than `batch_s` are held until that much audio is pending."""
         block = np.asarray(block)
         if block.ndim != 2 or block.shape[1] != 2:
             raise ValueError(f"block must have shape (n, 2), not {block.shape}")
-        if len(block):
-            self._peak = max(self._peak, float(np.abs(block).max()))
+        self._pending.append(block)
+        self._n_pending += len(block)
         self._n_in += len(block)
-        self._buf = np.concatenate([self._buf, block.astype(np.float32, copy=False)])
+        if self._n_pending < self._batch:
+            return Frames.empty()
+        self._take_pending()
         return self._run(final=False)
+
+    def _take_pending(self) -> None:
+        n = len(self._buf)
+        buf = np.empty((n + self._n_pending, 2), np.float32)
+        buf[:n] = self._buf
+        for block in self._pending:
+            new = buf[n: n + len(block)]
+            if block.dtype.kind == "i":
+                scale = np.float32(1.0 / (1 << (8 * block.dtype.itemsize - 1)))
+                np.multiply(block, scale, out=new, casting="unsafe")
+            else:
+                new[:] = block
+            if len(block):
+                peak = max(float(new.max()), -float(new.min()))
+                self._peak = max(self._peak, peak)
+                if peak >= faults.CLIP_LEVEL:
+                    self._clips = np.concatenate([self._clips,
+                                                  faults.clip_positions(new, self._start + n)])
+            n += len(block)
+        self._buf = buf
+        self._pending, self._n_pending = [], 0
 
     def feed_gap(self, n_samples: int) -> Frames:
         """`n_samples` known lost (a recorder overrun): decoded as silence,
@@ -117,6 +150,7 @@ class StreamDecoder:
         return self.feed(np.zeros((int(n_samples), 2), np.float32))
 
     def flush(self) -> Frames:
+        self._take_pending()
         out = self._run(final=True)
         self._locked = False
         return out
@@ -212,7 +246,7 @@ class StreamDecoder:
         falling edges put it in slot 15 if the recording is not inverted, in
         slot 7 if it is: pick the candidate that moves least against the
         average of the other inputs (a sensor input moves with its limb)."""
-        lv = self._levels(mux, t0, f0, h, f1, coupling)[:, 1:]  # slots 0..15
+        lv = self._levels(mux, t0, f0, h, f1, coupling)[0][:, 1:]  # slots 0..15
         cost = [np.var(lv[:, r] - np.delete(lv, r, axis=1).mean(axis=1))
                 for r in (REF_SLOT, REF_SLOT - 8)]
         sign = 1.0 if cost[0] <= cost[1] else -1.0
@@ -224,6 +258,8 @@ class StreamDecoder:
         if cut:
             self._buf = self._buf[cut:]
             self._start += cut
+            if len(self._clips):
+                self._clips = self._clips[self._clips >= self._start]
 
     def _track(self, final: bool) -> Frames:
         lk = self._lock
@@ -249,13 +285,13 @@ class StreamDecoder:
             e = np.zeros(0)
             return e, e, e, np.zeros(0, bool)
         p = np.concatenate([recent[-RECENT:], np.diff(zero)])
-        ref = np.median(np.lib.stride_tricks.sliding_window_view(p, RECENT)[: len(zero) - 1], axis=1)
+        windows = np.lib.stride_tricks.as_strided(p, (len(zero) - 1, RECENT), (p.strides[0],) * 2)
+        ref = np.median(windows, axis=1)
         return slots.pair_cycles(zero, half, ref)
 
     def _emit(self, end: int) -> Frames:
         lk = self._lock
-        recent = self._periods if len(self._periods) else np.full(RECENT, lk.period)
-        recent = np.concatenate([np.full(RECENT, recent[0]), recent])[-RECENT:]
+        recent = np.concatenate([np.full(RECENT, lk.period), self._periods])[-RECENT:]
         f0, h, f1, ok = self._cycles(self._edges, self._rising, lk.sign < 0, recent)
         # A cycle is measured once its window and its fault look-ahead are in.
         n = int(np.sum(f1 + PAD + faults.GAP_RUN < end - self._win.margin))
@@ -264,8 +300,11 @@ class StreamDecoder:
             return Frames.empty()
         f0, h, f1, ok = f0[:n], h[:n], f1[:n], ok[:n]
         period = f1 - f0
-        self._periods = np.concatenate([self._periods, period[ok]])[-RECENT:]
-        clipped, torn = faults.cycle_faults(self._buf, self._start,
+        # Every interval counts, torn or not, so that a real change of rate is
+        # followed after a few cycles and the reference is the same however
+        # the stream was cut.
+        self._periods = np.concatenate([self._periods, period])[-RECENT:]
+        clipped, torn = faults.cycle_faults(self._buf, self._start, self._clips,
                                             f0 - period / N_SLOTS, f1, 1 - lk.sync_col)
         usable = ok & ~torn  # a cycle torn by a filled gap is left out: a gap in seq
         first_prev = self._last is not None and self._last[2] == f0[0]
@@ -312,23 +351,28 @@ class StreamDecoder:
 
     def _levels(self, mux, t0, f0, h, f1, coupling):
         """Hold means (n, 17) of the reconstructed mux channel: the previous
-        cycle's reference slot, then slots 0..15. mux[0] is absolute sample t0."""
+        cycle's reference slot, then slots 0..15, and the windows' centres
+        (absolute samples). mux[0] is absolute sample t0."""
         a, b = slots.hold_windows(f0, h, f1, (f1 - h) / 8)
-        base = np.floor(a[:, 0]).astype(np.int64) - PAD
-        width = int(np.ceil((b[:, -1] - base).max())) + PAD
-        idx = base[:, None] + np.arange(width) - t0
-        y = mux[np.clip(idx, 0, len(mux) - 1)]
-        lv = cpl.window_means(y, a - base[:, None], b - base[:, None], self.fs, coupling)
-        return lv + cpl.hum_means(coupling, a / self.fs, b / self.fs)
+        a, b = np.ceil(a).astype(np.int64), np.floor(b).astype(np.int64)
+        base = a[:, 0] - PAD
+        width = int((b[:, -1] - base).max()) + PAD
+        mux = np.ascontiguousarray(mux)
+        if len(mux) < width:
+            mux = np.pad(mux, (0, width - len(mux)))
+        rows = np.clip(base - t0, 0, len(mux) - width)
+        y = np.lib.stride_tricks.sliding_window_view(mux, width)[rows]
+        off = (base - t0 - rows)[:, None]  # 0 unless the buffer is short (start-up)
+        lv = cpl.window_means(y, a - base[:, None] + off, b - base[:, None] + off, self.fs, coupling)
+        lv += cpl.hum_means(coupling, (a - 0.5) / self.fs, (b - 0.5) / self.fs)
+        return lv, 0.5 * (a + b - 1)
 
     def _measure(self, f0, h, f1, prev_ok) -> Frames:
         lk = self._lock
         n = len(f0)
         if n == 0:
             return Frames.empty()
-        lv = self._levels(self._buf[:, 1 - lk.sync_col], self._start, f0, h, f1, lk.coupling)
-        a, b = slots.hold_windows(f0, h, f1, (f1 - h) / 8)
-        c = 0.5 * (a + b)
+        lv, c = self._levels(self._buf[:, 1 - lk.sync_col], self._start, f0, h, f1, lk.coupling)
         # The reference, interpolated in time between the previous cycle's and
         # this cycle's reference slot: this removes any slow drift exactly to
         # first order (the previous one is unusable after a break).

@@ -13,20 +13,24 @@ CLIP_LEVEL = 0.999  # of full scale: a sample this large may have been clipped
 GAP_RUN = 12
 
 
-def cycle_faults(x: np.ndarray, x0: int, starts: np.ndarray, ends: np.ndarray, mux_col: int):
-    """Which cycles [starts, ends) (absolute samples) clipped, and which hold a
-    filled gap on the multiplexer channel. x (n, 2) starts at absolute x0 and
-    must hold GAP_RUN samples beyond the windows on either side."""
+def clip_positions(x: np.ndarray, x0: int) -> np.ndarray:
+    """Absolute indices of the samples of x (n, 2), starting at x0, that may have clipped."""
+    return np.flatnonzero((np.abs(x) >= CLIP_LEVEL).any(axis=1)) + x0
+
+
+def cycle_faults(x: np.ndarray, x0: int, clips: np.ndarray, starts: np.ndarray,
+                 ends: np.ndarray, mux_col: int):
+    """Which cycles [starts, ends) (absolute samples) hold a clipped sample
+    (`clips`: sorted absolute positions), and which a filled gap on the
+    multiplexer channel. x (n, 2) starts at absolute x0 and holds GAP_RUN
+    samples beyond the windows on either side."""
+    clipped = _hits(clips, clips + 1, starts, ends) if len(clips) else np.zeros(len(starts), bool)
     lo = max(int(np.floor(starts.min())) - x0 - GAP_RUN, 0)
     hi = min(int(np.ceil(ends.max())) - x0 + GAP_RUN, len(x))
-    region = x[lo:hi]
-    clipped = np.zeros(len(starts), bool)
-    if len(region) and max(-float(region.min()), float(region.max())) >= CLIP_LEVEL:
-        at = np.flatnonzero((np.abs(region) >= CLIP_LEVEL).any(axis=1)) + lo + x0
-        clipped = _hits(at, at + 1, starts, ends)
-    y = region[:, mux_col]
+    y = x[lo:hi, mux_col]
     # Runs of equal neighbours; a clipped run is clipping, not a gap.
-    same = np.flatnonzero((y[1:] == y[:-1]) & (np.abs(y[1:]) < CLIP_LEVEL))
+    same = np.flatnonzero(y[1:] == y[:-1])
+    same = same[np.abs(y[same + 1]) < CLIP_LEVEL]
     gap = np.zeros(len(starts), bool)
     if len(same) >= GAP_RUN - 1:
         brk = np.flatnonzero(np.diff(same) != 1)

@@ -86,10 +86,11 @@ def faulty():
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(cuts=st.lists(st.integers(0, 5 * 48000), max_size=60))
-def test_any_chunking_gives_the_batch_frames(faulty, cuts):
+@given(cuts=st.lists(st.integers(0, 5 * 48000), max_size=60),
+       batch_s=st.sampled_from([0.0, 0.01, 0.25]))
+def test_any_chunking_gives_the_batch_frames(faulty, cuts, batch_s):
     rec, batch = faulty
-    d = StreamDecoder(DecoderSettings(sample_rate_hz=rec.fs, analysis_s=1.0))
+    d = StreamDecoder(DecoderSettings(sample_rate_hz=rec.fs, analysis_s=1.0, batch_s=batch_s))
     parts = [d.feed(c) for c in np.split(rec.audio, sorted(cuts))] + [d.flush()]
     assert Frames.concat(parts).equals(batch)
 

@@ -1,0 +1,128 @@
+"""Decoder benchmark: one hour of 48 kHz 16-bit stereo, batch and streaming,
+against a plain re-implementation of the 2006 method, each on one core.
+
+    .venv/bin/python tools/bench_decode.py [--hours 1] [--repeat 3]
+
+The hour is a 60 s simulator recording (10 Hz coupling, hum, drift) written
+60 times over (its joins are 59 torn cycles). Each measurement runs in a fresh
+interpreter pinned to one CPU; wall and CPU seconds and peak RSS are that
+process's. Prints a Markdown table for docs/BENCHMARKS.md.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CACHE = Path(os.environ.get("LINEIN_BENCH_DIR", "/tmp/linein-bench"))
+
+CHILD = r'''
+import json, os, resource, sys, time
+sys.path.insert(0, {root!r})
+os.sched_setaffinity(0, {{os.sched_getaffinity(0).pop()}})
+method, path = sys.argv[1], sys.argv[2]
+t0, c0 = time.perf_counter(), time.process_time()
+if method == "batch":
+    from processing.decode import decode_files
+    frames, _, _ = decode_files([path])
+    n = len(frames)
+elif method == "stream1024":
+    from processing.core.decoder import DecoderSettings, StreamDecoder
+    from processing.wav import iter_blocks, read_info
+    info = read_info(path)
+    d = StreamDecoder(DecoderSettings(sample_rate_hz=info.rate))
+    n = 0
+    for big in iter_blocks(info, 1 << 16):
+        for i in range(0, len(big), 1024):
+            n += len(d.feed(big[i:i + 1024]))
+    n += len(d.flush())
+elif method == "baseline2006":
+    sys.path.insert(0, os.path.join({root!r}, "tools"))
+    import numpy as np
+    from baseline2006 import decode_2006
+    from processing.wav import iter_blocks, read_info
+    info = read_info(path)
+    n, tail = 0, None
+    for big in iter_blocks(info, 1 << 19):  # ~11 s blocks, one cycle of overlap
+        x = big if tail is None else np.concatenate([tail, big])
+        n += len(decode_2006(x, info.rate))
+        tail = x[-info.rate // 40:]
+wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+rss = int([l for l in open("/proc/self/status") if l.startswith("VmHWM")][0].split()[1]) / 1024
+print(json.dumps(dict(wall=wall, cpu=cpu, rss_mb=rss, frames=n)))
+'''
+
+
+def make_hour(hours: float) -> Path:
+    from processing.simulate import LineInSettings, render_recording
+    from processing.wav import wav_header, PCM
+    import numpy as np
+
+    path = CACHE / f"bench_{hours:g}h_48k16.wav"
+    if path.exists():
+        return path
+    CACHE.mkdir(parents=True, exist_ok=True)
+    rec = render_recording(LineInSettings(duration_s=60, seed=11, hp_corner_hz=(10, 10),
+                                          hum_fs=0.002, drift_per_s=0.0005))
+    raw = np.clip(np.round(rec.audio * 32768), -32768, 32767).astype("<i2").tobytes()
+    n_rep = int(round(hours * 60))
+    tmp = path.with_suffix(".part")
+    with open(tmp, "wb") as f:
+        f.write(wav_header(48000, 2, 16, PCM, len(rec.audio) * n_rep))
+        for _ in range(n_rep):
+            f.write(raw)
+    tmp.rename(path)
+    return path
+
+
+def measure(method: str, path: Path) -> dict:
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    out = subprocess.run([sys.executable, "-c", CHILD.format(root=str(ROOT)), method, str(path)],
+                         capture_output=True, text=True, env=env, check=True)
+    return json.loads(out.stdout)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--hours", type=float, default=1.0)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--methods", default="batch,stream1024,baseline2006")
+    args = ap.parse_args(argv)
+    sys.path.insert(0, str(ROOT))
+    path = make_hour(args.hours)
+    audio_s = (path.stat().st_size - 44) / 4 / 48000
+    measure("batch", path)  # warm the page cache
+    rows = {}
+    for m in args.methods.split(","):
+        runs = [measure(m, path) for _ in range(args.repeat)]
+        rows[m] = runs
+        w = statistics.median(r["wall"] for r in runs)
+        print(f"{m}: median wall {w:.2f} s ({audio_s / w:.0f}x real time), "
+              f"cpu {statistics.median(r['cpu'] for r in runs):.2f} s, "
+              f"peak RSS {max(r['rss_mb'] for r in runs):.0f} MB, frames {runs[0]['frames']}",
+              file=sys.stderr)
+    print(f"\n{time.strftime('%Y-%m-%d')}, {platform.machine()}, {os.cpu_count()} cores "
+          f"({platform.processor() or platform.platform()}), audio {audio_s:.0f} s, "
+          f"{args.repeat} runs each, medians:\n")
+    print("| method | wall s | x real time | CPU s | peak RSS MB | frames |")
+    print("|---|---|---|---|---|---|")
+    base = statistics.median(r["wall"] for r in rows.get("baseline2006", [{"wall": float("nan")}]))
+    for m, runs in rows.items():
+        w = statistics.median(r["wall"] for r in runs)
+        print(f"| {m} | {w:.2f} | {audio_s / w:.0f} | {statistics.median(r['cpu'] for r in runs):.2f} "
+              f"| {max(r['rss_mb'] for r in runs):.0f} | {runs[0]['frames']} |")
+    if "baseline2006" in rows and "batch" in rows:
+        print(f"\nbatch vs 2006 method wall-time ratio: "
+              f"{statistics.median(r['wall'] for r in rows['batch']) / base:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
