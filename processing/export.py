@@ -21,6 +21,7 @@ from .rig import Rig
 from .skeleton import Pose
 
 EXPORT_FPS = (24, 25, 30, 60)
+END_SLACK = 1e-3  # of a frame
 EULER_ORDER = "ZXY"  # intrinsic, as BVH channels: R = Rz · Rx · Ry
 # |cos(middle angle)| below this is gimbal lock: the outer angles are then held continuous.
 # 1e-4 keeps the pose error of holding under 0.01 degrees.
@@ -39,10 +40,13 @@ def resample(pose: Pose, fps: float) -> Pose:
     t = t[keep]
     if len(t) < 2:
         raise InputError("need at least two frames to export")
-    times = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * fps + 1e-9)) + 1) / fps
-    rot = np.stack([Slerp(t, Rotation.from_quat(pose.rotations[keep, b]))(times).as_quat()
+    # A last frame time short of the take's end by rounding only (CSV times have 7 decimals)
+    # still counts: up to END_SLACK of a frame, evaluated at the end.
+    times = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * fps + END_SLACK)) + 1) / fps
+    at = np.minimum(times, t[-1])
+    rot = np.stack([Slerp(t, Rotation.from_quat(pose.rotations[keep, b]))(at).as_quat()
                     for b in range(pose.rotations.shape[1])], axis=1)
-    root = np.stack([np.interp(times, t, pose.root_m[keep, a]) for a in range(3)], axis=1)
+    root = np.stack([np.interp(at, t, pose.root_m[keep, a]) for a in range(3)], axis=1)
     return Pose(rig=pose.rig, times_s=times, rotations=rot, root_m=root)
 
 

@@ -138,6 +138,9 @@ def load_take(path: str | os.PathLike) -> TakeConfig:
             raise InputError(f"{where}: [orient] smooth: {e}") from None
         smooth = tuple(smooth)
     fps = export.get("fps", 30)
+    from .export import EXPORT_FPS
+    if fps not in EXPORT_FPS:
+        raise InputError(f"{where}: [export] fps must be one of {', '.join(map(str, EXPORT_FPS))}, got {fps!r}")
     rig = spec.get("rig", "full_body")
     rig_path = root / rig
     return TakeConfig(root=root, segments=segments, range=rng, session=session, pose_a=pose_a, pose_b=pose_b,
@@ -300,7 +303,14 @@ def pose_from_directions(d: Directions, rig: Rig, edits: Edits | None = None,
     edits = edits or Edits()
     edits.check(rig)
     names = [f"s{k + 1}" for k in range(d.direction.shape[1])]
-    rig.check_sensors(names, "the directions")
+    present = [n for k, n in enumerate(names) if np.isfinite(d.direction[:, k]).all(axis=1).any()]
+    rig.check_sensors(present, "the directions")
+    used = [names.index(b.sensor) for b in rig.bones if b.sensor]
+    ok = np.isfinite(d.direction[:, used]).all(axis=(1, 2)) & np.isfinite(d.quat[:, used]).all(axis=(1, 2))
+    if not ok.all():
+        if progress:
+            progress(f"  {int((~ok).sum())} frames without a direction for every rig sensor left out")
+        d = Directions(d.seq[ok], d.time_s[ok], d.direction[ok], d.dyn[ok], d.quat[ok], d.meta)
     if len(d.time_s) < 2:
         raise InputError(f"the directions hold {len(d.time_s)} frames; need at least two")
     if np.any(np.diff(d.time_s) <= 0):

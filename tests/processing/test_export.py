@@ -107,8 +107,8 @@ def test_resampling_gives_uniform_frames_over_the_capture(fps, tmp_path):
     pose = _pose()
     up = export_bvh(tmp_path / "a.bvh", pose, fps=fps)
     np.testing.assert_allclose(np.diff(up.times_s), 1 / fps, rtol=1e-9)
-    assert up.times_s[0] == pose.times_s[0] and up.times_s[-1] <= pose.times_s[-1]
-    assert pose.times_s[-1] - up.times_s[-1] < 1 / fps
+    assert up.times_s[0] == pose.times_s[0]
+    assert -1e-3 / fps <= pose.times_s[-1] - up.times_s[-1] < 1 / fps
     motion = read_bvh(tmp_path / "a.bvh")
     assert motion.frame_time == pytest.approx(1 / fps)
     assert motion.n_frames == len(up.times_s)
@@ -158,3 +158,53 @@ def test_csv_outputs(tmp_path):
     b = np.loadtxt(tmp_path / "b.csv", delimiter=",", skiprows=1)
     assert b[5, header.index("forearm_r_flag")] == 1 and b[:, header.index("forearm_r_flag")].sum() == 1
     np.testing.assert_allclose(b[:, header.index("hand_r_dz")], pose.directions[:, 2, 2], atol=1e-6)
+
+
+def _directions_file(path, n=60, dead_sensor=None):
+    from processing.directions import Directions, write_directions
+    t = np.arange(n) / 60.0
+    a = np.linspace(0, 1, n)
+    d = np.zeros((n, 5, 3))
+    d[:, :, 0], d[:, :, 2] = np.cos(a)[:, None], np.sin(a)[:, None]
+    q = Rotation.from_euler("y", -a[:, None]).as_quat()[:, [3, 0, 1, 2]]  # limb x -> d, scalar first
+    quat = np.repeat(q[:, None], 5, axis=1)
+    if dead_sensor is not None:
+        d[:, dead_sensor] = np.nan
+        quat[:, dead_sensor] = np.nan
+    write_directions(path, Directions(np.arange(n), t, d, np.zeros((n, 5)), quat, {"dyn_flag_g": 0.05}))
+
+
+def test_export_command_writes_bvh_and_csvs(tmp_path, capsys):
+    from processing.cli import main
+    _directions_file(tmp_path / "d.csv")
+    rc = main(["export", str(tmp_path / "d.csv"), "--rig", "arm", "-o", str(tmp_path / "a.bvh"), "--fps", "60",
+               "--bones", str(tmp_path / "b.csv")])
+    assert rc == 0
+    m = read_bvh(tmp_path / "a.bvh")
+    assert m.frame_time == pytest.approx(1 / 60) and m.n_frames == 60
+    assert "a.bvh: 60 frames at 60 fps, 3 bones (rig arm)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("rig_text, message", [
+    ('[[bone]]\nname = "a"\nparent = "b"\nlength_m = 0.3\nrest = [1, 0, 0]\n'
+     '[[bone]]\nname = "b"\nparent = "a"\nlength_m = 0.3\nrest = [1, 0, 0]\n', "bones form a cycle: a -> b -> a"),
+    ('[[bone]]\nname = "a"\nparent = "x"\nlength_m = 0.3\nrest = [1, 0, 0]\n', "bone 'a': unknown parent 'x'"),
+    ('[[bone]]\nname = "a"\nlength_m = -1\nrest = [1, 0, 0]\n', "bone 'a': length_m must be a positive number"),
+    ('[[bone]]\nname = "a"\nlength_m = 0.3\nrest = [1, 0, 0]\nsensor = "s2"\n',
+     "bone 'a' is driven by sensor s2, which the directions does not have (it has s1, s3, s4, s5)"),
+])
+def test_export_command_bad_rigs_one_line(tmp_path, capsys, rig_text, message):
+    from processing.cli import main
+    _directions_file(tmp_path / "d.csv", dead_sensor=1)
+    (tmp_path / "rig.toml").write_text(rig_text)
+    rc = main(["export", str(tmp_path / "d.csv"), "--rig", str(tmp_path / "rig.toml"), "-o", str(tmp_path / "a.bvh")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and message in err and "\n" not in err
+    assert not (tmp_path / "a.bvh").exists()
+
+
+def test_export_command_refuses_a_bad_rate(tmp_path, capsys):
+    from processing.cli import main
+    _directions_file(tmp_path / "d.csv")
+    assert main(["export", str(tmp_path / "d.csv"), "--rig", "arm", "-o", str(tmp_path / "a.bvh"), "--fps", "50"]) == 2
+    assert "--fps must be one of 24, 25, 30, 60, got 50" in capsys.readouterr().err
