@@ -53,6 +53,9 @@ class Joint:
 
 @dataclass
 class Motion:
+    """A skeleton and its frames. Forward kinematics is cached: treat a Motion as immutable
+    (build a new one rather than editing `frames` in place)."""
+
     joints: list[Joint]
     frame_time: float  # seconds per frame
     frames: np.ndarray  # (n_frames, n_channels), channel values in file order

@@ -164,3 +164,16 @@ def test_bad_bones_name_the_problem():
     assert resolve_bone(m, "RightHand") == (m.index("RightHand"), None)
     with pytest.raises(MocapError, match="no built-in motion 'jump'"):
         builtin("jump")
+
+
+@pytest.mark.parametrize("name", list(MOTIONS))
+def test_builtin_motions_are_bvh(name, tmp_path):
+    from processing.bvh import write_bvh
+    m = builtin(name)
+    write_bvh(tmp_path / "m.bvh", m)
+    back = read_bvh(tmp_path / "m.bvh")
+    assert back.names == m.names and back.fps == 120.0
+    np.testing.assert_allclose(back.world_transforms()[0], m.world_transforms()[0], atol=1e-6)
+    pos, _ = m.world_transforms()
+    feet = pos[:, [m.index("RightFoot"), m.index("LeftFoot")], 1]
+    assert feet.min() > 0 and np.ptp(pos[0, :, 1]) > 150  # cm, standing on the floor
