@@ -86,7 +86,12 @@ def calibrate_poses(time_s, f, pose_a, pose_b, method="wahba"):
 
 
 def orient_take(frames: Frames, cal: RangeCalibration, s: OrientSettings = OrientSettings(),
-                pose_a=None, pose_b=None, mountings=None) -> tuple[Directions, dict]:
+                pose_a=None, pose_b=None, mountings=None, yaw_rad=0.0) -> tuple[Directions, dict]:
+    """Directions of the good frames and the pose table for the session file.
+
+    mountings: (5, 3, 3) from an earlier session instead of the poses; yaw_rad: each
+    limb's heading about world z, scalar or (n_good, 5) (method "pitch-roll" only).
+    """
     fr = frames[frames.good]
     if len(fr) < 3:
         raise InputError(f"the capture holds {len(fr)} good frames; nothing to orient")
@@ -107,7 +112,7 @@ def orient_take(frames: Frames, cal: RangeCalibration, s: OrientSettings = Orien
         raise InputError(f"unknown dynamic mode {s.dynamic!r}; expected 'compensate' or 'none'")
     if s.smoothing is not None:
         fl = smooth(fr.seq, fl, s.smoothing)
-    d, q = tilt(fl, s.method)
+    d, q = tilt(fl, s.method, yaw_rad)
     meta = {"method": s.method, "dynamic": s.dynamic, "dyn_flag_g": dynamic.DynamicSettings().max_dev_g,
             "quaternion": "scalar first (w, x, y, z), limb -> world; world z up, x facing at pose A"}
     if s.smoothing is not None:
