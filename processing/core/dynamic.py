@@ -3,7 +3,9 @@
 A sensor at rest reads 1 g; any other magnitude, or a magnitude that changes fast,
 means the body's own acceleration is in the reading and the tilt from it is off.
 `measure` gives per frame and sensor | |f| - 1 | (g) and d|f|/dt (g/s); `flag` marks
-the frames where either exceeds its limit, widened by a margin on both sides.
+the frames where either exceeds its limit, widened by a margin on both sides;
+`compensate` estimates gravity's direction through the bursts from the whole take
+(docs/ORIENTATION.md, "Dynamic acceleration", with the measurements behind it).
 """
 from __future__ import annotations
 
