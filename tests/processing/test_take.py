@@ -237,3 +237,24 @@ def test_edits_file_validation(tmp_path):
     again = load_edits(p)
     assert again.retime == {"peaks": [1.0, 2.0]} and again.other == {"mine": {"x": 1}}
     assert again.warp == e.warp and list(again.headings) == ["a"]
+
+
+def test_take_init_makes_a_loadable_take_folder(tmp_path, capsys):
+    src = tmp_path / "rec"
+    src.mkdir()
+    _wav(src / "s-0001.wav")
+    _sidecar(src / "s-0001.wav")
+    (tmp_path / "board.toml").write_text("")
+    t = tmp_path / "take"
+    assert main(["take-init", str(t), str(src / "s-0001.wav"), "--range", str(tmp_path / "board.toml"),
+                 "--rig", "arm", "--fps", "25"]) == 0
+    cfg = load_take(t)
+    assert [p.name for p in cfg.segments] == ["s-0001.wav"] and cfg.rig == "arm" and cfg.fps == 25
+    assert (t / "s-0001.json").exists() and cfg.range.resolve() == (tmp_path / "board.toml").resolve()
+    assert main(["take-init", str(t), str(src / "s-0001.wav"), "--range", str(tmp_path / "board.toml")]) == 2
+    assert "take.toml: already exists" in capsys.readouterr().err
+    _sidecar(src / "s-0001.wav", channels=1)
+    assert main(["take-init", str(tmp_path / "t2"), str(src / "s-0001.wav"), "--range",
+                 str(tmp_path / "board.toml")]) == 2
+    assert "sidecar says channels = 1 but s-0001.wav has 2 channels" in capsys.readouterr().err
+    assert not (tmp_path / "t2" / "take.toml").exists()
