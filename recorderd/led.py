@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import logging
 import os
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -177,3 +178,32 @@ class StatusLed:
             self._thread.join(timeout=1.0)
         if self._led is not None:
             self._led.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m recorderd.led NAME [HEALTH] [--seconds S]`: show a pattern on a real LED,
+    to find which LED is which and what each state looks like (needs write access)."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m recorderd.led", description=main.__doc__)
+    p.add_argument("name", help="LED under --sysfs-dir, e.g. ACT (see ls /sys/class/leds)")
+    p.add_argument("health", nargs="?", default="recording", choices=[h.value for h in Health])
+    p.add_argument("--seconds", type=float, default=10.0)
+    p.add_argument("--sysfs-dir", default=LedSettings.sysfs_dir)
+    a = p.parse_args(argv)
+    try:
+        led = StatusLed(SysfsLed(a.name, a.sysfs_dir))
+    except OSError as e:
+        print(f"recorderd.led: error: {e}", file=sys.stderr)
+        return 2
+    led.show(Health(a.health))
+    try:
+        time.sleep(a.seconds)
+    except KeyboardInterrupt:
+        pass
+    led.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

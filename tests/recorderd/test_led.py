@@ -137,3 +137,13 @@ def test_status_callback_feeds_the_led():
     led.on_status(Status(Health.DISK_FULL, "", 0.0, 0, 0, 0, 0, None, None, "", 1.0))
     assert led.health is Health.DISK_FULL
     led.close()
+
+
+def test_demo_command_plays_and_restores(tmp_path, capsys):
+    from recorderd.led import main
+    root, d = fake_leds(tmp_path)
+    assert main(["ACT", "error", "--seconds", "0.3", "--sysfs-dir", str(root)]) == 0
+    assert (d / "trigger").read_text() == "mmc0" and (d / "brightness").read_text() == "0"
+    assert main(["NOPE", "--sysfs-dir", str(root)]) == 2
+    assert capsys.readouterr().err.strip() == \
+        f"recorderd.led: error: {root / 'NOPE'}: no such LED; have: ACT"
