@@ -99,6 +99,46 @@ def kinematic_sensor(t_m: np.ndarray, p_m: np.ndarray, rng: np.random.Generator)
     return ts, np.clip(f, -2.0, 2.0)  # the LIS3L02AQ's +-2 g range
 
 
+_CAL = {}
+
+
+def board_calibration(board_seed: int = 7):
+    """The board's range calibration as a user gets it: render its range recording,
+    decode it, fit it (mocap calibrate-range's code)."""
+    if board_seed not in _CAL:
+        from processing.commands.calibrate_range import calibrate
+        from processing.core.decoder import DecoderSettings, decode
+        from processing.simulate import render_range
+
+        rec = render_range(board_seed=board_seed)
+        _CAL[board_seed] = calibrate(decode(rec.audio, DecoderSettings(sample_rate_hz=rec.fs)))
+    return _CAL[board_seed]
+
+
+def rendered_sensor(name: str, joint: str, root_position: str, board_seed: int = 7):
+    """The sensor at `joint` (the end of its parent's bone, fraction 1) in a take rendered to
+    a line-in recording at the motion's own speed, decoded and range-calibrated; cut to the
+    acted part with LEAD_S either side and re-timed so the motion starts at LEAD_S."""
+    from processing.core.decoder import DecoderSettings, decode
+    from processing.simulate import render_take
+    from processing.simulate.scenes import TakeTimeline
+
+    m = read_bvh(DATA / name, root_position=root_position)
+    k = m.index(joint)
+    while np.linalg.norm(m.joints[k].offset) < 1e-9:  # CMU's rhand sits on RightWrist: same point
+        k = m.joints[k].parent
+    bone = f"{m.joints[m.joints[k].parent].name}->{m.joints[k].name}"
+    tl = TakeTimeline()
+    take = render_take(m, [bone] * 5, speed=1.0, board_seed=board_seed, fraction=1.0,
+                       unit_m=unit_m(name), timeline=tl)
+    frames = decode(take.audio, DecoderSettings(sample_rate_hz=take.fs))
+    frames = frames[frames.good]
+    f = board_calibration(board_seed).apply(frames.values)[:, 0]
+    t0 = tl.motion_start - LEAD_S
+    sel = (frames.time_s >= t0) & (frames.time_s <= tl.motion_start + m.duration_s + LEAD_S)
+    return frames.time_s[sel] - t0, f[sel]
+
+
 def make_keys(t_m, p_m, t_w, w, key_step_s):
     """Keys every key_step_s of animator time: the path at the true time w^-1(s)."""
     spline = CubicSpline(t_m, p_m, axis=0)
@@ -130,15 +170,23 @@ METHODS = {
 }
 
 
-def bench_cases(warps: int, key_step_s: float, methods: dict, seed: int = 7, verbose: bool = True):
+def bench_cases(warps: int, key_step_s: float, methods: dict, seed: int = 7, verbose: bool = True,
+                sensor: str = "kinematic"):
     rng = np.random.default_rng(seed)
     rows = []
     for name, joint, rp in CASES:
         t_m, p_m, _ = joint_path(name, joint, rp)
+        if sensor == "rendered":
+            t0 = time.perf_counter()
+            rendered = rendered_sensor(name, joint, rp)
+            if verbose:
+                print(f"rendered {name} {joint} in {time.perf_counter() - t0:.1f} s", flush=True)
         for wk in range(warps):
             t_w, w = smooth_warp(t_m[-1], rng)
             anim, s_keys, true_t = make_keys(t_m, p_m, t_w, w, key_step_s)
-            st, sf = kinematic_sensor(t_m, p_m, rng)
+            st, sf = kinematic_sensor(t_m, p_m, rng)  # drawn always: the same warps either way
+            if sensor == "rendered":
+                st, sf = rendered
             for label, settings in methods.items():
                 t0 = time.perf_counter()
                 try:
@@ -195,7 +243,7 @@ def pose_alignment(m_a, m_b, rate_hz: float = 60.0):
     return from_path(path, rate_hz)
 
 
-def bench_pair(joint: str = "Hand_R", seed: int = 11):
+def bench_pair(joint: str = "Hand_R", seed: int = 11, sensor: str = "kinematic"):
     """Retime take 001's keys (its BVH, every frame a key) to take 002's performance;
     compare with the pose-based alignment of the two takes."""
     from processing.retime.keys import object_path_from_bvh
@@ -206,6 +254,8 @@ def bench_pair(joint: str = "Hand_R", seed: int = 11):
     m_a, m_b = read_bvh(DATA / a), read_bvh(DATA / b)
     t_b, p_b, _ = joint_path(b, joint, "replace")
     st, sf = kinematic_sensor(t_b, p_b, rng)
+    if sensor == "rendered":
+        st, sf = rendered_sensor(b, joint, "replace")
     out = {}
     ref = pose_alignment(m_a, m_b)
     for label, settings in METHODS.items():
@@ -259,16 +309,18 @@ def main(argv=None) -> int:
     ap.add_argument("--warps", type=int, default=4, help="time warps per motion and joint")
     ap.add_argument("--key-step", type=float, default=0.1, help="animator key spacing, s")
     ap.add_argument("--json", help="write the summary here")
+    ap.add_argument("--sensor", choices=("kinematic", "rendered"), default="kinematic",
+                    help="the performance: specific force from the kinematics, or rendered+decoded+calibrated")
     ap.add_argument("--pair", action="store_true", help="raise-up 001 keys vs 002 performance")
     ap.add_argument("--speed", type=float, metavar="MINUTES", help="time one long take")
     args = ap.parse_args(argv)
     if args.pair:
-        print(json.dumps(bench_pair(), indent=1))
+        print(json.dumps({j: bench_pair(j, sensor=args.sensor) for j in ("Hand_R", "Hand_L")}, indent=1))
         return 0
     if args.speed:
         print(json.dumps(bench_speed(args.speed), indent=1))
         return 0
-    rows = bench_cases(args.warps, args.key_step, METHODS)
+    rows = bench_cases(args.warps, args.key_step, METHODS, sensor=args.sensor)
     s = summary(rows, METHODS)
     print(json.dumps(s, indent=1))
     if args.json:

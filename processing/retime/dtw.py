@@ -46,6 +46,8 @@ class DtwSettings:
     coarse_above: int = 3_000_000  # band cells above which coarse-to-fine is used
     coarse_factor: int = 8  # decimation of the coarse pass
     corridor: int = 16  # half-width (full-rate samples) of the coarse-to-fine corridor
+    penalty: float = 0.2  # added to every non-diagonal step: where the features say nothing
+    # (both still), the path keeps slope 1, i.e. the keys' own spacing
     engine: str = "numpy"  # "numpy" (this module) or "dtaidistance" (its C code: band, no slope limit)
 
 
@@ -59,7 +61,7 @@ def sakoe_band(n: int, m: int, half_width: int) -> tuple[np.ndarray, np.ndarray]
 
 def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                 max_slope: int = 2, open_start: int = 0, open_end: int = 0,
-                normalise: bool = True) -> tuple[np.ndarray, float]:
+                normalise: bool = True, penalty: float = 0.0) -> tuple[np.ndarray, float]:
     """DTW restricted to columns lo[i]..hi[i] of each row i (both non-decreasing).
     Returns (path (L, 2) int64, mean local cost per unit weight). `normalise`: compare
     free starts by mean cost (tracks each cell's start; off in corridor passes, where
@@ -122,7 +124,7 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                     for t in range(1, r - 1):
                         ot = P + a - int(lo[i - t])
                         v = v + C[i - t, ot:ot + w]
-                buf[q, :w] = v
+                buf[q, :w] = v if q == 0 or not penalty else v + penalty
                 if track:
                     sbuf[q, :w] = S[i - r, o:o + w]
             choice = np.argmin(buf[:, :w], axis=0)
@@ -241,13 +243,14 @@ def _align(x, y, settings: DtwSettings, open_start: int | None = None, open_end:
         return align_dtaidistance(x, y, half, open_start, open_end)
     if n * (2 * half + 1) <= settings.coarse_above or min(n, m) < 8 * settings.coarse_factor:
         lo, hi = sakoe_band(n, m, half)
-        return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end)
+        return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end, penalty=settings.penalty)
     f = settings.coarse_factor
     xc, yc = decimate_features(x, f), decimate_features(y, f)
     # One coarse level only: decimating further would average away the rhythm of steps
     # (about 1 Hz), so a large coarse band is stored in single precision instead.
     coarse = DtwSettings(band=settings.band, band_min=max(2, settings.band_min // f),
-                         max_slope=settings.max_slope, coarse_above=np.iinfo(np.int64).max)
+                         max_slope=settings.max_slope, coarse_above=np.iinfo(np.int64).max,
+                         penalty=settings.penalty)
     cpath, _ = _align(xc, yc, coarse, -(-open_start // f), -(-open_end // f))
     lo, hi = corridor_from_path(cpath, f, n, m, settings.corridor)
     lo[0] = 0  # the free starts stay reachable
@@ -255,7 +258,8 @@ def _align(x, y, settings: DtwSettings, open_start: int | None = None, open_end:
     lo[-1] = min(lo[-1], m - 1 - open_end)
     lo = np.minimum.accumulate(lo[::-1])[::-1]
     hi = np.maximum.accumulate(hi)
-    return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end, normalise=False)
+    return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end, normalise=False,
+                       penalty=settings.penalty)
 
 
 def _align_anchored(x, y, settings, anchors):

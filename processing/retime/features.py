@@ -39,7 +39,7 @@ class FeatureSettings:
     smooth_s: float = 0.15  # Savitzky-Golay window before the feature (0: none)
     smooth_order: int = 2
     floor: float = 0.25  # log floor, as a fraction of the curve's median
-    window_s: float = 1.0  # moving window of "logz" and "rank"
+    window_s: float = 1.5  # moving window of "logz" and "rank"
     sigma_floor: float = 0.5  # "logz": local std never below this fraction of the global std
     dlog_weight: float = 0.7  # "logz+dlog": weight of the derivative column
 
