@@ -94,16 +94,32 @@ def _held(r: Rotation, order: str, angles: np.ndarray, first: np.ndarray) -> np.
 
 
 AUTO_ORDERS = {"X": "ZXY", "Y": "ZYX", "Z": "XZY"}
+TAIT_BRYAN = ("ZXY", "ZYX", "XZY", "XYZ", "YXZ", "YZX")
+# "auto" keeps the bone's default order unless another keeps its middle angle farther from
+# ±90° (gimbal lock) over the whole take by more than this (|cos| of the middle angle).
+AUTO_MARGIN = 0.05
 
 
-def euler_order(rig: Rig, b: int) -> str:
-    """The bone's Euler order: the rig's, or with "auto" the bone's own rest axis (in export
-    axes) in the middle, so that gimbal lock needs a 90° twist about the bone rather than a
-    common swing (a knee bent 90°, an arm hanging down)."""
+def euler_order(rig: Rig, b: int, rot: Rotation | None = None) -> str:
+    """The bone's Euler order: the rig's; or with "auto", of the six Tait–Bryan orders the one
+    whose middle angle stays farthest from gimbal lock over the take's rotations `rot` (export
+    axes), preferring the order with the bone's own rest axis in the middle (lock then needs a
+    90° twist about the bone rather than an everyday swing such as a knee bent 90°)."""
     if rig.euler_order != "auto":
         return rig.euler_order
     axis = "XYZ"[int(np.argmax(np.abs(rig.export_axes @ rig.bones[b].rest)))]
-    return AUTO_ORDERS[axis]
+    default = AUTO_ORDERS[axis]
+    if rot is None or len(rot) == 0:
+        return default
+
+    def clearance(order):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            return float(np.abs(np.cos(rot.as_euler(order)[:, 1])).min())
+
+    score = {o: clearance(o) for o in TAIT_BRYAN}
+    best = max(TAIT_BRYAN, key=lambda o: score[o])
+    return best if score[best] > score[default] + AUTO_MARGIN else default
 
 
 def to_motion(pose: Pose) -> Motion:
@@ -112,9 +128,13 @@ def to_motion(pose: Pose) -> Motion:
     m = rig.export_axes
     u = rig.units_per_m
     rest = rig.rest_vectors()
+    local = pose.local_rotations()
+    # Each bone's rotation in export axes, M·R·Mᵀ: the same angle about the axis turned by M.
+    rots = [Rotation.from_quat(np.concatenate([local[:, b, :3] @ m.T, local[:, b, 3:]], 1))
+            for b in range(len(rig.bones))]
+    orders = [euler_order(rig, b, rots[b]) for b in range(len(rig.bones))]
     joints = [Joint(rig.root_name, -1, np.zeros(3),
                     ("Xposition", "Yposition", "Zposition", *(_CHANNEL[c] for c in EULER_ORDER)))]
-    orders = [euler_order(rig, b) for b in range(len(rig.bones))]
     for b, bone in enumerate(rig.bones):
         offset = bone.offset_m if bone.parent < 0 else rest[bone.parent]
         joints.append(Joint(bone.name, 0 if bone.parent < 0 else 1 + bone.parent, m @ offset * u,
@@ -122,14 +142,9 @@ def to_motion(pose: Pose) -> Motion:
     for b in range(len(rig.bones)):
         if not rig.children(b):
             joints[1 + b].end_site = m @ rest[b] * u
-    local = pose.local_rotations()
     n = len(pose.times_s)
     cols = [pose.root_m @ m.T * u, np.zeros((n, 3))]
-    for b in range(len(rig.bones)):
-        # The rotation in export axes, M·R·Mᵀ: the same angle about the axis turned by M.
-        q = local[:, b]
-        cols.append(continuous_euler(Rotation.from_quat(np.concatenate([q[:, :3] @ m.T, q[:, 3:]], 1)),
-                                     orders[b]))
+    cols += [continuous_euler(r, o) for r, o in zip(rots, orders)]
     frame_time = float(np.median(np.diff(pose.times_s))) if n > 1 else 1.0 / 30
     return Motion(joints, frame_time, np.concatenate(cols, axis=1))
 

@@ -208,3 +208,33 @@ def test_export_command_refuses_a_bad_rate(tmp_path, capsys):
     _directions_file(tmp_path / "d.csv")
     assert main(["export", str(tmp_path / "d.csv"), "--rig", "arm", "-o", str(tmp_path / "a.bvh"), "--fps", "50"]) == 2
     assert "--fps must be one of 24, 25, 30, 60, got 50" in capsys.readouterr().err
+
+
+@needs_data
+def test_whole_workflow_on_a_shared_take_round_trips_through_bvhio(tmp_path):
+    """The shared slow take (real motion, rendered by an independent simulator) through decode,
+    calibration, orientation with tilts and export: bvhio agrees with our chain on every frame."""
+    bvhio = pytest.importorskip("bvhio")
+    from processing.cli import main
+    from processing.take import process_take
+    assert main(["calibrate-range", str(TAKES / "board7_range.wav"), "-o", str(tmp_path / "board.toml")]) == 0
+    take = tmp_path / "take"
+    take.mkdir()
+    (take / "rec.wav").symlink_to(TAKES / "board7_take_raise_slow.wav")
+    (take / "take.toml").write_text('range = "../board.toml"\nrig = "full_body"\n[export]\nfps = 30\n')
+    res = process_take(take, progress=None)
+    up = resample(res.pose, 30)
+    rig = up.rig
+    starts = bone_starts(rig, up.joint_positions())
+    ref = bvhio.readAsHierarchy(str(take / "out" / "take.bvh"))
+    joints = {j.Name: j for j, _, _ in ref.layout()}
+    worst = 0.0
+    for f in range(len(up.times_s)):
+        ref.loadPose(f)
+        for b, bone in enumerate(rig.bones):
+            p = np.array(joints[bone.name].PositionWorld) / rig.units_per_m
+            worst = max(worst, np.abs(p - rig.export_axes @ starts[f, b]).max())
+    assert worst < 1e-3
+    motion = read_bvh(take / "out" / "take.bvh")
+    cols = [k for k, c in enumerate(c for j in motion.joints for c in j.channels) if c.endswith("rotation")]
+    assert np.abs(np.diff(motion.frames[:, cols], axis=0)).max() < 90.0
