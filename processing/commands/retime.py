@@ -24,6 +24,8 @@ def add_parser(sub):
     src.add_argument("--capture", help="the performance: a capture (.csv/.npz) with --calibration")
     p.add_argument("--calibration", help="board or session calibration for --capture")
     p.add_argument("--sensor", required=True, help="s1..s5, or the rig bone it drives (take)")
+    p.add_argument("--span", type=_span, metavar="T0:T1",
+                   help="the acted part of the performance, seconds (a take starts with its calibration poses)")
     p.add_argument("-o", "--output", required=True, help="retimed animation (.json for keys, .bvh for a BVH)")
     p.add_argument("--method", choices=("dtw", "peaks"), default="dtw",
                    help="dtw (default) or the thesis's paired peaks")
@@ -42,6 +44,16 @@ def add_parser(sub):
     p.add_argument("--map", help="time map CSV (default OUT.timemap.csv)")
     p.add_argument("--plot", help="write a PNG of both curves, peaks, pairs and the time map")
     p.set_defaults(func=run)
+
+
+def _span(text: str) -> tuple[float, float]:
+    import argparse
+
+    try:
+        a, b = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected T0:T1 in seconds, got {text!r}") from None
+    return a, b
 
 
 def _raw():
@@ -79,6 +91,8 @@ def run(args) -> int:
         path = keys.object_path_from_keys(anim, args.object, rate)
     perf = (performance.from_take(args.take, args.sensor) if args.take
             else performance.from_capture(args.capture, args.calibration, args.sensor))
+    if args.span:
+        perf = perf.cut(*args.span)
     curves = make_curves(path.position, path.t0_s, path.unit_m, path.up, perf.time_s, perf.acc_g, rate,
                          sensor_smooth_s(path.key_times, settings))
     peaks_path = Path(args.peaks) if args.peaks else out.with_suffix(".peaks.json")

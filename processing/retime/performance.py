@@ -29,6 +29,17 @@ class Performance:
     def span(self) -> tuple[float, float]:
         return float(self.time_s[0]), float(self.time_s[-1])
 
+    def cut(self, t0: float, t1: float) -> "Performance":
+        """Only the acted part (a take begins with its calibration poses)."""
+        if not t1 > t0:
+            raise MocapError(f"--span {t0:g}:{t1:g}: the end must come after the start")
+        sel = (self.time_s >= t0) & (self.time_s <= t1)
+        if sel.sum() < MIN_FRAMES:
+            a, b = self.span
+            raise MocapError(f"--span {t0:g}:{t1:g} holds {int(sel.sum())} good frames; "
+                             f"the performance spans {a:.2f}-{b:.2f} s")
+        return Performance(self.time_s[sel], self.acc_g[sel], self.sensor)
+
 
 def sensor_index(name: str, bones: dict[str, str] | None = None, where: str = "the take") -> int:
     """'s3' -> 2; a rig bone's name -> its sensor's index."""

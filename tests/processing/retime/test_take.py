@@ -1,0 +1,58 @@
+"""`mocap retime --take`: a take folder rendered by the simulator (pose A, pose B, then the
+motion), decoded and calibrated by the pipeline; keys from the same motion on a warped timing."""
+import numpy as np
+import pytest
+from scipy.interpolate import CubicSpline
+
+from processing.calibfile import write_board
+from processing.cli import main
+from processing.commands.calibrate_range import calibrate
+from processing.core.decoder import DecoderSettings, decode
+from processing.motions import DEFAULT_BONES, arm_wave
+from processing.retime.keys import Channel, KeyedAnimation, read_keys, write_keys
+from processing.simulate import render_range, render_take
+from processing.simulate.scenes import TakeTimeline
+
+from retime_synth import warp
+
+
+@pytest.fixture(scope="module")
+def take(tmp_path_factory):
+    d = tmp_path_factory.mktemp("take")
+    motion = arm_wave(4.0)
+    tl = TakeTimeline()
+    # s2 rides the right forearm at its far end: the RightHand joint, the keyed object
+    render_take(motion, list(DEFAULT_BONES), fraction=(0.6, 1.0, 0.6, 0.6, 0.6), timeline=tl).write(d, "take")
+    rng_rec = render_range(board_seed=7)
+    write_board(d / "board.toml", calibrate(decode(rng_rec.audio, DecoderSettings(sample_rate_hz=rng_rec.fs))),
+                "render_range(7)")
+    (d / "take.toml").write_text('range = "board.toml"\nrig = "full_body"\n')
+    pos, _ = motion.world_transforms()
+    hand = pos[:, motion.index("RightHand")] * 0.01  # cm -> m
+    T = motion.duration_s
+    tt = np.linspace(0, T, 2001)
+    ss = warp(tt, T, a=(0.25, -0.1, 0.05), scale=0.9)
+    key_s = np.arange(0, ss[-1], 0.1)
+    true_t = np.interp(key_s, ss, tt)
+    p = CubicSpline(motion.times, hand, axis=0)(true_t)
+    chans = {c: Channel(key_s, p[:, i]) for i, c in enumerate(("location_x", "location_y", "location_z"))}
+    write_keys(d / "keys.json", KeyedAnimation({"hand": chans}, unit_m=1.0, up="y"))
+    span = f"{tl.motion_start - 0.4}:{tl.motion_start + T + 0.4}"
+    return d, true_t + tl.motion_start, span
+
+
+def test_retimes_to_a_rendered_take(take):
+    d, truth, span = take
+    assert main(["retime", str(d / "keys.json"), "--object", "hand", "--take", str(d), "--sensor", "forearm_r",
+                 "--span", span, "-o", str(d / "out.json")]) == 0
+    moved = read_keys(d / "out.json").objects["hand"]["location_x"].times
+    err = np.abs(moved - truth) * 60
+    assert np.median(err) < 2 and np.percentile(err, 95) < 8
+
+
+def test_a_sensor_the_take_does_not_have(take, capsys):
+    d, _, span = take
+    assert main(["retime", str(d / "keys.json"), "--object", "hand", "--take", str(d), "--sensor", "hand_r",
+                 "-o", str(d / "x.json")]) == 2
+    err = capsys.readouterr().err
+    assert "sensor 'hand_r' is not in take" in err and "forearm_r" in err
