@@ -95,31 +95,35 @@ def _held(r: Rotation, order: str, angles: np.ndarray, first: np.ndarray) -> np.
 
 AUTO_ORDERS = {"X": "ZXY", "Y": "ZYX", "Z": "XZY"}
 TAIT_BRYAN = ("ZXY", "ZYX", "XZY", "XYZ", "YXZ", "YZX")
-# "auto" keeps the bone's default order unless another keeps its middle angle farther from
-# ±90° (gimbal lock) over the whole take by more than this (|cos| of the middle angle).
-AUTO_MARGIN = 0.05
+# "auto" keeps the bone's default order unless another makes its largest frame-to-frame
+# Euler step smaller by more than this many degrees.
+AUTO_MARGIN_DEG = 5.0
+AUTO_SMOOTH_DEG = 20.0  # a default order whose steps all stay below this is kept without a search
 
 
-def euler_order(rig: Rig, b: int, rot: Rotation | None = None) -> str:
-    """The bone's Euler order: the rig's; or with "auto", of the six Tait–Bryan orders the one
-    whose middle angle stays farthest from gimbal lock over the take's rotations `rot` (export
-    axes), preferring the order with the bone's own rest axis in the middle (lock then needs a
-    90° twist about the bone rather than an everyday swing such as a knee bent 90°)."""
+def euler_order(rig: Rig, b: int, rot: Rotation | None = None) -> tuple[str, np.ndarray | None]:
+    """The bone's Euler order and its angles for `rot` (export axes; None: not computed): the
+    rig's order; or with "auto", of the six Tait–Bryan orders the one whose continuous curves
+    have the smallest largest step between frames, preferring the order with the bone's own
+    rest axis in the middle (lock then needs a 90° twist about the bone rather than an everyday
+    swing such as a knee bent 90°)."""
     if rig.euler_order != "auto":
-        return rig.euler_order
+        return rig.euler_order, None if rot is None else continuous_euler(rot, rig.euler_order)
     axis = "XYZ"[int(np.argmax(np.abs(rig.export_axes @ rig.bones[b].rest)))]
     default = AUTO_ORDERS[axis]
-    if rot is None or len(rot) == 0:
-        return default
-
-    def clearance(order):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            return float(np.abs(np.cos(rot.as_euler(order)[:, 1])).min())
-
-    score = {o: clearance(o) for o in TAIT_BRYAN}
-    best = max(TAIT_BRYAN, key=lambda o: score[o])
-    return best if score[best] > score[default] + AUTO_MARGIN else default
+    if rot is None or len(rot) < 2:
+        return default, None if rot is None else continuous_euler(rot, default)
+    curves = {default: continuous_euler(rot, default)}
+    step = {default: float(np.abs(np.diff(curves[default], axis=0)).max())}
+    if step[default] <= AUTO_SMOOTH_DEG:
+        return default, curves[default]
+    for o in TAIT_BRYAN:
+        if o not in curves:
+            curves[o] = continuous_euler(rot, o)
+            step[o] = float(np.abs(np.diff(curves[o], axis=0)).max())
+    best = min(TAIT_BRYAN, key=lambda o: step[o])
+    order = best if step[best] < step[default] - AUTO_MARGIN_DEG else default
+    return order, curves[order]
 
 
 def to_motion(pose: Pose) -> Motion:
@@ -132,7 +136,8 @@ def to_motion(pose: Pose) -> Motion:
     # Each bone's rotation in export axes, M·R·Mᵀ: the same angle about the axis turned by M.
     rots = [Rotation.from_quat(np.concatenate([local[:, b, :3] @ m.T, local[:, b, 3:]], 1))
             for b in range(len(rig.bones))]
-    orders = [euler_order(rig, b, rots[b]) for b in range(len(rig.bones))]
+    chosen = [euler_order(rig, b, rots[b]) for b in range(len(rig.bones))]
+    orders = [o for o, _ in chosen]
     joints = [Joint(rig.root_name, -1, np.zeros(3),
                     ("Xposition", "Yposition", "Zposition", *(_CHANNEL[c] for c in EULER_ORDER)))]
     for b, bone in enumerate(rig.bones):
@@ -144,7 +149,7 @@ def to_motion(pose: Pose) -> Motion:
             joints[1 + b].end_site = m @ rest[b] * u
     n = len(pose.times_s)
     cols = [pose.root_m @ m.T * u, np.zeros((n, 3))]
-    cols += [continuous_euler(r, o) for r, o in zip(rots, orders)]
+    cols += [angles for _, angles in chosen]
     frame_time = float(np.median(np.diff(pose.times_s))) if n > 1 else 1.0 / 30
     return Motion(joints, frame_time, np.concatenate(cols, axis=1))
 
