@@ -134,8 +134,10 @@ def test_drop_ins_follow_the_config(root):
         install(root, "--allow", "10.0.0.0/24")
         text = dropin.read_text()
         assert re.findall(r"^IPAddressAllow=(\S+)$", text, re.M) == ["192.168.7.2/32", "10.0.0.0/24"]
-        # The edited config is never overwritten by a re-run.
+        # The edited config is never overwritten by a re-run, and --allow is remembered.
         assert "192.168.7.2" in config.read_text()
+        install(root)
+        assert dropin.read_text() == text
         r = subprocess.run(["systemd-analyze", "security", "--offline=yes", "--threshold=20",
                             f"--root={root}", "recorderd.service"],
                            capture_output=True, text=True, timeout=60)
@@ -143,6 +145,7 @@ def test_drop_ins_follow_the_config(root):
         assert r.returncode == 0 and level <= 2.0, r.stdout
     finally:
         config.write_text(default)
+        (root / "etc/recorderd/allow.conf").unlink()
     install(root)
     assert not dropin.exists()
 
