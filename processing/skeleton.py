@@ -5,13 +5,14 @@ joint plus its offset) and ends `length × direction` further on. For export
 every bone also needs a full rotation, not only a direction: the rest
 direction aimed at the captured direction, plus a twist about the bone.
 
-Twist (docs/RIG.md, "Twist"): a reference frame is parallel-transported
+Twist (docs/RIG.md, "The chain"): a reference frame is parallel-transported
 along the direction curve (each frame turned by the smallest rotation from
-the previous direction to the next), which can never flip. Where the
-sensor's tilt quaternion tells the twist (the bone is not near vertical, so
-gravity shows the roll), the twist is taken from it, measured against that
-reference, unwrapped, and interpolated across the stretches where it is
-not observable. Without tilts the reference frame is the rotation.
+the previous direction to the next), which can never flip. The wanted twist
+is the sensor's tilt quaternion's where it tells the twist (the bone is not
+near vertical, so gravity shows the roll), or without tilts the smallest
+rotation from the rest direction's (away from the opposite of the rest
+direction); it is measured against the reference, unwrapped, and
+interpolated across the stretches where it is not known.
 
 Quaternions crossing this module's boundary are scalar-LAST (scipy).
 """

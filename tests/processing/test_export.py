@@ -238,3 +238,16 @@ def test_whole_workflow_on_a_shared_take_round_trips_through_bvhio(tmp_path):
     motion = read_bvh(take / "out" / "take.bvh")
     cols = [k for k, c in enumerate(c for j in motion.joints for c in j.channels) if c.endswith("rotation")]
     assert np.abs(np.diff(motion.frames[:, cols], axis=0)).max() < 90.0
+
+
+def test_a_keyed_root_is_exported_as_root_translation(tmp_path):
+    from processing.rig import parse_rig
+    rig = parse_rig({"root": {"name": "hips", "keys": [[0.0, 0, 0, 1.0], [1.0, 2.0, 0, 1.0]]},
+                     "bone": [{"name": "a", "length_m": 0.4, "rest": [0, 0, -1], "sensor": "s1"}]})
+    t = np.arange(61) / 60
+    pose = solve_pose(rig, t, {"s1": np.tile([0.0, 0.0, -1.0], (61, 1))})
+    export_bvh(tmp_path / "r.bvh", pose, fps=30)
+    m = read_bvh(tmp_path / "r.bvh")
+    # world x (facing) is BVH Z; 2 m over 1 s, in centimetres
+    np.testing.assert_allclose(m.channel(0, "Zposition"), 200 * np.arange(31) / 30, atol=1e-6)
+    np.testing.assert_allclose(m.channel(0, "Yposition"), 100.0)
