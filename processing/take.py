@@ -344,6 +344,8 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     from .smoothing import Smoothing
 
     cfg = load_take(path)
+    rig = load_rig(cfg.rig)  # a bad rig or edits file fails before any stage runs
+    load_edits(cfg.edits_path).check(rig)
     res = TakeResult(cfg)
     cache = _Cache(cfg.root)
     say = progress or (lambda msg: None)
@@ -415,7 +417,6 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     res.directions = directions
 
     # 4. export: heading -> warp -> chain -> BVH and CSVs
-    rig = load_rig(cfg.rig)
     rig_fp = _fingerprint(Path(cfg.rig)) if Path(cfg.rig).exists() else cfg.rig
     edits_fp = _fingerprint(cfg.edits_path) if cfg.edits_path.exists() else None
     k_export = _key("export", k_orient, rig_fp, edits_fp, cfg.fps)

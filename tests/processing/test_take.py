@@ -258,3 +258,15 @@ def test_take_init_makes_a_loadable_take_folder(tmp_path, capsys):
                  str(tmp_path / "board.toml")]) == 2
     assert "sidecar says channels = 1 but s-0001.wav has 2 channels" in capsys.readouterr().err
     assert not (tmp_path / "t2" / "take.toml").exists()
+
+
+def test_a_bad_rig_or_edit_stops_the_take_before_decoding(take, capsys):
+    (take / "rig.toml").write_text('[[bone]]\nname = "a"\nparent = "a"\nlength_m = 0.3\nrest = [1, 0, 0]\n')
+    (take / "take.toml").write_text('range = "../board.toml"\nrig = "rig.toml"\n')
+    assert main(["process", str(take)]) == 2
+    assert "bones form a cycle: a -> a" in capsys.readouterr().err
+    assert not (take / ".cache").exists()
+    (take / "take.toml").write_text('range = "../board.toml"\nrig = "arm"\n')
+    (take / "edits.toml").write_text('[[heading]]\nbone = "thigh_r"\nkeys = [[0.0, 10.0]]\n')
+    assert main(["process", str(take)]) == 2
+    assert "[[heading]] for bone 'thigh_r': the rig 'arm' has no such bone" in capsys.readouterr().err
