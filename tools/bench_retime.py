@@ -304,6 +304,44 @@ def bench_speed(minutes: float = 10.0):
                 peak_rss_mb=rss_mb, median=float(np.median(err)), p95=float(np.percentile(err, 95)))
 
 
+def table(rows, methods) -> str:
+    """Markdown: per motion and joint, each method's median and p95 over its warps' keys."""
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    head = "| motion : sensor joint | " + " | ".join(f"{m} median / p95" for m in methods) + " |"
+    out = [head, "|" + "---|" * (len(methods) + 1)]
+    for c in cases:
+        cells = []
+        for m in methods:
+            rs = [r for r in rows if r["case"] == c and r["method"] == m]
+            e = np.concatenate([r["err"] for r in rs])
+            e = e[np.isfinite(e)]
+            bad = sum(not r["status"] == "ok" for r in rs)
+            note = f" ({bad} of {len(rs)} out/failed)" if bad else ""
+            cells.append(f"{np.median(e):.1f} / {np.percentile(e, 95):.1f}{note}" if e.size else "failed")
+        out.append(f"| {c} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def ablation(warps: int, sensor: str):
+    """The DTW method with one choice changed at a time (docs/RETIMING.md, "Choices")."""
+    from processing.retime.features import FeatureSettings as F
+    base = RetimeSettings()
+    variants = {
+        "default": base,
+        "feature logz only": dataclasses.replace(base, features=F(kind="logz")),
+        "feature dlog only": dataclasses.replace(base, features=F(kind="dlog")),
+        "feature rank": dataclasses.replace(base, features=F(kind="rank")),
+        "object curve eq. 19 (|a|)": dataclasses.replace(base, object_curve="eq19"),
+        "no sensor smoothing": dataclasses.replace(base, sensor_smooth_keys=0.0),
+        "no slope penalty": dataclasses.replace(base, dtw=DtwSettings(penalty=0.0)),
+        "max slope 3": dataclasses.replace(base, dtw=DtwSettings(max_slope=3)),
+        "time map smoothing 0.25 s": dataclasses.replace(base, map_smooth_s=0.25),
+    }
+    rows = bench_cases(warps, 0.1, variants, verbose=False, sensor=sensor)
+    for k, v in summary(rows, variants).items():
+        print(f"| {k} | {v['median']:.2f} | {v['p95']:.2f} | {v['case_median_worst']:.2f} |", flush=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--warps", type=int, default=4, help="time warps per motion and joint")
@@ -313,7 +351,11 @@ def main(argv=None) -> int:
                     help="the performance: specific force from the kinematics, or rendered+decoded+calibrated")
     ap.add_argument("--pair", action="store_true", help="raise-up 001 keys vs 002 performance")
     ap.add_argument("--speed", type=float, metavar="MINUTES", help="time one long take")
+    ap.add_argument("--ablation", action="store_true", help="the DTW method with one choice changed at a time")
     args = ap.parse_args(argv)
+    if args.ablation:
+        ablation(args.warps, args.sensor)
+        return 0
     if args.pair:
         print(json.dumps({j: bench_pair(j, sensor=args.sensor) for j in ("Hand_R", "Hand_L")}, indent=1))
         return 0
@@ -322,6 +364,7 @@ def main(argv=None) -> int:
         return 0
     rows = bench_cases(args.warps, args.key_step, METHODS, sensor=args.sensor)
     s = summary(rows, METHODS)
+    print(table(rows, METHODS))
     print(json.dumps(s, indent=1))
     if args.json:
         Path(args.json).write_text(json.dumps(s, indent=1))

@@ -60,7 +60,7 @@ def from_path(path: np.ndarray, rate_hz: float, src_t0: float = 0.0, dst_t0: flo
     jbar = np.bincount(i - i.min(), weights=j) / np.bincount(i - i.min())
     win = int(round(smooth_s * rate_hz)) | 1
     if win > 3 and rows.size > win:
-        jbar = savgol_filter(jbar, win, 2, mode="interp")
+        jbar = np.clip(savgol_filter(jbar, win, 2, mode="interp"), j.min(), j.max())  # no overshoot at the ends
     jbar = strictly_increasing(jbar, MIN_SLOPE)
     return TimeMap(src_t0 + rows / rate_hz, dst_t0 + jbar / rate_hz, np.full(rows.size, np.nan))
 
