@@ -132,38 +132,45 @@ def ablation(work: Path, quick: bool):
     base = CompensationSettings()
     variants = {
         "none (gravity only)": OrientSettings(dynamic="none"),
-        "low-pass only (1 Hz)": OrientSettings(compensation=replace(base, median_s=0.0, trust_g=1e-9)),
-        "blend, no median": OrientSettings(compensation=replace(base, median_s=0.0)),
-        "median only": OrientSettings(compensation=replace(base, trust_g=1e9)),
-        "median + blend (default)": OrientSettings(),
+        "low-pass only (1 Hz)": OrientSettings(compensation=replace(base, median_s=0.0, trust_g=1e-9,
+                                                                    joint_distance_m=0.0)),
+        "blend": OrientSettings(compensation=replace(base, median_s=0.0, joint_distance_m=0.0)),
+        "median only": OrientSettings(compensation=replace(base, trust_g=1e9, joint_distance_m=0.0)),
+        "median + blend": OrientSettings(compensation=replace(base, joint_distance_m=0.0)),
+        "median + blend + swing (default)": OrientSettings(),
     }
     names = list(variants)
     print("| take | " + " | ".join(names) + " |")
     print("|---|" + "---|" * len(names))
     cal_cache = {}
     table = []
+    worst_still = 0.0
     for name, rng, tk, tj in cases(work, quick):
         truth = json.loads(Path(tj).read_text())
         if rng not in cal_cache:
             cal_cache[rng] = calibrate(_decode_ours(rng))
         frames = _decode_ours(tk)
-        row = []
+        row, still = [], []
         for label, st in variants.items():
             try:
                 d, _ = orient_take(frames, cal_cache[rng], st, truth["pose_a_s"], truth["pose_b_s"])
                 csv = work / f"{Path(tk).stem}.ablation.csv"
                 write_directions(csv, d)
-                v = score(tj, csv)["elev_rms_deg"]
+                sc = score(tj, csv)
+                v = (sc["elev_rms_deg"], sc["still_rms_deg"])
             except Exception:
-                v = None
-            row.append(np.nan if v is None else v)
+                v = (None, None)
+            row.append(np.nan if v[0] is None else v[0])
+            still.append(np.nan if v[1] is None else v[1])
         table.append((name, row))
+        worst_still = max(worst_still, np.nanmax(still))
         print(f"| {name} | " + " | ".join(f"{v:.2f}" for v in row) + " |", flush=True)
     for speed in ("0.25", "1"):
         sel = [r for n, r in table if n.endswith("@" + speed)]
         if sel:
             print(f"| **median, rendered @{speed}x** | " + " | ".join(
                 f"{v:.2f}" for v in np.nanmedian(np.array(sel), axis=0)) + " |")
+    print(f"\nworst still-pose rms of any variant on any take: {worst_still:.3f} deg")
 
 
 def main(argv=None):

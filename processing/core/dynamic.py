@@ -14,6 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import binary_dilation
 
+from .still import StillSettings, still_mask
+
+G_M_S2 = 9.80665  # standard gravity: the swing term is computed in m/s^2, readings are in g
+SWING_REST = StillSettings(window_s=0.1, max_std=0.003)  # ~0.2 deg of wander over 0.1 s
+
 
 @dataclass(frozen=True)
 class DynamicSettings:
@@ -42,6 +47,12 @@ class CompensationSettings:
     order: int = 2  # Butterworth order (run forwards and backwards: zero phase)
     median_s: float = 0.2  # running median first: impacts and jolts shorter than half this go
     max_bridge_frames: int = 15  # losses up to 0.25 s are bridged for the filter; longer split
+    # The limb's own swing: the sensor sits this far along the bone from the joint the
+    # bone turns about (m; one value or one per sensor). Deliberately short: for a
+    # sensor at least this far out, removing the swing of a point nearer the joint
+    # takes part of the error away and adds none; 0 turns the correction off.
+    joint_distance_m: float | tuple = 0.1
+    swing_window_s: float = 0.6  # the direction is smoothed over this before differentiating
 
 
 def _lowpass(x, fs, hz, order):
@@ -54,29 +65,65 @@ def _lowpass(x, fs, hz, order):
     return sosfiltfilt(sos, x, axis=0)
 
 
-def _segment_compensate(time_s, f, s: CompensationSettings):
-    """One gap-free run, all sensors: (gravity estimate (n, k, 3), dynamic part (n, k), g)."""
+def _blend(time_s, f, s: CompensationSettings):
+    """Median, then raw vs low-passed direction by recent |f| deviation -> unit (n, k, 3)."""
     from scipy.ndimage import median_filter
 
-    raw = f
-    if len(time_s) < 2:
-        n = np.linalg.norm(f, axis=-1, keepdims=True)
-        return f / np.where(n > 0, n, 1), magnitude_deviation(f)
     fs = 1.0 / float(np.median(np.diff(time_s)))
     w = int(round(s.median_s * fs)) | 1
     if w > 1 and len(f) > w:
         f = median_filter(f, size=(w, 1, 1), mode="nearest")
-    dev = magnitude_deviation(f)
     n = np.linalg.norm(f, axis=-1, keepdims=True)
     u = f / np.where(n > 0, n, 1)
     slow = _lowpass(u, fs, s.gravity_hz, s.order)
-    energy = _lowpass(dev ** 2, fs, s.energy_hz, s.order)
+    energy = _lowpass(magnitude_deviation(f) ** 2, fs, s.energy_hz, s.order)
     if slow is None or energy is None:
-        return u, np.linalg.norm(raw - u, axis=-1)
-    w = (1.0 / (1.0 + np.maximum(energy, 0) / s.trust_g ** 2))[..., None]
-    g = w * u + (1 - w) * slow
-    g /= np.linalg.norm(g, axis=-1, keepdims=True)
-    return g, np.linalg.norm(raw - g, axis=-1)
+        return u
+    wt = (1.0 / (1.0 + np.maximum(energy, 0) / s.trust_g ** 2))[..., None]
+    g = wt * u + (1 - wt) * slow
+    return g / np.linalg.norm(g, axis=-1, keepdims=True)
+
+
+def swing_acceleration(time_s, g, window_s: float) -> np.ndarray | None:
+    """Per unit distance along the bone, the acceleration (g per m, limb frame) of a
+    point on it when the limb turns about a fixed joint: alpha x e_x + w x (w x e_x).
+
+    The limb's angular velocity (body frame) comes from its gravity direction g
+    (n, k, 3): g = R^T z turns as dg/dt = -w x g, so the part of w across g is
+    dg/dt x g, and alpha = -g x d2g/dt2 (the part about g, the heading rate, is not
+    observable and taken as zero). g is smoothed over window_s first (cubic SG).
+    None when the run is shorter than the window.
+    """
+    from scipy.signal import savgol_filter
+
+    dt = float(np.median(np.diff(time_s)))
+    w = int(round(window_s / dt)) | 1
+    if len(g) <= w:
+        return None
+    gs = savgol_filter(g, w, 3, axis=0)
+    gs /= np.linalg.norm(gs, axis=-1, keepdims=True)
+    gd = savgol_filter(gs, w, 3, deriv=1, delta=dt, axis=0)
+    gdd = savgol_filter(gs, w, 3, deriv=2, delta=dt, axis=0)
+    om, al = np.cross(gd, gs), -np.cross(gs, gdd)
+    ex = np.array([1.0, 0.0, 0.0])
+    return (np.cross(al, ex) + np.cross(om, np.cross(om, ex))) / G_M_S2
+
+
+def _segment_compensate(time_s, f, s: CompensationSettings):
+    """One gap-free run, all sensors: (gravity estimate (n, k, 3), dynamic part (n, k), g)."""
+    if len(time_s) < 2:
+        n = np.linalg.norm(f, axis=-1, keepdims=True)
+        return f / np.where(n > 0, n, 1), magnitude_deviation(f)
+    g = _blend(time_s, f, s)
+    dist = np.broadcast_to(np.asarray(s.joint_distance_m, float), f.shape[1:2])
+    if np.any(dist > 0):
+        b = swing_acceleration(time_s, g, s.swing_window_s)
+        if b is not None:
+            # A limb at rest does not swing, whatever the smoothed derivatives say
+            # next to a move: no correction while the sensor holds still.
+            rest = np.stack([still_mask(time_s, f[:, k], 1.0, SWING_REST) for k in range(f.shape[1])], 1)
+            g = _blend(time_s, f - np.where(rest[..., None], 0.0, dist[None, :, None] * b), s)
+    return g, np.linalg.norm(f - g, axis=-1)
 
 
 def compensate(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray,
@@ -88,7 +135,9 @@ def compensate(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray,
     jolts shorter than median_s / 2 (heel strikes). Where the magnitude has stayed
     near 1 g the reading is trusted as it is; during bursts the estimate leans on the
     zero-phase low-passed direction, i.e. on the gravity directions before and after
-    (docs/ORIENTATION.md, "Dynamic acceleration"). Losses of up to max_bridge_frames are
+    (docs/ORIENTATION.md, "Dynamic acceleration"). Then the limb's own swing about its
+    joint (swing_acceleration, at joint_distance_m along the bone) is taken out of the
+    reading and the estimate made again. Losses of up to max_bridge_frames are
     bridged for the filter (the lost frames stay lost); longer gaps split the take.
     Returns unit gravity estimates (n, k, 3) and the dynamic part |f - g| (n, k) in g.
     """

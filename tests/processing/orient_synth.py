@@ -67,11 +67,12 @@ def range_recording(offset, gain, skip=None, jerks=True, noise=2e-4):
     return frames_from(t, f, offset, gain, noise)
 
 
-def take(offset, gain, M, motion_s=6.0, speed=1.0, bursts=0.0, seed=4):
+def take(offset, gain, M, motion_s=6.0, speed=1.0, bursts=0.0, seed=4, sensor_m=0.25):
     """Pose A 0.5-1.8 s, pose B 3.2-4.8 s, then motion: (frames, true directions (n,5,3)).
 
-    The limbs swing in elevation with changing roll and heading; `bursts` adds
-    short accelerations of that many g, as steps would.
+    The limbs swing in elevation with changing roll and heading about fixed joints,
+    each sensor sensor_m along its bone (its acceleration is in the reading); `bursts`
+    adds short accelerations of that many g, as steps would.
     """
     rng = np.random.default_rng(seed)
     t = np.arange(0, 6.0 + motion_s, 1 / FS)
@@ -89,7 +90,9 @@ def take(offset, gain, M, motion_s=6.0, speed=1.0, bursts=0.0, seed=4):
     yaw[mv] = np.radians(30) * np.sin(0.3 * tm + ph)
     R = Rotation.from_euler("ZYX", np.stack([yaw, -el, roll], -1).reshape(-1, 3))
     d = R.apply([1.0, 0, 0]).reshape(len(t), 5, 3)
-    up = R.inv().apply(EZ).reshape(len(t), 5, 3)
+    from scipy.interpolate import CubicSpline
+    acc = CubicSpline(t, sensor_m * d, axis=0)(t, 2) / 9.80665  # world, g
+    up = R.inv().apply((EZ + acc).reshape(-1, 3)).reshape(len(t), 5, 3)
     if bursts:
         for c in np.arange(6.3, t[-1], 0.5):
             m = np.abs(t - c) < 0.04

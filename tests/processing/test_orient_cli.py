@@ -48,7 +48,8 @@ def test_calibrate_orient_plot(files, capsys):
     dd = read_directions(d / "dir.csv")
     assert dd.meta["method"] == "pitch-roll" and dd.meta["smoothing"] == [7, 3]
     err_deg = elevation_deg(dd.direction) - elevation_deg(truth[dd.seq])
-    assert np.sqrt(np.mean(err_deg ** 2)) < 0.2
+    motion, still = dd.time_s > 6, (dd.time_s > 0.6) & (dd.time_s < 1.7)
+    assert np.sqrt(np.mean(err_deg[motion] ** 2)) < 0.3 and np.abs(err_deg[still]).max() < 0.1
     assert (d / "dir.session.toml").exists()
     np.testing.assert_allclose(np.linalg.norm(dd.quat, axis=-1), 1, atol=1e-5)
     # the session it wrote reproduces the result without the poses
@@ -69,7 +70,8 @@ def test_given_poses_and_paper_method(files, capsys):
                        "--pose-a", "0.6:1.7", "--pose-b", "3.3:4.7", "--method", "paper", "--pose-method", "two")
     assert code == 0, err
     dd = read_directions(d / "p.csv")
-    assert np.sqrt(np.mean((elevation_deg(dd.direction) - elevation_deg(truth[dd.seq])) ** 2)) < 0.2
+    err_deg = elevation_deg(dd.direction) - elevation_deg(truth[dd.seq])
+    assert np.sqrt(np.mean(err_deg[dd.time_s > 6] ** 2)) < 0.3
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -3,7 +3,7 @@ from pathlib import Path
 
 import numpy as np
 
-from processing.core.dynamic import compensate, flag, measure
+from processing.core.dynamic import CompensationSettings, compensate, flag, measure
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from orient_synth import take  # noqa: E402
@@ -12,7 +12,7 @@ from orient_synth import take  # noqa: E402
 def _swing(bursts, seed=0):
     """Limb-frame readings of a swinging limb (identity mounting) and the true gravity."""
     o, g = np.zeros(15), np.ones(15)
-    fr, d = take(o, g, np.tile(np.eye(3), (5, 1, 1)), motion_s=8.0, bursts=bursts, seed=seed)
+    fr, d = take(o, g, np.tile(np.eye(3), (5, 1, 1)), motion_s=8.0, bursts=bursts, seed=seed, sensor_m=0.0)
     return fr.time_s, fr.seq, fr.values.reshape(-1, 5, 3)
 
 
@@ -23,11 +23,12 @@ def _elev_err(t, f, ref):
 
 
 def test_compensation_reduces_burst_error_and_leaves_clean_motion_alone():
+    """(The synthetic readings hold gravity only, no swing: the swing term is off here.)"""
     t, seq, clean = _swing(0.0)
     _, _, noisy = _swing(1.0)
     g, dyn = compensate(t, seq, noisy)
     assert _elev_err(t, g, clean) < 0.7 * _elev_err(t, noisy, clean)
-    gc, dync = compensate(t, seq, clean)
+    gc, dync = compensate(t, seq, clean, CompensationSettings(joint_distance_m=0.0))
     assert _elev_err(t, gc, clean) < 0.05
     assert dync[t > 6].max() < 0.01 < dyn[t > 6].max()
 
@@ -48,3 +49,34 @@ def test_flag_marks_bursts_only():
     fl = flag(t, noisy)
     assert fl[t > 6].any() and not fl[(t > 0.5) & (t < 1.8)].any()
     assert dev.shape == rate.shape == fl.shape == noisy.shape[:2]
+
+
+def _pendulum(l_m, amp=0.8, hz=0.3, seconds=10.0, fs=60.0):
+    """A limb swinging in elevation about a fixed joint (y axis); sensor l_m along the bone.
+    Returns t, the reading (limb frame, g) and the true gravity direction."""
+    from scipy.spatial.transform import Rotation
+    t = np.arange(0, seconds, 1 / fs)
+    w = 2 * np.pi * hz
+    el, eld, eldd = amp * np.sin(w * t), amp * w * np.cos(w * t), -amp * w * w * np.sin(w * t)
+    acc = l_m * np.column_stack([-np.sin(el) * eldd - np.cos(el) * eld ** 2, np.zeros_like(t),
+                                 np.cos(el) * eldd - np.sin(el) * eld ** 2]) / 9.80665
+    R = Rotation.from_euler("y", -el[:, None])
+    f = R.inv().apply(np.array([0, 0, 1.0]) + acc)
+    g = R.inv().apply([0, 0, 1.0])
+    return t, f[:, None, :], g[:, None, :]
+
+
+def test_swing_about_the_joint_is_removed_at_the_given_distance():
+    from processing.core.dynamic import swing_acceleration
+    t, f, g = _pendulum(0.3)
+    b = swing_acceleration(t, g, 0.6)
+    inner = slice(60, -60)  # away from the ends of the smoothing window
+    rms = lambda x: np.sqrt(np.mean(x[inner] ** 2))
+    assert rms(g + 0.3 * b - f) < 0.1 * rms(g - f)  # the model explains the swing
+    err = lambda x: _elev_err(t, x, g)
+    seq = np.arange(len(t))
+    off = compensate(t, seq, f, CompensationSettings(joint_distance_m=0.0))[0]
+    on = compensate(t, seq, f, CompensationSettings(joint_distance_m=0.3))[0]
+    short = compensate(t, seq, f, CompensationSettings(joint_distance_m=0.1))[0]
+    assert err(on) < 0.5 * err(off)
+    assert err(on) < err(short) < err(off)  # a shorter distance removes part, adds nothing
