@@ -33,17 +33,15 @@ def daemon_runs(n: int) -> list[tuple[float, float, float]]:
     out = []
     for _ in range(n):
         tmp = Path(tempfile.mkdtemp())
-        gen = unit.unit_run.__wrapped__(tmp)
-        proc, notify, _feeder, _segs = next(gen)
-        t0 = time.monotonic()
-        ready = notify.wait_for("READY=1", 30)
-        notify.pump(ready + 3)
-        pings = notify.times("WATCHDOG=1", after=ready)
-        t_term = time.monotonic()
-        proc.send_signal(signal.SIGTERM)
-        proc.communicate(timeout=15)
-        out.append((ready - t0, float(np.median(np.diff(pings))), time.monotonic() - t_term))
-        next(gen, None)
+        with unit.running_unit(tmp) as (proc, notify, _feeder, _segs):
+            t0 = time.monotonic()
+            ready = notify.wait_for("READY=1", 30)
+            notify.pump(ready + 3)
+            pings = notify.times("WATCHDOG=1", after=ready)
+            t_term = time.monotonic()
+            proc.send_signal(signal.SIGTERM)
+            proc.communicate(timeout=15)
+            out.append((ready - t0, float(np.median(np.diff(pings))), time.monotonic() - t_term))
         shutil.rmtree(tmp, ignore_errors=True)
     return out
 

@@ -16,6 +16,7 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -50,13 +51,29 @@ def staircase(n: int, start: int) -> bytes:
     return np.column_stack([left, right]).astype("<i2").tobytes()
 
 
-class Feeder(threading.Thread):
-    """Writes the FIFO at the real-time rate while `flowing` is set."""
+def rendered(seconds: float = 6.0) -> bytes:
+    """A line-in recording from the project's simulator (SIGNAL.md), as S16_LE frames."""
+    from processing.simulate import LineInSettings, render_recording
+    audio = render_recording(LineInSettings(fs=RATE, duration_s=seconds, seed=5)).audio
+    return np.round(np.clip(audio, -1, 32767 / 32768) * 32768).astype("<i2").tobytes()
 
-    def __init__(self, fifo: Path):
+
+class Feeder(threading.Thread):
+    """Writes the FIFO at the real-time rate while `flowing` is set: the staircase, or
+    `source` (S16_LE stereo bytes) over and over."""
+
+    def __init__(self, fifo: Path, source: bytes | None = None):
         super().__init__(daemon=True)
         self.fifo, self.flowing, self.done = fifo, threading.Event(), threading.Event()
+        self.source = source
         self.flowing.set()
+
+    def chunk(self, start: int) -> bytes:
+        if self.source is None:
+            return staircase(CHUNK, start)
+        n = len(self.source) // 4
+        i = (start + np.arange(CHUNK)) % n
+        return np.frombuffer(self.source, "<i2").reshape(-1, 2)[i].tobytes()
 
     def run(self):
         with open(self.fifo, "wb", buffering=0) as f:
@@ -67,7 +84,7 @@ class Feeder(threading.Thread):
                     t0, sent = time.monotonic(), 0
                     continue
                 try:
-                    f.write(staircase(CHUNK, sent))
+                    f.write(self.chunk(sent))
                 except BrokenPipeError:
                     return
                 sent += CHUNK
@@ -105,8 +122,10 @@ class Notify:
         return [t for t, m in self.got if m == line and after <= t < before]
 
 
-@pytest.fixture
-def unit_run(tmp_path):
+@contextmanager
+def running_unit(tmp_path: Path, extra_config: str = "", launcher: tuple = (),
+                 source: bytes | None = None):
+    """The daemon started as the unit starts it; yields (proc, notify, feeder, segments dir)."""
     home = tmp_path / "home"  # HOME, as systemd sets it from the user's passwd entry
     home.mkdir()
     fifo = tmp_path / "line-in.fifo"
@@ -119,7 +138,7 @@ def unit_run(tmp_path):
         '[capture]\ndevice = "linein"\nrate_hz = 48000\nformat = "S16_LE"\n'
         "period_frames = 960\nperiods = 4\n"
         f'[segments]\ndir = "{tmp_path / "segments"}"\nmin_free_mb = 0.0\n'
-        f'[daemon]\nstate_dir = "{tmp_path / "state"}"\n')
+        f'[daemon]\nstate_dir = "{tmp_path / "state"}"\n' + extra_config)
 
     # The unit's command line, with only the install prefix and the config path replaced.
     argv = shlex.split(unit_value("ExecStart"))
@@ -127,22 +146,30 @@ def unit_run(tmp_path):
     assert argv[1:] == ["--config", "/etc/recorderd/recorderd.toml"]
     exe = Path(sys.executable).parent / "recorderd"
     assert exe.exists(), f"{exe}: the environment's recorderd entry point"
-    argv = [str(exe), "--config", str(config)]
+    argv = [*launcher, str(exe), "--config", str(config)]
 
     notify = Notify(tmp_path / "notify.sock")
     env = {"PATH": "/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin",
            "HOME": str(home), "LANG": "C.UTF-8", "NOTIFY_SOCKET": str(tmp_path / "notify.sock"),
            "WATCHDOG_USEC": str(WATCHDOG_USEC)}
-    feeder = Feeder(fifo)
+    feeder = Feeder(fifo, source)
     feeder.start()
     proc = subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd="/")
-    yield proc, notify, feeder, tmp_path / "segments"
-    feeder.done.set()
-    if proc.poll() is None:
-        proc.kill()
-        proc.wait()
-    notify.sock.close()
+    try:
+        yield proc, notify, feeder, tmp_path / "segments"
+    finally:
+        feeder.done.set()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        notify.sock.close()
+
+
+@pytest.fixture
+def unit_run(tmp_path):
+    with running_unit(tmp_path) as run:
+        yield run
 
 
 def test_ready_status_watchdog_and_clean_stop(unit_run):
@@ -189,3 +216,46 @@ def test_ready_status_watchdog_and_clean_stop(unit_run):
     info = read_info(wavs[-1])
     assert (info.rate, info.channels, info.bits) == (RATE, 2, 16)
     assert info.n_frames > RATE * 2  # more than the 2 s fed before the stall
+
+
+# The unit's NoNewPrivileges= and MemoryDenyWriteExecute=, applied with the kernel's own
+# switches (prctl PR_SET_NO_NEW_PRIVS, PR_SET_MDWE: Linux 6.3+), both kept across execve.
+PROTECT = ("import ctypes, os, sys\n"
+           "libc = ctypes.CDLL(None, use_errno=True)\n"
+           "assert libc.prctl(38, 1, 0, 0, 0) == 0\n"
+           "assert libc.prctl(65, 1, 0, 0, 0) == 0\n"
+           "os.execv(sys.argv[1], sys.argv[1:])")
+
+
+def mdwe_available() -> bool:
+    probe = "import ctypes, sys; sys.exit(ctypes.CDLL(None).prctl(65, 1, 0, 0, 0) != 0)"
+    return subprocess.run([sys.executable, "-c", probe]).returncode == 0
+
+
+@pytest.mark.skipif(not mdwe_available(), reason="kernel without PR_SET_MDWE (Linux < 6.3)")
+def test_decoding_daemon_runs_under_the_units_memory_protection(tmp_path):
+    """With on-device decoding on (numpy, scipy, the decoder, the UDP sink), no writable
+    executable memory and no new privileges: frames decoded and sent to localhost."""
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(0.05)
+    extra = f'[decode]\nenabled = true\n[output]\nudp = ["127.0.0.1:{rx.getsockname()[1]}"]\n'
+    with running_unit(tmp_path, extra, (sys.executable, "-c", PROTECT), rendered()) as \
+            (proc, notify, _, _s):
+        t_ready = notify.wait_for("READY=1", timeout=seconds(unit_value("TimeoutStartSec")))
+        got, end = 0, t_ready + 6.0
+        while time.monotonic() < end:
+            notify.pump(time.monotonic() + 0.05)
+            try:
+                got += len(rx.recv(65536)) > 0
+            except socket.timeout:
+                pass
+        rates = [float(m.split(" frames/s")[0].rsplit(", ", 1)[-1])
+                 for _, m in notify.got if m.startswith("STATUS=") and " frames/s" in m]
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=seconds(unit_value("TimeoutStopSec")))
+    rx.close()
+    assert proc.returncode == 0, err
+    assert "Permission denied" not in err and "Traceback" not in err, err
+    assert got >= 5, (got, err)  # hello messages and frames reached the receiver
+    assert rates and max(rates) > 50, (rates, err)  # frames decoded at the cycle rate or more
