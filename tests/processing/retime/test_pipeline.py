@@ -6,7 +6,9 @@ import pytest
 
 from processing.errors import MocapError
 from processing.retime.keys import object_path_from_keys
-from processing.retime.pipeline import RetimeSettings, make_curves, retime, sensor_smooth_s
+from hypothesis import given, settings, strategies as st
+
+from processing.retime.pipeline import Curves, RetimeSettings, make_curves, retime, sensor_smooth_s
 
 from retime_synth import make_case
 
@@ -57,3 +59,31 @@ def test_thesis_method_unpairable_and_outside_messages(case):
 def test_unknown_method():
     with pytest.raises(MocapError, match="retime method 'best'"):
         run(make_case(), dataclasses.replace(RetimeSettings(), method="best"))
+
+
+def test_a_knock_on_the_sensor_breaks_strict_pairing_but_not_dtw():
+    """The thesis's own failure case (§7): an extra peak from hitting the sensor."""
+    c = make_case()
+    knock = (c.sensor_t > 3.0) & (c.sensor_t < 3.05)
+    c.sensor_f[knock] += [1.5, -0.8, 0.6]
+    _, err = run(c)
+    assert np.median(err) < 1.5
+    with pytest.raises(MocapError, match="cannot pair peaks"):
+        run(c, RetimeSettings(method="peaks"))
+
+
+@given(seed=st.integers(0, 10_000))
+@settings(max_examples=8, deadline=None)
+def test_the_map_is_strictly_increasing_whatever_the_curves(seed):
+    rng = np.random.default_rng(seed)
+    n, m = rng.integers(40, 300, 2)
+    key_h, perf_h = np.abs(rng.normal(size=n)) * rng.uniform(0.01, 5), np.abs(rng.normal(size=m))
+    curves = Curves(60.0, 0.0, key_h, key_h, 1.0, perf_h)
+    try:
+        res = retime(curves)
+    except MocapError as e:  # only "no path in the band" is an acceptable refusal
+        assert "no path inside the band" in str(e)
+        return
+    t = np.linspace(0, (n - 1) / 60, 50)
+    assert np.all(np.diff(res.time_map(t)) > 0)
+    assert res.time_map.dst_s[0] >= 1.0 - 1e-9 and res.time_map.dst_s[-1] <= 1.0 + (m - 1) / 60 + 1e-9
