@@ -29,6 +29,11 @@ from .status import Health, Status, health_of, write_status_file
 log = logging.getLogger("recorderd")
 
 STATUS_INTERVAL_S = 1.0  # STATUS= line, status callback and status file
+HEALTH_CHECK_S = 0.1  # how often a change of health is looked for between status updates
+# Periods go to the writer in batches of this much audio: a tenth of the thread wake-ups;
+# kill -9 can cost this much more than what the kernel already holds (the sync interval
+# bounds what power loss can cost, and is unchanged).
+WRITE_BATCH_S = 0.1
 REOPEN_FIRST_S = 0.25  # first wait before reopening a failed device; doubles up to reopen_max_s
 
 
@@ -51,7 +56,12 @@ class Service:
         self._last_audio = None
         self._ready_sent = False
         self._last_status = 0.0
+        self._last_health_check = 0.0
         self._last_ping = 0.0
+        self._batch: list[bytes] = []
+        self._batch_frames = 0
+        self._batch_t = 0.0
+        self._batch_limit = 1
         self._error = ""
         self.status: Status | None = None
 
@@ -83,6 +93,7 @@ class Service:
         if self._stop:
             return self._shutdown()
         g = self.capture.granted
+        self._batch_limit = max(1, round(WRITE_BATCH_S * g.rate_hz))
         self.writer = SegmentWriter(self.cfg.segments, g, calibration=None, free=self._free)
         self._start_live()
         if self.live:  # the sidecars name the calibration the frames were computed with
@@ -114,13 +125,18 @@ class Service:
                 n = min(n, room - lost)
                 data = data[: n * fb]
             if lost:
+                self._hand_over()
                 t = self.capture.time_of(first_lost)
                 self.writer.gap(lost, t, _wall(t))
                 if self.live:
                     self.live.gap(lost)
             if n:
-                t = self.capture.time_of(first_lost + lost)
-                self.writer.put(data, t, _wall(t))
+                if not self._batch:
+                    self._batch_t = self.capture.time_of(first_lost + lost)
+                self._batch.append(data)
+                self._batch_frames += n
+                if self._batch_frames >= self._batch_limit or not self._ready_sent:
+                    self._hand_over()
                 if self.live:
                     self.live.put(data)
                 self._last_audio = time.monotonic()
@@ -130,6 +146,12 @@ class Service:
             if self.max_frames is not None and total >= self.max_frames:
                 break
         return self._shutdown()
+
+    def _hand_over(self) -> None:
+        """Queue the batched periods to the writer as one block."""
+        if self._batch:
+            self.writer.put(b"".join(self._batch), self._batch_t, _wall(self._batch_t))
+            self._batch, self._batch_frames = [], 0
 
     def _try_open(self) -> bool:
         try:
@@ -151,6 +173,7 @@ class Service:
             self._rotate = False
             if self.writer:
                 log.info("rotating on request (SIGUSR1)")
+                self._hand_over()
                 self.writer.rotate()
         if self._reload:
             self._reload = False
@@ -170,8 +193,10 @@ class Service:
         st = None
         if now - self._last_status >= STATUS_INTERVAL_S:
             st = self._make_status()
-        elif self.status is not None and self._current_health() != self.status.health:
-            st = self._make_status()
+        elif now - self._last_health_check >= HEALTH_CHECK_S:
+            self._last_health_check = now
+            if self.status is not None and self._current_health() != self.status.health:
+                st = self._make_status()
         if st is not None:
             self._publish(st, now)
 
@@ -246,6 +271,7 @@ class Service:
     def _shutdown(self) -> int:
         self.notifier.send("STOPPING=1")
         if self.writer:
+            self._hand_over()
             self.writer.close(timeout=2.0)
         if self.live:
             self.live.close(timeout=1.0)

@@ -16,6 +16,7 @@ import time
 import pytest
 
 from processing.wav import read_info
+from recorderd.service import WRITE_BATCH_S
 from recorderd_helpers import REPO, frame_index, ramp
 
 RATE, PERIOD = 48000, 480
@@ -106,8 +107,9 @@ def test_kill9_at_random_moments(tmp_path, notify_socket):
         data = [i for _, _, idx in files for i in idx]
         # what is on disk is the stream's first frames, in order, nothing repeated
         assert data == list(range(start, start + len(data)))
-        # the pipe page, the ALSA buffer and a period in flight are not the recorder's to keep
-        in_flight = 4096 // 4 + 4 * PERIOD + 2 * PERIOD
+        # the pipe page, the ALSA buffer, a period in flight and the batch not yet handed to
+        # the writer (service.WRITE_BATCH_S) are in memory, not the kernel's, at kill -9
+        in_flight = 4096 // 4 + 4 * PERIOD + 2 * PERIOD + round(WRITE_BATCH_S * RATE)
         assert fed - len(data) <= in_flight, (run, fed, len(data))
         lag = len(data) - claimed
         worst_header_lag = max(worst_header_lag, lag)

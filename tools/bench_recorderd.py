@@ -1,0 +1,322 @@
+#!/usr/bin/env python3
+"""Benchmarks for recorderd (docs/BENCHMARKS.md, section "recorderd").
+
+    .venv/bin/python tools/bench_recorderd.py [--seconds 60] [--repeats 3] [--only cpu,realtime,latency]
+
+- cpu: the daemon (`python -m recorderd`, record only) on an ALSA file PCM read
+  as fast as it goes: CPU seconds per hour of audio.
+- realtime: the daemon fed in real time through a FIFO, record-only and
+  record+decode+emit (UDP to loopback + serial to a pty): CPU as % of one core
+  (user+system from the child's rusage over the wall time) and peak RSS.
+- latency: in-process, real time: from a period's arrival (its read returning)
+  to its frames leaving, and from the capture of a cycle's last sample to its
+  frame leaving (bound: one period + one cycle); serial bytes per second.
+
+Needs ../shared/data/takes (the rendered take) and pyalsaaudio; no sound card.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+TAKES = REPO.parent / "shared" / "data" / "takes"
+TAKE = TAKES / "board7_take_raise_slow.wav"
+RANGE = TAKES / "board7_range.wav"
+RATE, PERIOD, FB = 48000, 1024, 4
+SETTLE_S = 5.0  # latency is measured on frames after this much audio (acquisition done)
+
+
+def take_bytes() -> bytes:
+    from processing.wav import read_info
+    info = read_info(TAKE)
+    with open(TAKE, "rb") as f:
+        f.seek(info.data_offset)
+        return f.read(info.n_frames * FB)
+
+
+def calibrate(d: Path) -> Path:
+    py = [sys.executable, "-m", "processing.cli"]
+    subprocess.run(py + ["calibrate-range", str(RANGE), "-o", str(d / "board.toml")], check=True,
+                   capture_output=True)
+    subprocess.run(py + ["orient", str(TAKE), "--range", str(d / "board.toml"), "-o",
+                         str(d / "dirs.csv"), "--session-out", str(d / "session.toml")],
+                   check=True, capture_output=True)
+    return d / "session.toml"
+
+
+def write_conf(d: Path, infile: Path, decode: Path | None, udp_port: int | None = None,
+               serial: str = "") -> tuple[Path, Path]:
+    conf = d / "asound.conf"
+    conf.write_text(f'pcm.bench {{\n type file\n slave.pcm {{ type null }}\n file "/dev/null"\n'
+                    f' infile "{infile}"\n format "raw"\n}}\n')
+    toml = d / "recorderd.toml"
+    seg = d / "seg"
+    text = (f'[capture]\ndevice = "bench"\nperiod_frames = {PERIOD}\n'
+            f'[segments]\ndir = "{seg}"\nmin_free_mb = 0\n'
+            f'[daemon]\nstate_dir = "{d / "state"}"\nlog_level = "warning"\n')
+    if decode:
+        text += f'[decode]\nenabled = true\npose_calibration = "{decode}"\n'
+        text += f'[output]\nudp = ["127.0.0.1:{udp_port}"]\nserial = "{serial}"\n'
+    toml.write_text(text)
+    return conf, toml
+
+
+def proc_cpu_s(pid: int) -> float:
+    f = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
+
+
+def proc_hwm_mb(pid: int) -> float:
+    for line in open(f"/proc/{pid}/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def run_child(conf: Path, toml: Path, feed=None, warmup_s: float = 0.0) -> dict:
+    """Run the daemon while `feed(proc)` runs; CPU over the steady part (after warmup_s),
+    total CPU, and peak RSS (VmHWM, read before it exits: the fork's pre-exec pages of this
+    process would otherwise count)."""
+    env = {**os.environ, "ALSA_CONFIG_PATH": str(conf), "PYTHONPATH": str(REPO)}
+    t0 = time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-m", "recorderd", "--config", str(toml)], env=env)
+    mark = {}
+
+    def sample():
+        if warmup_s:
+            time.sleep(warmup_s)
+            mark["t"], mark["cpu"] = time.monotonic(), proc_cpu_s(proc.pid)
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    feed(proc)
+    sampler.join()
+    t1, cpu1, hwm = time.monotonic(), proc_cpu_s(proc.pid), proc_hwm_mb(proc.pid)
+    proc.send_signal(15)
+    proc.wait(10)
+    out = {"cpu_s": cpu1, "wall_s": t1 - t0, "peak_rss_mb": hwm}
+    if mark:
+        out["steady_cpu_percent"] = 100 * (cpu1 - mark["cpu"]) / (t1 - mark["t"])
+    return out
+
+
+def bench_cpu(seconds: float, repeats: int) -> dict:
+    """Record-only, as fast as the file PCM goes: CPU per audio hour."""
+    raw = take_bytes()
+    out = []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory(dir="/tmp") as td:
+            d = Path(td)
+            n_copies = max(1, int(seconds * RATE * FB // len(raw)) + 1)
+            (d / "in.raw").write_bytes(raw * n_copies)
+            conf, toml = write_conf(d, d / "in.raw", None)
+            audio_s = n_copies * len(raw) / FB / RATE
+
+            def feed(proc, audio_s=audio_s, d=d):
+                target = audio_s * RATE * FB * 0.98  # stop once nearly all of it is on disk
+                while True:
+                    seg = list((d / "seg").glob("*")) if (d / "seg").exists() else []
+                    if sum(p.stat().st_size for p in seg) >= target:
+                        return
+                    time.sleep(0.05)
+            r = run_child(conf, toml, feed=feed)  # start-up (imports, open) included
+            written = sum(p.stat().st_size for p in (d / "seg").glob("*.wav")) / FB / RATE
+            out.append({"audio_s": round(written, 1), "cpu_s": round(r["cpu_s"], 3),
+                        "peak_rss_mb": round(r["peak_rss_mb"], 1)})
+    per_hour = [o["cpu_s"] / o["audio_s"] * 3600 for o in out]
+    return {"record_only_cpu_s_per_audio_hour": statistics.median(per_hour), "runs": out}
+
+
+def feeder(fifo: Path, raw: bytes, seconds: float):
+    """Write whole periods into the FIFO in real time for `seconds` (looping the take)."""
+    def feed(proc):
+        fd = None
+        end = time.monotonic() + 20
+        while fd is None:
+            try:
+                fd = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
+            except OSError:
+                if time.monotonic() > end:
+                    raise RuntimeError("daemon did not open the FIFO")
+                time.sleep(0.01)
+        os.set_blocking(fd, True)
+        t0, k, step = time.monotonic(), 0, PERIOD * FB
+        while time.monotonic() - t0 < seconds:
+            off = (k * step) % (len(raw) - step)
+            try:
+                os.write(fd, raw[off:off + step])
+            except BrokenPipeError:  # the reader stopped (it had read all it wanted)
+                break
+            k += 1
+            lag = t0 + k * PERIOD / RATE - time.monotonic()
+            if lag > 0:
+                time.sleep(lag)
+        feed.frames = k * PERIOD
+        time.sleep(0.3)
+        os.close(fd)
+    return feed
+
+
+def bench_realtime(seconds: float, session: Path) -> dict:
+    raw = take_bytes()
+    res = {}
+    for mode in ("record_only", "record_decode_emit"):
+        with tempfile.TemporaryDirectory(dir="/tmp") as td:
+            d = Path(td)
+            fifo = d / "in.fifo"
+            os.mkfifo(fifo)
+            rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            rx.bind(("127.0.0.1", 0))
+            m, s = os.openpty()
+            got = {"udp": 0, "serial": 0}
+            stop = threading.Event()
+
+            def drain():
+                rx.settimeout(0.1)
+                while not stop.is_set():
+                    try:
+                        got["udp"] += len(rx.recv(65536))
+                    except socket.timeout:
+                        pass
+                    try:
+                        while True:
+                            import select
+                            if not select.select([m], [], [], 0)[0]:
+                                break
+                            got["serial"] += len(os.read(m, 65536))
+                    except OSError:
+                        pass
+            th = threading.Thread(target=drain, daemon=True)
+            th.start()
+            dec = session if mode != "record_only" else None
+            conf, toml = write_conf(d, fifo, dec, rx.getsockname()[1], os.ttyname(s))
+            feed = feeder(fifo, raw, seconds)
+            r = run_child(conf, toml, feed=feed, warmup_s=min(5.0, seconds / 3))
+            stop.set()
+            th.join(1)
+            os.close(m)
+            os.close(s)
+            rx.close()
+            res[mode] = {"steady_cpu_percent_of_one_core": round(r["steady_cpu_percent"], 2),
+                         "cpu_s_with_startup": round(r["cpu_s"], 2), "wall_s": round(r["wall_s"], 1),
+                         "peak_rss_mb": round(r["peak_rss_mb"], 1),
+                         "udp_bytes_per_s": round(got["udp"] / seconds),
+                         "serial_bytes_per_s": round(got["serial"] / seconds)}
+    return res
+
+
+def bench_latency(session: Path) -> dict:
+    """In-process, real time: arrival of a period -> its frames sent."""
+    import numpy as np
+
+    import recorderd.live as live
+    from recorderd.config import parse_config
+    from recorderd.frames import FrameDecoder
+    from recorderd.service import Service
+
+    raw = take_bytes()
+    with tempfile.TemporaryDirectory(dir="/tmp") as td:
+        d = Path(td)
+        fifo = d / "in.fifo"
+        os.mkfifo(fifo)
+        conf, _ = write_conf(d, fifo, None)
+        os.environ["ALSA_CONFIG_PATH"] = str(conf)
+        arrivals = []  # (stream frame at end of the period, monotonic time of arrival)
+        sent = []  # (wire, monotonic time sent)
+        orig_init, orig_put = live.LiveDecoder.__init__, live.LiveDecoder.put
+
+        class Null:
+            def send(self, w):
+                pass
+
+            def close(self):
+                pass
+
+        def init(self, *a, **kw):
+            orig_init(self, *a, **kw, outputs=Null(), on_sent=lambda w, t: sent.append((w, t)))
+            self._end = 0
+
+        def put(self, data):
+            self._end += len(data) // FB
+            arrivals.append((self._end, time.monotonic()))
+            orig_put(self, data)
+        live.LiveDecoder.__init__, live.LiveDecoder.put = init, put
+        cfg = parse_config({"capture": {"device": "bench", "period_frames": PERIOD},
+                            "segments": {"dir": str(d / "seg"), "min_free_mb": 0},
+                            "daemon": {"state_dir": str(d / "state")},
+                            "decode": {"enabled": True, "pose_calibration": str(session)}})
+        n = len(raw) // FB // PERIOD * PERIOD
+        svc = Service(cfg, max_frames=n)
+        feed = feeder(fifo, raw[: n * FB] + bytes(8 * PERIOD * FB), n / RATE + 0.1)
+        th = threading.Thread(target=feed, args=(None,), daemon=True)
+        th.start()
+        svc.run()
+        th.join(5)
+        live.LiveDecoder.__init__, live.LiveDecoder.put = orig_init, orig_put
+        dec = FrameDecoder(synced=True)
+        ends = np.array([a for a, _ in arrivals])
+        times = np.array([t for _, t in arrivals])
+        proc, audio, nbytes = [], [], 0
+        cyc = None
+        skip = SETTLE_S * RATE  # the decoder's acquisition (its analysis window) comes first
+        for w, t in sent:
+            nbytes += len(w)
+            for msg in dec.feed(w):
+                if not hasattr(msg, "seq"):
+                    cyc = msg.cycle_hz or cyc
+                    continue
+                spc = RATE / (cyc or 60.0)
+                last = msg.sample_index + int(spc)  # the cycle's last sample
+                k = int(np.searchsorted(ends, last + 1))  # the period that completed the cycle
+                if k >= len(ends) or msg.sample_index < skip:
+                    continue
+                proc.append(t - times[k])
+                # when that last sample was captured: the period's end arrived at times[k]
+                audio.append(t - (times[k] - (ends[k] - last) / RATE))
+        period_ms, cycle_ms = PERIOD / RATE * 1e3, 1e3 / (cyc or 60.0)
+        return {"frames_measured": len(proc), "after_audio_s": SETTLE_S,
+                "arrival_to_sent_ms_median": round(1e3 * float(np.median(proc)), 2),
+                "arrival_to_sent_ms_p99": round(1e3 * float(np.percentile(proc, 99)), 2),
+                "capture_to_sent_ms_median": round(1e3 * float(np.median(audio)), 2),
+                "capture_to_sent_ms_p99": round(1e3 * float(np.percentile(audio, 99)), 2),
+                "bound_ms_period_plus_cycle": round(period_ms + cycle_ms, 1),
+                "wire_bytes_per_audio_s": round(nbytes / (n / RATE)),
+                "serial_115200_share_percent": round(100 * nbytes / (n / RATE) / 11520, 1)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=60.0, help="audio per real-time run")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--only", default="cpu,realtime,latency")
+    a = ap.parse_args()
+    if not TAKE.is_file():
+        print(f"{TAKE} missing", file=sys.stderr)
+        return 2
+    only = set(a.only.split(","))
+    out = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "machine": os.uname().machine,
+           "cores": os.cpu_count()}
+    with tempfile.TemporaryDirectory() as td:
+        session = calibrate(Path(td)) if only & {"realtime", "latency"} else None
+        if "cpu" in only:
+            out["cpu"] = bench_cpu(a.seconds * 10, a.repeats)
+        if "realtime" in only:
+            out["realtime"] = bench_realtime(a.seconds, session)
+        if "latency" in only:
+            out["latency"] = bench_latency(session)
+    print(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
