@@ -270,3 +270,10 @@ def test_a_bad_rig_or_edit_stops_the_take_before_decoding(take, capsys):
     (take / "edits.toml").write_text('[[heading]]\nbone = "thigh_r"\nkeys = [[0.0, 10.0]]\n')
     assert main(["process", str(take)]) == 2
     assert "[[heading]] for bone 'thigh_r': the rig 'arm' has no such bone" in capsys.readouterr().err
+
+
+def test_plot_take_writes_the_three_pictures(take, tmp_path, capsys):
+    assert main(["plot", str(take), "-o", str(tmp_path / "plots")]) == 0
+    for name in ("raw", "elevation", "sticks"):
+        png = tmp_path / "plots" / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
