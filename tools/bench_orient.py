@@ -144,7 +144,7 @@ def ablation(work: Path, quick: bool):
     print("|---|" + "---|" * len(names))
     cal_cache = {}
     table = []
-    worst_still = 0.0
+    worst_still = np.zeros(len(names))
     for name, rng, tk, tj in cases(work, quick):
         truth = json.loads(Path(tj).read_text())
         if rng not in cal_cache:
@@ -163,14 +163,14 @@ def ablation(work: Path, quick: bool):
             row.append(np.nan if v[0] is None else v[0])
             still.append(np.nan if v[1] is None else v[1])
         table.append((name, row))
-        worst_still = max(worst_still, np.nanmax(still))
+        worst_still = np.fmax(worst_still, np.array(still))
         print(f"| {name} | " + " | ".join(f"{v:.2f}" for v in row) + " |", flush=True)
     for speed in ("0.25", "1"):
         sel = [r for n, r in table if n.endswith("@" + speed)]
         if sel:
             print(f"| **median, rendered @{speed}x** | " + " | ".join(
                 f"{v:.2f}" for v in np.nanmedian(np.array(sel), axis=0)) + " |")
-    print(f"\nworst still-pose rms of any variant on any take: {worst_still:.3f} deg")
+    print("| worst still-pose rms, any take | " + " | ".join(f"{v:.3f}" for v in worst_still) + " |")
 
 
 def main(argv=None):
