@@ -277,3 +277,22 @@ def test_plot_take_writes_the_three_pictures(take, tmp_path, capsys):
     for name in ("raw", "elevation", "sticks"):
         png = tmp_path / "plots" / f"{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_heading_command_keys_edits_and_keeps_other_sections(tmp_path, capsys):
+    t = _folder(tmp_path)
+    _wav(t / "a.wav")
+    (t / "take.toml").write_text('range = "../board.toml"\nrig = "arm"\n')
+    (t / "edits.toml").write_text('[retime]\npeaks = [1.5]\n')
+    assert main(["heading", str(t), "--bone", "forearm_r", "--key", "1:10", "--key", "3:-20"]) == 0
+    assert main(["heading", str(t), "--bone", "forearm_r", "--key", "3:-30", "--interp", "linear"]) == 0
+    e = load_edits(t / "edits.toml")
+    c = e.headings["forearm_r"]
+    assert c.keys.tolist() == [[1.0, 10.0], [3.0, -30.0]] and c.interp == "linear"
+    assert e.retime == {"peaks": [1.5]}
+    assert main(["heading", str(t), "--bone", "elbow", "--key", "1:10"]) == 2
+    assert "has no bone 'elbow'" in capsys.readouterr().err
+    assert main(["heading", str(t), "--bone", "forearm_r", "--key", "1;10"]) == 2
+    assert "--key expects TIME:DEGREES" in capsys.readouterr().err
+    assert main(["heading", str(t), "--bone", "forearm_r", "--clear"]) == 0
+    assert load_edits(t / "edits.toml").headings == {}
