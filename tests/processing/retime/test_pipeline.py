@@ -87,3 +87,12 @@ def test_the_map_is_strictly_increasing_whatever_the_curves(seed):
     t = np.linspace(0, (n - 1) / 60, 50)
     assert np.all(np.diff(res.time_map(t)) > 0)
     assert res.time_map.dst_s[0] >= 1.0 - 1e-9 and res.time_map.dst_s[-1] <= 1.0 + (m - 1) / 60 + 1e-9
+
+
+def test_retiming_imports_neither_plotting_nor_dtaidistance():
+    import subprocess
+    import sys
+    code = ("import sys; import processing.retime.pipeline, processing.retime.apply, processing.commands.retime; "
+            "bad = [m for m in ('matplotlib', 'dtaidistance') if m in sys.modules]; print(bad); sys.exit(bool(bad))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
