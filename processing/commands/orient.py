@@ -65,9 +65,10 @@ def run(args) -> int:
     sess = args.session_out or os.path.splitext(args.out)[0] + ".session.toml"
     if mountings is None:
         write_session(sess, cal, source or os.path.basename(args.range), pose)
-        worst = max(r["residual_deg"] for r in pose["sensor"])
+        per = " ".join(f"s{k + 1} {r['angle_deg']:.1f}/{r['residual_deg']:.2f}"
+                       for k, r in enumerate(pose["sensor"]))
         print(f"{args.out}: {len(d.seq)} frames; poses A {pose['pose_a_s'][0]:.2f}-{pose['pose_a_s'][1]:.2f} s, "
-              f"B {pose['pose_b_s'][0]:.2f}-{pose['pose_b_s'][1]:.2f} s; worst pose residual {worst:.2f} deg; "
+              f"B {pose['pose_b_s'][0]:.2f}-{pose['pose_b_s'][1]:.2f} s; A-B angle/residual deg: {per}; "
               f"session: {sess}")
     else:
         print(f"{args.out}: {len(d.seq)} frames with the mountings of {args.session}")
