@@ -31,6 +31,9 @@ class Coupling:
     """The mux channel's inverse model: corner and hum (all in recording units)."""
 
     corner_hz: float = 0.0  # 0: DC-coupled
+    # A DC offset c on the recording integrates to the ramp wc*c*t in x;
+    # this is that ramp's correction, full scale per second.
+    ramp_per_s: float = 0.0
     hum_hz: tuple = ()
     hum_cos: tuple = ()  # hum in x as sum(c*cos(2 pi f t) + s*sin(2 pi f t)), t in seconds
     hum_sin: tuple = ()
@@ -125,7 +128,7 @@ def estimate(y: np.ndarray, starts: np.ndarray, ends: np.ndarray, fs: float,
     se = sigma / scale[2:].reshape(-1, 2)
     keep = np.hypot(*(hum / se).T) > 6.0
     return Coupling(
-        corner_hz=wc / (2 * np.pi),
+        corner_hz=wc / (2 * np.pi), ramp_per_s=float(coef[1]),
         hum_hz=tuple(f for f, k in zip(HUM_HZ, keep) if k),
         hum_cos=tuple(float(c) for (c, _), k in zip(hum, keep) if k),
         hum_sin=tuple(float(s) for (_, s), k in zip(hum, keep) if k),

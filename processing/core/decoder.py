@@ -32,6 +32,7 @@ RECENT = 8  # periods remembered for the torn-cycle test
 # The polarity is called certain when the wrong reference candidate moves
 # this many times more than the right one.
 POLARITY_MARGIN = 3.0
+HUM_REFIT_S = 1.0  # audio after a drop used to measure the hum's new phase
 PAD = 3  # samples around a cycle's window for fractional indexing
 
 
@@ -55,7 +56,8 @@ class DecoderStatus:
     sync_channel: int | None
     inverted: bool | None
     polarity_certain: bool
-    corner_hz: float | None
+    corner_hz: float | None  # multiplexer channel's AC-coupling corner
+    sync_corner_hz: float | None
     hum_hz: tuple
     cycle_hz: float | None
     frames: int
@@ -77,6 +79,7 @@ class _Lock:
     tau: float  # sync edges' settling time constant, samples
     coupling: cpl.Coupling
     period: float  # samples, at the start of the acquisition window
+    sync_corner_hz: float
 
 
 class StreamDecoder:
@@ -99,6 +102,9 @@ class StreamDecoder:
         self._edges = np.zeros(0)  # pending edge positions (absolute samples)
         self._rising = np.zeros(0, bool)
         self._clips = np.zeros(0, np.int64)  # absolute positions of clipped samples
+        self._hum: cpl.Coupling | None = None  # the coupling in force (hum phase resets at drops)
+        self._refit_at = None  # a drop was seen here: measure the hum again from here
+        self._after_drop = False
         self._scan = 0  # crossings before this absolute index have been measured
         self._periods = np.zeros(0)  # recent clean periods (samples)
         self._last = None  # (slot-0 position, seq, end) of the last frame's cycle
@@ -168,6 +174,7 @@ class StreamDecoder:
             inverted=(lk.sign < 0) if lk else None,
             polarity_certain=lk.polarity_certain if lk else False,
             corner_hz=lk.coupling.corner_hz if lk else None,
+            sync_corner_hz=lk.sync_corner_hz if lk else None,
             hum_hz=lk.coupling.hum_hz if lk else (),
             cycle_hz=self.fs / period if period else None,
             frames=self._frames, cycles_lost=self._lost, clipped_cycles=self._clipped,
@@ -184,7 +191,9 @@ class StreamDecoder:
             if len(window) == 0:
                 return Frames.empty()
             self._lock = self._acquire(window, self._tried_to)
-            if self._lock is None:
+            if self._lock is not None:
+                self._hum = self._lock.coupling
+            else:
                 self._tried_to += len(window)
                 self._drop_before(self._tried_to)
                 self._scan = self._tried_to
@@ -225,21 +234,35 @@ class StreamDecoder:
         mux = x[:, 1 - col]
         # Cycles taken from falling edges: if the recording is inverted they
         # are half a cycle off, but every hold window is still a hold window.
-        f0, h, f1, ok = self._cycles(pos, rising, False, np.full(RECENT, period))
-        if ok.sum() < 4:
+        f0, h, f1, ok, _ = self._cycles(pos, rising, False, np.full(RECENT, period))
+        if len(ok):
+            clips = faults.clip_positions(x, t0)
+            clipped, gap = faults.cycle_faults(x, t0, clips, f0 - period / N_SLOTS, f1, 1 - col)
+            ok &= ~clipped & ~gap
+        # Measure on the longest unbroken run of clean cycles: a drop makes
+        # the hum's phase jump, a gap or clipping spoils the flatness fit.
+        run = _longest_run(ok)
+        if run.stop - run.start < 4:
             return None
-        f0, h, f1 = f0[ok], h[ok], f1[ok]
+        f0, h, f1 = f0[run], h[run], f1[run]
         a, b = slots.hold_windows(f0, h, f1, (f1 - h) / 8)
         est = cpl.estimate(mux, a[:, 1:].ravel() - t0, b[:, 1:].ravel() - t0, self.fs, t0 / self.fs)
         coupling = est if s.corner_hz is None else replace(est, corner_hz=float(s.corner_hz))
         if not s.remove_hum:
-            coupling = cpl.Coupling(corner_hz=coupling.corner_hz)
+            coupling = cpl.Coupling(corner_hz=coupling.corner_hz, ramp_per_s=coupling.ramp_per_s)
+        # The sync channel's own corner, for the record (edges are timed
+        # from line fits either side, which need no correction): the MSB is
+        # flat between edges, so the same flatness fit applies.
+        inner = 0.15 * (pos[1:] - pos[:-1])
+        sync_corner = cpl.estimate(y, pos[:-1] + inner - t0, pos[1:] - inner - t0, self.fs,
+                                   t0 / self.fs).corner_hz
         if s.inverted is None:
             sign, certain = self._polarity(mux, t0, f0, h, f1, coupling)
         else:
             sign, certain = (-1.0 if s.inverted else 1.0), True
         return _Lock(sync_col=col, sign=sign, polarity_certain=certain, threshold=thr,
-                     min_step=min_step, tau=tau, coupling=coupling, period=first_period)
+                     min_step=min_step, tau=tau, coupling=coupling, period=first_period,
+                     sync_corner_hz=sync_corner)
 
     def _polarity(self, mux, t0, f0, h, f1, coupling):
         """The reference is the one input that never moves. Cycles taken from
@@ -275,7 +298,12 @@ class StreamDecoder:
         self._edges = np.concatenate([self._edges, pos])
         self._rising = np.concatenate([self._rising, rising])
         self._scan = max(end - self._win.margin, self._scan)
-        return self._emit(end)
+        parts = []
+        while True:  # one hum segment per pass (see _emit)
+            frames, more = self._emit(end, final)
+            parts.append(frames)
+            if not more:
+                return Frames.concat(parts)
 
     def _cycles(self, pos, rising, inverted, recent):
         """Candidate cycles between consecutive slot-0 edges (see slots.pair_cycles)."""
@@ -283,23 +311,42 @@ class StreamDecoder:
         zero, half = pos[zero_edge], pos[~zero_edge]
         if len(zero) < 2:
             e = np.zeros(0)
-            return e, e, e, np.zeros(0, bool)
+            return e, e, e, np.zeros(0, bool), e
         p = np.concatenate([recent[-RECENT:], np.diff(zero)])
         windows = np.lib.stride_tricks.as_strided(p, (len(zero) - 1, RECENT), (p.strides[0],) * 2)
         ref = np.median(windows, axis=1)
-        return slots.pair_cycles(zero, half, ref)
+        return (*slots.pair_cycles(zero, half, ref), ref)
 
-    def _emit(self, end: int) -> Frames:
+    def _emit(self, end: int, final: bool):
+        """Measure the cycles that are ready. Returns (frames, call again?)."""
         lk = self._lock
+        horizon = end - self._win.margin
+        if self._refit_at is not None:
+            if horizon < self._refit_at + HUM_REFIT_S * self.fs and not final:
+                self._forget(end, None)
+                return Frames.empty(), False
+            self._hum = self._refit_hum(self._refit_at)
+            self._refit_at = None
         recent = np.concatenate([np.full(RECENT, lk.period), self._periods])[-RECENT:]
-        f0, h, f1, ok = self._cycles(self._edges, self._rising, lk.sign < 0, recent)
+        f0, h, f1, ok, ref = self._cycles(self._edges, self._rising, lk.sign < 0, recent)
         # A cycle is measured once its window and its fault look-ahead are in.
-        n = int(np.sum(f1 + PAD + faults.GAP_RUN < end - self._win.margin))
+        n = int(np.sum(f1 + PAD + faults.GAP_RUN < horizon))
         if n == 0:
             self._forget(end, None)
-            return Frames.empty()
-        f0, h, f1, ok = f0[:n], h[:n], f1[:n], ok[:n]
+            return Frames.empty(), False
         period = f1 - f0
+        # A cycle torn short has lost samples: the clock jumped there, and
+        # with it the phase of any mains hum, which is measured again on the
+        # audio after the jump (HUM_REFIT_S) before the next frames.
+        dropped = ~ok & _timeline_break(period, ref)
+        # The first cycle's previous reference slot may lie before the stream.
+        ok &= f0 - 2 * period / N_SLOTS - PAD >= self._start
+        again = False
+        if lk.coupling.hum_hz and dropped[:n].any():
+            n = int(np.argmax(dropped[:n])) + 1
+            self._refit_at = float(f1[n - 1])
+            again = True
+        f0, h, f1, ok, period, dropped = f0[:n], h[:n], f1[:n], ok[:n], period[:n], dropped[:n]
         # Every interval counts, torn or not, so that a real change of rate is
         # followed after a few cycles and the reference is the same however
         # the stream was cut.
@@ -309,10 +356,10 @@ class StreamDecoder:
         usable = ok & ~torn  # a cycle torn by a filled gap is left out: a gap in seq
         first_prev = self._last is not None and self._last[2] == f0[0]
         prev_ok = np.concatenate([[first_prev], usable[:-1]])
-        # A cycle right after one torn short (samples dropped) is decoded, but
-        # how many cycles the drop swallowed is unknown, so its seq is a guess.
-        short = period[:-1] < recent[-1] * (1 - slots.PERIOD_TOL)
-        after_drop = np.concatenate([[False], ~ok[:-1] & short])
+        # The cycle after a drop is decoded, but how many cycles the drop
+        # swallowed is unknown, so its seq is a guess: suspect.
+        after_drop = np.concatenate([[self._after_drop], dropped[:-1]])
+        self._after_drop = bool(dropped[-1])
         good = np.flatnonzero(usable)
         out = self._measure(f0[good], h[good], f1[good], prev_ok[good])
         out.clipped = clipped[good]
@@ -334,15 +381,34 @@ class StreamDecoder:
             self._clipped += int(out.clipped.sum())
         self._locked = bool(ok[-1])
         self._forget(end, f1[n - 1])
-        return out
+        return out, again
+
+    def _refit_hum(self, start: float) -> cpl.Coupling:
+        """The hum's coefficients again, from the clean cycles in the
+        HUM_REFIT_S of audio after `start` and before any further drop."""
+        lk = self._lock
+        recent = np.concatenate([np.full(RECENT, lk.period), self._periods])[-RECENT:]
+        f0, h, f1, ok, ref = self._cycles(self._edges, self._rising, lk.sign < 0, recent)
+        stop = start + HUM_REFIT_S * self.fs
+        dropped = ~ok & _timeline_break(f1 - f0, ref) & (f0 >= start)
+        if dropped.any():
+            stop = min(stop, f0[np.argmax(dropped)])
+        use = ok & (f0 >= start) & (f1 <= min(stop, self._start + len(self._buf) - PAD))
+        if use.sum() < 8:
+            return self._hum  # too little to measure: keep the old phase
+        a, b = slots.hold_windows(f0[use], h[use], f1[use], (f1[use] - h[use]) / 8)
+        mux = self._buf[:, 1 - lk.sync_col]
+        est = cpl.estimate(mux, a[:, 1:].ravel() - self._start, b[:, 1:].ravel() - self._start,
+                           self.fs, self._start / self.fs)
+        return replace(est, corner_hz=lk.coupling.corner_hz)
 
     def _forget(self, end: int, next_f0) -> None:
         """Drop edges and samples no future cycle can use."""
         lk = self._lock
         longest = self.fs / CYCLE_HZ_RANGE[0] * 1.1
-        horizon = end - self._win.margin - 2 * longest
-        if next_f0 is not None:
-            horizon = max(horizon, next_f0 - 1.0)
+        # Edges before the next cycle's start are used up; with no cycle
+        # measured, edges too old to start one are dropped.
+        horizon = end - self._win.margin - 2 * longest if next_f0 is None else next_f0 - 1.0
         k = np.searchsorted(self._edges, horizon)
         self._edges, self._rising = self._edges[k:], self._rising[k:]
         oldest = self._edges[0] if len(self._edges) else end - self._win.margin
@@ -364,15 +430,17 @@ class StreamDecoder:
         y = np.lib.stride_tricks.sliding_window_view(mux, width)[rows]
         off = (base - t0 - rows)[:, None]  # 0 unless the buffer is short (start-up)
         lv = cpl.window_means(y, a - base[:, None] + off, b - base[:, None] + off, self.fs, coupling)
+        centre = 0.5 * (a + b - 1)
         lv += cpl.hum_means(coupling, (a - 0.5) / self.fs, (b - 0.5) / self.fs)
-        return lv, 0.5 * (a + b - 1)
+        lv += coupling.ramp_per_s * (centre - base[:, None]) / self.fs
+        return lv, centre
 
     def _measure(self, f0, h, f1, prev_ok) -> Frames:
         lk = self._lock
         n = len(f0)
         if n == 0:
             return Frames.empty()
-        lv, c = self._levels(self._buf[:, 1 - lk.sync_col], self._start, f0, h, f1, lk.coupling)
+        lv, c = self._levels(self._buf[:, 1 - lk.sync_col], self._start, f0, h, f1, self._hum)
         # The reference, interpolated in time between the previous cycle's and
         # this cycle's reference slot: this removes any slow drift exactly to
         # first order (the previous one is unusable after a break).
@@ -383,6 +451,29 @@ class StreamDecoder:
         values = lk.sign * (lv[:, 1:1 + N_VALUES] - ref_at)
         return Frames(seq=np.zeros(n, np.int64), time_s=f0 / self.fs, values=values,
                       locked=np.ones(n, bool), clipped=np.zeros(n, bool), suspect=np.zeros(n, bool))
+
+
+def _timeline_break(interval: np.ndarray, period: np.ndarray) -> np.ndarray:
+    """Intervals between slot-0 edges that samples were dropped from.
+
+    A gap the recorder filled, or a lost sync, keeps the time line: the
+    interval is a whole number k of periods, give or take the rate's drift
+    over them (0.5 %/s at most, SIGNAL.md: about 4e-5 k^2 of a period at
+    60 Hz). A single torn period, or a fraction left over, means samples
+    are missing."""
+    k = np.maximum(np.round(interval / period), 1)
+    off = np.abs(interval / period - k)
+    return (k == 1) | (off > slots.PERIOD_TOL + 4e-5 * k ** 2)
+
+
+def _longest_run(mask: np.ndarray) -> slice:
+    """The longest stretch of consecutive True values."""
+    if not mask.any():
+        return slice(0, 0)
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    k = int(np.argmax(stops - starts))
+    return slice(int(starts[k]), int(stops[k]))
 
 
 def decode(x: np.ndarray, settings: DecoderSettings) -> Frames:

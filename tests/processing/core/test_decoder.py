@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from processing.core.decoder import DecoderSettings, StreamDecoder, decode
 from processing.core.frames import Frames
 from processing.simulate import LineInSettings, render_recording
+from processing.simulate.sweep import signal_range_settings
 from processing.wav import read_wav
 
 from decode_score import CsvTruth, score
@@ -75,6 +76,14 @@ def test_simulator_sweep(case):
     if rec.truth.clipped.any():
         near = np.isin(np.round(frames.time_s, 3), np.round(rec.truth.time_s[rec.truth.clipped], 3))
         assert frames.clipped[near].all()
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_random_draws_over_the_whole_signal_range(seed):
+    """Rate, format, corners, cycle rate and drift, polarity, channel order,
+    hum, hiss, DC offset, gain, and sometimes a gap, a drop and a sync loss."""
+    rec = render_recording(signal_range_settings(seed, duration_s=6))
+    check(decode(rec.audio, DecoderSettings(sample_rate_hz=rec.fs)), rec.truth)
 
 
 @pytest.fixture(scope="module")
