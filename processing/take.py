@@ -145,6 +145,29 @@ def _directions_from(a: dict) -> Directions:
                       quat=a["quat"], meta=json.loads(str(a["meta"])))
 
 
+def _decode_key(cfg: TakeConfig) -> str:
+    sidecars = [s.with_suffix(".json") for s in cfg.segments]
+    return _key("decode", [_fingerprint(s) for s in cfg.segments], [_fingerprint(p) for p in sidecars if p.exists()])
+
+
+def take_frames(path: str | os.PathLike, progress: Progress | None = None):
+    """The take's decoded frames, from the cache `mocap process` keeps (decoded and cached if
+    absent): for commands that need only the frames, e.g. retiming."""
+    cfg = load_take(path)
+    cache = _Cache(cfg.root)
+    key = _decode_key(cfg)
+    hit = cache.load("decode", key)
+    if hit is not None:
+        try:
+            return _frames_from(hit)
+        except (KeyError, ValueError):
+            pass
+    fr = decode_segments(cfg.segments, progress)
+    if len(fr):
+        cache.save("decode", key, _frames_arrays(fr))
+    return fr
+
+
 def pose_from_directions(d: Directions, rig: Rig, edits: Edits | None = None,
                          progress: Progress | None = None) -> tuple[Pose, np.ndarray]:
     """Heading (eq. 17), then warp (eq. 24), then the chain (eq. 16) for the directions; also
@@ -219,9 +242,7 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
         return value
 
     # 1. decode
-    sidecars = [s.with_suffix(".json") for s in cfg.segments]
-    k_decode = _key("decode", [_fingerprint(s) for s in cfg.segments],
-                    [_fingerprint(p) for p in sidecars if p.exists()])
+    k_decode = _decode_key(cfg)
 
     def do_decode():
         fr = decode_segments(cfg.segments, say)

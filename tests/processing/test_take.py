@@ -296,3 +296,12 @@ def test_heading_command_keys_edits_and_keeps_other_sections(tmp_path, capsys):
     assert "--key expects TIME:DEGREES" in capsys.readouterr().err
     assert main(["heading", str(t), "--bone", "forearm_r", "--clear"]) == 0
     assert load_edits(t / "edits.toml").headings == {}
+
+
+def test_take_frames_shares_the_decode_cache(take):
+    from processing.take import take_frames
+    fr = take_frames(take)
+    assert len(fr) > 1000 and len(list((take / ".cache").glob("decode-*.npz"))) == 1
+    res = process_take(take, progress=None)
+    assert "decode" in res.cached and res.frames.equals(fr)
+    assert take_frames(take).equals(fr)
