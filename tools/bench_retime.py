@@ -328,9 +328,10 @@ def ablation(warps: int, sensor: str):
     base = RetimeSettings()
     variants = {
         "default": base,
-        "feature logz only": dataclasses.replace(base, features=F(kind="logz")),
-        "feature dlog only": dataclasses.replace(base, features=F(kind="dlog")),
-        "feature rank": dataclasses.replace(base, features=F(kind="rank")),
+        "no signed column": dataclasses.replace(base, features=F(sign_weight=0.0)),
+        "feature logz + signed": dataclasses.replace(base, features=F(kind="logz")),
+        "feature dlog + signed": dataclasses.replace(base, features=F(kind="dlog")),
+        "feature rank + signed": dataclasses.replace(base, features=F(kind="rank")),
         "object curve eq. 19 (|a|)": dataclasses.replace(base, object_curve="eq19"),
         "no sensor smoothing": dataclasses.replace(base, sensor_smooth_keys=0.0),
         "no slope penalty": dataclasses.replace(base, dtw=DtwSettings(penalty=0.0)),

@@ -40,19 +40,30 @@ def object_magnitude(pos: np.ndarray, dt: float, unit_m: float) -> np.ndarray:
     return np.linalg.norm(second_difference(pos, dt), axis=1) * unit_m / G_MPS2
 
 
-def predicted_sensor_magnitude(pos: np.ndarray, dt: float, unit_m: float, up: np.ndarray) -> np.ndarray:
-    """What eq. 21 would give for a sensor riding the object: | |a - g_vec| - 1 | in g,
-    with g_vec = -1 g along `up` (the animation's up axis, a unit vector)."""
+def predicted_sensor_excess(pos: np.ndarray, dt: float, unit_m: float, up: np.ndarray) -> np.ndarray:
+    """|a - g_vec| - 1 in g, signed, for a sensor riding the object, with g_vec = -1 g along
+    `up` (the animation's up axis, a unit vector). Positive when the object is pushed up
+    harder than gravity, negative when it falls faster than it."""
     a_g = second_difference(pos, dt) * unit_m / G_MPS2
-    return np.abs(np.linalg.norm(a_g + np.asarray(up, float), axis=1) - 1.0)
+    return np.linalg.norm(a_g + np.asarray(up, float), axis=1) - 1.0
+
+
+def predicted_sensor_magnitude(pos: np.ndarray, dt: float, unit_m: float, up: np.ndarray) -> np.ndarray:
+    """What eq. 21 would give for a sensor riding the object: | |a - g_vec| - 1 | in g."""
+    return np.abs(predicted_sensor_excess(pos, dt, unit_m, up))
+
+
+def sensor_excess(acc_g: np.ndarray) -> np.ndarray:
+    """|a| - 1 in g, signed, from calibrated accelerations (n, 3) in g."""
+    acc_g = np.asarray(acc_g, float)
+    if acc_g.ndim != 2 or acc_g.shape[1] != 3:
+        raise InputError(f"sensor accelerations must be (n, 3) in g, got shape {acc_g.shape}")
+    return np.linalg.norm(acc_g, axis=1) - 1.0
 
 
 def sensor_magnitude(acc_g: np.ndarray) -> np.ndarray:
     """Eq. 21 on calibrated accelerations (n, 3) in g: | |a| - 1 |."""
-    acc_g = np.asarray(acc_g, float)
-    if acc_g.ndim != 2 or acc_g.shape[1] != 3:
-        raise InputError(f"sensor accelerations must be (n, 3) in g, got shape {acc_g.shape}")
-    return np.abs(np.linalg.norm(acc_g, axis=1) - 1.0)
+    return np.abs(sensor_excess(acc_g))
 
 
 def resample_uniform(t: np.ndarray, x: np.ndarray, rate_hz: float,

@@ -42,6 +42,7 @@ class FeatureSettings:
     window_s: float = 1.5  # moving window of "logz" and "rank"
     sigma_floor: float = 0.5  # "logz": local std never below this fraction of the global std
     dlog_weight: float = 0.7  # "logz+dlog": weight of the derivative column
+    sign_weight: float = 2.0  # > 0: add the SIGNED curve |f| - 1 g over its moving rms (see features)
 
 
 def smooth(h: np.ndarray, rate_hz: float, settings: FeatureSettings) -> np.ndarray:
@@ -65,8 +66,12 @@ def _moving(v: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     return mean, np.sqrt(np.maximum(var, 0.0))
 
 
-def features(h: np.ndarray, rate_hz: float, settings: FeatureSettings = FeatureSettings()) -> np.ndarray:
-    """(n, d) features of the magnitude curve h sampled at rate_hz."""
+def features(h: np.ndarray, rate_hz: float, settings: FeatureSettings = FeatureSettings(),
+             signed: np.ndarray | None = None) -> np.ndarray:
+    """(n, d) features of the magnitude curve h sampled at rate_hz. `signed`: the same curve
+    before eq. 21's absolute value (|f| - 1 g); with sign_weight > 0 it adds a column that
+    tells a push up from a drop (which |.| folds together), divided by its moving rms so a
+    slowly varying amplitude factor still cancels."""
     if settings.kind not in KINDS:
         raise MocapError(f"unknown DTW feature {settings.kind!r}; expected one of {', '.join(KINDS)}")
     hs = smooth(h, rate_hz, settings)
@@ -86,5 +91,10 @@ def features(h: np.ndarray, rate_hz: float, settings: FeatureSettings = FeatureS
         padded = np.pad(hs, half, mode="edge")
         view = sliding_window_view(padded, 2 * half + 1)
         cols.append((view < hs[:, None]).mean(axis=1) * 2.0 - 1.0)
+    if settings.sign_weight > 0 and signed is not None:
+        v = smooth(signed, rate_hz, settings)
+        rms = np.sqrt(np.maximum(uniform_filter1d(v * v, win, mode="nearest"), 0))
+        rms = np.maximum(rms, settings.sigma_floor * (np.sqrt(np.mean(v * v)) or 1.0))
+        cols.append(settings.sign_weight * v / rms)
     return np.stack(cols, axis=1)
 

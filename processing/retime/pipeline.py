@@ -55,6 +55,8 @@ class Curves:
     key_sensor: np.ndarray  # object's predicted | |a - g| - 1 | in g
     perf_t0_s: float
     perf: np.ndarray  # sensor | |a| - 1 | in g (eq. 21)
+    key_signed: np.ndarray | None = None  # the object's predicted |a - g| - 1, signed
+    perf_signed: np.ndarray | None = None  # the sensor's |a| - 1, signed
 
     def key_curve(self, which: str) -> np.ndarray:
         return self.key_sensor if which == "sensor" else self.key_eq19
@@ -91,9 +93,10 @@ def make_curves(position: np.ndarray, key_t0_s: float, unit_m: float, up: np.nda
     win = int(round(sensor_smooth_s * rate_hz)) | 1
     if win > 3 and win < len(f):
         f = savgol_filter(f, win, 2, axis=0, mode="interp")
-    h = accel.sensor_magnitude(f)
-    return Curves(rate_hz, key_t0_s, accel.object_magnitude(position, dt, unit_m),
-                  accel.predicted_sensor_magnitude(position, dt, unit_m, up), float(grid[0]), h)
+    signed = accel.sensor_excess(f)
+    key_signed = accel.predicted_sensor_excess(position, dt, unit_m, up)
+    return Curves(rate_hz, key_t0_s, accel.object_magnitude(position, dt, unit_m), np.abs(key_signed),
+                  float(grid[0]), np.abs(signed), key_signed, signed)
 
 
 def sensor_smooth_s(key_times_s: np.ndarray, settings: RetimeSettings) -> float:
@@ -136,8 +139,9 @@ def retime(curves: Curves, settings: RetimeSettings = RetimeSettings(),
         tm = peaks_map(*pairs)
         return Result(_check_span(tm, curves) if settings.check_span else tm, "peaks", obj_pk, sen_pk, pairs)
     r = curves.rate_hz
-    fx = features(curves.key_curve(which), r, settings.features)
-    fy = features(curves.perf, r, settings.features)
+    use_sign = which == "sensor"
+    fx = features(curves.key_curve(which), r, settings.features, curves.key_signed if use_sign else None)
+    fy = features(curves.perf, r, settings.features, curves.perf_signed if use_sign else None)
     anchors = None
     if pairs is not None:
         anchors = [(int(round((a - curves.key_t0_s) * r)), int(round((b - curves.perf_t0_s) * r)))

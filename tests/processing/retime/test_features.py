@@ -31,3 +31,14 @@ def test_slowly_varying_factor_changes_features_little_but_raw_a_lot():
 def test_unknown_kind():
     with pytest.raises(MocapError, match="unknown DTW feature 'raw'"):
         features(curve(), 60, FeatureSettings(kind="raw"))
+
+
+@given(k=st.floats(0.05, 20.0))
+@settings(max_examples=15, deadline=None)
+def test_the_signed_column_ignores_a_constant_factor_and_keeps_the_sign(k):
+    rng = np.random.default_rng(1)
+    s = np.convolve(rng.normal(size=640), np.ones(9) / 9, "same")[20:620]
+    a, b = features(np.abs(s), 60, signed=s), features(np.abs(k * s), 60, signed=k * s)
+    assert a.shape[1] == 3 and np.allclose(a, b, atol=1e-6)
+    flipped = features(np.abs(s), 60, signed=-s)
+    assert np.allclose(flipped[:, :2], a[:, :2]) and np.corrcoef(flipped[:, 2], a[:, 2])[0, 1] < -0.99
