@@ -1,7 +1,8 @@
 """The unit's SystemCallFilter= against what the daemon really calls: the decoding daemon
 (numpy, scipy, ALSA, the UDP sink, the segment writer) is run under strace the way the unit
 runs it, and every system call it makes must be one the filter lets through (a filtered
-call fails with EPERM, quietly breaking whatever made it)."""
+call fails with EPERM, quietly breaking whatever made it); and every file it writes must lie
+in its segment or state directory, the only ones ProtectSystem=strict leaves writable."""
 from __future__ import annotations
 
 import os
@@ -82,3 +83,20 @@ def test_decoding_daemon_calls_only_what_the_filter_allows(tmp_path):
     assert len(used) > 20, used
     blocked = sorted(used - unit_allows())
     assert blocked == [], f"called but filtered by the unit: {blocked}"
+
+    # ProtectSystem=strict: the only places written are the configured segment and state
+    # directories (the unit's StateDirectory=), and /dev/null (the test's ALSA file PCM).
+    writable = (str(tmp_path / "segments") + "/", str(tmp_path / "state") + "/", "/dev/null")
+    written = set()
+    for line in log.read_text().splitlines():
+        m = WRITE.match(line)
+        if m and " = -1 " not in line:
+            written.update(p for p in m.groups() if p)
+    outside = sorted(p for p in written
+                     if not (p + "/").startswith(writable) and not p.startswith(writable)
+                     and not p.endswith(".pyc") and ".pyc." not in p)  # Python's cache: optional
+    assert written and outside == [], outside
+
+
+WRITE = re.compile(r'^\d+\s+(?:openat\(AT_FDCWD, "([^"]+)", [^)]*O_(?:WRONLY|RDWR|CREAT)'
+                   r'|(?:mkdir|unlink|rmdir|rename)\("([^"]+)"(?:, "([^"]+)")?)')
