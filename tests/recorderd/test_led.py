@@ -147,3 +147,40 @@ def test_demo_command_plays_and_restores(tmp_path, capsys):
     assert main(["NOPE", "--sysfs-dir", str(root)]) == 2
     assert capsys.readouterr().err.strip() == \
         f"recorderd.led: error: {root / 'NOPE'}: no such LED; have: ACT"
+
+
+def test_the_daemons_status_callback_drives_the_led(make_config):
+    """The hook as the daemon offers it (Service(on_status=...)): health changes reach the
+    LED, and the stop leaves it off."""
+    from recorderd.service import Service
+    from test_capture import FakeClock, fake_factory
+
+    clock = FakeClock()
+    factory, _ = fake_factory(clock, {})
+
+    def paced(cfg):
+        pcm = factory(cfg)
+        inner = pcm.read
+
+        def read():
+            time.sleep(0.002)
+            return inner()
+        pcm.read = read
+        return pcm
+
+    fake = RecordingLed()
+    led = StatusLed(fake)
+    shown = []
+
+    def on_status(st):
+        led.on_status(st)
+        shown.append(led.health)
+
+    svc = Service(make_config(capture={"period_frames": 480}), pcm_factory=paced,
+                  max_frames=400 * 480, on_status=on_status)
+    svc.capture._clock = clock
+    assert svc.run() == 0
+    time.sleep(0.05)
+    led.close()
+    assert shown[0] is Health.STARTING and Health.RECORDING in shown, shown
+    assert shown[-1] is Health.STOPPING and fake.changes[-1][1] is False
