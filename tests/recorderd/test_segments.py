@@ -50,3 +50,22 @@ def test_sidecar_times_follow_frames(alsa_file_pcm, make_config, tmp_path):
         assert b["first_frame"] - a["first_frame"] == 4800
         assert b["monotonic_s"] > a["monotonic_s"]
         assert abs((b["wall_time_s"] - a["wall_time_s"]) - (b["monotonic_s"] - a["monotonic_s"])) < 0.01
+
+
+def test_rotate_on_request_keeps_every_frame(make_config, tmp_path):
+    from test_capture import FakeClock, fake_factory
+    from test_disk import Pacing
+    import threading
+    clock = FakeClock()
+    factory, _ = fake_factory(clock, {})
+    cfg = make_config(capture={"period_frames": 480})
+    svc = Service(cfg, pcm_factory=Pacing(factory, {}), max_frames=300 * 480)
+    svc.capture._clock = clock
+    for t in (0.15, 0.35):
+        threading.Timer(t, svc.request_rotate).start()  # as SIGUSR1 does
+    svc.run()
+    d = tmp_path / "segments"
+    assert len(segments(d)) == 3
+    assert frame_index(joined(d)).tolist() == list(range(300 * 480))
+    docs = sidecars(d)
+    assert [s["first_frame"] for s in docs][0] == 0 and all(s["complete"] for s in docs)

@@ -1,0 +1,74 @@
+"""`mocap receive`: counts lost and corrupt messages, writes the directions CSV of `mocap
+orient` (good frames only) or a capture CSV for raw frames, one-line errors."""
+from __future__ import annotations
+
+import socket
+import threading
+
+import numpy as np
+
+from processing.cli import main as mocap
+from processing.directions import read_directions
+from processing.receive import Receiver
+from recorderd.frames import CLIPPED, LOCKED, Frame, FrameEncoder
+from test_frames import HELLO, directions_frame
+
+ENC = FrameEncoder(48000)
+
+
+def test_lost_and_corrupt_are_counted_and_only_good_frames_written(tmp_path):
+    rx = Receiver()
+    wire = bytearray(b"\0" + ENC.encode(HELLO))
+    sent = {}
+    for i in range(20):
+        if i in (5, 6):  # never sent: lost
+            continue
+        f = directions_frame(i)
+        if i == 9:
+            f = Frame(f.seq, f.sample_index, f.time_s, LOCKED | CLIPPED, f.direction, f.quat, f.dyn)
+        sent[i] = f
+        m = bytearray(ENC.encode(f))
+        if i == 12:
+            m[10] ^= 0x40  # damaged on the line: corrupt, and then lost
+        wire += m
+    rx.feed(bytes(wire))
+    st = rx.stats()
+    assert (st.frames, st.lost, st.corrupt, st.hellos) == (17, 3, 1, 1)
+    assert st.line() == "17 frames (directions), 3 lost, 1 corrupt, 1 hellos"
+    d = rx.directions()
+    assert 9 not in d.seq and len(d.seq) == 16  # the clipped frame is not a good frame
+    from processing.directions import write_directions
+    write_directions(tmp_path / "d.csv", d)
+    back = read_directions(tmp_path / "d.csv")
+    assert np.array_equal(back.seq, d.seq) and np.allclose(back.direction, d.direction, atol=1e-6)
+    assert np.allclose(back.time_s, [sent[s].time_s for s in d.seq], atol=1e-7)
+
+
+def test_cli_over_udp_with_count(tmp_path, capsys):
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    out = tmp_path / "f.csv"
+    t = threading.Thread(target=mocap, args=(["receive", "--udp", f"127.0.0.1:{port}", "--count", "30",
+                                              "--duration", "10", "-o", str(out)],))
+    t.start()
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    msgs = [ENC.encode(HELLO)] + [ENC.encode(directions_frame(i)) for i in range(40)]
+    while t.is_alive():
+        for m in msgs:
+            tx.sendto(m, ("127.0.0.1", port))
+        t.join(0.2)
+    tx.close()
+    assert len(read_directions(out).seq) >= 30
+    assert f"{out}: " in capsys.readouterr().out
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    assert mocap(["receive", "--udp", "nonsense", "-o", str(tmp_path / "x.csv")]) == 2
+    assert capsys.readouterr().err == ("mocap receive: error: --udp 'nonsense': expected HOST:PORT, "
+                                       "e.g. 0.0.0.0:9000\n")
+    assert mocap(["receive", "--serial", str(tmp_path / "ttyUSB7"), "-o", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"mocap receive: error: --serial {tmp_path / 'ttyUSB7'}: cannot open") \
+        and err.count("\n") == 1
