@@ -29,9 +29,12 @@ from .frames import Frames
 from .layout import CYCLE_HZ_RANGE, N_SLOTS, N_VALUES, REF_SLOT
 
 RECENT = 8  # periods remembered for the torn-cycle test
-# The polarity is called certain when the wrong reference candidate moves
-# this many times more than the right one.
-POLARITY_MARGIN = 3.0
+# The polarity is called certain when the wrong reference candidate leaves
+# this many times the variance the right one does.
+POLARITY_MARGIN = 1.5
+# How much audio acquisition may take to see the inputs move before it
+# settles for "not inverted" (frames start after it).
+POLARITY_MAX_S = 20.0
 HUM_REFIT_S = 1.0  # audio after a drop used to measure the hum's new phase
 PAD = 3  # samples around a cycle's window for fractional indexing
 
@@ -99,6 +102,9 @@ class StreamDecoder:
         self._start = 0  # absolute index of _buf[0]
         self._lock: _Lock | None = None
         self._tried_to = 0  # acquisition windows before this index had no sync
+        self._acq_len = self._analysis  # grows while the polarity is undecided
+        self._acq_max = max(self._analysis, int(round(POLARITY_MAX_S * self.fs)))
+        self._undecided = False
         self._edges = np.zeros(0)  # pending edge positions (absolute samples)
         self._rising = np.zeros(0, bool)
         self._clips = np.zeros(0, np.int64)  # absolute positions of clipped samples
@@ -184,24 +190,31 @@ class StreamDecoder:
     def _run(self, final: bool) -> Frames:
         while self._lock is None:
             have = self._start + len(self._buf) - self._tried_to
-            if have < self._analysis and not final:
+            if have < self._acq_len and not final:
                 return Frames.empty()
             lo = self._tried_to - self._start
-            window = self._buf[lo: lo + self._analysis]
+            window = self._buf[lo: lo + self._acq_len]
             if len(window) == 0:
                 return Frames.empty()
-            self._lock = self._acquire(window, self._tried_to)
+            last_try = final and have <= self._acq_len or self._acq_len >= self._acq_max
+            self._lock = self._acquire(window, self._tried_to, last_try)
             if self._lock is not None:
                 self._hum = self._lock.coupling
+            elif self._undecided and not last_try:
+                # Nothing moved enough to tell the polarity: look at more audio.
+                self._acq_len = min(self._acq_len + self._analysis, self._acq_max)
             else:
                 self._tried_to += len(window)
+                self._acq_len = self._analysis
                 self._drop_before(self._tried_to)
                 self._scan = self._tried_to
         return self._track(final)
 
-    def _acquire(self, x: np.ndarray, t0: int) -> _Lock | None:
-        """Measure the stream's constants on x, whose first sample is absolute t0."""
+    def _acquire(self, x: np.ndarray, t0: int, last_try: bool = True) -> _Lock | None:
+        """Measure the stream's constants on x, whose first sample is absolute t0.
+        Unless `last_try`, an undecided polarity returns None with _undecided set."""
         s = self.settings
+        self._undecided = False
         if len(x) < 16 * self._win.margin:
             return None
         x = x.astype(np.float64)
@@ -258,6 +271,11 @@ class StreamDecoder:
                                    t0 / self.fs).corner_hz
         if s.inverted is None:
             sign, certain = self._polarity(mux, t0, f0, h, f1, coupling)
+            if not certain:
+                if not last_try:
+                    self._undecided = True
+                    return None
+                sign = 1.0  # most recorders do not invert: the prior, when the data cannot tell
         else:
             sign, certain = (-1.0 if s.inverted else 1.0), True
         return _Lock(sync_col=col, sign=sign, polarity_certain=certain, threshold=thr,
@@ -267,10 +285,12 @@ class StreamDecoder:
     def _polarity(self, mux, t0, f0, h, f1, coupling):
         """The reference is the one input that never moves. Cycles taken from
         falling edges put it in slot 15 if the recording is not inverted, in
-        slot 7 if it is: pick the candidate that moves least against the
-        average of the other inputs (a sensor input moves with its limb)."""
+        slot 7 if it is. Measured against the right one, the other inputs
+        move only with their limbs; against the wrong one (a sensor axis),
+        they all carry its motion as well: pick the candidate that leaves
+        the least total variance."""
         lv = self._levels(mux, t0, f0, h, f1, coupling)[0][:, 1:]  # slots 0..15
-        cost = [np.var(lv[:, r] - np.delete(lv, r, axis=1).mean(axis=1))
+        cost = [np.var(np.delete(lv - lv[:, [r]], r, axis=1), axis=0).sum()
                 for r in (REF_SLOT, REF_SLOT - 8)]
         sign = 1.0 if cost[0] <= cost[1] else -1.0
         return sign, bool(max(cost) > POLARITY_MARGIN * min(cost))
@@ -323,7 +343,7 @@ class StreamDecoder:
         horizon = end - self._win.margin
         if self._refit_at is not None:
             if horizon < self._refit_at + HUM_REFIT_S * self.fs and not final:
-                self._forget(end, None)
+                self._forget(end, self._refit_at)  # keep what follows the drop
                 return Frames.empty(), False
             self._hum = self._refit_hum(self._refit_at)
             self._refit_at = None

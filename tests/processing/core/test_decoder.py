@@ -88,7 +88,7 @@ def test_random_draws_over_the_whole_signal_range(seed):
 
 @pytest.fixture(scope="module")
 def faulty():
-    s = LineInSettings(duration_s=5, seed=7, hp_corner_hz=(12, 9), gain_fs_per_v=0.9,
+    s = LineInSettings(duration_s=5, seed=7, hp_corner_hz=(12, 9), gain_fs_per_v=0.9, hum_fs=0.004,
                        gaps=((1.5, 0.03, "silence"), (3.9, 0.01, "drop")), sync_loss=((2.5, 0.3),))
     rec = render_recording(s)
     return rec, decode(rec.audio, DecoderSettings(sample_rate_hz=rec.fs, analysis_s=1.0))
