@@ -3,8 +3,8 @@ against a plain re-implementation of the 2006 method, each on one core.
 
     .venv/bin/python tools/bench_decode.py [--hours 1] [--repeat 3]
 
-The hour is a 60 s simulator recording (10 Hz coupling, hum, drift) written
-60 times over (its joins are 59 torn cycles). Each measurement runs in a fresh
+The hour is a 60 s simulator recording (10 Hz coupling, 50 Hz hum, a
+constant 60 Hz cycle rate so that the loop has no seam) written 60 times over. Each measurement runs in a fresh
 interpreter pinned to one CPU; wall and CPU seconds and peak RSS are that
 process's. Prints a Markdown table for docs/BENCHMARKS.md.
 """
@@ -65,12 +65,15 @@ def make_hour(hours: float) -> Path:
     from processing.wav import wav_header, PCM
     import numpy as np
 
-    path = CACHE / f"bench_{hours:g}h_48k16.wav"
+    path = CACHE / f"loop_{hours:g}h_48k16.wav"
     if path.exists():
         return path
     CACHE.mkdir(parents=True, exist_ok=True)
+    # A constant 60 Hz cycle rate (no drift, wobble or jitter) makes 60 s a
+    # whole number of cycles and of hum periods, so the loop has no seam in
+    # its timing: a seam would be a drop the decoder handles specially.
     rec = render_recording(LineInSettings(duration_s=60, seed=11, hp_corner_hz=(10, 10),
-                                          hum_fs=0.002, drift_per_s=0.0005))
+                                          hum_fs=0.002, drift_per_s=0.0, wobble=0.0, jitter=0.0))
     raw = np.clip(np.round(rec.audio * 32768), -32768, 32767).astype("<i2").tobytes()
     n_rep = int(round(hours * 60))
     tmp = path.with_suffix(".part")

@@ -79,8 +79,8 @@ def hum_means(coupling: Coupling, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
     tc, half = 0.5 * (t0 + t1), 0.5 * (t1 - t0)
     for f, c, s in zip(coupling.hum_hz, coupling.hum_cos, coupling.hum_sin):
         w = 2 * np.pi * f
-        e = np.exp(1j * w * tc)
-        out += np.sinc(w * half / np.pi) * (c * e.real + s * e.imag)
+        phase = w * tc
+        out += np.sin(w * half) / (w * half) * (c * np.cos(phase) + s * np.sin(phase))
     return out
 
 

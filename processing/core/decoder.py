@@ -334,7 +334,7 @@ class StreamDecoder:
             return e, e, e, np.zeros(0, bool), e
         p = np.concatenate([recent[-RECENT:], np.diff(zero)])
         windows = np.lib.stride_tricks.as_strided(p, (len(zero) - 1, RECENT), (p.strides[0],) * 2)
-        ref = np.median(windows, axis=1)
+        ref = np.sort(windows, axis=1)[:, RECENT // 2 - 1: RECENT // 2 + 1].mean(axis=1)  # median
         return (*slots.pair_cycles(zero, half, ref), ref)
 
     def _emit(self, end: int, final: bool):
