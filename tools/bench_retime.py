@@ -156,8 +156,9 @@ def run_case(anim: KeyedAnimation, sensor_t, sensor_f, settings: RetimeSettings)
     r = settings.rate_hz
     s0, s1 = anim.span("obj")
     grid = s0 + np.arange(int(np.floor((s1 - s0) * r)) + 1) / r
+    pace = (sensor_t[-1] - sensor_t[0]) / (s1 - s0)
     curves = make_curves(anim.position("obj", grid), s0, anim.unit_m, anim.up_vector, sensor_t, sensor_f, r,
-                         sensor_smooth_s(anim.key_times(), settings))
+                         sensor_smooth_s(anim.key_times(), settings, pace))
     return retime(curves, settings)
 
 
@@ -171,7 +172,7 @@ METHODS = {
 
 
 def bench_cases(warps: int, key_step_s: float, methods: dict, seed: int = 7, verbose: bool = True,
-                sensor: str = "kinematic"):
+                sensor: str = "kinematic", pace: float = 1.0):
     rng = np.random.default_rng(seed)
     rows = []
     for name, joint, rp in CASES:
@@ -183,7 +184,8 @@ def bench_cases(warps: int, key_step_s: float, methods: dict, seed: int = 7, ver
                 print(f"rendered {name} {joint} in {time.perf_counter() - t0:.1f} s", flush=True)
         for wk in range(warps):
             t_w, w = smooth_warp(t_m[-1], rng)
-            anim, s_keys, true_t = make_keys(t_m, p_m, t_w, w, key_step_s)
+            w = w * pace  # pace 4: keys for a quarter-speed (slow-motion) version, keyed as densely
+            anim, s_keys, true_t = make_keys(t_m, p_m, t_w, w, key_step_s * pace)
             st, sf = kinematic_sensor(t_m, p_m, rng)  # drawn always: the same warps either way
             if sensor == "rendered":
                 st, sf = rendered
@@ -352,6 +354,8 @@ def main(argv=None) -> int:
                     help="the performance: specific force from the kinematics, or rendered+decoded+calibrated")
     ap.add_argument("--pair", action="store_true", help="raise-up 001 keys vs 002 performance")
     ap.add_argument("--speed", type=float, metavar="MINUTES", help="time one long take")
+    ap.add_argument("--pace", type=float, default=1.0,
+                    help="the keys' overall pace: 4 = a slow-motion (quarter speed) capture retimed to real time")
     ap.add_argument("--ablation", action="store_true", help="the DTW method with one choice changed at a time")
     args = ap.parse_args(argv)
     if args.ablation:
@@ -363,7 +367,7 @@ def main(argv=None) -> int:
     if args.speed:
         print(json.dumps(bench_speed(args.speed), indent=1))
         return 0
-    rows = bench_cases(args.warps, args.key_step, METHODS, sensor=args.sensor)
+    rows = bench_cases(args.warps, args.key_step, METHODS, sensor=args.sensor, pace=args.pace)
     s = summary(rows, METHODS)
     print(table(rows, METHODS))
     print(json.dumps(s, indent=1))

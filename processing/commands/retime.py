@@ -93,8 +93,9 @@ def run(args) -> int:
             else performance.from_capture(args.capture, args.calibration, args.sensor))
     if args.span:
         perf = perf.cut(*args.span)
+    pace = (perf.span[1] - perf.span[0]) / max((len(path.position) - 1) / rate, 1e-9)
     curves = make_curves(path.position, path.t0_s, path.unit_m, path.up, perf.time_s, perf.acc_g, rate,
-                         sensor_smooth_s(path.key_times, settings))
+                         sensor_smooth_s(path.key_times, settings, pace))
     peaks_path = Path(args.peaks) if args.peaks else out.with_suffix(".peaks.json")
     given = pairing.read_peaks(peaks_path) if args.peaks and peaks_path.exists() else None
     wrote = False

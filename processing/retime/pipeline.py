@@ -26,6 +26,7 @@ from .peaks import PeakSettings, find_peaks
 from .timemap import TimeMap, from_path, with_confidence
 
 METHODS = ("dtw", "peaks")
+PRESCALE_ABOVE = 1.6  # overall pace ratios beyond this (either way) are taken out before DTW
 OBJECT_CURVES = ("sensor", "eq19")
 
 
@@ -43,6 +44,7 @@ class RetimeSettings:
     anchor_peaks: bool = False  # DTW through the paired peaks
     map_smooth_s: float = 0.5  # smoothing of the DTW path (it is a staircase)
     segment_s: float = 1.0  # length of a confidence segment, keyed time
+    prescale: bool = True  # dtw: remove the overall pace difference first (see retime)
     check_span: bool = True  # peaks: refuse a map that moves keys outside the performance
     sensor_smooth_keys: float = 2.0  # sensor vector smoothing window, in key spacings (make_curves)
 
@@ -99,10 +101,17 @@ def make_curves(position: np.ndarray, key_t0_s: float, unit_m: float, up: np.nda
                   float(grid[0]), np.abs(signed), key_signed, signed)
 
 
-def sensor_smooth_s(key_times_s: np.ndarray, settings: RetimeSettings) -> float:
-    """The sensor smoothing window matched to the keys' median spacing."""
+def sensor_smooth_s(key_times_s: np.ndarray, settings: RetimeSettings,
+                    pace: float = 1.0) -> float:
+    """The sensor smoothing window matched to the keys' median spacing, as it will be in the
+    performance: `pace` = performance duration / keys' duration, counted only where the
+    DTW pre-scales (a slow-motion capture's keys are 4x sparser in performance time)."""
     d = np.diff(np.unique(np.asarray(key_times_s, float)))
-    return settings.sensor_smooth_keys * float(np.median(d)) if d.size else 0.0
+    if not d.size:
+        return 0.0
+    if not (settings.prescale and not (1 / PRESCALE_ABOVE < pace < PRESCALE_ABOVE)):
+        pace = 1.0
+    return settings.sensor_smooth_keys * float(np.median(d)) * pace
 
 
 def object_curve_for(settings: RetimeSettings) -> str:
@@ -140,16 +149,32 @@ def retime(curves: Curves, settings: RetimeSettings = RetimeSettings(),
         return Result(_check_span(tm, curves) if settings.check_span else tm, "peaks", obj_pk, sen_pk, pairs)
     r = curves.rate_hz
     use_sign = which == "sensor"
-    fx = features(curves.key_curve(which), r, settings.features, curves.key_signed if use_sign else None)
+    key_h, key_s = curves.key_curve(which), curves.key_signed if use_sign else None
+    # Pre-scale: play the keys at the performance's overall pace first, so the slope limit
+    # and the feature windows act on the local tempo error only (a slow-motion capture
+    # retimed to real time is 4x off overall). Accelerations scale with the pace squared,
+    # which the features ignore.
+    n, m = len(key_h), len(curves.perf)
+    scale = (m - 1) / (n - 1)
+    if settings.prescale and not (1 / PRESCALE_ABOVE < scale < PRESCALE_ABOVE):
+        u = np.linspace(0, n - 1, m)
+        key_h = np.interp(u, np.arange(n), key_h)
+        key_s = None if key_s is None else np.interp(u, np.arange(n), key_s)
+    else:
+        scale = 1.0
+    fx = features(key_h, r, settings.features, key_s)
     fy = features(curves.perf, r, settings.features, curves.perf_signed if use_sign else None)
     anchors = None
     if pairs is not None:
-        anchors = [(int(round((a - curves.key_t0_s) * r)), int(round((b - curves.perf_t0_s) * r)))
+        anchors = [(int(round((a - curves.key_t0_s) * r * scale)), int(round((b - curves.perf_t0_s) * r)))
                    for a, b in zip(*pairs)]
     dtw = DtwSettings(**{**settings.dtw.__dict__, "open_ends": int(round(settings.open_s * r))})
     path, cost = align(fx, fy, dtw, anchors)
-    tm = from_path(path, r, curves.key_t0_s, curves.perf_t0_s, settings.map_smooth_s)
-    tm = with_confidence(tm, fx, fy, r, curves.key_t0_s, curves.perf_t0_s, settings.segment_s)
+    tm = from_path(path, r, 0.0, curves.perf_t0_s, settings.map_smooth_s)
+    tm = TimeMap(curves.key_t0_s + tm.src_s / scale, tm.dst_s, tm.confidence)
+    fx0 = fx if scale == 1.0 else features(curves.key_curve(which), r, settings.features,
+                                            curves.key_signed if use_sign else None)
+    tm = with_confidence(tm, fx0, fy, r, curves.key_t0_s, curves.perf_t0_s, settings.segment_s)
     return Result(tm, "dtw", obj_pk, sen_pk, pairs, cost)
 
 

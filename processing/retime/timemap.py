@@ -62,6 +62,8 @@ def from_path(path: np.ndarray, rate_hz: float, src_t0: float = 0.0, dst_t0: flo
     if win > 3 and rows.size > win:
         jbar = np.clip(savgol_filter(jbar, win, 2, mode="interp"), j.min(), j.max())  # no overshoot at the ends
     jbar = strictly_increasing(jbar, MIN_SLOPE)
+    if jbar.size > 1 and jbar[-1] > j.max() > jbar[0]:  # the ramp may push the end past the path's
+        jbar = jbar[0] + (jbar - jbar[0]) * (j.max() - jbar[0]) / (jbar[-1] - jbar[0])
     return TimeMap(src_t0 + rows / rate_hz, dst_t0 + jbar / rate_hz, np.full(rows.size, np.nan))
 
 

@@ -96,3 +96,21 @@ def test_retiming_imports_neither_plotting_nor_dtaidistance():
             "bad = [m for m in ('matplotlib', 'dtaidistance') if m in sys.modules]; print(bad); sys.exit(bool(bad))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_keys_from_a_slow_motion_capture_retime_to_real_time():
+    """The thesis's workflow: act slowly for orientation, retime to a real-time pass. The
+    keys run 4x slower overall, beyond the slope limit unless the pace is taken out first."""
+    c = make_case(scale=4.0, key_step=0.4)
+    path = object_path_from_keys(c.anim, "hand", 60)
+    pace = (c.sensor_t[-1] - c.sensor_t[0]) / (path.key_times[-1] - path.key_times[0])
+    for prescale in (True, False):
+        s = RetimeSettings(prescale=prescale)
+        curves = make_curves(path.position, path.t0_s, 1.0, path.up, c.sensor_t, c.sensor_f, 60,
+                             sensor_smooth_s(path.key_times, s, pace))
+        if prescale:
+            err = np.abs(retime(curves, s).time_map(c.key_s) - c.true_s) * 60
+            assert np.median(err) < 3 and np.percentile(err, 95) < 10
+        else:
+            with pytest.raises(MocapError, match="no path inside the band"):
+                retime(curves, s)
