@@ -109,12 +109,17 @@ class Notify:
             for line in msg.splitlines():
                 self.got.append((time.monotonic(), line))
 
+    proc: subprocess.Popen | None = None  # the daemon: its early death ends a wait
+
     def wait_for(self, prefix: str, timeout: float) -> float:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             hit = [t for t, line in self.got if line.startswith(prefix)]
             if hit:
                 return hit[0]
+            if self.proc is not None and self.proc.poll() is not None:
+                raise AssertionError(f"daemon exited {self.proc.returncode} before {prefix}: "
+                                     + self.proc.stderr.read()[-2000:])
             self.pump(min(end, time.monotonic() + 0.1))
         raise AssertionError(f"no {prefix} within {timeout} s; got {[m for _, m in self.got]}")
 
@@ -156,6 +161,7 @@ def running_unit(tmp_path: Path, extra_config: str = "", launcher: tuple = (),
     feeder.start()
     proc = subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd="/")
+    notify.proc = proc
     try:
         yield proc, notify, feeder, tmp_path / "segments"
     finally:
