@@ -63,11 +63,13 @@ def _raw():
 
 
 def run(args) -> int:
+    import numpy as np
+
     from ..bvh import read_bvh, write_bvh
     from ..errors import InputError, MocapError
     from ..retime import apply, keys, pairing, performance, timemap
-    from ..retime.peaks import PeakSettings
     from ..retime.dtw import DtwSettings
+    from ..retime.peaks import PeakSettings
     from ..retime.pipeline import (RetimeSettings, detect_peaks, make_curves, object_curve_for, retime,
                                    sensor_smooth_s)
 
@@ -139,14 +141,9 @@ def run(args) -> int:
         obj_pk, sen_pk = (result.object_peaks_s, result.sensor_peaks_s) if result.object_peaks_s is not None \
             else ((k.time_s, q.time_s) if wrote else (None, None))
         plot_retime(args.plot, curves, result, obj_pk, sen_pk)
-    conf = tm.confidence[~_isnan(tm.confidence)]
+    conf = tm.confidence[~np.isnan(tm.confidence)]
     low = f", lowest segment confidence {conf.min():.2f}" if conf.size else ""
     print(f"retime ({result.method}): {what} -> {out}; time map {map_path}"
           f"{'; peaks ' + str(peaks_path) if wrote else ''}{low}")
     return 0
 
-
-def _isnan(v):
-    import numpy as np
-
-    return np.isnan(v)
