@@ -14,6 +14,10 @@ or nearly so, when the curve is multiplied by a slowly varying positive factor:
 - "logz+dlog": both, as a 2-D feature.
 - "rank": each sample's rank among its neighbours in the window, in [0, 1]:
   unchanged by ANY increasing transform of the curve.
+- with `sign_weight` > 0 and the signed curve |f| - 1 g given (eq. 21 before
+  its absolute value), one more column: that curve over its moving rms. The
+  absolute value folds a push up and a drop together, which lets the two
+  swings of a periodic motion be confused; the sign tells them apart.
 
 Before any of them, the curve is smoothed by a Savitzky-Golay filter (§5.1 of the
 thesis uses the same filter for its captured data) so the sensor's noise and a

@@ -7,8 +7,9 @@ time from `key_t0_s`, the sensor's in the performance's time from
   eq. 20 peaks on both, paired in order, linear in between (pairing.py);
 - "dtw": its future work (§7): banded, slope-limited DTW of amplitude-invariant
   features (features.py) of the object's PREDICTED sensor curve
-  | |a - g| - 1 g | and the sensor's eq. 21 curve, optionally through the
-  paired peaks as anchors.
+  | |a - g| - 1 g | (and its sign) and the sensor's eq. 21 curve (and its
+  sign), after taking out a large overall pace difference, optionally through
+  the paired peaks as anchors.
 """
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ class RetimeSettings:
     object_curve: str | None = None  # "sensor" (predicted eq. 21) or "eq19"; None: dtw->sensor, peaks->eq19
     features: FeatureSettings = field(default_factory=FeatureSettings)
     dtw: DtwSettings = field(default_factory=DtwSettings)
-    open_s: float = 0.5  # DTW: the match may start/end this much into either curve
+    open_s: float = 0.5  # DTW: the match may start/end this much into the performance
     peaks: PeakSettings = field(default_factory=PeakSettings)
     sensor_peaks: PeakSettings | None = None  # None: same as `peaks`
     pairing: str = "strict"  # "strict" or "in-order" (pairing.py)
