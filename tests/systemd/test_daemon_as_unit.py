@@ -195,10 +195,12 @@ def test_ready_status_watchdog_and_clean_stop(unit_run):
     assert any(m.startswith("STATUS=recording") for m in status), status
 
     # Audio stops (a stalled card): the pings stop, so systemd's watchdog would restart us.
+    # What is already in the FIFO (64 KiB, 0.34 s) and the ALSA buffer still arrives, and a
+    # ping may follow the last audio by up to half WATCHDOG_USEC: allow 1.5 s for all that.
     feeder.flowing.clear()
     t_stall = time.monotonic()
-    notify.pump(t_stall + 2.5)
-    assert notify.times("WATCHDOG=1", after=t_stall + 1.0) == [], notify.got[-10:]
+    notify.pump(t_stall + 3.0)
+    assert notify.times("WATCHDOG=1", after=t_stall + 1.5) == [], notify.got[-10:]
 
     # Audio back: pings resume; then SIGTERM, as `systemctl stop` sends it.
     feeder.flowing.set()
