@@ -11,7 +11,6 @@ import shutil
 import signal
 import socket
 import subprocess
-import time
 from functools import lru_cache
 from pathlib import Path
 
