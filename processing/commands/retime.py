@@ -7,7 +7,9 @@
 
 Writes the retimed animation, the time map (OUT.timemap.csv) and the peaks file
 (OUT.peaks.json, or --peaks FILE when it does not exist yet; an existing --peaks
-FILE is read and re-applied instead of detecting peaks).
+FILE is read and re-applied instead of detecting peaks). With --take, the peaks
+the method uses (--method peaks, --anchor-peaks) live in TAKE/edits.toml [retime]
+instead: detected once, then edited there; delete the table to detect again.
 """
 from __future__ import annotations
 
@@ -98,13 +100,24 @@ def run(args) -> int:
     pace = (perf.span[1] - perf.span[0]) / max((len(path.position) - 1) / rate, 1e-9)
     curves = make_curves(path.position, path.t0_s, path.unit_m, path.up, perf.time_s, perf.acc_g, rate,
                          sensor_smooth_s(path.key_times, settings, pace))
-    peaks_path = Path(args.peaks) if args.peaks else out.with_suffix(".peaks.json")
-    given = pairing.read_peaks(peaks_path) if args.peaks and peaks_path.exists() else None
+    needed = settings.method == "peaks" or settings.anchor_peaks
+    # Where the peaks live: --peaks FILE; with a take, its edits.toml [retime] when the peaks
+    # are used (peaks method, anchors); otherwise OUT.peaks.json, for the user to edit.
+    in_edits = bool(args.take) and not args.peaks and needed
+    if in_edits:
+        from ..edits import load_edits, save_edits
+
+        peaks_path = Path(args.take) / "edits.toml"
+        edits = load_edits(peaks_path)
+        given = (pairing.peaks_from_table(edits.retime, f"{peaks_path} [retime]")
+                 if edits.retime and "object_peaks_s" in edits.retime else None)
+    else:
+        peaks_path = Path(args.peaks) if args.peaks else out.with_suffix(".peaks.json")
+        given = pairing.read_peaks(peaks_path) if args.peaks and peaks_path.exists() else None
     wrote = False
     if given is None:
-        # Detected peaks go to the peaks file BEFORE pairing, so that when the counts do not
-        # pair the user has the file to edit. With dtw they are only for editing/anchoring.
-        needed = settings.method == "peaks" or settings.anchor_peaks
+        # Detected peaks are stored BEFORE pairing, so that when the counts do not pair the
+        # user has them to edit. With dtw they are only for editing/anchoring.
         try:
             k, q = detect_peaks(curves, settings, object_curve_for(settings))
         except MocapError:
@@ -112,10 +125,14 @@ def run(args) -> int:
                 raise
             k = q = None
         if k is not None:
-            pairing.write_peaks(peaks_path, args.object, perf.sensor, k.time_s, q.time_s,
-                                {"threshold_g": k.threshold_g, "epsilon_g_per_s": k.epsilon_g_per_s,
-                                 "sensor_threshold_g": q.threshold_g, "sensor_epsilon_g_per_s": q.epsilon_g_per_s,
-                                 "lag_s": settings.peaks.lag_s})
+            detection = {"threshold_g": k.threshold_g, "epsilon_g_per_s": k.epsilon_g_per_s,
+                         "sensor_threshold_g": q.threshold_g, "sensor_epsilon_g_per_s": q.epsilon_g_per_s,
+                         "lag_s": settings.peaks.lag_s}
+            if in_edits:
+                edits.retime = pairing.peaks_table(args.object, perf.sensor, k.time_s, q.time_s, detection)
+                save_edits(peaks_path, edits)
+            else:
+                pairing.write_peaks(peaks_path, args.object, perf.sensor, k.time_s, q.time_s, detection)
             wrote = True
             if needed:
                 given = (k.time_s, q.time_s)

@@ -13,7 +13,8 @@ an error, not a silent clamp.
 
 The peaks file (JSON) holds both peak lists; the user edits it (adds, deletes
 or moves a peak on either curve) and `mocap retime --peaks FILE` re-applies it
-instead of detecting peaks again.
+instead of detecting peaks again. With a take folder the same table lives in
+the take's edits.toml as [retime] (docs/TAKE.md), next to the other edits.
 """
 from __future__ import annotations
 
@@ -54,15 +55,29 @@ def peaks_map(object_s: np.ndarray, sensor_s: np.ndarray) -> TimeMap:
     return piecewise_linear(object_s, sensor_s)
 
 
+def peaks_table(object_name: str, sensor_name: str, object_s, sensor_s, settings: dict) -> dict:
+    """The peaks as one JSON/TOML table (the peaks file, or a take's edits.toml [retime])."""
+    return {"object": object_name, "sensor": sensor_name,
+            "object_peaks_s": [round(float(t), 4) for t in object_s],
+            "sensor_peaks_s": [round(float(t), 4) for t in sensor_s],
+            "detection": {k: v for k, v in settings.items() if v is not None}}
+
+
+def peaks_from_table(doc: dict, where: str) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        obj = np.sort(np.asarray(doc["object_peaks_s"], float).ravel())
+        sen = np.sort(np.asarray(doc["sensor_peaks_s"], float).ravel())
+    except (KeyError, TypeError, ValueError):
+        raise InputError(f"{where}: object_peaks_s and sensor_peaks_s must be lists of seconds") from None
+    return obj, sen
+
+
 def write_peaks(path: str | os.PathLike, object_name: str, sensor_name: str, object_s, sensor_s,
                 settings: dict) -> None:
     doc = {"format": FORMAT, "version": VERSION,
            "note": "edit either list (add, delete or move peaks, times in seconds); "
                    "`mocap retime ... --peaks THIS_FILE` re-applies it",
-           "object": object_name, "sensor": sensor_name,
-           "object_peaks_s": [round(float(t), 4) for t in object_s],
-           "sensor_peaks_s": [round(float(t), 4) for t in sensor_s],
-           "detection": settings}
+           **peaks_table(object_name, sensor_name, object_s, sensor_s, settings)}
     with open(path, "w") as f:
         json.dump(doc, f, indent=1)
         f.write("\n")
@@ -77,9 +92,4 @@ def read_peaks(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(f"{where}: not JSON ({e.msg}, line {e.lineno})")
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise InputError(f"{where}: not a peaks file (expected \"format\": \"{FORMAT}\")")
-    try:
-        obj = np.sort(np.asarray(doc["object_peaks_s"], float).ravel())
-        sen = np.sort(np.asarray(doc["sensor_peaks_s"], float).ravel())
-    except (KeyError, TypeError, ValueError):
-        raise InputError(f"{where}: object_peaks_s and sensor_peaks_s must be lists of seconds")
-    return obj, sen
+    return peaks_from_table(doc, where)

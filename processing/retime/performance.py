@@ -75,7 +75,7 @@ def from_capture(capture_path, calibration_path, sensor: str) -> Performance:
 def from_take(take_path, sensor: str) -> Performance:
     from ..calibfile import read_range
     from ..rig import load_rig
-    from ..take import decode_segments, load_take
+    from ..take import load_take, take_frames
 
     cfg = load_take(take_path)
     try:
@@ -83,6 +83,6 @@ def from_take(take_path, sensor: str) -> Performance:
         bones = {b.name: b.sensor for b in rig.bones if b.sensor}
     except MocapError:
         bones = None
-    frames = decode_segments(cfg.segments)
+    frames = take_frames(take_path)  # through the take's decode cache
     cal, _ = read_range(cfg.range)
     return from_frames(frames, cal, sensor, bones, where=f"take {take_path}")

@@ -56,3 +56,26 @@ def test_a_sensor_the_take_does_not_have(take, capsys):
                  "-o", str(d / "x.json")]) == 2
     err = capsys.readouterr().err
     assert "sensor 'hand_r' is not in take" in err and "forearm_r" in err
+
+
+def test_peaks_of_a_take_live_in_its_edits_file(take, capsys):
+    import tomllib
+
+    d, _, span = take
+    base = ["retime", str(d / "keys.json"), "--object", "hand", "--take", str(d), "--sensor", "s2",
+            "--span", span, "--method", "peaks", "--pairing", "in-order", "-o", str(d / "p.json")]
+    main(base)  # detects the peaks and stores them, whether or not the map is then accepted
+    edits = tomllib.loads((d / "edits.toml").read_text())
+    assert edits["retime"]["sensor"] == "s2" and edits["retime"]["object_peaks_s"]
+    # the user keeps one pair only: the re-run uses it (a pure shift of the keys)
+    obj, sen = edits["retime"]["object_peaks_s"][0], edits["retime"]["sensor_peaks_s"][0]
+    text = (d / "edits.toml").read_text()
+    import re
+    text = re.sub(r"object_peaks_s = \[[^\]]*\]", f"object_peaks_s = [{obj}]", text)
+    text = re.sub(r"sensor_peaks_s = \[[^\]]*\]", f"sensor_peaks_s = [{sen}]", text)
+    (d / "edits.toml").write_text(text)
+    capsys.readouterr()
+    assert main(base) == 0
+    moved = read_keys(d / "p.json").objects["hand"]["location_x"].times
+    orig = read_keys(d / "keys.json").objects["hand"]["location_x"].times
+    assert np.allclose(moved - orig, sen - obj, atol=1e-6)
