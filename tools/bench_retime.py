@@ -345,6 +345,32 @@ def ablation(warps: int, sensor: str):
         print(f"| {k} | {v['median']:.2f} | {v['p95']:.2f} | {v['case_median_worst']:.2f} |", flush=True)
 
 
+def write_long_take(out: Path, minutes: float = 10.0) -> list[str]:
+    """bench_speed's case as files, for timing `mocap retime` itself end to end."""
+    from processing.calibfile import write_board
+    from processing.capture import write_capture
+    from processing.core.calibration import RangeCalibration
+    from processing.core.frames import Frames
+    from processing.retime.keys import write_keys
+
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(5)
+    t_m, p_m, t_w, w = long_take(minutes)
+    anim, _, _ = make_keys(t_m, p_m, t_w, w, 0.1)
+    write_keys(out / "keys.json", dataclasses.replace(anim, objects={"foot": anim.objects["obj"]}))
+    st, sf = kinematic_sensor(t_m, p_m, rng)
+    n = len(st)
+    cal = RangeCalibration(offset=np.full(15, 0.01), gain=np.full(15, 0.2), method="ellipsoid")
+    f5 = np.zeros((n, 5, 3))
+    f5[:, :, 2] = 1.0
+    f5[:, 4] = sf
+    write_capture(out / "capture.npz", Frames(np.arange(n), st, cal.to_values(f5), np.ones(n, bool),
+                                              np.zeros(n, bool), np.zeros(n, bool)))
+    write_board(out / "board.toml", cal, "bench_retime --long-files")
+    return ["mocap", "retime", str(out / "keys.json"), "--object", "foot", "--capture", str(out / "capture.npz"),
+            "--calibration", str(out / "board.toml"), "--sensor", "s5", "-o", str(out / "retimed.json")]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--warps", type=int, default=4, help="time warps per motion and joint")
@@ -354,10 +380,14 @@ def main(argv=None) -> int:
                     help="the performance: specific force from the kinematics, or rendered+decoded+calibrated")
     ap.add_argument("--pair", action="store_true", help="raise-up 001 keys vs 002 performance")
     ap.add_argument("--speed", type=float, metavar="MINUTES", help="time one long take")
+    ap.add_argument("--long-files", metavar="DIR", help="write the 10-minute case as files and print the command")
     ap.add_argument("--pace", type=float, default=1.0,
                     help="the keys' overall pace: 4 = a slow-motion (quarter speed) capture retimed to real time")
     ap.add_argument("--ablation", action="store_true", help="the DTW method with one choice changed at a time")
     args = ap.parse_args(argv)
+    if args.long_files:
+        print(" ".join(write_long_take(Path(args.long_files))))
+        return 0
     if args.ablation:
         ablation(args.warps, args.sensor)
         return 0
