@@ -33,11 +33,13 @@ if method == "batch":
     from processing.decode import decode_files
     frames, _, _ = decode_files([path])
     n = len(frames)
-elif method == "stream1024":
+elif method in ("stream1024", "stream1024_every"):
     from processing.core.decoder import DecoderSettings, StreamDecoder
     from processing.wav import iter_blocks, read_info
     info = read_info(path)
-    d = StreamDecoder(DecoderSettings(sample_rate_hz=info.rate))
+    # "every": decode on every chunk (batch_s=0), the device's low-latency mode
+    d = StreamDecoder(DecoderSettings(sample_rate_hz=info.rate,
+                                      batch_s=0.0 if method.endswith("every") else 0.25))
     n = 0
     for big in iter_blocks(info, 1 << 16):
         for i in range(0, len(big), 1024):
