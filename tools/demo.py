@@ -196,6 +196,25 @@ def plot_take(demo: Demo):
         demo.files[f"take_{name}_png"] = demo.out / "plots" / "take" / f"{name}.png"
 
 
+@step
+def retime(demo: Demo):
+    """`mocap retime`: keys with the wrong timing moved to a real-speed performance."""
+    sys.path.insert(0, str(REPO / "tools"))
+    import retime_demo
+    demo.notes += retime_demo.run(demo.out / "retime", demo.files["board"], demo.mocap)
+    demo.files["retime_dir"] = demo.out / "retime"
+
+
+@step
+def warp(demo: Demo):
+    """`mocap warp`: the worked example of docs/WARPING.md, with before/after plots."""
+    sys.path.insert(0, str(REPO / "tools"))
+    import warp_example
+    if warp_example.main(["--out", str(demo.out / "warp-example")]):
+        raise SystemExit("demo: the warp example failed")
+    demo.files["warp_example"] = demo.out / "warp-example"
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default="out/demo", help="output directory (default out/demo)")

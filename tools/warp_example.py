@@ -53,10 +53,10 @@ def elevation_deg(d):
     return np.degrees(np.arcsin(np.clip(d[..., 2], -1, 1)))
 
 
-def main() -> int:
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=Path("out/warp-example"), help="folder for the take and PNGs")
-    out = ap.parse_args().out
+    out = ap.parse_args(argv).out
     take = out / "take"
     take.mkdir(parents=True, exist_ok=True)
     (take / "take.toml").write_text('rig = "arm"\n')  # the take's rig, which `mocap warp` checks bones against
