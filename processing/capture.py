@@ -14,6 +14,7 @@ import os
 import numpy as np
 
 from .core.frames import Frames
+from .csvmeta import meta_lines, split_meta_csv
 from .core.layout import N_VALUES, VALUE_COLUMNS
 from .errors import InputError
 
@@ -23,8 +24,7 @@ BINARY_VERSION = 1
 
 def write_csv(path, frames: Frames, meta: dict | None = None) -> None:
     with open(path, "w", newline="") as f:
-        for k, v in (meta or {}).items():
-            f.write(f"# {k}: {json.dumps(v)}\n")
+        f.write(meta_lines(meta))
         f.write(",".join(HEADER) + "\n")
         cols = np.column_stack([frames.seq, frames.time_s, frames.values,
                                 frames.locked, frames.clipped, frames.suspect])
@@ -83,21 +83,8 @@ def _read_binary(path):
 
 
 def _read_csv(path):
-    meta = {}
-    header = None
-    rows = []
     with open(path, newline="") as f:
-        for line in f:
-            if line.startswith("#"):
-                k, _, v = line[1:].partition(":")
-                try:
-                    meta[k.strip()] = json.loads(v)
-                except json.JSONDecodeError:
-                    meta[k.strip()] = v.strip()
-            elif header is None:
-                header = line.strip().split(",")
-            elif line.strip():
-                rows.append(line)
+        meta, header, rows = split_meta_csv(f)
     if header is None:
         raise InputError(f"{path}: empty capture, expected a CSV header {','.join(HEADER[:3])},...")
     missing = [c for c in ("seq", "time_s", *VALUE_COLUMNS) if c not in header]

@@ -9,13 +9,13 @@ Header: `seq,time_s,s1_dx,s1_dy,s1_dz,...,s5_dz,s1_dyn,...,s5_dyn,s1_qw,s1_qx,s1
 from __future__ import annotations
 
 import io
-import json
 import os
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .core.layout import N_SENSORS
+from .csvmeta import meta_lines, split_meta_csv
 from .errors import InputError
 
 DIR_COLS = tuple(f"s{s + 1}_d{a}" for s in range(N_SENSORS) for a in "xyz")
@@ -38,8 +38,7 @@ def write_directions(path, d: Directions) -> None:
     n = len(d.seq)
     cols = np.column_stack([d.seq, d.time_s, d.direction.reshape(n, -1), d.dyn, d.quat.reshape(n, -1)])
     buf = io.StringIO()
-    for k, v in d.meta.items():
-        buf.write(f"# {k}: {json.dumps(v)}\n")
+    buf.write(meta_lines(d.meta))
     buf.write(",".join(HEADER) + "\n")
     if n:
         np.savetxt(buf, cols, delimiter=",",
@@ -51,23 +50,12 @@ def write_directions(path, d: Directions) -> None:
 
 def read_directions(path) -> Directions:
     path = os.fspath(path)
-    meta, header, rows = {}, None, []
     try:
         f = open(path)
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
     with f:
-        for line in f:
-            if line.startswith("#"):
-                k, _, v = line[1:].partition(":")
-                try:
-                    meta[k.strip()] = json.loads(v)
-                except json.JSONDecodeError:
-                    meta[k.strip()] = v.strip()
-            elif header is None:
-                header = line.strip().split(",")
-            elif line.strip():
-                rows.append(line)
+        meta, header, rows = split_meta_csv(f)
     missing = [c for c in HEADER if c not in (header or [])]
     if missing:
         raise InputError(f"{path}: not a directions CSV (lacks {', '.join(missing[:3])}...); "
