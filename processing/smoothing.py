@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 
 @dataclass(frozen=True)
@@ -44,6 +43,8 @@ def runs(seq: np.ndarray) -> list[slice]:
 
 def smooth(seq: np.ndarray, x: np.ndarray, s: Smoothing = Smoothing()) -> np.ndarray:
     """x (n, ...) smoothed along axis 0 within each gap-free run of seq."""
+    from scipy.signal import savgol_filter  # scipy.signal takes a third of a second to import
+
     x = np.asarray(x, float)
     out = x.copy()
     for r in runs(seq):

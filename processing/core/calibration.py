@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .layout import N_SENSORS, AXES
 
@@ -102,6 +101,8 @@ def _fit_sensor(v: np.ndarray, cross: bool):
         return np.linalg.norm(((v - o) / g) @ T.T, axis=1) - 1
 
     q0 = np.concatenate([o0, g0, np.zeros(3 if cross else 0)])
+    from scipy.optimize import least_squares  # only for a fit: keeps the device's import light
+
     sol = least_squares(resid, q0, x_scale=np.concatenate([np.abs(g0), np.abs(g0), np.ones(3 if cross else 0)]))
     o, g, T = unpack(sol.x)
     sv = np.linalg.svd(sol.jac, compute_uv=False)
