@@ -49,6 +49,7 @@ class DecodeConfig:
     hello_interval_s: float = 1.0
     sensor_names: tuple[str, ...] = ("s1", "s2", "s3", "s4", "s5")  # told to receivers
     auto_pose_calibration: bool = False  # look for poses A then B at every start
+    batch_s: float = 0.0  # decoder gathers this much audio per run (0: every period, lowest latency)
 
 
 @dataclass(frozen=True)
@@ -130,6 +131,7 @@ _CHECKS: dict[tuple[str, str], tuple[Callable[[Any], bool], str]] = {
     ("decode", "pose_calibration"): _STR,
     ("decode", "hello_interval_s"): _num_in(0.1, 60),
     ("decode", "auto_pose_calibration"): _BOOL,
+    ("decode", "batch_s"): _num_in(0, 5),
     ("decode", "sensor_names"): (lambda v: isinstance(v, list) and len(v) == 5
                                  and all(isinstance(x, str) and x for x in v),
                                  "a list of 5 non-empty strings"),

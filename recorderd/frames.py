@@ -49,8 +49,9 @@ class Hello:
 class Frame:
     """One multiplexer cycle. Directions frames carry direction/quat/dyn, raw frames values."""
     seq: int  # cycle number since the stream began, lost cycles counted
-    sample_index: int  # sample of the start of the cycle's slot 0, since the stream began
-    time_s: float  # the same instant in seconds on the audio clock (sent in microseconds)
+    sample_index: int  # the sample at or before the start of the cycle's slot 0, since the stream began
+    time_s: float  # that instant in seconds on the audio clock, to 1/256 sample
+    # (sent as sample_index + a fraction in 1/256 sample: the hello's rate turns it into seconds)
     flags: int  # LOCKED | CLIPPED | SUSPECT | UNCALIBRATED
     direction: tuple | None = None  # 5 x (x, y, z): unit vector of each bone, world frame, z up
     quat: tuple | None = None  # 5 x (w, x, y, z): tilt, scalar first, rotating limb -> world
@@ -111,15 +112,21 @@ def _dq(v: int, scale: float, lo: int) -> float:
     return float("nan") if v == lo else v / scale
 
 
-def pack_message(msg: Hello | Frame) -> bytes:
-    """The msgpack body (no CRC, no framing)."""
+SUBSAMPLE = 256  # the fraction of a sample carried with sample_index
+
+
+def pack_message(msg: Hello | Frame, rate_hz: int | None = None) -> bytes:
+    """The msgpack body (no CRC, no framing); frames need the stream's sample rate."""
     if isinstance(msg, Hello):
         return msgpack.packb([HELLO, {
             "schema": msg.schema, "stream": msg.stream, "sensors": list(msg.sensors),
             "rate": msg.sample_rate_hz, "cycle_hz": round(float(msg.cycle_hz), 4),
             "payload": msg.payload, "cal": msg.calibration, "version": msg.daemon_version,
             "scale": [UNIT_SCALE, DYN_SCALE, RAW_SCALE]}])
-    head = [msg.kind, int(msg.seq), int(msg.sample_index), round(msg.time_s * 1e6), int(msg.flags)]
+    # the time to the nearest 1/256 sample; a fraction that rounds up to a whole sample carries
+    ticks = round(msg.time_s * rate_hz * SUBSAMPLE) if msg.time_s == msg.time_s else \
+        int(msg.sample_index) * SUBSAMPLE
+    head = [msg.kind, int(msg.seq), ticks // SUBSAMPLE, ticks % SUBSAMPLE, int(msg.flags)]
     if msg.kind == RAW:
         blob = _RAW.pack(*(_q(v, RAW_SCALE, -32768, 32767) for v in msg.values))
     else:
@@ -132,7 +139,8 @@ def pack_message(msg: Hello | Frame) -> bytes:
     return msgpack.packb(head + [blob])
 
 
-def unpack_message(body: bytes) -> Hello | Frame:
+def unpack_message(body: bytes, rate_hz: int | None = None) -> Hello | Frame:
+    """A message; frames' time_s is NaN until the rate is known (from a hello)."""
     try:
         m = msgpack.unpackb(body, raw=False, strict_map_key=True)
     except Exception as e:
@@ -155,11 +163,12 @@ def unpack_message(body: bytes) -> Hello | Frame:
     if m[0] not in (DIRECTIONS, RAW) or len(m) != 6 or not isinstance(m[5], bytes) \
             or not all(isinstance(v, int) for v in m[1:5]):
         raise ProtocolError("bad frame")
-    kind, seq, sample, t_us, flags, blob = m
+    kind, seq, sample, sub, flags, blob = m
+    t = (sample + sub / SUBSAMPLE) / rate_hz if rate_hz else float("nan")
     if kind == RAW:
         if len(blob) != _RAW.size:
             raise ProtocolError(f"raw frame of {len(blob)} bytes, expected {_RAW.size}")
-        return Frame(seq, sample, t_us / 1e6, flags,
+        return Frame(seq, sample, t, flags,
                      values=tuple(_dq(v, RAW_SCALE, -32768) for v in _RAW.unpack(blob)))
     if len(blob) != N_SENSORS * _SENSOR.size:
         raise ProtocolError(f"directions frame of {len(blob)} bytes, expected {N_SENSORS * _SENSOR.size}")
@@ -169,14 +178,17 @@ def unpack_message(body: bytes) -> Hello | Frame:
         d.append(tuple(_dq(c, UNIT_SCALE, -32768) for c in v[0:3]))
         q.append(tuple(_dq(c, UNIT_SCALE, -32768) for c in v[3:7]))
         g.append(float("nan") if v[7] == 255 else v[7] / DYN_SCALE)
-    return Frame(seq, sample, t_us / 1e6, flags, direction=tuple(d), quat=tuple(q), dyn=tuple(g))
+    return Frame(seq, sample, t, flags, direction=tuple(d), quat=tuple(q), dyn=tuple(g))
 
 
 # --- framing -----------------------------------------------------------------------------
 
 class FrameEncoder:
+    def __init__(self, sample_rate_hz: int):
+        self.rate = sample_rate_hz
+
     def encode(self, msg: Hello | Frame) -> bytes:
-        body = pack_message(msg)
+        body = pack_message(msg, self.rate)
         return cobs_encode(body + _CRC.pack(zlib.crc32(body))) + b"\0"
 
 
@@ -185,7 +197,8 @@ class FrameDecoder:
 
     `corrupt` counts messages thrown away (bad COBS, CRC, msgpack or schema);
     `messages` those returned. The bytes before the first delimiter are
-    discarded unless `synced=True` (a datagram always starts a message)."""
+    discarded unless `synced=True` (a datagram always starts a message).
+    `hello` is the last hello seen; frames get their time_s from its rate."""
 
     MAX_MESSAGE = 1024  # longer runs without a delimiter are garbage: drop and resync
 
@@ -194,6 +207,7 @@ class FrameDecoder:
         self._synced = synced
         self.corrupt = 0
         self.messages = 0
+        self.hello: Hello | None = None
 
     def feed(self, data: bytes) -> list[Hello | Frame]:
         out = []
@@ -214,16 +228,18 @@ class FrameDecoder:
                     continue
             if not chunk:
                 continue
-            msg = self._one(chunk)
+            msg = self._one(chunk, self.hello.sample_rate_hz if self.hello else None)
             if msg is None:
                 self.corrupt += 1
             else:
                 self.messages += 1
+                if isinstance(msg, Hello):
+                    self.hello = msg
                 out.append(msg)
         return out
 
     @staticmethod
-    def _one(chunk: bytes):
+    def _one(chunk: bytes, rate_hz: int | None):
         try:
             raw = cobs_decode(chunk)
         except ProtocolError:
@@ -234,6 +250,6 @@ class FrameDecoder:
         if zlib.crc32(body) != crc:
             return None
         try:
-            return unpack_message(body)
+            return unpack_message(body, rate_hz)
         except ProtocolError:
             return None

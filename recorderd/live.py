@@ -135,7 +135,8 @@ class LiveDecoder(threading.Thread):
             maxsize=max(4, int(QUEUE_S * granted.rate_hz / granted.period_frames)))
         self._skipped_frames = 0  # audio frames not decoded, not yet reported to the decoder
         self.periods_skipped = 0
-        self.decoder = StreamDecoder(DecoderSettings(sample_rate_hz=granted.rate_hz))
+        self.decoder = StreamDecoder(DecoderSettings(sample_rate_hz=granted.rate_hz,
+                                                     batch_s=cfg.decode.batch_s))
         self.enc = FrameEncoder(granted.rate_hz)
         self.outputs = outputs if outputs is not None else Outputs(cfg.output)
         self._on_sent = on_sent  # tests/benchmarks: called with (wire, t_sent) per message
@@ -147,6 +148,7 @@ class LiveDecoder(threading.Thread):
         self.frames_sent = 0
         self._times: list[float] = []
         self._last_hello = -1e9
+        self._abandon_at: float | None = None
         log.info("decoding on the device: %s frames, calibration %s", self.cal.payload,
                  self.cal.identity or "none")
         if cfg.decode.auto_pose_calibration:  # every take starts with the two poses
@@ -176,12 +178,16 @@ class LiveDecoder(threading.Thread):
         return self.pose_result
 
     def close(self, timeout: float = 1.0) -> None:
+        """Decode what is queued, flush, send, stop; give up after `timeout` (the daemon must
+        stop within 2 s of SIGTERM: frames still queued then are not sent)."""
+        self._abandon_at = time.monotonic() + timeout
         try:
             self._q.put(("stop", None), timeout=timeout)
         except queue.Full:
             pass
-        self.join(timeout)
-        self.outputs.close()
+        self.join(max(0.0, self._abandon_at - time.monotonic()))
+        if not self.is_alive():
+            self.outputs.close()
 
     def status(self) -> LiveStatus:
         now = time.monotonic()
@@ -198,6 +204,10 @@ class LiveDecoder(threading.Thread):
                 kind, data = self._q.get(timeout=hello_s)
             except queue.Empty:
                 kind, data = None, None
+            if self._abandon_at is not None and time.monotonic() > self._abandon_at:
+                log.warning("stopping with %d periods not decoded", self._q.qsize())
+                self.outputs.close()
+                return
             if self._reload:
                 self._do_reload()
             frames = []
@@ -251,7 +261,7 @@ class LiveDecoder(threading.Thread):
         self._pose = None
         self._session = path
         self.cal = load_calibration(self.cfg, path)
-        self._last_hello = -1e9
+        self._hello(time.monotonic())  # receivers learn of the new payload before its frames
         worst = max(r["residual_deg"] for r in rows)
         self.pose_result = f"done: poses A {a[0]:.1f}-{a[1]:.1f} s, B {b[0]:.1f}-{b[1]:.1f} s, " \
                            f"worst residual {worst:.2f} deg; {path}"

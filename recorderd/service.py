@@ -34,6 +34,7 @@ HEALTH_CHECK_S = 0.1  # how often a change of health is looked for between statu
 # kill -9 can cost this much more than what the kernel already holds (the sync interval
 # bounds what power loss can cost, and is unchanged).
 WRITE_BATCH_S = 0.1
+LIVE_DRAIN_BOUNDED_S = 120.0  # with max_frames: wait this long for the decoder to catch up
 REOPEN_FIRST_S = 0.25  # first wait before reopening a failed device; doubles up to reopen_max_s
 
 
@@ -274,7 +275,8 @@ class Service:
             self._hand_over()
             self.writer.close(timeout=2.0)
         if self.live:
-            self.live.close(timeout=1.0)
+            # within the 2 s SIGTERM budget; a bounded run (tests, benchmarks) decodes it all
+            self.live.close(timeout=1.0 if self.max_frames is None else LIVE_DRAIN_BOUNDED_S)
         if self.control:
             self.control.close()
         self.capture.close()

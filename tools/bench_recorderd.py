@@ -34,7 +34,9 @@ TAKES = REPO.parent / "shared" / "data" / "takes"
 TAKE = TAKES / "board7_take_raise_slow.wav"
 RANGE = TAKES / "board7_range.wav"
 RATE, PERIOD, FB = 48000, 1024, 4
-SETTLE_S = 5.0  # latency is measured on frames after this much audio (acquisition done)
+BATCH_S = 0.0  # decode.batch_s (--batch)
+SETTLE_S = 8.0  # latency is measured on frames after this much audio: acquisition, and the
+# polarity decision (the take is still until 6 s, when the reference cannot be told apart)
 
 
 def take_bytes() -> bytes:
@@ -66,7 +68,7 @@ def write_conf(d: Path, infile: Path, decode: Path | None, udp_port: int | None 
             f'[segments]\ndir = "{seg}"\nmin_free_mb = 0\n'
             f'[daemon]\nstate_dir = "{d / "state"}"\nlog_level = "warning"\n')
     if decode:
-        text += f'[decode]\nenabled = true\npose_calibration = "{decode}"\n'
+        text += f'[decode]\nenabled = true\npose_calibration = "{decode}"\nbatch_s = {BATCH_S}\n'
         text += f'[output]\nudp = ["127.0.0.1:{udp_port}"]\nserial = "{serial}"\n'
     toml.write_text(text)
     return conf, toml
@@ -140,16 +142,9 @@ def bench_cpu(seconds: float, repeats: int) -> dict:
 def feeder(fifo: Path, raw: bytes, seconds: float):
     """Write whole periods into the FIFO in real time for `seconds` (looping the take)."""
     def feed(proc):
-        fd = None
-        end = time.monotonic() + 20
-        while fd is None:
-            try:
-                fd = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
-            except OSError:
-                if time.monotonic() > end:
-                    raise RuntimeError("daemon did not open the FIFO")
-                time.sleep(0.01)
-        os.set_blocking(fd, True)
+        # O_RDWR never waits for the other end (Linux), so the daemon's open of the FIFO
+        # (inside ALSA, which holds the GIL in-process) never waits for us either.
+        fd = os.open(fifo, os.O_RDWR)
         t0, k, step = time.monotonic(), 0, PERIOD * FB
         while time.monotonic() - t0 < seconds:
             off = (k * step) % (len(raw) - step)
@@ -242,9 +237,19 @@ def bench_latency(session: Path) -> dict:
             def close(self):
                 pass
 
+        feeds = []  # (monotonic time the decoder got a period, time it returned)
+
         def init(self, *a, **kw):
             orig_init(self, *a, **kw, outputs=Null(), on_sent=lambda w, t: sent.append((w, t)))
             self._end = 0
+            inner = self.decoder.feed
+
+            def timed_feed(block):
+                t0 = time.monotonic()
+                out = inner(block)
+                feeds.append((t0, time.monotonic()))
+                return out
+            self.decoder.feed = timed_feed
 
         def put(self, data):
             self._end += len(data) // FB
@@ -254,7 +259,8 @@ def bench_latency(session: Path) -> dict:
         cfg = parse_config({"capture": {"device": "bench", "period_frames": PERIOD},
                             "segments": {"dir": str(d / "seg"), "min_free_mb": 0},
                             "daemon": {"state_dir": str(d / "state")},
-                            "decode": {"enabled": True, "pose_calibration": str(session)}})
+                            "decode": {"enabled": True, "pose_calibration": str(session),
+                                       "batch_s": BATCH_S}})
         n = len(raw) // FB // PERIOD * PERIOD
         svc = Service(cfg, max_frames=n)
         feed = feeder(fifo, raw[: n * FB] + bytes(8 * PERIOD * FB), n / RATE + 0.1)
@@ -284,12 +290,17 @@ def bench_latency(session: Path) -> dict:
                 # when that last sample was captured: the period's end arrived at times[k]
                 audio.append(t - (times[k] - (ends[k] - last) / RATE))
         period_ms, cycle_ms = PERIOD / RATE * 1e3, 1e3 / (cyc or 60.0)
+        # the daemon's own share: how long a period waits in the queue for the decoder
+        m = min(len(feeds), len(times))
+        queue_wait = [feeds[i][0] - times[i] for i in range(m) if ends[i] > skip]
         return {"frames_measured": len(proc), "after_audio_s": SETTLE_S,
                 "arrival_to_sent_ms_median": round(1e3 * float(np.median(proc)), 2),
                 "arrival_to_sent_ms_p99": round(1e3 * float(np.percentile(proc, 99)), 2),
                 "capture_to_sent_ms_median": round(1e3 * float(np.median(audio)), 2),
                 "capture_to_sent_ms_p99": round(1e3 * float(np.percentile(audio, 99)), 2),
                 "bound_ms_period_plus_cycle": round(period_ms + cycle_ms, 1),
+                "daemon_queue_wait_ms_median": round(1e3 * float(np.median(queue_wait)), 3),
+                "daemon_queue_wait_ms_p99": round(1e3 * float(np.percentile(queue_wait, 99)), 3),
                 "wire_bytes_per_audio_s": round(nbytes / (n / RATE)),
                 "serial_115200_share_percent": round(100 * nbytes / (n / RATE) / 11520, 1)}
 
@@ -299,13 +310,16 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=60.0, help="audio per real-time run")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--only", default="cpu,realtime,latency")
+    ap.add_argument("--batch", type=float, default=0.0, help="decode.batch_s for the decoder")
     a = ap.parse_args()
+    global BATCH_S
+    BATCH_S = a.batch
     if not TAKE.is_file():
         print(f"{TAKE} missing", file=sys.stderr)
         return 2
     only = set(a.only.split(","))
     out = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "machine": os.uname().machine,
-           "cores": os.cpu_count()}
+           "cores": os.cpu_count(), "decode_batch_s": BATCH_S}
     with tempfile.TemporaryDirectory() as td:
         session = calibrate(Path(td)) if only & {"realtime", "latency"} else None
         if "cpu" in only:

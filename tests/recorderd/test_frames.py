@@ -15,7 +15,7 @@ from recorderd.frames import (CLIPPED, LOCKED, UNIT_SCALE, Frame, FrameDecoder, 
                               cobs_decode, cobs_encode)
 from recorderd.sinks import SerialSink, UdpSink
 
-ENC = FrameEncoder()
+ENC = FrameEncoder(48000)
 
 
 def unit(rng):
@@ -31,7 +31,7 @@ def quat(rng):
 
 
 def directions_frame(seq, rng=random.Random(1)):
-    return Frame(seq=seq, sample_index=seq * 800 + 17, time_s=(seq * 800 + 17) / 48000,
+    return Frame(seq=seq, sample_index=seq * 800 + 17, time_s=(seq * 800 + 17 + rng.random()) / 48000,
                  flags=LOCKED, direction=tuple(unit(rng) for _ in range(5)),
                  quat=tuple(quat(rng) for _ in range(5)), dyn=tuple(rng.uniform(0, 2) for _ in range(5)))
 
@@ -57,9 +57,10 @@ def close(a, b, tol):
 def test_frame_round_trip(seq, flags, seed):
     f = directions_frame(seq, random.Random(seed))
     f = Frame(f.seq, f.sample_index, f.time_s, flags, f.direction, f.quat, f.dyn)
-    (g,) = FrameDecoder(synced=True).feed(ENC.encode(f))
-    assert (g.seq, g.sample_index, g.flags) == (f.seq, f.sample_index, flags)
-    assert abs(g.time_s - f.time_s) <= 0.5e-6 + 1e-9
+    h, g = FrameDecoder(synced=True).feed(ENC.encode(HELLO) + ENC.encode(f))
+    assert (g.seq, g.flags) == (f.seq, flags)
+    assert g.sample_index in (f.sample_index, f.sample_index + 1)  # +1: the fraction carried
+    assert abs(g.time_s - f.time_s) <= 0.5 / 256 / 48000 + 1e-9
     for k in range(5):
         assert close(g.direction[k], f.direction[k], 0.5 / UNIT_SCALE)
         assert close(g.quat[k], f.quat[k], 0.5 / UNIT_SCALE)
@@ -73,6 +74,11 @@ def test_raw_frame_and_hello_round_trip():
     h, g = dec.feed(ENC.encode(HELLO) + ENC.encode(raw))
     assert h == HELLO
     assert g.direction is None and close(g.values, raw.values, 0.5 / 8192)
+
+
+def test_frames_before_a_hello_have_no_time():
+    (g,) = FrameDecoder(synced=True).feed(ENC.encode(directions_frame(3)))
+    assert g.seq == 3 and math.isnan(g.time_s)
 
 
 def test_nan_survives_as_nan():

@@ -157,10 +157,11 @@ def test_raw_frames_without_a_session(alsa_file_pcm, make_config, tmp_path, monk
     for w in got:
         rxr.feed(w)
     fr = rxr.raw_frames()
-    ref, _, _ = decode_files([str(TAKE)])
-    ref = ref[ref.time_s < fr.time_s[-1] + 1e-6]
-    assert rxr.hello.payload == "raw" and np.array_equal(fr.seq, ref.seq[: len(fr)])
-    assert np.abs(fr.values - ref.values[: len(fr)]).max() <= 0.5 / 8192 + 1e-9
+    from processing.core.decoder import DecoderSettings, decode
+    from processing.wav import read_wav
+    ref = decode(read_wav(TAKE)[1][:n], DecoderSettings(48000))  # the same 5 s, decoded at once
+    assert rxr.hello.payload == "raw" and np.array_equal(fr.seq, ref.seq)
+    assert np.abs(fr.values - ref.values).max() <= 0.5 / 8192 + 1e-9
 
 
 def test_pose_calibration_on_the_device_via_the_control_port(calibrated, alsa_file_pcm, make_config,
@@ -179,7 +180,18 @@ def test_pose_calibration_on_the_device_via_the_control_port(calibrated, alsa_fi
     port = _free_udp_port()
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
-    rx.setblocking(False)
+    rx.settimeout(0.1)
+    r = Receiver(datagrams=True)
+    done = threading.Event()
+
+    def listen():  # as a receiver would: read while the daemon sends
+        while not done.is_set():
+            try:
+                r.feed(rx.recv(4096))
+            except socket.timeout:
+                pass
+    th = threading.Thread(target=listen)
+    th.start()
     cfg = make_config(capture={"device": dev},
                       decode={"enabled": True, "range_calibration": str(calibrated / "board.toml")},
                       output={"udp": [f"127.0.0.1:{rx.getsockname()[1]}"]},
@@ -205,11 +217,9 @@ def test_pose_calibration_on_the_device_via_the_control_port(calibrated, alsa_fi
     for a, b in zip(mine, desk):  # the same mountings as the desktop found, within half a degree
         cosang = (np.trace(a.T @ b) - 1) / 2
         assert np.degrees(np.arccos(min(1.0, cosang))) < 0.5
-    r = Receiver(datagrams=True)
-    while True:
-        try:
-            r.feed(rx.recv(4096))
-        except BlockingIOError:
-            break
+    time.sleep(0.3)
+    done.set()
+    th.join()
+    rx.close()
     assert r.hello.payload == "directions" and r.frames[0].values is not None
     assert r.frames[-1].direction is not None  # raw until calibrated, directions after
