@@ -56,11 +56,12 @@ def _alsa_pcm(cfg: CaptureConfig):
 
 def _check(cfg: CaptureConfig, info: dict) -> Granted:
     """A rate, format or channel count ALSA silently changed is an error, not a surprise."""
-    want = {"rate": cfg.rate_hz, "channels": cfg.channels, "format_name": cfg.format}
-    for k, v in want.items():
+    want = {"rate": ("rate_hz", cfg.rate_hz), "channels": ("channels", cfg.channels),
+            "format_name": ("format", cfg.format)}
+    for k, (key, v) in want.items():
         if info.get(k) != v:
-            raise CaptureError(f'capture device "{cfg.device}" granted {k} {info.get(k)}, '
-                               f"configured {v}; use a plughw: device or change capture.{k.split('_')[0]}")
+            raise CaptureError(f'capture device "{cfg.device}" granted {key} {info.get(k)}, '
+                               f"configured capture.{key} = {v}; use a plughw: device or change it")
     return Granted(cfg.device, info["rate"], info["channels"], info["format_name"],
                    int(info["period_size"]), int(info["buffer_size"]))
 

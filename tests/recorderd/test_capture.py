@@ -127,7 +127,7 @@ def test_granted_rate_differs_is_an_error():
     clock = FakeClock()
     factory, _ = fake_factory(clock, {}, rate=44100)
     cap = Capture(CaptureConfig(device="hw:9"), pcm_factory=factory, clock=clock)
-    with pytest.raises(CaptureError, match=r'"hw:9" granted rate 44100, configured 48000'):
+    with pytest.raises(CaptureError, match=r'"hw:9" granted rate_hz 44100, configured capture.rate_hz = 48000'):
         cap.open()
 
 
