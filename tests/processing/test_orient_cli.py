@@ -89,7 +89,7 @@ def test_given_poses_and_paper_method(files, capsys):
       "--pose-b", "0.7:1.6"], "poses A and B read 0 deg apart"),
     (["orient", "{d}/take.npz", "--range", "{d}/board.toml", "-o", "{d}/x.csv", "--smooth", "4"],
      "--smooth expects WIDTH,ORDER"),
-    (["plot", "{d}", "-o", "{d}/plots"], "take plots need processing.take.plot_take"),
+    (["plot", "{d}/empty", "-o", "{d}/plots"], "no WAV segments in the take folder"),
 ])
 def test_bad_input_is_one_line_and_nonzero(files, capsys, argv, message):
     d, tk, _ = files
@@ -97,12 +97,7 @@ def test_bad_input_is_one_line_and_nonzero(files, capsys, argv, message):
     (d / "bad.toml").write_text("offset = [1, 2\n")
     cols = ["seq", "time_s"] + [f"s{s}_{a}" for s in range(1, 5) for a in "xyz"]
     (d / "four.csv").write_text(",".join(cols) + "\n" + ",".join(["0"] * len(cols)) + "\n")
-    if argv[0] == "plot":
-        try:
-            import processing.take  # noqa: F401
-            pytest.skip("processing.take exists: the take plot is H4's")
-        except ImportError:
-            pass
+    (d / "empty").mkdir(exist_ok=True)
     code, out, err = run(capsys, *[a.format(d=d) for a in argv])
     assert code != 0
     assert message in err and err.count("\n") == 1, err
