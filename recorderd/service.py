@@ -34,6 +34,7 @@ HEALTH_CHECK_S = 0.1  # how often a change of health is looked for between statu
 # kill -9 can cost this much more than what the kernel already holds (the sync interval
 # bounds what power loss can cost, and is unchanged).
 WRITE_BATCH_S = 0.1
+STOP_BUDGET_S = 1.8  # SIGTERM: the current segment closed and everything stopped within 2 s
 LIVE_DRAIN_BOUNDED_S = 120.0  # with max_frames: wait this long for the decoder to catch up
 REOPEN_FIRST_S = 0.25  # first wait before reopening a failed device; doubles up to reopen_max_s
 
@@ -271,12 +272,14 @@ class Service:
 
     def _shutdown(self) -> int:
         self.notifier.send("STOPPING=1")
-        if self.writer:
+        deadline = time.monotonic() + STOP_BUDGET_S
+        if self.writer:  # the segment is finished whatever it takes: never leave a take open
             self._hand_over()
-            self.writer.close(timeout=2.0)
-        if self.live:
-            # within the 2 s SIGTERM budget; a bounded run (tests, benchmarks) decodes it all
-            self.live.close(timeout=1.0 if self.max_frames is None else LIVE_DRAIN_BOUNDED_S)
+            self.writer.close(timeout=STOP_BUDGET_S)
+        if self.live:  # frames still queued get what is left of the budget; a bounded run
+            # (tests, benchmarks) decodes them all
+            left = max(0.1, deadline - time.monotonic())
+            self.live.close(timeout=left if self.max_frames is None else LIVE_DRAIN_BOUNDED_S)
         if self.control:
             self.control.close()
         self.capture.close()

@@ -54,11 +54,13 @@ def test_cli_over_udp_with_count(tmp_path, capsys):
                                               "--duration", "10", "-o", str(out)],))
     t.start()
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    msgs = [ENC.encode(HELLO)] + [ENC.encode(directions_frame(i)) for i in range(40)]
-    while t.is_alive():
-        for m in msgs:
-            tx.sendto(m, ("127.0.0.1", port))
-        t.join(0.2)
+    seq = 0
+    while t.is_alive():  # a daemon streaming: a hello, then frames, until the receiver has enough
+        tx.sendto(ENC.encode(HELLO), ("127.0.0.1", port))
+        for _ in range(10):
+            tx.sendto(ENC.encode(directions_frame(seq)), ("127.0.0.1", port))
+            seq += 1
+        t.join(0.05)
     tx.close()
     assert len(read_directions(out).seq) >= 30
     assert f"{out}: " in capsys.readouterr().out
