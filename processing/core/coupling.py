@@ -125,7 +125,7 @@ def estimate(y: np.ndarray, starts: np.ndarray, ends: np.ndarray, fs: float,
     # would add its own error.
     resid = rhs + a @ coef
     sigma = np.sqrt(np.sum(resid ** 2) / max(len(rhs) - a.shape[1], 1))
-    se = sigma / scale[2:].reshape(-1, 2)
+    se = max(sigma, 1e-12) / scale[2:].reshape(-1, 2)  # a noise-free render has sigma 0
     keep = np.hypot(*(hum / se).T) > 6.0
     return Coupling(
         corner_hz=wc / (2 * np.pi), ramp_per_s=float(coef[1]),

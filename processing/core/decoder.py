@@ -83,6 +83,7 @@ class _Lock:
     coupling: cpl.Coupling
     period: float  # samples, at the start of the acquisition window
     sync_corner_hz: float
+    gap_run: int  # identical samples in a row that make a filled gap
 
 
 class StreamDecoder:
@@ -250,7 +251,8 @@ class StreamDecoder:
         f0, h, f1, ok, _ = self._cycles(pos, rising, False, np.full(RECENT, period))
         if len(ok):
             clips = faults.clip_positions(x, t0)
-            clipped, gap = faults.cycle_faults(x, t0, clips, f0 - period / N_SLOTS, f1, 1 - col)
+            clipped, gap = faults.cycle_faults(x, t0, clips, f0 - period / N_SLOTS, f1, 1 - col,
+                                               faults.gap_run(period / N_SLOTS))
             ok &= ~clipped & ~gap
         # Measure on the longest unbroken run of clean cycles: a drop makes
         # the hum's phase jump, a gap or clipping spoils the flatness fit.
@@ -280,7 +282,7 @@ class StreamDecoder:
             sign, certain = (-1.0 if s.inverted else 1.0), True
         return _Lock(sync_col=col, sign=sign, polarity_certain=certain, threshold=thr,
                      min_step=min_step, tau=tau, coupling=coupling, period=first_period,
-                     sync_corner_hz=sync_corner)
+                     sync_corner_hz=sync_corner, gap_run=faults.gap_run(period / N_SLOTS))
 
     def _polarity(self, mux, t0, f0, h, f1, coupling):
         """The reference is the one input that never moves. Cycles taken from
@@ -350,7 +352,7 @@ class StreamDecoder:
         recent = np.concatenate([np.full(RECENT, lk.period), self._periods])[-RECENT:]
         f0, h, f1, ok, ref = self._cycles(self._edges, self._rising, lk.sign < 0, recent)
         # A cycle is measured once its window and its fault look-ahead are in.
-        n = int(np.sum(f1 + PAD + faults.GAP_RUN < horizon))
+        n = int(np.sum(f1 + PAD + lk.gap_run < horizon))
         if n == 0:
             self._forget(end, None)
             return Frames.empty(), False
@@ -372,7 +374,7 @@ class StreamDecoder:
         # the stream was cut.
         self._periods = np.concatenate([self._periods, period])[-RECENT:]
         clipped, torn = faults.cycle_faults(self._buf, self._start, self._clips,
-                                            f0 - period / N_SLOTS, f1, 1 - lk.sync_col)
+                                            f0 - period / N_SLOTS, f1, 1 - lk.sync_col, lk.gap_run)
         usable = ok & ~torn  # a cycle torn by a filled gap is left out: a gap in seq
         first_prev = self._last is not None and self._last[2] == f0[0]
         prev_ok = np.concatenate([[first_prev], usable[:-1]])

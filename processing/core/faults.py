@@ -8,9 +8,11 @@ from __future__ import annotations
 import numpy as np
 
 CLIP_LEVEL = 0.999  # of full scale: a sample this large may have been clipped
-# This many identical consecutive samples are a filled gap, not a signal: with
-# any hiss at all, even 16-bit samples repeat a few times in a row at most.
-GAP_RUN = 12
+# Identical consecutive samples over more than one and a half slots are a
+# filled gap, not a signal: a very quiet recorder can hold one level for a
+# whole slot, but the multiplexer moves on to the next input after it.
+GAP_SLOTS = 1.5
+MIN_GAP_RUN = 12  # samples, whatever the slot length
 
 
 def clip_positions(x: np.ndarray, x0: int) -> np.ndarray:
@@ -18,25 +20,30 @@ def clip_positions(x: np.ndarray, x0: int) -> np.ndarray:
     return np.flatnonzero((np.abs(x) >= CLIP_LEVEL).any(axis=1)) + x0
 
 
+def gap_run(slot_samples: float) -> int:
+    """Identical samples in a row that make a filled gap, for a slot length."""
+    return max(MIN_GAP_RUN, int(np.ceil(GAP_SLOTS * slot_samples)))
+
+
 def cycle_faults(x: np.ndarray, x0: int, clips: np.ndarray, starts: np.ndarray,
-                 ends: np.ndarray, mux_col: int):
+                 ends: np.ndarray, mux_col: int, run: int = MIN_GAP_RUN):
     """Which cycles [starts, ends) (absolute samples) hold a clipped sample
     (`clips`: sorted absolute positions), and which a filled gap on the
-    multiplexer channel. x (n, 2) starts at absolute x0 and holds GAP_RUN
-    samples beyond the windows on either side."""
+    multiplexer channel (`run` identical samples in a row). x (n, 2) starts
+    at absolute x0 and holds `run` samples beyond the windows on either side."""
     clipped = _hits(clips, clips + 1, starts, ends) if len(clips) else np.zeros(len(starts), bool)
-    lo = max(int(np.floor(starts.min())) - x0 - GAP_RUN, 0)
-    hi = min(int(np.ceil(ends.max())) - x0 + GAP_RUN, len(x))
+    lo = max(int(np.floor(starts.min())) - x0 - run, 0)
+    hi = min(int(np.ceil(ends.max())) - x0 + run, len(x))
     y = x[lo:hi, mux_col]
     # Runs of equal neighbours; a clipped run is clipping, not a gap.
     same = np.flatnonzero(y[1:] == y[:-1])
     same = same[np.abs(y[same + 1]) < CLIP_LEVEL]
     gap = np.zeros(len(starts), bool)
-    if len(same) >= GAP_RUN - 1:
+    if len(same) >= run - 1:
         brk = np.flatnonzero(np.diff(same) != 1)
         first = np.concatenate([[0], brk + 1])
         last = np.concatenate([brk, [len(same) - 1]])
-        long = last - first + 1 >= GAP_RUN - 1
+        long = last - first + 1 >= run - 1
         if long.any():
             g0 = same[first[long]] + lo + x0
             g1 = same[last[long]] + 2 + lo + x0

@@ -133,3 +133,13 @@ def test_resynchronises_within_two_cycles(faulty):
     back = 2.5 + 0.3
     after = frames.time_s[(frames.time_s > back) & frames.good]
     assert after.size and after[0] - back < 2.5 / 60
+
+
+@pytest.mark.parametrize("fmt", ["float32", "int16"])
+def test_a_noise_free_recording_is_not_taken_for_gaps(fmt, recwarn):
+    """A perfectly quiet recorder holds each level exactly; that is no filled gap."""
+    rec = render_recording(LineInSettings(duration_s=4, hiss_fs=0.0, board_noise_v=0.0,
+                                          glitch_prob=0.0, fmt=fmt))
+    frames = decode(rec.audio, DecoderSettings(sample_rate_hz=rec.fs))
+    assert len(frames) >= len(rec.truth.seq) - 2
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
