@@ -61,8 +61,13 @@ def run(args) -> int:
         pass
     finally:
         close()
+    st = rx.stats()
+    if not st.frames:
+        src = args.udp or args.serial
+        raise InputError(f"nothing received from {src}: no frames ({st.hellos} hellos, "
+                         f"{st.corrupt} corrupt messages); is recorderd decoding and sending here?")
     _write(args.out, rx)
-    print(f"{args.out}: {rx.stats().line()}")
+    print(f"{args.out}: {st.line()}")
     return 0
 
 

@@ -88,8 +88,8 @@ def test_end_to_end_udp_and_serial(calibrated, alsa_file_pcm, make_config, tmp_p
     port = _free_udp_port()
     out_u, out_s = tmp_path / "udp.csv", tmp_path / "serial.csv"
     rx = [threading.Thread(target=mocap, args=(a,)) for a in (
-        ["receive", "--udp", f"127.0.0.1:{port}", "--idle", "1.0", "-o", str(out_u)],
-        ["receive", "--serial", os.ttyname(s_b), "--idle", "1.0", "-o", str(out_s)])]
+        ["receive", "--udp", f"127.0.0.1:{port}", "--idle", "5.0", "-o", str(out_u)],
+        ["receive", "--serial", os.ttyname(s_b), "--idle", "5.0", "-o", str(out_s)])]
     for t in rx:
         t.start()
     end = time.monotonic() + 10
@@ -103,7 +103,7 @@ def test_end_to_end_udp_and_serial(calibrated, alsa_file_pcm, make_config, tmp_p
     svc = Service(cfg, max_frames=info.n_frames)
     assert svc.run() == 0
     for t in rx:
-        t.join(15)
+        t.join(30)
     stop.set()
     fwd.join(2)
     for fd in (m_a, s_a, m_b, s_b):

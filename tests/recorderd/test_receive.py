@@ -66,6 +66,19 @@ def test_cli_over_udp_with_count(tmp_path, capsys):
     assert f"{out}: " in capsys.readouterr().out
 
 
+def test_cli_nothing_received_is_an_error(tmp_path, capsys):
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    assert mocap(["receive", "--udp", f"127.0.0.1:{port}", "--duration", "0.3",
+                  "-o", str(tmp_path / "x.csv")]) == 2
+    assert capsys.readouterr().err == (f"mocap receive: error: nothing received from 127.0.0.1:{port}: no frames "
+                                       "(0 hellos, 0 corrupt messages); is recorderd decoding and sending "
+                                       "here?\n")
+    assert not (tmp_path / "x.csv").exists()
+
+
 def test_cli_errors_are_one_line(tmp_path, capsys):
     assert mocap(["receive", "--udp", "nonsense", "-o", str(tmp_path / "x.csv")]) == 2
     assert capsys.readouterr().err == ("mocap receive: error: --udp 'nonsense': expected HOST:PORT, "
