@@ -24,6 +24,7 @@ from .directions import Directions
 from .errors import InputError
 
 GOOD_MASK = LOCKED | CLIPPED | SUSPECT | UNCALIBRATED  # a good frame has exactly LOCKED of these
+RCVBUF_BYTES = 4 << 20
 
 
 @dataclass(frozen=True)
@@ -118,6 +119,9 @@ def open_udp(text: str) -> socket.socket:
     try:
         info = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
         s = socket.socket(info[0], socket.SOCK_DGRAM)
+        # Room for bursts (the decoder can emit a second of frames at once after acquiring);
+        # the kernel caps this at net.core.rmem_max.
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
         s.bind(info[4])
     except OSError as e:
         raise InputError(f"--udp {text}: cannot listen ({e.strerror or e})") from None

@@ -87,9 +87,13 @@ def test_end_to_end_udp_and_serial(calibrated, alsa_file_pcm, make_config, tmp_p
     fwd.start()
     port = _free_udp_port()
     out_u, out_s = tmp_path / "udp.csv", tmp_path / "serial.csv"
-    rx = [threading.Thread(target=mocap, args=(a,)) for a in (
-        ["receive", "--udp", f"127.0.0.1:{port}", "--idle", "5.0", "-o", str(out_u)],
-        ["receive", "--serial", os.ttyname(s_b), "--idle", "5.0", "-o", str(out_s)])]
+    # the UDP receiver in its own process, as on the desktop: the daemon here runs faster than
+    # real time and a receiver sharing its interpreter would fall behind the bursts
+    udp_rx = subprocess.Popen([sys.executable, "-m", "processing.cli", "receive", "--udp",
+                               f"127.0.0.1:{port}", "--idle", "5.0", "-o", str(out_u)],
+                              stdout=subprocess.PIPE, text=True)
+    rx = [threading.Thread(target=mocap, args=(
+        ["receive", "--serial", os.ttyname(s_b), "--idle", "5.0", "-o", str(out_s)],))]
     for t in rx:
         t.start()
     end = time.monotonic() + 10
@@ -104,6 +108,7 @@ def test_end_to_end_udp_and_serial(calibrated, alsa_file_pcm, make_config, tmp_p
     assert svc.run() == 0
     for t in rx:
         t.join(30)
+    assert udp_rx.wait(30) == 0 and "0 lost, 0 corrupt" in udp_rx.stdout.read()
     stop.set()
     fwd.join(2)
     for fd in (m_a, s_a, m_b, s_b):
