@@ -84,12 +84,17 @@ def hum_means(coupling: Coupling, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
     return out
 
 
+ESTIMATE_CHUNK = 256  # hold windows per block of the normal equations: bounds memory
+
+
 def estimate(y: np.ndarray, starts: np.ndarray, ends: np.ndarray, fs: float,
              t_offset: float = 0.0) -> Coupling:
     """Fit the corner and hum from hold windows [starts, ends) (sample indices of y).
 
     Only whole samples inside each window are used; y is one contiguous
-    stretch of the mux channel starting at time t_offset (seconds).
+    stretch of the mux channel starting at time t_offset (seconds). The
+    normal equations are summed over blocks of windows, so memory stays a
+    few MB however long the stretch.
     """
     lo = np.ceil(starts).astype(np.int64)
     hi = np.floor(ends).astype(np.int64)
@@ -97,34 +102,23 @@ def estimate(y: np.ndarray, starts: np.ndarray, ends: np.ndarray, fs: float,
     lo, hi = lo[ok], hi[ok]
     if len(lo) < 32:
         return Coupling()
-    width = int((hi - lo).max())
-    idx = lo[:, None] + np.arange(width)
-    mask = idx < hi[:, None]
-    idx = np.minimum(idx, len(y) - 1)
     p = np.concatenate([[0.0], np.cumsum(y, dtype=np.float64)])
-    yy = y[idx].astype(np.float64)
-    pp = p[idx] / fs + 0.5 * yy / fs  # trapezoid integral up to each sample
-    tt = idx / fs + t_offset
-    cols = [pp, tt]
-    for f in HUM_HZ:
-        cols += [np.cos(2 * np.pi * f * tt), np.sin(2 * np.pi * f * tt)]
-
-    def dev(z):
-        m = (z * mask).sum(axis=1, keepdims=True) / mask.sum(axis=1, keepdims=True)
-        return ((z - m) * mask)[mask]
-
-    a = np.column_stack([dev(c) for c in cols])
-    rhs = dev(yy)
-    scale = np.sqrt((a ** 2).sum(axis=0)) + 1e-300
-    an = a / scale
-    # Normal equations: 14 unknowns over ~10^5 samples.
-    coef = np.linalg.solve(an.T @ an, -(an.T @ rhs)) / scale
+    n_col = 2 + 2 * len(HUM_HZ)
+    ata, atb, btb, rows = np.zeros((n_col, n_col)), np.zeros(n_col), 0.0, 0
+    for k in range(0, len(lo), ESTIMATE_CHUNK):
+        a, b = _deviations(y, p, lo[k:k + ESTIMATE_CHUNK], hi[k:k + ESTIMATE_CHUNK], fs, t_offset)
+        ata += a.T @ a
+        atb += a.T @ b
+        btb += float(b @ b)
+        rows += len(b)
+    scale = np.sqrt(np.diag(ata)) + 1e-300
+    coef = np.linalg.solve(ata / np.outer(scale, scale), -atb / scale) / scale
     wc = max(float(coef[0]), 0.0)
     hum = coef[2:].reshape(-1, 2)
     # Keep only hum lines that stand out of the fit's noise: a spurious line
-    # would add its own error.
-    resid = rhs + a @ coef
-    sigma = np.sqrt(np.sum(resid ** 2) / max(len(rhs) - a.shape[1], 1))
+    # would add its own error. |b + A c|^2 from the sums alone:
+    rss = max(btb + 2 * coef @ atb + coef @ ata @ coef, 0.0)
+    sigma = np.sqrt(rss / max(rows - n_col, 1))
     se = max(sigma, 1e-12) / scale[2:].reshape(-1, 2)  # a noise-free render has sigma 0
     keep = np.hypot(*(hum / se).T) > 6.0
     return Coupling(
@@ -133,3 +127,25 @@ def estimate(y: np.ndarray, starts: np.ndarray, ends: np.ndarray, fs: float,
         hum_cos=tuple(float(c) for (c, _), k in zip(hum, keep) if k),
         hum_sin=tuple(float(s) for (_, s), k in zip(hum, keep) if k),
     )
+
+
+def _deviations(y, p, lo, hi, fs, t_offset):
+    """Within-window deviations of the regressors (integral of y, time, hum
+    lines) and of y itself, for windows [lo, hi)."""
+    width = int((hi - lo).max())
+    idx = lo[:, None] + np.arange(width)
+    mask = idx < hi[:, None]
+    idx = np.minimum(idx, len(y) - 1)
+    yy = y[idx].astype(np.float64)
+    pp = p[idx] / fs + 0.5 * yy / fs  # trapezoid integral up to each sample
+    tt = idx / fs + t_offset
+    cols = [pp, tt]
+    for f in HUM_HZ:
+        cols += [np.cos(2 * np.pi * f * tt), np.sin(2 * np.pi * f * tt)]
+    count = mask.sum(axis=1, keepdims=True)
+
+    def dev(z):
+        m = (z * mask).sum(axis=1, keepdims=True) / count
+        return (z - m)[mask]
+
+    return np.column_stack([dev(c) for c in cols]), dev(yy)

@@ -106,6 +106,7 @@ class StreamDecoder:
         self._acq_len = self._analysis  # grows while the polarity is undecided
         self._acq_max = max(self._analysis, int(round(POLARITY_MAX_S * self.fs)))
         self._undecided = False
+        self._candidate: _Lock | None = None  # measured, its polarity still undecided
         self._edges = np.zeros(0)  # pending edge positions (absolute samples)
         self._rising = np.zeros(0, bool)
         self._clips = np.zeros(0, np.int64)  # absolute positions of clipped samples
@@ -207,15 +208,36 @@ class StreamDecoder:
             else:
                 self._tried_to += len(window)
                 self._acq_len = self._analysis
+                self._candidate = None
                 self._drop_before(self._tried_to)
                 self._scan = self._tried_to
         return self._track(final)
 
     def _acquire(self, x: np.ndarray, t0: int, last_try: bool = True) -> _Lock | None:
         """Measure the stream's constants on x, whose first sample is absolute t0.
-        Unless `last_try`, an undecided polarity returns None with _undecided set."""
-        s = self.settings
+        Unless `last_try`, an undecided polarity returns None with _undecided
+        set; the next, longer window then only looks at the polarity again."""
         self._undecided = False
+        if self._candidate is None:
+            self._candidate = self._measure_lock(x[: self._analysis], t0)
+            if self._candidate is None:
+                return None
+        lock = self._candidate
+        if self.settings.inverted is not None:
+            sign, certain = (-1.0 if self.settings.inverted else 1.0), True
+        else:
+            sign, certain = self._polarity_of(x, t0, lock)
+            if not certain:
+                if not last_try:
+                    self._undecided = True
+                    return None
+                sign = 1.0  # most recorders do not invert: the prior, when the data cannot tell
+        self._candidate = None
+        return replace(lock, sign=sign, polarity_certain=certain)
+
+    def _measure_lock(self, x: np.ndarray, t0: int) -> _Lock | None:
+        """Everything but the polarity, from x (first sample absolute t0)."""
+        s = self.settings
         if len(x) < 16 * self._win.margin:
             return None
         x = x.astype(np.float64)
@@ -271,18 +293,23 @@ class StreamDecoder:
         inner = 0.15 * (pos[1:] - pos[:-1])
         sync_corner = cpl.estimate(y, pos[:-1] + inner - t0, pos[1:] - inner - t0, self.fs,
                                    t0 / self.fs).corner_hz
-        if s.inverted is None:
-            sign, certain = self._polarity(mux, t0, f0, h, f1, coupling)
-            if not certain:
-                if not last_try:
-                    self._undecided = True
-                    return None
-                sign = 1.0  # most recorders do not invert: the prior, when the data cannot tell
-        else:
-            sign, certain = (-1.0 if s.inverted else 1.0), True
-        return _Lock(sync_col=col, sign=sign, polarity_certain=certain, threshold=thr,
+        return _Lock(sync_col=col, sign=1.0, polarity_certain=False, threshold=thr,
                      min_step=min_step, tau=tau, coupling=coupling, period=first_period,
                      sync_corner_hz=sync_corner, gap_run=faults.gap_run(period / N_SLOTS))
+
+    def _polarity_of(self, x: np.ndarray, t0: int, lock: _Lock):
+        """The polarity from every clean cycle of x under a measured lock."""
+        y = x[:, lock.sync_col]
+        pos, rising = sync.find_edges(y, lock.threshold, lock.min_step, self._win, lock.tau, offset=t0)
+        f0, h, f1, ok, _ = self._cycles(pos, rising, False, np.full(RECENT, lock.period))
+        if ok.sum() < 4:
+            return 1.0, False
+        clipped, gap = faults.cycle_faults(x, t0, faults.clip_positions(x, t0), f0 - (f1 - f0) / N_SLOTS,
+                                           f1, 1 - lock.sync_col, lock.gap_run)
+        ok &= ~clipped & ~gap
+        if ok.sum() < 4:
+            return 1.0, False
+        return self._polarity(x[:, 1 - lock.sync_col], t0, f0[ok], h[ok], f1[ok], lock.coupling)
 
     def _polarity(self, mux, t0, f0, h, f1, coupling):
         """The reference is the one input that never moves. Cycles taken from
