@@ -47,7 +47,7 @@ RATE_WINDOW_S = 5.0  # decoded-frame rate in the status, over this many seconds
 
 @dataclass(frozen=True)
 class LiveStatus:
-    locked: bool
+    locked: bool | None  # None while the decoder is still acquiring
     decoded_hz: float
     frames_sent: int
     periods_skipped: int
@@ -193,7 +193,11 @@ class LiveDecoder(threading.Thread):
         now = time.monotonic()
         recent = [t for t in self._times if now - t < RATE_WINDOW_S]
         span = min(RATE_WINDOW_S, now - recent[0]) if len(recent) > 1 else 0
-        return LiveStatus(bool(self.decoder.status().locked), len(recent) / span if span else 0.0,
+        st = self.decoder.status()
+        # While it acquires (the first seconds) the decoder has no verdict on
+        # the sync yet: that is not "no sync" for the LED and the status.
+        locked = None if st.state == "acquiring" else bool(st.locked)
+        return LiveStatus(locked, len(recent) / span if span else 0.0,
                           self.frames_sent, self.periods_skipped, self.cal.payload, self.cal.identity)
 
     # --- the thread ------------------------------------------------------------------------

@@ -84,7 +84,7 @@ def hum_means(coupling: Coupling, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
     return out
 
 
-ESTIMATE_CHUNK = 256  # hold windows per block of the normal equations: bounds memory
+ESTIMATE_BLOCK = 8192  # samples per block of the normal equations: bounds memory
 
 
 def estimate(y: np.ndarray, starts: np.ndarray, ends: np.ndarray, fs: float,
@@ -105,8 +105,9 @@ def estimate(y: np.ndarray, starts: np.ndarray, ends: np.ndarray, fs: float,
     p = np.concatenate([[0.0], np.cumsum(y, dtype=np.float64)])
     n_col = 2 + 2 * len(HUM_HZ)
     ata, atb, btb, rows = np.zeros((n_col, n_col)), np.zeros(n_col), 0.0, 0
-    for k in range(0, len(lo), ESTIMATE_CHUNK):
-        a, b = _deviations(y, p, lo[k:k + ESTIMATE_CHUNK], hi[k:k + ESTIMATE_CHUNK], fs, t_offset)
+    per = max(1, ESTIMATE_BLOCK // int((hi - lo).max()))
+    for k in range(0, len(lo), per):
+        a, b = _deviations(y, p, lo[k:k + per], hi[k:k + per], fs, t_offset)
         ata += a.T @ a
         atb += a.T @ b
         btb += float(b @ b)
