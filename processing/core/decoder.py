@@ -134,6 +134,13 @@ class StreamDecoder:
         self._n_in += len(block)
         if self._n_pending < self._batch:
             return Frames.empty()
+        if self._lock is None:
+            # Acquiring: nothing can come out before the window is complete,
+            # and merging every block into a growing buffer would copy it
+            # again and again.
+            have = self._start + len(self._buf) + self._n_pending
+            if have < self._tried_to + self._acq_len:
+                return Frames.empty()
         self._take_pending()
         return self._run(final=False)
 
