@@ -32,13 +32,19 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         logging.basicConfig(stream=sys.stderr, level=cfg.daemon.log_level.upper(),
                             format="%(levelname)s %(name)s: %(message)s")
+        from .led import LedSettings, StatusLed
         from .service import Service
         svc = Service(cfg)
+        led = StatusLed.from_settings(LedSettings(name=cfg.led.name, sysfs_dir=cfg.led.sysfs_dir))
+        svc.add_status_listener(led.on_status)
         signal.signal(signal.SIGTERM, svc.request_stop)
         signal.signal(signal.SIGINT, svc.request_stop)
         signal.signal(signal.SIGHUP, svc.request_reload)
         signal.signal(signal.SIGUSR1, svc.request_rotate)
-        return svc.run()
+        try:
+            return svc.run()
+        finally:
+            led.close()
     except RecorderError as e:
         print(f"recorderd: error: {e}", file=sys.stderr)
         return 2

@@ -73,6 +73,12 @@ class DaemonConfig:
 
 
 @dataclass(frozen=True)
+class LedConfig:
+    name: str = ""  # status LED under sysfs_dir, e.g. "ACT" on a Raspberry Pi ("" = none)
+    sysfs_dir: str = "/sys/class/leds"
+
+
+@dataclass(frozen=True)
 class Config:
     capture: CaptureConfig = field(default_factory=CaptureConfig)
     segments: SegmentConfig = field(default_factory=SegmentConfig)
@@ -80,11 +86,13 @@ class Config:
     output: OutputConfig = field(default_factory=OutputConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
     daemon: DaemonConfig = field(default_factory=DaemonConfig)
+    led: LedConfig = field(default_factory=LedConfig)
     path: str = ""  # where it was read from
 
 
 _TABLES = {"capture": CaptureConfig, "segments": SegmentConfig, "decode": DecodeConfig,
-           "output": OutputConfig, "control": ControlConfig, "daemon": DaemonConfig}
+           "output": OutputConfig, "control": ControlConfig, "daemon": DaemonConfig,
+           "led": LedConfig}
 
 
 def _int_in(lo: int, hi: int) -> tuple[Callable[[Any], bool], str]:
@@ -145,6 +153,8 @@ _CHECKS: dict[tuple[str, str], tuple[Callable[[Any], bool], str]] = {
     ("daemon", "status_file"): _STR,
     ("daemon", "log_level"): (lambda v: v in ("debug", "info", "warning", "error"),
                               "one of debug, info, warning, error"),
+    ("led", "name"): _STR,
+    ("led", "sysfs_dir"): _NONEMPTY,
 }
 
 

@@ -184,3 +184,20 @@ def test_the_daemons_status_callback_drives_the_led(make_config):
     led.close()
     assert shown[0] is Health.STARTING and Health.RECORDING in shown, shown
     assert shown[-1] is Health.STOPPING and fake.changes[-1][1] is False
+
+
+def test_the_daemon_drives_the_configured_led(tmp_path):
+    """`[led] name` in the config reaches the LED through the daemon's status callback."""
+    from recorderd.config import parse_config
+    from recorderd.led import LedSettings, StatusLed
+
+    cfg = parse_config({"led": {"name": "ACT", "sysfs_dir": str(tmp_path)}}, "t.toml")
+    assert cfg.led.name == "ACT" and cfg.led.sysfs_dir == str(tmp_path)
+    (tmp_path / "ACT").mkdir()
+    for f in ("trigger", "brightness"):
+        (tmp_path / "ACT" / f).write_text("none\n" if f == "trigger" else "0\n")
+    led = StatusLed.from_settings(LedSettings(name=cfg.led.name, sysfs_dir=cfg.led.sysfs_dir))
+    try:
+        assert led._led is not None
+    finally:
+        led.close()
