@@ -79,7 +79,7 @@ def test_pose_recovers_mounting(seed):
     for method in ("two", "wahba"):
         got, rep = pose_calibrate(ref @ M.T, method=method)
         np.testing.assert_allclose(got, M, atol=1e-9)
-        assert abs(rep.angle_deg - 90) < 1e-6 and rep.residual_deg < 1e-6
+        assert abs(rep.angle_deg - 90) < 1e-6 and rep.residual_deg < 1e-5  # arccos near 1: ~1e-6 deg is float noise
 
 
 @settings(max_examples=50, deadline=None)
