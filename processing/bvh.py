@@ -30,7 +30,7 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .errors import InputError, MocapError
+from .errors import InputError, MocapError, open_input
 
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
@@ -341,15 +341,8 @@ def _is_float(s: str) -> bool:
 def read_bvh(path: str | os.PathLike, root_position: str = "replace") -> Motion:
     """Read a BVH file; any malformation is one InputError line naming the file and line."""
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as f:
-            raw = f.read()
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a directory, expected a BVH file") from None
-    except OSError as e:
-        raise InputError(f"{path}: cannot open ({e.strerror})") from None
+    with open_input(path, "a BVH file") as f:
+        raw = f.read()
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError:

@@ -16,7 +16,7 @@ import numpy as np
 from .core.frames import Frames
 from .csvmeta import meta_lines, split_meta_csv
 from .core.layout import N_VALUES, VALUE_COLUMNS
-from .errors import InputError
+from .errors import InputError, open_input
 
 HEADER = ("seq", "time_s", *VALUE_COLUMNS, "locked", "clipped", "suspect")
 BINARY_VERSION = 1
@@ -52,13 +52,8 @@ def write_capture(path, frames: Frames, meta: dict | None = None) -> None:
 def read_capture(path) -> tuple[Frames, dict]:
     """Either format, by content; returns the frames and the metadata."""
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as f:
-            magic = f.read(4)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except OSError as e:
-        raise InputError(f"{path}: cannot open ({e.strerror})") from None
+    with open_input(path, "a capture (CSV or .npz)") as f:
+        magic = f.read(4)
     if magic == b"PK\x03\x04":
         return _read_binary(path)
     if magic[:4] == b"RIFF":

@@ -16,7 +16,7 @@ import numpy as np
 
 from .core.layout import N_SENSORS
 from .csvmeta import meta_lines, split_meta_csv
-from .errors import InputError
+from .errors import InputError, open_input
 
 DIR_COLS = tuple(f"s{s + 1}_d{a}" for s in range(N_SENSORS) for a in "xyz")
 DYN_COLS = tuple(f"s{s + 1}_dyn" for s in range(N_SENSORS))
@@ -50,11 +50,7 @@ def write_directions(path, d: Directions) -> None:
 
 def read_directions(path) -> Directions:
     path = os.fspath(path)
-    try:
-        f = open(path)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    with f:
+    with open_input(path, "a directions CSV", "r") as f:
         meta, header, rows = split_meta_csv(f)
     missing = [c for c in HEADER if c not in (header or [])]
     if missing:

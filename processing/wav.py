@@ -9,11 +9,11 @@ from __future__ import annotations
 import os
 import struct
 from dataclasses import dataclass
-from typing import BinaryIO, Iterator
+from typing import Iterator
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, open_input
 
 PCM, IEEE_FLOAT, EXTENSIBLE = 0x0001, 0x0003, 0xFFFE
 
@@ -44,15 +44,7 @@ class WavInfo:
 def read_info(path: str | os.PathLike, *, allow_truncated: bool = False) -> WavInfo:
     """Parse the RIFF header; every way a file can be wrong is one InputError line."""
     path = os.fspath(path)
-    try:
-        f = open(path, "rb")
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a directory, expected a WAV file") from None
-    except OSError as e:
-        raise InputError(f"{path}: cannot open ({e.strerror})") from None
-    with f:
+    with open_input(path, "a WAV file") as f:
         size = os.fstat(f.fileno()).st_size
         head = f.read(12)
         if len(head) < 12 or head[:4] not in (b"RIFF", b"RF64") or head[8:12] != b"WAVE":
