@@ -18,7 +18,6 @@ import time
 from dataclasses import replace
 from typing import Callable
 
-from . import __version__
 from .capture import Capture
 from .config import Config, load_config
 from .errors import CaptureError, ConfigError

@@ -36,7 +36,6 @@ from processing.bvh import read_bvh  # noqa: E402
 from processing.errors import MocapError  # noqa: E402
 from processing.retime import accel  # noqa: E402
 from processing.retime.dtw import DtwSettings  # noqa: E402
-from processing.retime.features import FeatureSettings  # noqa: E402
 from processing.retime.keys import Channel, KeyedAnimation  # noqa: E402
 from processing.retime.pipeline import RetimeSettings, make_curves, retime, sensor_smooth_s  # noqa: E402
 

@@ -8,7 +8,6 @@ import pytest
 
 from processing.capture import write_capture
 from processing.cli import main
-from processing.core.frames import Frames
 from processing.core.orientation import elevation_deg
 from processing.directions import read_directions
 

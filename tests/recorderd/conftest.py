@@ -2,14 +2,12 @@
 a ramp whose every frame is unique, a notify socket, a pty pair, config builders."""
 from __future__ import annotations
 
-import json
 import os
 import socket
 import threading
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from recorderd.config import parse_config

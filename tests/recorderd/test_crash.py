@@ -8,12 +8,10 @@ import fcntl
 import os
 import random
 import signal
-import socket
 import subprocess
 import sys
 import time
 
-import pytest
 
 from processing.wav import read_info
 from recorderd.service import WRITE_BATCH_S

@@ -8,7 +8,6 @@ import random
 import select
 import socket
 
-import pytest
 from hypothesis import given, settings, strategies as st
 
 from recorderd.frames import (CLIPPED, LOCKED, UNIT_SCALE, Frame, FrameDecoder, FrameEncoder, Hello,
