@@ -123,9 +123,11 @@ def pack_message(msg: Hello | Frame, rate_hz: int | None = None) -> bytes:
             "rate": msg.sample_rate_hz, "cycle_hz": round(float(msg.cycle_hz), 4),
             "payload": msg.payload, "cal": msg.calibration, "version": msg.daemon_version,
             "scale": [UNIT_SCALE, DYN_SCALE, RAW_SCALE]}])
-    # the time to the nearest 1/256 sample; a fraction that rounds up to a whole sample carries
-    ticks = round(msg.time_s * rate_hz * SUBSAMPLE) if msg.time_s == msg.time_s else \
-        int(msg.sample_index) * SUBSAMPLE
+    # the time to the nearest 1/256 sample; a fraction that rounds up to a whole sample carries.
+    # Built from the exact sample index so that long streams lose no precision in floats.
+    ticks = int(msg.sample_index) * SUBSAMPLE
+    if msg.time_s == msg.time_s:
+        ticks += round((msg.time_s * rate_hz - int(msg.sample_index)) * SUBSAMPLE)
     head = [msg.kind, int(msg.seq), ticks // SUBSAMPLE, ticks % SUBSAMPLE, int(msg.flags)]
     if msg.kind == RAW:
         blob = _RAW.pack(*(_q(v, RAW_SCALE, -32768, 32767) for v in msg.values))

@@ -59,7 +59,8 @@ def test_frame_round_trip(seq, flags, seed):
     h, g = FrameDecoder(synced=True).feed(ENC.encode(HELLO) + ENC.encode(f))
     assert (g.seq, g.flags) == (f.seq, flags)
     assert g.sample_index in (f.sample_index, f.sample_index + 1)  # +1: the fraction carried
-    assert abs(g.time_s - f.time_s) <= 0.5 / 256 / 48000 + 1e-9
+    # 1/256 sample, plus the float64 precision of a time this far into the stream
+    assert abs(g.time_s - f.time_s) <= 0.5 / 256 / 48000 + 4 * math.ulp(f.time_s)
     for k in range(5):
         assert close(g.direction[k], f.direction[k], 0.5 / UNIT_SCALE)
         assert close(g.quat[k], f.quat[k], 0.5 / UNIT_SCALE)
