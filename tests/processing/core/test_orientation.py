@@ -23,6 +23,31 @@ def test_pitch_roll_gives_elevation_under_any_roll_and_heading_from_yaw(el, roll
     np.testing.assert_allclose(Rotation.from_quat(q[0, 0], scalar_first=True).as_matrix(), R.as_matrix(), atol=1e-9)
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1), st.floats(-7, 7))
+def test_pitch_roll_closed_form_equals_scipy_rotation(fx, fy, fz, yaw):
+    """The device's numpy formulas are scipy's Rotation.from_euler("ZYX"), sign included."""
+    f = np.array([fx, fy, fz])
+    if np.linalg.norm(f) < 1e-6:
+        return
+    d, q = tilt(f[None, None], "pitch-roll", yaw)
+    pitch, roll = -np.arctan2(fx, np.hypot(fy, fz)), np.arctan2(fy, fz)
+    R = Rotation.from_euler("ZYX", [yaw, pitch, roll])
+    np.testing.assert_allclose(d[0, 0], R.apply([1.0, 0, 0]), atol=1e-12)
+    np.testing.assert_allclose(q[0, 0], R.as_quat(scalar_first=True), atol=1e-12)
+
+
+def test_device_orientation_needs_no_scipy():
+    """The daemon's memory budget has no room for scipy.spatial (docs/BENCHMARKS.md)."""
+    import subprocess
+    import sys
+    code = ("import sys, numpy as np; from processing.core.orientation import tilt, limb_force; "
+            "tilt(limb_force(np.ones((2, 5, 3)), np.tile(np.eye(3), (5, 1, 1)))); "
+            "bad = [m for m in sys.modules if m.startswith('scipy')]; print(bad); sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
 @settings(max_examples=100, deadline=None)
 @given(st.floats(-89, 89), angles, angles)
 def test_paper_method_gets_the_elevation(el, roll, yaw):
