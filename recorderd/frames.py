@@ -70,18 +70,18 @@ class ProtocolError(ValueError):
 # --- COBS (consistent overhead byte stuffing): no 0x00 inside an encoded message ----------
 
 def cobs_encode(data: bytes) -> bytes:
-    """Each run of up to 254 non-zero bytes is prefixed by its length + 1; zeros vanish."""
-    out = bytearray(b"\0")
-    code_at, code = 0, 1
-    for b in data:
-        if b:
-            out.append(b)
-            code += 1
-        if not b or code == 0xFF:  # a zero, or a full run: close the block
-            out[code_at] = code
-            code_at, code = len(out), 1
-            out.append(0)
-    out[code_at] = code
+    """Each run of up to 254 non-zero bytes is prefixed by its length + 1; zeros vanish.
+
+    Split on the zeros in C rather than walking bytes in Python: the device
+    encodes every frame it sends."""
+    out = bytearray()
+    for run in data.split(b"\0"):
+        while len(run) >= 254:  # a full block (code 0xFF) implies no zero after it
+            out.append(0xFF)
+            out += run[:254]
+            run = run[254:]
+        out.append(len(run) + 1)
+        out += run
     return bytes(out)
 
 
@@ -102,17 +102,50 @@ def cobs_decode(data: bytes) -> bytes:
 
 # --- messages <-> bodies -----------------------------------------------------------------
 
-def _q(x: float, scale: float, lo: int, hi: int) -> int:
-    if x != x:  # NaN (no reading): the most negative value marks it
-        return lo
-    return max(lo + 1, min(hi, round(x * scale)))
-
-
 def _dq(v: int, scale: float, lo: int) -> float:
     return float("nan") if v == lo else v / scale
 
 
 SUBSAMPLE = 256  # the fraction of a sample carried with sample_index
+
+_SENSOR_FIELDS = [("d", "<i2", 3), ("q", "<i2", 4), ("dyn", "u1")]  # = _SENSOR, packed
+
+
+def _int16(np, x, scale: float):
+    """Fixed point in steps of 1/scale, saturating; NaN (no reading) is -32768."""
+    v = np.clip(np.round(np.nan_to_num(x * scale)), -32767, 32767).astype("<i2")
+    v[np.isnan(x)] = -32768
+    return v
+
+
+def pack_frames(rate_hz: int, seq, sample_index, time_s, flags, *, direction=None, quat=None,
+                dyn=None, values=None) -> list[bytes]:
+    """msgpack bodies of n frames from arrays: seq, sample_index, time_s, flags (n,), and
+    direction (n, 5, 3), quat (n, 5, 4), dyn (n, 5) for directions frames or values
+    (n, 15) for raw ones. Quantised together, so a period's frames cost a few numpy calls.
+    (numpy is imported here, not above: the record-only daemon loads this module light.)"""
+    import numpy as np
+
+    sample = np.asarray(sample_index, np.int64)
+    t = np.asarray(time_s, float)
+    # The time to the nearest 1/256 sample, from the exact sample index so that long
+    # streams keep their precision; a fraction that rounds up to a whole sample carries.
+    frac = np.round((t * rate_hz - sample) * SUBSAMPLE)
+    ticks = sample * SUBSAMPLE + np.where(np.isnan(t), 0, frac).astype(np.int64)
+    if values is not None:
+        kind, blob = RAW, _int16(np, np.asarray(values, float), RAW_SCALE)
+    else:
+        kind = DIRECTIONS
+        g = np.asarray(dyn, float)
+        blob = np.empty(g.shape, np.dtype(_SENSOR_FIELDS))
+        blob["d"] = _int16(np, np.asarray(direction, float), UNIT_SCALE)
+        blob["q"] = _int16(np, np.asarray(quat, float), UNIT_SCALE)
+        blob["dyn"] = np.where(np.isnan(g), 255, np.clip(np.round(np.nan_to_num(g) * DYN_SCALE), 0, 254))
+    rows = blob.reshape(len(sample), -1).view(np.uint8).reshape(len(sample), -1)
+    pack = msgpack.Packer().pack
+    return [pack([kind, q, tk // SUBSAMPLE, tk % SUBSAMPLE, fl, r.tobytes()])
+            for q, tk, fl, r in zip(np.asarray(seq).tolist(), ticks.tolist(),
+                                    np.asarray(flags).tolist(), rows)]
 
 
 def pack_message(msg: Hello | Frame, rate_hz: int | None = None) -> bytes:
@@ -123,22 +156,12 @@ def pack_message(msg: Hello | Frame, rate_hz: int | None = None) -> bytes:
             "rate": msg.sample_rate_hz, "cycle_hz": round(float(msg.cycle_hz), 4),
             "payload": msg.payload, "cal": msg.calibration, "version": msg.daemon_version,
             "scale": [UNIT_SCALE, DYN_SCALE, RAW_SCALE]}])
-    # the time to the nearest 1/256 sample; a fraction that rounds up to a whole sample carries.
-    # Built from the exact sample index so that long streams lose no precision in floats.
-    ticks = int(msg.sample_index) * SUBSAMPLE
-    if msg.time_s == msg.time_s:
-        ticks += round((msg.time_s * rate_hz - int(msg.sample_index)) * SUBSAMPLE)
-    head = [msg.kind, int(msg.seq), ticks // SUBSAMPLE, ticks % SUBSAMPLE, int(msg.flags)]
     if msg.kind == RAW:
-        blob = _RAW.pack(*(_q(v, RAW_SCALE, -32768, 32767) for v in msg.values))
+        payload = {"values": [msg.values]}
     else:
-        parts = []
-        for d, q, g in zip(msg.direction, msg.quat, msg.dyn):
-            parts.append(_SENSOR.pack(*(_q(c, UNIT_SCALE, -32768, 32767) for c in d),
-                                      *(_q(c, UNIT_SCALE, -32768, 32767) for c in q),
-                                      255 if g != g else min(254, max(0, round(g * DYN_SCALE)))))
-        blob = b"".join(parts)
-    return msgpack.packb(head + [blob])
+        payload = {"direction": [msg.direction], "quat": [msg.quat], "dyn": [msg.dyn]}
+    return pack_frames(rate_hz, [int(msg.seq)], [int(msg.sample_index)], [msg.time_s],
+                       [int(msg.flags)], **payload)[0]
 
 
 def unpack_message(body: bytes, rate_hz: int | None = None) -> Hello | Frame:
@@ -190,7 +213,15 @@ class FrameEncoder:
         self.rate = sample_rate_hz
 
     def encode(self, msg: Hello | Frame) -> bytes:
-        body = pack_message(msg, self.rate)
+        return self._wire(pack_message(msg, self.rate))
+
+    def encode_frames(self, seq, sample_index, time_s, flags, **payload) -> list[bytes]:
+        """Many frames from arrays (see pack_frames): the device's path."""
+        return [self._wire(b) for b in pack_frames(self.rate, seq, sample_index, time_s, flags,
+                                                    **payload)]
+
+    @staticmethod
+    def _wire(body: bytes) -> bytes:
         return cobs_encode(body + _CRC.pack(zlib.crc32(body))) + b"\0"
 
 

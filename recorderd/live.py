@@ -34,7 +34,7 @@ from . import __version__
 from .capture import Granted
 from .config import Config
 from .formats import FORMATS
-from .frames import CLIPPED, LOCKED, SUSPECT, UNCALIBRATED, Frame, FrameEncoder, Hello
+from .frames import CLIPPED, LOCKED, SUSPECT, UNCALIBRATED, FrameEncoder, Hello
 from .sinks import Outputs
 
 log = logging.getLogger("recorderd.live")
@@ -105,23 +105,19 @@ def to_float(raw: bytes, fmt_name: str, channels: int) -> np.ndarray:
     return a.reshape(-1, channels)
 
 
-def frame_messages(fr: Frames, cal: Calibration, rate_hz: int, method: str = "pitch-roll"):
-    """Decoded frames -> protocol Frames (directions with a session, raw values without)."""
-    if not len(fr):
-        return []
+def frame_payload(fr: Frames, cal: Calibration, rate_hz: int, method: str = "pitch-roll") -> dict:
+    """Decoded frames -> the arrays of their protocol frames (recorderd.frames.pack_frames):
+    directions with a session calibration, raw values without."""
     flags = (np.where(fr.locked, LOCKED, 0) | np.where(fr.clipped, CLIPPED, 0)
              | np.where(fr.suspect, SUSPECT, 0))
-    sample = np.floor(fr.time_s * rate_hz).astype(np.int64)
+    head = {"seq": fr.seq, "sample_index": np.floor(fr.time_s * rate_hz).astype(np.int64),
+            "time_s": fr.time_s}
     if cal.payload == "raw":
-        flags = flags | UNCALIBRATED
-        return [Frame(int(fr.seq[i]), int(sample[i]), float(fr.time_s[i]), int(flags[i]),
-                      values=tuple(fr.values[i].tolist())) for i in range(len(fr))]
+        return {**head, "flags": flags | UNCALIBRATED, "values": fr.values}
     fl = limb_force(cal.range.apply(fr.values), cal.mountings)
     d, q = tilt(fl, method)
     dyn = np.abs(np.linalg.norm(fl, axis=-1) - 1.0)
-    return [Frame(int(fr.seq[i]), int(sample[i]), float(fr.time_s[i]), int(flags[i]),
-                  direction=tuple(map(tuple, d[i].tolist())), quat=tuple(map(tuple, q[i].tolist())),
-                  dyn=tuple(dyn[i].tolist())) for i in range(len(fr))]
+    return {**head, "flags": flags, "direction": d, "quat": q, "dyn": dyn}
 
 
 class LiveDecoder(threading.Thread):
@@ -283,16 +279,21 @@ class LiveDecoder(threading.Thread):
         now = time.monotonic()
         if now - self._last_hello >= self.cfg.decode.hello_interval_s:
             self._hello(now)
-        for m in frame_messages(fr, self.cal, self.g.rate_hz):
-            self._send(m)
-            self.frames_sent += 1
-            self._times.append(now)
+        if len(fr):
+            wires = self.enc.encode_frames(**frame_payload(fr, self.cal, self.g.rate_hz))
+            self.outputs.send_many(wires)
+            self.frames_sent += len(wires)
+            self._times.extend([now] * len(wires))
+            if self._on_sent:
+                t = time.monotonic()
+                for w in wires:
+                    self._on_sent(w, t)
         if len(self._times) > 1000:
             self._times = [t for t in self._times if now - t < RATE_WINDOW_S]
 
     def _send(self, msg) -> None:
         wire = self.enc.encode(msg)
-        self.outputs.send(wire)
+        self.outputs.send_many([wire])
         if self._on_sent:
             self._on_sent(wire, time.monotonic())
 

@@ -58,12 +58,19 @@ class SerialSink:
         return True
 
     def send(self, wire: bytes) -> None:
+        self.send_many([wire])
+
+    def send_many(self, wires: list[bytes]) -> None:
+        """Queue whole messages and write them in one call (one system call per period)."""
         if self._port is None and (self._clock() < self._next_open or not self._open()):
-            self.dropped += 1
+            self.dropped += len(wires)
             return
-        if len(self._pending) > SERIAL_BACKLOG_BYTES:
-            self.dropped += 1
-        else:
+        for wire in wires:
+            if len(self._pending) > SERIAL_BACKLOG_BYTES:
+                self.flush()  # a burst (the frames held while the decoder acquired)
+                if len(self._pending) > SERIAL_BACKLOG_BYTES or self._port is None:
+                    self.dropped += 1
+                    continue
             self._pending += wire
             self.sent += 1
         self.flush()
@@ -114,12 +121,16 @@ class UdpSink:
         self.sent = self.dropped = self.errors = self.bytes = 0
 
     def send(self, wire: bytes) -> None:
+        self.send_many([wire])
+
+    def send_many(self, wires: list[bytes]) -> None:
         for s, addr in self._dest:
-            try:
-                self.bytes += s.sendto(wire, addr)
-                self.sent += 1
-            except OSError:  # refused, unreachable, buffer full: count it, carry on
-                self.errors += 1
+            for wire in wires:  # one message per datagram
+                try:
+                    self.bytes += s.sendto(wire, addr)
+                    self.sent += 1
+                except OSError:  # refused, unreachable, buffer full: count it, carry on
+                    self.errors += 1
 
     def close(self) -> None:
         for s, _ in self._dest:
@@ -141,8 +152,11 @@ class Outputs:
             self.sinks.append(UdpSink(cfg.udp))
 
     def send(self, wire: bytes) -> None:
+        self.send_many([wire])
+
+    def send_many(self, wires: list[bytes]) -> None:
         for s in self.sinks:
-            s.send(wire)
+            s.send_many(wires)
 
     def close(self) -> None:
         for s in self.sinks:

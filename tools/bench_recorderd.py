@@ -231,7 +231,7 @@ def bench_latency(session: Path) -> dict:
         orig_init, orig_put = live.LiveDecoder.__init__, live.LiveDecoder.put
 
         class Null:
-            def send(self, w):
+            def send_many(self, wires):
                 pass
 
             def close(self):

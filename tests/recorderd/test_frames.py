@@ -47,6 +47,66 @@ def test_cobs_round_trip(data):
     assert len(e) <= len(data) + 1 + len(data) // 254
 
 
+def test_cobs_known_encodings():
+    """Examples from the COBS paper's scheme (Cheshire & Baker), delimiter not included."""
+    assert cobs_encode(b"\x00") == b"\x01\x01"
+    assert cobs_encode(b"\x00\x00") == b"\x01\x01\x01"
+    assert cobs_encode(b"\x11\x22\x00\x33") == b"\x03\x11\x22\x02\x33"
+    assert cobs_encode(b"\x11\x22\x33\x44") == b"\x05\x11\x22\x33\x44"
+    assert cobs_encode(b"\x11\x00\x00\x00") == b"\x02\x11\x01\x01\x01"
+    run = bytes(range(1, 256))  # 255 non-zero bytes: a full block, then one of one byte
+    assert cobs_encode(run) == b"\xff" + run[:254] + b"\x02" + run[254:]
+
+
+def test_a_batch_of_frames_encodes_as_each_frame_alone():
+    """The device packs a period's frames from arrays; each must be the bytes the
+    single-message path gives (NaN, saturation and the carried fraction included)."""
+    import numpy as np
+
+    rng = np.random.default_rng(4)
+    n = 40
+    d = rng.normal(size=(n, 5, 3))
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    q = rng.normal(size=(n, 5, 4)) * 0.7  # some components beyond +-1: they saturate
+    g = rng.uniform(-1, 5, (n, 5))
+    d[3, 2] = q[5, 0] = g[7, 1] = np.nan
+    sample = rng.integers(0, 2**40, n)
+    t = (sample + rng.uniform(0, 1, n)) / 48000
+    t[9] = (sample[9] + 0.9999) / 48000  # rounds up to the next whole sample
+    t[11] = np.nan
+    seq, flags = rng.integers(0, 2**32, n), rng.integers(0, 16, n)
+    batch = ENC.encode_frames(seq, sample, t, flags, direction=d, quat=q, dyn=g)
+    alone = [ENC.encode(Frame(int(seq[i]), int(sample[i]), float(t[i]), int(flags[i]),
+                              direction=tuple(map(tuple, d[i])), quat=tuple(map(tuple, q[i])),
+                              dyn=tuple(g[i]))) for i in range(n)]
+    assert batch == alone
+    v = rng.uniform(-6, 6, (n, 15))
+    v[2, 4] = np.nan
+    raw = ENC.encode_frames(seq, sample, t, flags, values=v)
+    assert raw == [ENC.encode(Frame(int(seq[i]), int(sample[i]), float(t[i]), int(flags[i]),
+                                    values=tuple(v[i]))) for i in range(n)]
+
+
+def test_a_burst_larger_than_the_backlog_reaches_a_pty_whole(pty_pair):
+    """The frames held while the decoder acquired leave at once: one send_many of
+    many kilobytes loses nothing the line can take."""
+    master, path, _ = pty_pair
+    sink = SerialSink(path, 115200)
+    wires = [ENC.encode(directions_frame(i)) for i in range(120)]  # ~12 kB
+    dec, got = FrameDecoder(), []
+
+    def reader():
+        while select.select([master], [], [], 0.5)[0]:
+            got.extend(dec.feed(os.read(master, 65536)))
+    import threading
+    th = threading.Thread(target=reader)
+    th.start()
+    sink.send_many(wires)
+    th.join()
+    sink.close()
+    assert [f.seq for f in got] == list(range(120)) and sink.stats().dropped == 0
+
+
 def close(a, b, tol):
     return all(abs(x - y) <= tol for x, y in zip(a, b))
 

@@ -146,8 +146,8 @@ def test_raw_frames_without_a_session(alsa_file_pcm, make_config, tmp_path, monk
     rxr = Receiver(datagrams=True)
 
     class Sink:
-        def send(self, wire):
-            got.append(wire)
+        def send_many(self, wires):
+            got.extend(wires)
 
         def close(self):
             pass
