@@ -10,7 +10,9 @@
   (user+system from the child's rusage over the wall time) and peak RSS.
 - latency: in-process, real time: from a period's arrival (its read returning)
   to its frames leaving, and from the capture of a cycle's last sample to its
-  frame leaving (bound: one period + one cycle); serial bytes per second.
+  frame leaving (bound: one period + one cycle), over every frame sent; how
+  much audio passed before the first frame (acquisition), and the frames not
+  sent because acquisition made them late; serial bytes per second.
 
 Needs ../shared/data/takes (the rendered take) and pyalsaaudio; no sound card.
 """
@@ -33,10 +35,11 @@ sys.path.insert(0, str(REPO))
 TAKES = REPO.parent / "shared" / "data" / "takes"
 TAKE = TAKES / "board7_take_raise_slow.wav"
 RANGE = TAKES / "board7_range.wav"
-RATE, PERIOD, FB = 48000, 1024, 4
+RATE, FB = 48000, 4
+PERIOD = 1024  # capture.period_frames (--period)
 BATCH_S = 0.0  # decode.batch_s (--batch)
-SETTLE_S = 8.0  # latency is measured on frames after this much audio: acquisition, and the
-# polarity decision (the take is still until 6 s, when the reference cannot be told apart)
+WARMUP_S = 12.0  # steady CPU is measured after this: start-up, and the decoder's acquisition
+# (9 s of audio on this take: nobody moves sensor 3 y before, so the polarity waits)
 
 
 def take_bytes() -> bytes:
@@ -196,13 +199,14 @@ def bench_realtime(seconds: float, session: Path) -> dict:
             dec = session if mode != "record_only" else None
             conf, toml = write_conf(d, fifo, dec, rx.getsockname()[1], os.ttyname(s))
             feed = feeder(fifo, raw, seconds)
-            r = run_child(conf, toml, feed=feed, warmup_s=min(5.0, seconds / 3))
+            r = run_child(conf, toml, feed=feed, warmup_s=min(WARMUP_S, seconds / 3))
             stop.set()
             th.join(1)
             os.close(m)
             os.close(s)
             rx.close()
             res[mode] = {"steady_cpu_percent_of_one_core": round(r["steady_cpu_percent"], 2),
+                         "steady_after_s": min(WARMUP_S, seconds / 3),
                          "cpu_s_with_startup": round(r["cpu_s"], 2), "wall_s": round(r["wall_s"], 1),
                          "peak_rss_mb": round(r["peak_rss_mb"], 1),
                          "udp_bytes_per_s": round(got["udp"] / seconds),
@@ -238,9 +242,11 @@ def bench_latency(session: Path) -> dict:
                 pass
 
         feeds = []  # (monotonic time the decoder got a period, time it returned)
+        the = {}
 
         def init(self, *a, **kw):
             orig_init(self, *a, **kw, outputs=Null(), on_sent=lambda w, t: sent.append((w, t)))
+            the["live"] = self
             self._end = 0
             inner = self.decoder.feed
 
@@ -274,7 +280,7 @@ def bench_latency(session: Path) -> dict:
         times = np.array([t for _, t in arrivals])
         proc, audio, nbytes = [], [], 0
         cyc = None
-        skip = SETTLE_S * RATE  # the decoder's acquisition (its analysis window) comes first
+        first = None
         for w, t in sent:
             nbytes += len(w)
             for msg in dec.feed(w):
@@ -284,16 +290,19 @@ def bench_latency(session: Path) -> dict:
                 spc = RATE / (cyc or 60.0)
                 last = msg.sample_index + int(spc)  # the cycle's last sample
                 k = int(np.searchsorted(ends, last + 1))  # the period that completed the cycle
-                if k >= len(ends) or msg.sample_index < skip:
+                if k >= len(ends):
                     continue
+                first = msg.sample_index if first is None else first
                 proc.append(t - times[k])
                 # when that last sample was captured: the period's end arrived at times[k]
                 audio.append(t - (times[k] - (ends[k] - last) / RATE))
         period_ms, cycle_ms = PERIOD / RATE * 1e3, 1e3 / (cyc or 60.0)
         # the daemon's own share: how long a period waits in the queue for the decoder
         m = min(len(feeds), len(times))
-        queue_wait = [feeds[i][0] - times[i] for i in range(m) if ends[i] > skip]
-        return {"frames_measured": len(proc), "after_audio_s": SETTLE_S,
+        queue_wait = [feeds[i][0] - times[i] for i in range(m) if ends[i] > first]
+        return {"period_frames": PERIOD, "frames_measured": len(proc),
+                "first_frame_sent_at_audio_s": round(first / RATE, 2),
+                "frames_late_not_sent": the["live"].frames_late,
                 "arrival_to_sent_ms_median": round(1e3 * float(np.median(proc)), 2),
                 "arrival_to_sent_ms_p99": round(1e3 * float(np.percentile(proc, 99)), 2),
                 "capture_to_sent_ms_median": round(1e3 * float(np.median(audio)), 2),
@@ -306,20 +315,21 @@ def bench_latency(session: Path) -> dict:
 
 
 def main() -> int:
+    global BATCH_S, PERIOD
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=60.0, help="audio per real-time run")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--only", default="cpu,realtime,latency")
     ap.add_argument("--batch", type=float, default=0.0, help="decode.batch_s for the decoder")
+    ap.add_argument("--period", type=int, default=1024, help="capture.period_frames")
     a = ap.parse_args()
-    global BATCH_S
-    BATCH_S = a.batch
+    BATCH_S, PERIOD = a.batch, a.period
     if not TAKE.is_file():
         print(f"{TAKE} missing", file=sys.stderr)
         return 2
     only = set(a.only.split(","))
     out = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "machine": os.uname().machine,
-           "cores": os.cpu_count(), "decode_batch_s": BATCH_S}
+           "cores": os.cpu_count(), "decode_batch_s": BATCH_S, "period_frames": PERIOD}
     with tempfile.TemporaryDirectory() as td:
         session = calibrate(Path(td)) if only & {"realtime", "latency"} else None
         if "cpu" in only:

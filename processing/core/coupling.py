@@ -56,7 +56,9 @@ def window_means(y: np.ndarray, a: np.ndarray, b: np.ndarray, fs: float, couplin
     """
     n, w = y.shape
     rows = np.arange(n)[:, None]
-    bounds = (np.stack([a, b], axis=2) + rows[:, :, None] * w).ravel()
+    bounds = np.empty(a.shape + (2,), np.int64)  # a, b interleaved per window
+    bounds[..., 0], bounds[..., 1] = a, b
+    bounds = (bounds + rows[:, :, None] * w).ravel()
     seg = np.add.reduceat(y.ravel(), bounds).reshape(n, -1)  # windows at even, gaps at odd
     s0 = seg[:, 0::2].astype(np.float64)
     k = coupling.wc() / fs

@@ -368,9 +368,10 @@ class StreamDecoder:
         if len(zero) < 2:
             e = np.zeros(0)
             return e, e, e, np.zeros(0, bool), e
-        p = np.concatenate([recent[-RECENT:], np.diff(zero)])
-        windows = np.lib.stride_tricks.as_strided(p, (len(zero) - 1, RECENT), (p.strides[0],) * 2)
-        ref = np.sort(windows, axis=1)[:, RECENT // 2 - 1: RECENT // 2 + 1].mean(axis=1)  # median
+        p = np.concatenate([recent[-RECENT:], zero[1:] - zero[:-1]])
+        windows = p[np.arange(len(zero) - 1)[:, None] + np.arange(RECENT)]  # the RECENT before each
+        mid = np.sort(windows, axis=1)[:, RECENT // 2 - 1: RECENT // 2 + 1]
+        ref = (mid[:, 0] + mid[:, 1]) * 0.5  # their median
         return (*slots.pair_cycles(zero, half, ref), ref)
 
     def _emit(self, end: int, final: bool):
@@ -428,7 +429,8 @@ class StreamDecoder:
             else:
                 gap = (f0[good[0]] - self._last[0]) / p[0]
                 seq0 = self._last[1] + max(int(round(gap)), 1)
-            steps = np.maximum(np.round(np.diff(f0[good]) / p[:-1]).astype(np.int64), 1)
+            fg = f0[good]
+            steps = np.maximum(np.round((fg[1:] - fg[:-1]) / p[:-1]).astype(np.int64), 1)
             out.seq = seq0 + np.concatenate([[0], np.cumsum(steps)])
             prev_seq = self._last[1] if self._last is not None else -1
             self._lost += int(out.seq[-1] - prev_seq - len(out))
@@ -482,8 +484,8 @@ class StreamDecoder:
         mux = np.ascontiguousarray(mux)
         if len(mux) < width:
             mux = np.pad(mux, (0, width - len(mux)))
-        rows = np.clip(base - t0, 0, len(mux) - width)
-        y = np.lib.stride_tricks.sliding_window_view(mux, width)[rows]
+        rows = np.minimum(np.maximum(base - t0, 0), len(mux) - width)
+        y = mux[rows[:, None] + np.arange(width)]  # (n, width): each cycle's samples
         off = (base - t0 - rows)[:, None]  # 0 unless the buffer is short (start-up)
         lv = cpl.window_means(y, a - base[:, None] + off, b - base[:, None] + off, self.fs, coupling)
         centre = 0.5 * (a + b - 1)

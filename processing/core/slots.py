@@ -34,7 +34,7 @@ def hold_windows(f0, half, f1, prev_len):
     reference slot [f0 - prev_len, f0), columns 1..16 are slots 0..15."""
     b = slot_starts(f0, half, f1)
     starts = np.concatenate([(f0 - prev_len)[:, None], b[:, :N_SLOTS]], axis=1)
-    lens = np.concatenate([prev_len[:, None], np.diff(b, axis=1)], axis=1)
+    lens = np.concatenate([prev_len[:, None], b[:, 1:] - b[:, :-1]], axis=1)
     return starts + HOLD[0] * lens, starts + HOLD[1] * lens
 
 

@@ -115,7 +115,7 @@ def find_edges(y: np.ndarray, threshold: float, min_step: float, w: EdgeWindows,
     pos, step = pos[keep], step[keep]
     # A noisy crossing can be counted twice for one edge: keep the first.
     if len(pos) > 1:
-        dup = np.concatenate([[False], np.diff(pos) < w.margin])
+        dup = np.concatenate([[False], pos[1:] - pos[:-1] < w.margin])
         pos, step = pos[~dup], step[~dup]
     return pos, step > 0
 
