@@ -50,6 +50,7 @@ class DecodeConfig:
     sensor_names: tuple[str, ...] = ("s1", "s2", "s3", "s4", "s5")  # told to receivers
     auto_pose_calibration: bool = False  # look for poses A then B at every start
     batch_s: float = 0.0  # decoder gathers this much audio per run (0: every period, lowest latency)
+    send_late_frames: bool = False  # also send frames later than a period (or batch) + a cycle
 
 
 @dataclass(frozen=True)
@@ -140,6 +141,7 @@ _CHECKS: dict[tuple[str, str], tuple[Callable[[Any], bool], str]] = {
     ("decode", "hello_interval_s"): _num_in(0.1, 60),
     ("decode", "auto_pose_calibration"): _BOOL,
     ("decode", "batch_s"): _num_in(0, 5),
+    ("decode", "send_late_frames"): _BOOL,
     ("decode", "sensor_names"): (lambda v: isinstance(v, list) and len(v) == 5
                                  and all(isinstance(x, str) and x for x in v),
                                  "a list of 5 non-empty strings"),

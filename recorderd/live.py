@@ -13,6 +13,13 @@ smoothing) cannot run live; the desktop re-derives those from the segments.
 Runs in its own thread with a bounded queue: if decoding ever falls behind,
 periods are dropped from decoding only (never from the recording), and the
 decoder is told they are a gap, so `seq` still counts cycles.
+
+The outputs are live: a frame that could only be decoded later than one
+period (or `decode.batch_s`) plus one cycle after its cycle ended is not sent
+(unless `decode.send_late_frames`). That is the audio held while the decoder
+acquires lock at the start (3 s or more), and anything after it fell behind:
+a burst of old frames would only delay the current ones, and a 115200-baud
+line needs seconds to drain it. The segments keep all of it.
 """
 from __future__ import annotations
 
@@ -28,6 +35,7 @@ import numpy as np
 
 from processing.core.decoder import DecoderSettings, StreamDecoder
 from processing.core.frames import Frames
+from processing.core.layout import CYCLE_HZ_RANGE
 from processing.core.orientation import limb_force, tilt
 
 from . import __version__
@@ -142,6 +150,8 @@ class LiveDecoder(threading.Thread):
         self._pose: dict | None = None  # buffered good frames while a pose calibration runs
         self.pose_result = ""  # outcome of the last pose calibration, for the control port
         self.frames_sent = 0
+        self.frames_late = 0  # decoded too late to be live: not sent (see the module docstring)
+        self._fed = 0  # stream frames given to the decoder, gaps included
         self._times: list[float] = []
         self._last_hello = -1e9
         self._abandon_at: float | None = None
@@ -214,8 +224,11 @@ class LiveDecoder(threading.Thread):
             if self._skipped_frames:  # a recorder gap or skipped periods: the decoder counts through
                 n, self._skipped_frames = self._skipped_frames, 0
                 frames.append(self.decoder.feed_gap(n))
+                self._fed += n
             if kind == "data":
-                frames.append(self.decoder.feed(to_float(data, self.g.format, self.g.channels)))
+                x = to_float(data, self.g.format, self.g.channels)
+                frames.append(self.decoder.feed(x))
+                self._fed += len(x)
             elif kind == "stop":
                 frames.append(self.decoder.flush())
             fr = Frames.concat(frames)
@@ -279,6 +292,8 @@ class LiveDecoder(threading.Thread):
         now = time.monotonic()
         if now - self._last_hello >= self.cfg.decode.hello_interval_s:
             self._hello(now)
+        if len(fr) and not self.cfg.decode.send_late_frames:
+            fr = self._live_only(fr)
         if len(fr):
             wires = self.enc.encode_frames(**frame_payload(fr, self.cal, self.g.rate_hz))
             self.outputs.send_many(wires)
@@ -290,6 +305,20 @@ class LiveDecoder(threading.Thread):
                     self._on_sent(w, t)
         if len(self._times) > 1000:
             self._times = [t for t in self._times if now - t < RATE_WINDOW_S]
+
+    def _live_only(self, fr: Frames) -> Frames:
+        """The frames that can still leave within a period (or batch) plus a cycle of their
+        cycle's end; counts the others."""
+        rate = self.g.rate_hz
+        cycle = rate / (self.decoder.status().cycle_hz or CYCLE_HZ_RANGE[0])
+        wait = max(self.g.period_frames, self.cfg.decode.batch_s * rate)
+        late = self._fed - fr.time_s * rate > wait + 2 * cycle  # from the cycle's start
+        if late.any():
+            log.info("%d frames decoded too late to be live (at %.1f s of audio): not sent, "
+                     "the segments have them", int(late.sum()), self._fed / rate)
+            self.frames_late += int(late.sum())
+            fr = fr[~late]
+        return fr
 
     def _send(self, msg) -> None:
         wire = self.enc.encode(msg)

@@ -101,7 +101,8 @@ def test_end_to_end_udp_and_serial(calibrated, alsa_file_pcm, make_config, tmp_p
     time.sleep(0.2)  # the serial receiver opens its port
     cfg = make_config(capture={"device": dev, "period_frames": 1024},
                       segments={"max_duration_s": 5.0},
-                      decode={"enabled": True, "pose_calibration": str(calibrated / "session.toml")},
+                      decode={"enabled": True, "pose_calibration": str(calibrated / "session.toml"),
+                              "send_late_frames": True},  # all of them, to compare
                       output={"udp": [f"127.0.0.1:{port}"], "serial": os.ttyname(s_a)})
     svc = Service(cfg, max_frames=info.n_frames)
     assert svc.run() == 0
@@ -129,20 +130,24 @@ def test_end_to_end_udp_and_serial(calibrated, alsa_file_pcm, make_config, tmp_p
     assert svc.live.status().frames_sent == len(fr_wav)
 
 
-def test_raw_frames_without_a_session(alsa_file_pcm, make_config, tmp_path, monkeypatch):
+@pytest.mark.parametrize("send_late", [True, False])
+def test_raw_frames_without_a_session(send_late, alsa_file_pcm, make_config, tmp_path, monkeypatch):
+    """Raw frames equal the batch decoder's. By default the frames of the audio held while
+    the decoder acquired (9 s here: nobody moves sensor 3 y, so the polarity waits) are
+    late and not sent; every frame after them is."""
     import recorderd.live as live
     from processing.receive import Receiver
     if not TAKE.is_file():
         pytest.skip("../shared/data/takes not present")
     monkeypatch.setattr(live, "QUEUE_S", 60.0)
     info = read_info(TAKE)
-    n = 5 * 48000
+    n = info.n_frames  # 12.8 s
     with open(TAKE, "rb") as f:
         f.seek(info.data_offset)
         raw = f.read(n * 4)
     dev = alsa_file_pcm(raw + bytes(8192 * 4), "take")
     got = []
-    cfg = make_config(capture={"device": dev}, decode={"enabled": True})
+    cfg = make_config(capture={"device": dev}, decode={"enabled": True, "send_late_frames": send_late})
     rxr = Receiver(datagrams=True)
 
     class Sink:
@@ -163,7 +168,14 @@ def test_raw_frames_without_a_session(alsa_file_pcm, make_config, tmp_path, monk
     fr = rxr.raw_frames()
     from processing.core.decoder import DecoderSettings, decode
     from processing.wav import read_wav
-    ref = decode(read_wav(TAKE)[1][:n], DecoderSettings(48000))  # the same 5 s, decoded at once
+    ref = decode(read_wav(TAKE)[1][:n], DecoderSettings(48000))  # the same audio, decoded at once
+    late = svc.live.frames_late
+    assert late + svc.live.frames_sent == len(ref)
+    if send_late:
+        assert late == 0
+    else:  # a prefix, ending where the decoder locked
+        assert 6.0 < ref.time_s[late] < 10.0
+    ref = ref[late:]
     assert rxr.hello.payload == "raw" and np.array_equal(fr.seq, ref.seq)
     assert np.abs(fr.values - ref.values).max() <= 0.5 / 8192 + 1e-9
 
