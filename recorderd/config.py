@@ -25,7 +25,7 @@ class CaptureConfig:
     rate_hz: int = 48000
     channels: int = 2  # line-in: left = multiplexer, right = sync
     format: str = "S16_LE"  # S16_LE, S24_3LE, S32_LE or FLOAT_LE
-    period_frames: int = 1024  # frames per read; the main loop's tick (21 ms at 48 kHz)
+    period_frames: int = 4096  # frames per read; the main loop's tick (85 ms at 48 kHz)
     periods: int = 4  # ALSA buffer = periods x period_frames
     reopen_max_s: float = 10.0  # longest wait between attempts to reopen a vanished device
 

@@ -36,7 +36,7 @@ TAKES = REPO.parent / "shared" / "data" / "takes"
 TAKE = TAKES / "board7_take_raise_slow.wav"
 RANGE = TAKES / "board7_range.wav"
 RATE, FB = 48000, 4
-PERIOD = 1024  # capture.period_frames (--period)
+PERIOD = 0  # capture.period_frames (--period)
 BATCH_S = 0.0  # decode.batch_s (--batch)
 WARMUP_S = 12.0  # steady CPU is measured after this: start-up, and the decoder's acquisition
 # (9 s of audio on this take: nobody moves sensor 3 y before, so the polarity waits)
@@ -214,7 +214,7 @@ def bench_realtime(seconds: float, session: Path) -> dict:
     return res
 
 
-def bench_latency(session: Path) -> dict:
+def bench_latency(session: Path, seconds: float) -> dict:
     """In-process, real time: arrival of a period -> its frames sent."""
     import numpy as np
 
@@ -267,9 +267,9 @@ def bench_latency(session: Path) -> dict:
                             "daemon": {"state_dir": str(d / "state")},
                             "decode": {"enabled": True, "pose_calibration": str(session),
                                        "batch_s": BATCH_S}})
-        n = len(raw) // FB // PERIOD * PERIOD
+        n = int(seconds * RATE) // PERIOD * PERIOD  # the take, looped
         svc = Service(cfg, max_frames=n)
-        feed = feeder(fifo, raw[: n * FB] + bytes(8 * PERIOD * FB), n / RATE + 0.1)
+        feed = feeder(fifo, raw, n / RATE + 8 * PERIOD / RATE)
         th = threading.Thread(target=feed, args=(None,), daemon=True)
         th.start()
         svc.run()
@@ -310,18 +310,21 @@ def bench_latency(session: Path) -> dict:
                 "bound_ms_period_plus_cycle": round(period_ms + cycle_ms, 1),
                 "daemon_queue_wait_ms_median": round(1e3 * float(np.median(queue_wait)), 3),
                 "daemon_queue_wait_ms_p99": round(1e3 * float(np.percentile(queue_wait, 99)), 3),
-                "wire_bytes_per_audio_s": round(nbytes / (n / RATE)),
-                "serial_115200_share_percent": round(100 * nbytes / (n / RATE) / 11520, 1)}
+                # over the time frames were being sent (not the acquisition before)
+                "wire_bytes_per_s": round(nbytes / ((n - first) / RATE)),
+                "serial_115200_share_percent": round(100 * nbytes / ((n - first) / RATE) / 11520, 1)}
 
 
 def main() -> int:
     global BATCH_S, PERIOD
+    from recorderd.config import CaptureConfig
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=60.0, help="audio per real-time run")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--only", default="cpu,realtime,latency")
     ap.add_argument("--batch", type=float, default=0.0, help="decode.batch_s for the decoder")
-    ap.add_argument("--period", type=int, default=1024, help="capture.period_frames")
+    ap.add_argument("--period", type=int, default=CaptureConfig.period_frames,
+                    help="capture.period_frames (default: the daemon's)")
     a = ap.parse_args()
     BATCH_S, PERIOD = a.batch, a.period
     if not TAKE.is_file():
@@ -337,7 +340,7 @@ def main() -> int:
         if "realtime" in only:
             out["realtime"] = bench_realtime(a.seconds, session)
         if "latency" in only:
-            out["latency"] = bench_latency(session)
+            out["latency"] = bench_latency(session, a.seconds)
     print(json.dumps(out, indent=1))
     return 0
 

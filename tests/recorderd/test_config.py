@@ -43,7 +43,7 @@ def test_defaults_and_values():
     cfg = parse_config({"capture": {"device": "hw:1,0", "rate_hz": 96000},
                         "output": {"udp": ["127.0.0.1:9000", "[::1]:9001"]}})
     assert cfg.capture.device == "hw:1,0" and cfg.capture.rate_hz == 96000
-    assert cfg.capture.period_frames == 1024 and cfg.segments.sync_interval_s == 2.0
+    assert cfg.capture.period_frames == 4096 and cfg.segments.sync_interval_s == 2.0
     assert cfg.output.udp == ("127.0.0.1:9000", "[::1]:9001")
     assert parse_config({}) == Config(path="<config>")
 
