@@ -130,6 +130,34 @@ def test_end_to_end_udp_and_serial(calibrated, alsa_file_pcm, make_config, tmp_p
     assert svc.live.status().frames_sent == len(fr_wav)
 
 
+def test_decoding_on_the_device_loads_no_scipy(calibrated):
+    """The daemon's memory budget (60 MB) has no room for scipy: a session's frames, from
+    WAV samples to wire bytes, in a fresh interpreter with only the device's imports."""
+    start = read_info(TAKE).data_offset
+    code = f"""
+import sys
+import numpy as np
+from recorderd.config import parse_config
+from recorderd.live import load_calibration, frame_payload, to_float
+from recorderd.frames import FrameEncoder
+from processing.core.decoder import DecoderSettings, StreamDecoder
+cfg = parse_config({{"decode": {{"enabled": True, "pose_calibration": {str(calibrated / "session.toml")!r}}}}})
+cal = load_calibration(cfg)
+raw = open({str(TAKE)!r}, "rb").read()[{start}:]
+dec, enc, n = StreamDecoder(DecoderSettings(48000)), FrameEncoder(48000), 0
+for i in range(0, len(raw) - 16384, 16384):
+    fr = dec.feed(to_float(raw[i:i + 16384], "S16_LE", 2))
+    if len(fr):
+        n += len(enc.encode_frames(**frame_payload(fr, cal, 48000)))
+heavy = sorted({{m.split(".")[0] + "." + m.split(".")[1] for m in sys.modules if m.startswith("scipy.")}})
+print(cal.payload, n, heavy)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    payload, n, heavy = out.stdout.split(" ", 2)
+    assert payload == "directions" and int(n) > 600 and heavy.strip() == "[]", out.stdout
+
+
 @pytest.mark.parametrize("send_late", [True, False])
 def test_raw_frames_without_a_session(send_late, alsa_file_pcm, make_config, tmp_path, monkeypatch):
     """Raw frames equal the batch decoder's. By default the frames of the audio held while
