@@ -116,25 +116,35 @@ def run_child(conf: Path, toml: Path, feed=None, warmup_s: float = 0.0) -> dict:
 
 
 def bench_cpu(seconds: float, repeats: int) -> dict:
-    """Record-only, as fast as the file PCM goes: CPU per audio hour."""
+    """Record-only, fed as fast as the daemon reads: CPU per audio hour. The FIFO is written
+    without pacing; it blocks when full, and the daemon's reads block once all is written
+    (a file PCM would hand out stale data past its end)."""
     raw = take_bytes()
     out = []
     for _ in range(repeats):
         with tempfile.TemporaryDirectory(dir="/tmp") as td:
             d = Path(td)
             n_copies = max(1, int(seconds * RATE * FB // len(raw)) + 1)
-            (d / "in.raw").write_bytes(raw * n_copies)
-            conf, toml = write_conf(d, d / "in.raw", None)
+            fifo = d / "in.fifo"
+            os.mkfifo(fifo)
+            conf, toml = write_conf(d, fifo, None)
             audio_s = n_copies * len(raw) / FB / RATE
 
-            def feed(proc, audio_s=audio_s, d=d):
+            def feed(proc, audio_s=audio_s, d=d, fifo=fifo):
+                fd = os.open(fifo, os.O_RDWR)
+                step = PERIOD * FB
+                for _ in range(n_copies):
+                    for i in range(0, len(raw), step):
+                        os.write(fd, raw[i:i + step])
                 target = audio_s * RATE * FB * 0.98  # stop once nearly all of it is on disk
                 while True:
                     seg = list((d / "seg").glob("*")) if (d / "seg").exists() else []
                     if sum(p.stat().st_size for p in seg) >= target:
-                        return
+                        break
                     time.sleep(0.05)
+                feed.fd = fd
             r = run_child(conf, toml, feed=feed)  # start-up (imports, open) included
+            os.close(feed.fd)
             written = sum(p.stat().st_size for p in (d / "seg").glob("*.wav")) / FB / RATE
             out.append({"audio_s": round(written, 1), "cpu_s": round(r["cpu_s"], 3),
                         "peak_rss_mb": round(r["peak_rss_mb"], 1)})
@@ -207,6 +217,7 @@ def bench_realtime(seconds: float, session: Path) -> dict:
             rx.close()
             res[mode] = {"steady_cpu_percent_of_one_core": round(r["steady_cpu_percent"], 2),
                          "steady_after_s": min(WARMUP_S, seconds / 3),
+                         "cpu_s_per_audio_hour": round(r["steady_cpu_percent"] * 36, 1),
                          "cpu_s_with_startup": round(r["cpu_s"], 2), "wall_s": round(r["wall_s"], 1),
                          "peak_rss_mb": round(r["peak_rss_mb"], 1),
                          "udp_bytes_per_s": round(got["udp"] / seconds),
