@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import binary_dilation
 
 from .still import StillSettings, still_mask
 
@@ -164,5 +163,7 @@ def flag(time_s: np.ndarray, f: np.ndarray, s: DynamicSettings = DynamicSettings
     if len(time_s) > 1:
         w = int(round(s.margin_s / np.median(np.diff(time_s))))
         if w > 0:
+            from scipy.ndimage import binary_dilation  # desktop only: keeps the device light
+
             bad = binary_dilation(bad, structure=np.ones((2 * w + 1, 1), bool))
     return bad

@@ -3,13 +3,16 @@
 A frame is still when, over a window centred on it, each axis's standard deviation
 stays below `max_std` (in the same units as the data: g after range calibration,
 a fraction of the axis's swing before it). Intervals never span a gap in `seq`.
+
+The moving mean is numpy (a window view), not scipy.ndimage: the device searches for
+the calibration poses with this module, and scipy.ndimage alone costs it 25 MB of its
+60 MB budget (docs/BENCHMARKS.md, "recorderd").
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
 
 
 @dataclass(frozen=True)
@@ -24,6 +27,16 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """[(start, stop)) index runs where mask is True."""
     d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+
+
+def moving_mean(z: np.ndarray, w: int) -> np.ndarray:
+    """Mean over a window of w rows centred on each row (for even w, one more row
+    before than after), edges extended with the first and last row: what
+    scipy.ndimage.uniform_filter1d(z, w, axis=0, mode="nearest") gives."""
+    before = w // 2
+    zp = np.concatenate([np.repeat(z[:1], before, axis=0), z,
+                         np.repeat(z[-1:], w - 1 - before, axis=0)])
+    return np.lib.stride_tricks.sliding_window_view(zp, w, axis=0).mean(axis=-1)
 
 
 def still_mask(time_s: np.ndarray, x: np.ndarray, scale=1.0,
@@ -42,8 +55,8 @@ def still_mask(time_s: np.ndarray, x: np.ndarray, scale=1.0,
     dt = float(np.median(np.diff(time_s)))
     w = max(int(round(settings.window_s / dt)), 3)
     z = x / np.asarray(scale, float)
-    m = uniform_filter1d(z, w, axis=0, mode="nearest")
-    v = uniform_filter1d(z * z, w, axis=0, mode="nearest") - m * m
+    m = moving_mean(z, w)
+    v = moving_mean(z * z, w) - m * m
     ok = np.all(np.sqrt(np.maximum(v, 0)) < settings.max_std, axis=1) & np.all(np.isfinite(z), axis=1)
     if seq is not None:
         gap = np.flatnonzero(np.diff(seq) != 1)

@@ -132,7 +132,8 @@ def test_end_to_end_udp_and_serial(calibrated, alsa_file_pcm, make_config, tmp_p
 
 def test_decoding_on_the_device_loads_no_scipy(calibrated):
     """The daemon's memory budget (60 MB) has no room for scipy: a session's frames, from
-    WAV samples to wire bytes, in a fresh interpreter with only the device's imports."""
+    WAV samples to wire bytes, and a pose calibration, in a fresh interpreter with only
+    the device's imports."""
     start = read_info(TAKE).data_offset
     code = f"""
 import sys
@@ -144,11 +145,19 @@ from processing.core.decoder import DecoderSettings, StreamDecoder
 cfg = parse_config({{"decode": {{"enabled": True, "pose_calibration": {str(calibrated / "session.toml")!r}}}}})
 cal = load_calibration(cfg)
 raw = open({str(TAKE)!r}, "rb").read()[{start}:]
-dec, enc, n = StreamDecoder(DecoderSettings(48000)), FrameEncoder(48000), 0
+dec, enc, n, parts = StreamDecoder(DecoderSettings(48000)), FrameEncoder(48000), 0, []
 for i in range(0, len(raw) - 16384, 16384):
     fr = dec.feed(to_float(raw[i:i + 16384], "S16_LE", 2))
     if len(fr):
         n += len(enc.encode_frames(**frame_payload(fr, cal, 48000)))
+        parts.append(fr[fr.good])
+# and a pose calibration on the device, as LiveDecoder._pose_step does it
+from processing.core.frames import Frames
+from processing.orient import calibrate_poses, find_poses
+buf = Frames.concat(parts)
+f = cal.range.apply(buf.values)
+a, b = find_poses(buf.time_s, buf.seq, f)
+calibrate_poses(buf.time_s, f, a, b)
 heavy = sorted({{m.split(".")[0] + "." + m.split(".")[1] for m in sys.modules if m.startswith("scipy.")}})
 print(cal.payload, n, heavy)
 """

@@ -30,3 +30,15 @@ def test_no_interval_in_constant_motion_and_never_across_a_gap():
     m = still_mask(t, np.zeros((len(t), 3)), 1.0, S, seq)
     iv = still_intervals(t, m, S)
     assert len(iv) == 2 and iv[0][1] < t[150] and iv[1][0] > t[149]
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 60), st.integers(1, 25), st.integers(0, 2**32 - 1))
+def test_moving_mean_is_scipys_uniform_filter(n, w, seed):
+    """The device's numpy window mean equals scipy.ndimage's, edges and even widths included."""
+    from scipy.ndimage import uniform_filter1d
+
+    from processing.core.still import moving_mean
+    z = np.random.default_rng(seed).normal(size=(n, 3))
+    np.testing.assert_allclose(moving_mean(z, w), uniform_filter1d(z, w, axis=0, mode="nearest"),
+                               rtol=0, atol=1e-12)
