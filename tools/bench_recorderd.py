@@ -13,6 +13,8 @@
   frame leaving (bound: one period + one cycle), over every frame sent; how
   much audio passed before the first frame (acquisition), and the frames not
   sent because acquisition made them late; serial bytes per second.
+- posecal: the daemon in real time with `decode.auto_pose_calibration` (the take
+  starts with poses A and B): peak RSS with a pose calibration on the device.
 
 Needs ../shared/data/takes (the rendered take) and pyalsaaudio; no sound card.
 """
@@ -225,6 +227,25 @@ def bench_realtime(seconds: float, session: Path) -> dict:
     return res
 
 
+def bench_posecal(seconds: float, board: Path) -> dict:
+    """Real time, range calibration only, poses searched at the start: peak RSS and CPU."""
+    raw = take_bytes()
+    with tempfile.TemporaryDirectory(dir="/tmp") as td:
+        d = Path(td)
+        fifo = d / "in.fifo"
+        os.mkfifo(fifo)
+        rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        rx.bind(("127.0.0.1", 0))
+        conf, toml = write_conf(d, fifo, None)
+        toml.write_text(toml.read_text() + f'[decode]\nenabled = true\nrange_calibration = "{board}"\n'
+                        f'auto_pose_calibration = true\n[output]\nudp = ["127.0.0.1:{rx.getsockname()[1]}"]\n')
+        r = run_child(conf, toml, feed=feeder(fifo, raw, seconds), warmup_s=min(WARMUP_S, seconds / 3))
+        rx.close()
+        return {"pose_calibrated": (d / "state" / "pose.toml").is_file(),
+                "peak_rss_mb": round(r["peak_rss_mb"], 1),
+                "steady_cpu_percent_of_one_core": round(r["steady_cpu_percent"], 2)}
+
+
 def bench_latency(session: Path, seconds: float) -> dict:
     """In-process, real time: arrival of a period -> its frames sent."""
     import numpy as np
@@ -332,7 +353,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=60.0, help="audio per real-time run")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--only", default="cpu,realtime,latency")
+    ap.add_argument("--only", default="cpu,realtime,latency,posecal")
     ap.add_argument("--batch", type=float, default=0.0, help="decode.batch_s for the decoder")
     ap.add_argument("--period", type=int, default=CaptureConfig.period_frames,
                     help="capture.period_frames (default: the daemon's)")
@@ -345,13 +366,15 @@ def main() -> int:
     out = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "machine": os.uname().machine,
            "cores": os.cpu_count(), "decode_batch_s": BATCH_S, "period_frames": PERIOD}
     with tempfile.TemporaryDirectory() as td:
-        session = calibrate(Path(td)) if only & {"realtime", "latency"} else None
+        session = calibrate(Path(td)) if only & {"realtime", "latency", "posecal"} else None
         if "cpu" in only:
             out["cpu"] = bench_cpu(a.seconds * 10, a.repeats)
         if "realtime" in only:
             out["realtime"] = bench_realtime(a.seconds, session)
         if "latency" in only:
             out["latency"] = bench_latency(session, a.seconds)
+        if "posecal" in only:
+            out["posecal"] = bench_posecal(min(a.seconds, 30.0), Path(td) / "board.toml")
     print(json.dumps(out, indent=1))
     return 0
 
