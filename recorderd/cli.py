@@ -27,8 +27,13 @@ def main(argv: list[str] | None = None) -> int:
         cfg = load_config(args.config)
         if args.check_config:
             c, s = cfg.capture, cfg.segments
+            decode = "off"
+            if cfg.decode.enabled:  # the calibration files must read, too
+                from .live import load_calibration
+                cal = load_calibration(cfg)
+                decode = f"on, {cal.payload} frames, calibration {cal.identity or 'none'}"
             print(f"{cfg.path}: ok: {c.device} {c.rate_hz} Hz {c.format}, segments of "
-                  f"{s.max_duration_s:g} s in {s.dir}, decode {'on' if cfg.decode.enabled else 'off'}")
+                  f"{s.max_duration_s:g} s in {s.dir}, decode {decode}")
             return 0
         logging.basicConfig(stream=sys.stderr, level=cfg.daemon.log_level.upper(),
                             format="%(levelname)s %(name)s: %(message)s")

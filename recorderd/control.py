@@ -21,9 +21,13 @@ class ControlPort(threading.Thread):
     def __init__(self, cfg: ControlConfig, service):
         super().__init__(name="control", daemon=True)
         self.svc = service
-        info = socket.getaddrinfo(cfg.bind, cfg.port, type=socket.SOCK_DGRAM)[0]
-        self.sock = socket.socket(info[0], socket.SOCK_DGRAM)
-        self.sock.bind(info[4])
+        try:
+            info = socket.getaddrinfo(cfg.bind, cfg.port, type=socket.SOCK_DGRAM)[0]
+            self.sock = socket.socket(info[0], socket.SOCK_DGRAM)
+            self.sock.bind(info[4])
+        except (OSError, UnicodeError) as e:
+            raise OSError(f'control.bind "{cfg.bind}", control.port {cfg.port}: cannot bind '
+                          f"({getattr(e, 'strerror', None) or e})") from None
         self.sock.settimeout(0.5)
         self.address = self.sock.getsockname()
         self._closing = False

@@ -2,8 +2,10 @@
 
 RecorderError
  ├── ConfigError   the TOML file: names the key, the value and what is allowed
- ├── CaptureError  the ALSA device: could not open, granted something else, vanished
- └── SinkError     a frame output (serial port, UDP destination)
+ └── CaptureError  the ALSA device: could not open, granted something else, vanished
+
+Outputs (serial, UDP) raise nothing: a port that is missing or a name that does not
+resolve is retried while the recording goes on (sinks.py).
 """
 
 
@@ -16,8 +18,4 @@ class ConfigError(RecorderError):
 
 
 class CaptureError(RecorderError):
-    pass
-
-
-class SinkError(RecorderError):
     pass

@@ -14,12 +14,14 @@ Runs in its own thread with a bounded queue: if decoding ever falls behind,
 periods are dropped from decoding only (never from the recording), and the
 decoder is told they are a gap, so `seq` still counts cycles.
 
-The outputs are live: a frame that could only be decoded later than one
-period (or `decode.batch_s`) plus one cycle after its cycle ended is not sent
-(unless `decode.send_late_frames`). That is the audio held while the decoder
-acquires lock at the start (3 s or more), and anything after it fell behind:
-a burst of old frames would only delay the current ones, and a 115200-baud
-line needs seconds to drain it. The segments keep all of it.
+The outputs are live. A frame that is ready later than the latency bound
+(one period, or `decode.batch_s`, plus one cycle) after its cycle ended is
+not sent, unless `decode.send_late_frames` is set. Age is wall-clock time:
+the audio still in the decoder plus the time since the newest period arrived.
+Such frames come from the audio held while the decoder acquires lock at the
+start (3 s or more), or from periods that waited in the queue because decoding
+fell behind. A burst of old frames would only delay the current ones, and a
+115200-baud line needs seconds to drain it. The segments keep all of it.
 """
 from __future__ import annotations
 
@@ -41,6 +43,7 @@ from processing.core.orientation import limb_force, tilt
 from . import __version__
 from .capture import Granted
 from .config import Config
+from .errors import ConfigError
 from .formats import FORMATS
 from .frames import CLIPPED, LOCKED, SUSPECT, UNCALIBRATED, FrameEncoder, Hello
 from .sinks import Outputs
@@ -80,17 +83,31 @@ def device_session_path(cfg: Config) -> str:
 
 
 def load_calibration(cfg: Config, session: str | None = None) -> Calibration:
-    """Session file (range + mountings) if present, else the board file (range only)."""
+    """Session file (range + mountings) if present, else the board file (range only).
+
+    A configured file that cannot be read is a ConfigError naming the key. The session a
+    pose calibration on the device left in the state directory is not configured: if it
+    is unreadable, that is logged and the board file is used instead."""
     from processing import calibfile
+    from processing.errors import InputError
 
     d = cfg.decode
-    session = session or d.pose_calibration or device_session_path(cfg)
+    own = device_session_path(cfg)
+    session = session or d.pose_calibration or own
     files, cal, mount = [], None, None
     if os.path.isfile(session):
-        cal, mount, _ = calibfile.read_session(session)
-        files.append(session)
-    elif d.range_calibration:
-        cal, _ = calibfile.read_range(d.range_calibration)
+        try:
+            cal, mount, _ = calibfile.read_session(session)
+            files.append(session)
+        except InputError as e:
+            if session != own:
+                raise ConfigError(f"decode.pose_calibration: {e}") from None
+            log.error("ignoring the device's own pose calibration: %s", e)
+    if not files and d.range_calibration:
+        try:
+            cal, _ = calibfile.read_range(d.range_calibration)
+        except InputError as e:
+            raise ConfigError(f"decode.range_calibration: {e}") from None
         files.append(d.range_calibration)
     h = hashlib.sha256()
     for p in files:
@@ -152,6 +169,9 @@ class LiveDecoder(threading.Thread):
         self.frames_sent = 0
         self.frames_late = 0  # decoded too late to be live: not sent (see the module docstring)
         self._fed = 0  # stream frames given to the decoder, gaps included
+        self._arrived = time.monotonic()  # when the newest period given to the decoder was read
+        self._batch_s = cfg.decode.batch_s  # the decoder's, fixed at start (a reload keeps it)
+        self._late_run = False
         self._times: list[float] = []
         self._last_hello = -1e9
         self._abandon_at: float | None = None
@@ -163,7 +183,7 @@ class LiveDecoder(threading.Thread):
     # --- from the capture thread ---------------------------------------------------------
     def put(self, data: bytes) -> None:
         try:
-            self._q.put_nowait(("data", data))
+            self._q.put_nowait(("data", data, time.monotonic()))
         except queue.Full:
             self.periods_skipped += 1
             self._skipped_frames += len(data) // self._fb
@@ -188,7 +208,7 @@ class LiveDecoder(threading.Thread):
         stop within 2 s of SIGTERM: frames still queued then are not sent)."""
         self._abandon_at = time.monotonic() + timeout
         try:
-            self._q.put(("stop", None), timeout=timeout)
+            self._q.put(("stop", None, None), timeout=timeout)
         except queue.Full:
             pass
         self.join(max(0.0, self._abandon_at - time.monotonic()))
@@ -211,9 +231,9 @@ class LiveDecoder(threading.Thread):
         hello_s = self.cfg.decode.hello_interval_s
         while True:
             try:
-                kind, data = self._q.get(timeout=hello_s)
+                kind, data, t_read = self._q.get(timeout=hello_s)
             except queue.Empty:
-                kind, data = None, None
+                kind, data, t_read = None, None, None
             if self._abandon_at is not None and time.monotonic() > self._abandon_at:
                 log.warning("stopping with %d periods not decoded", self._q.qsize())
                 self.outputs.close()
@@ -229,6 +249,7 @@ class LiveDecoder(threading.Thread):
                 x = to_float(data, self.g.format, self.g.channels)
                 frames.append(self.decoder.feed(x))
                 self._fed += len(x)
+                self._arrived = t_read
             elif kind == "stop":
                 frames.append(self.decoder.flush())
             fr = Frames.concat(frames)
@@ -310,15 +331,17 @@ class LiveDecoder(threading.Thread):
         """The frames that can still leave within a period (or batch) plus a cycle of their
         cycle's end; counts the others."""
         rate = self.g.rate_hz
-        cycle = rate / (self.decoder.status().cycle_hz or CYCLE_HZ_RANGE[0])
-        wait = max(self.g.period_frames, self.cfg.decode.batch_s * rate)
-        late = self._fed - fr.time_s * rate > wait + 2 * cycle  # from the cycle's start
-        if late.any():
-            log.info("%d frames decoded too late to be live (at %.1f s of audio): not sent, "
-                     "the segments have them", int(late.sum()), self._fed / rate)
-            self.frames_late += int(late.sum())
-            fr = fr[~late]
-        return fr
+        cycle_s = 1.0 / (self.decoder.status().cycle_hz or CYCLE_HZ_RANGE[0])
+        bound_s = max(self.g.period_frames / rate, self._batch_s) + cycle_s
+        # age of each cycle's end: audio decoded since, and the time since that audio came
+        age_s = (self._fed - fr.time_s * rate) / rate - cycle_s + (time.monotonic() - self._arrived)
+        late = age_s > bound_s
+        if late.any() and not self._late_run:  # once per run of late frames, not per period
+            log.info("frames decoded %.1f s late (at %.1f s of audio): not sent live, the "
+                     "segments have them", float(age_s.max()), self._fed / rate)
+        self._late_run = bool(late[-1])
+        self.frames_late += int(late.sum())
+        return fr[~late] if late.any() else fr
 
     def _send(self, msg) -> None:
         wire = self.enc.encode(msg)

@@ -13,7 +13,6 @@ import time
 from dataclasses import dataclass
 
 from .config import OutputConfig
-from .errors import SinkError
 
 log = logging.getLogger("recorderd.sinks")
 
@@ -107,38 +106,67 @@ def parse_host_port(s: str) -> tuple[str, int]:
 
 
 class UdpSink:
-    def __init__(self, destinations: tuple[str, ...]):
-        self._dest = []
-        for d in destinations:
-            host, port = parse_host_port(d)
-            try:
-                info = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
-            except socket.gaierror as e:
-                raise SinkError(f'output.udp "{d}": cannot resolve ({e.strerror})') from None
-            s = socket.socket(info[0], socket.SOCK_DGRAM)
-            s.setblocking(False)
-            self._dest.append((s, info[4]))
+    """One datagram per message to each destination. A name that does not resolve (the
+    network is not up yet at boot, a typo in DNS) is retried with backoff, never raised:
+    recording must not wait for the network."""
+
+    def __init__(self, destinations: tuple[str, ...], *, clock=time.monotonic):
+        self._clock = clock
+        self._dest = [_UdpDestination(d) for d in destinations]
         self.sent = self.dropped = self.errors = self.bytes = 0
 
     def send(self, wire: bytes) -> None:
         self.send_many([wire])
 
     def send_many(self, wires: list[bytes]) -> None:
-        for s, addr in self._dest:
+        now = self._clock()
+        for d in self._dest:
+            if d.sock is None and not d.resolve(now):
+                self.dropped += len(wires)
+                continue
             for wire in wires:  # one message per datagram
                 try:
-                    self.bytes += s.sendto(wire, addr)
+                    self.bytes += d.sock.sendto(wire, d.addr)
                     self.sent += 1
                 except OSError:  # refused, unreachable, buffer full: count it, carry on
                     self.errors += 1
 
     def close(self) -> None:
-        for s, _ in self._dest:
-            s.close()
-        self._dest = []
+        for d in self._dest:
+            d.close()
 
     def stats(self) -> SinkStats:
         return SinkStats(self.sent, self.dropped, self.errors, self.bytes)
+
+
+class _UdpDestination:
+    def __init__(self, spec: str):
+        self.spec = spec
+        self.host, self.port = parse_host_port(spec)
+        self.sock, self.addr = None, None
+        self._next, self._backoff = 0.0, REOPEN_FIRST_S
+
+    def resolve(self, now: float) -> bool:
+        if now < self._next:
+            return False
+        try:
+            info = socket.getaddrinfo(self.host, self.port, type=socket.SOCK_DGRAM)[0]
+        except (socket.gaierror, UnicodeError) as e:
+            if self._backoff == REOPEN_FIRST_S:
+                log.warning('output.udp "%s": cannot resolve (%s); retrying', self.spec,
+                            getattr(e, "strerror", None) or e)
+            self._next, self._backoff = now + self._backoff, min(self._backoff * 2, REOPEN_MAX_S)
+            return False
+        s = socket.socket(info[0], socket.SOCK_DGRAM)
+        s.setblocking(False)
+        self.sock, self.addr, self._backoff = s, info[4], REOPEN_FIRST_S
+        log.info('output.udp "%s": sending to %s', self.spec, info[4][0])
+        return True
+
+    def close(self) -> None:
+        if self.sock is not None:
+            self.sock.close()
+        self.sock = None
 
 
 class Outputs:

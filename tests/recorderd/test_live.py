@@ -167,25 +167,10 @@ print(cal.payload, n, heavy)
     assert payload == "directions" and int(n) > 600 and heavy.strip() == "[]", out.stdout
 
 
-@pytest.mark.parametrize("send_late", [True, False])
-def test_raw_frames_without_a_session(send_late, alsa_file_pcm, make_config, tmp_path, monkeypatch):
-    """Raw frames equal the batch decoder's. By default the frames of the audio held while
-    the decoder acquired (9 s here: nobody moves sensor 3 y, so the polarity waits) are
-    late and not sent; every frame after them is."""
+def _collecting_decoder(monkeypatch, got, wrap_feed=None):
+    """LiveDecoder whose frames go to the list `got` (wire bytes); `wrap_feed(live, feed)`
+    may replace its decoder's feed."""
     import recorderd.live as live
-    from processing.receive import Receiver
-    if not TAKE.is_file():
-        pytest.skip("../shared/data/takes not present")
-    monkeypatch.setattr(live, "QUEUE_S", 60.0)
-    info = read_info(TAKE)
-    n = info.n_frames  # 12.8 s
-    with open(TAKE, "rb") as f:
-        f.seek(info.data_offset)
-        raw = f.read(n * 4)
-    dev = alsa_file_pcm(raw + bytes(8192 * 4), "take")
-    got = []
-    cfg = make_config(capture={"device": dev}, decode={"enabled": True, "send_late_frames": send_late})
-    rxr = Receiver(datagrams=True)
 
     class Sink:
         def send_many(self, wires):
@@ -193,28 +178,114 @@ def test_raw_frames_without_a_session(send_late, alsa_file_pcm, make_config, tmp
 
         def close(self):
             pass
-    svc = Service(cfg, max_frames=n)
     orig = live.LiveDecoder.__init__
 
     def init(self, *a, **kw):
         orig(self, *a, **kw, outputs=Sink())
+        if wrap_feed:
+            self.decoder.feed = wrap_feed(self, self.decoder.feed)
     monkeypatch.setattr(live.LiveDecoder, "__init__", init)
-    svc.run()
-    for w in got:
-        rxr.feed(w)
-    fr = rxr.raw_frames()
+
+
+def _take(n=None):
+    info = read_info(TAKE)
+    n = n or info.n_frames  # 12.8 s
+    with open(TAKE, "rb") as f:
+        f.seek(info.data_offset)
+        return n, f.read(n * 4)
+
+
+def _reference(n):
     from processing.core.decoder import DecoderSettings, decode
     from processing.wav import read_wav
-    ref = decode(read_wav(TAKE)[1][:n], DecoderSettings(48000))  # the same audio, decoded at once
-    late = svc.live.frames_late
-    assert late + svc.live.frames_sent == len(ref)
-    if send_late:
-        assert late == 0
-    else:  # a prefix, ending where the decoder locked
-        assert 6.0 < ref.time_s[late] < 10.0
-    ref = ref[late:]
+    return decode(read_wav(TAKE)[1][:n], DecoderSettings(48000))  # the same audio at once
+
+
+def _real_time(fifo, raw, period):
+    """A thread writing raw into the FIFO one period at a time, in real time."""
+    def feed():
+        fd = os.open(fifo, os.O_RDWR)  # never waits for the reader
+        t0, step = time.monotonic(), period * 4
+        data = raw + bytes(8 * step)
+        for k, i in enumerate(range(0, len(data), step)):
+            os.write(fd, data[i:i + step])
+            time.sleep(max(0.0, t0 + (k + 1) * period / 48000 - time.monotonic()))
+        time.sleep(0.5)
+        os.close(fd)
+    th = threading.Thread(target=feed, daemon=True)
+    th.start()
+    return th
+
+
+def test_raw_frames_without_a_session(alsa_file_pcm, make_config, monkeypatch):
+    """Raw frames, every one of them (decode.send_late_frames), equal the batch decoder's."""
+    import recorderd.live as live
+    from processing.receive import Receiver
+    if not TAKE.is_file():
+        pytest.skip("../shared/data/takes not present")
+    monkeypatch.setattr(live, "QUEUE_S", 60.0)  # the file PCM runs faster than real time
+    n, raw = _take()
+    dev = alsa_file_pcm(raw + bytes(8192 * 4), "take")
+    got = []
+    cfg = make_config(capture={"device": dev}, decode={"enabled": True, "send_late_frames": True})
+    _collecting_decoder(monkeypatch, got)
+    svc = Service(cfg, max_frames=n)
+    svc.run()
+    rxr = Receiver(datagrams=True)
+    for w in got:
+        rxr.feed(w)
+    fr, ref = rxr.raw_frames(), _reference(n)
+    assert svc.live.frames_late == 0 and svc.live.frames_sent == len(ref)
     assert rxr.hello.payload == "raw" and np.array_equal(fr.seq, ref.seq)
     assert np.abs(fr.values - ref.values).max() <= 0.5 / 8192 + 1e-9
+
+
+def test_live_outputs_skip_the_start_up_backlog_and_a_stall(alsa_file_pcm, make_config, tmp_path,
+                                                            monkeypatch):
+    """In real time, default settings: the frames of the audio held while the decoder
+    acquired (9 s here: nobody moves sensor 3 y, so the polarity waits) are not sent, nor
+    those of the periods that queued while decoding stalled for 0.5 s; every other frame
+    is, equal to the batch decoder's."""
+    from processing.receive import Receiver
+    if not TAKE.is_file():
+        pytest.skip("../shared/data/takes not present")
+    n, raw = _take()
+    period = 4096  # the default
+    fifo = tmp_path / "in.fifo"
+    os.mkfifo(fifo)
+    dev = alsa_file_pcm(fifo, "live")
+    stalled = []
+
+    def stall_once(lv, feed):
+        def slow(block):
+            if not stalled and lv._fed > 10.5 * 48000:
+                stalled.append(lv._fed)
+                time.sleep(0.5)
+            return feed(block)
+        return slow
+    got = []
+    _collecting_decoder(monkeypatch, got, stall_once)
+    cfg = make_config(capture={"device": dev}, decode={"enabled": True})
+    assert cfg.capture.period_frames == period
+
+    th = _real_time(fifo, raw, period)
+    svc = Service(cfg, max_frames=n // period * period)
+    svc.run()
+    th.join(10)
+    rxr = Receiver(datagrams=True)
+    for w in got:
+        rxr.feed(w)
+    fr, ref = rxr.raw_frames(), _reference(n // period * period)
+    assert stalled and svc.live.frames_late + svc.live.frames_sent == len(ref)
+    sent = np.isin(ref.seq, fr.seq)
+    assert np.array_equal(ref.seq[sent], fr.seq)
+    assert np.abs(fr.values - ref.values[sent]).max() <= 0.5 / 8192 + 1e-9
+    t = ref.time_s
+    first = t[sent][0]
+    assert 6.0 < first < 10.0  # the start-up backlog: a prefix
+    missed = t[~sent & (t > first)]  # the stall: a run of frames from just before it
+    assert len(missed) > 10 and 10.0 < missed.min() and missed.max() < 11.5
+    assert sent[t > 11.5].all()  # and back to live after it
 
 
 def test_pose_calibration_on_the_device_via_the_control_port(calibrated, alsa_file_pcm, make_config,
@@ -246,7 +317,8 @@ def test_pose_calibration_on_the_device_via_the_control_port(calibrated, alsa_fi
     th = threading.Thread(target=listen)
     th.start()
     cfg = make_config(capture={"device": dev},
-                      decode={"enabled": True, "range_calibration": str(calibrated / "board.toml")},
+                      decode={"enabled": True, "range_calibration": str(calibrated / "board.toml"),
+                              "send_late_frames": True},  # faster than real time: all are late
                       output={"udp": [f"127.0.0.1:{rx.getsockname()[1]}"]},
                       control={"port": port})
     replies = []
@@ -276,3 +348,63 @@ def test_pose_calibration_on_the_device_via_the_control_port(calibrated, alsa_fi
     rx.close()
     assert r.hello.payload == "directions" and r.frames[0].values is not None
     assert r.frames[-1].direction is not None  # raw until calibrated, directions after
+
+
+def test_reload_moves_the_frames_to_new_outputs_and_survives_a_bad_name(alsa_file_pcm, tmp_path,
+                                                                        monkeypatch, caplog):
+    """SIGHUP mid-take: the frames go to the UDP destination the file names now. A name
+    that does not resolve (no network yet) is retried, never fatal: decoding goes on."""
+    import logging
+
+    import recorderd.live as live
+    from recorderd.config import load_config
+    from recorderd.frames import FrameDecoder
+    if not TAKE.is_file():
+        pytest.skip("../shared/data/takes not present")
+    n, raw = _take()
+    fifo = tmp_path / "in.fifo"
+    os.mkfifo(fifo)
+    dev = alsa_file_pcm(fifo, "live")
+    rx = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
+    for s in rx:
+        s.bind(("127.0.0.1", 0))
+        s.setblocking(False)
+    toml = tmp_path / "recorderd.toml"
+
+    def write(udp):
+        toml.write_text(f'[capture]\ndevice = "{dev}"\n[segments]\ndir = "{tmp_path / "seg"}"\n'
+                        f'min_free_mb = 0\n[daemon]\nstate_dir = "{tmp_path / "state"}"\n'
+                        f'[decode]\nenabled = true\nsend_late_frames = true\n'
+                        f'[output]\nudp = {udp}\n')
+    write(f'["127.0.0.1:{rx[0].getsockname()[1]}"]')
+    svc = Service(load_config(toml), max_frames=n // 4096 * 4096)
+    steps = []
+    orig_emit = live.LiveDecoder._emit
+
+    def emit(self, fr):  # on the decoder's thread: once frames flow, change the file
+        orig_emit(self, fr)
+        for at, udp in ((600, '["no-such-host.invalid:9"]'),
+                        (660, f'["127.0.0.1:{rx[1].getsockname()[1]}"]')):
+            if self.frames_sent >= at and at not in steps:
+                steps.append(at)
+                write(udp)
+                svc.request_reload()
+    monkeypatch.setattr(live.LiveDecoder, "_emit", emit)
+    th = _real_time(fifo, raw, 4096)
+    with caplog.at_level(logging.WARNING, logger="recorderd.sinks"):
+        assert svc.run() == 0
+    th.join(10)
+    seqs = []
+    for s in rx:
+        dec, mine = FrameDecoder(synced=True), []
+        while True:
+            try:
+                mine += [m.seq for m in dec.feed(s.recv(4096)) if hasattr(m, "seq")]
+            except BlockingIOError:
+                break
+        seqs.append(mine)
+        s.close()
+    assert steps == [600, 660] and seqs[0] and seqs[1] and svc.live.frames_sent > 0
+    assert max(seqs[0]) < min(seqs[1])  # moved, not copied
+    assert any("no-such-host.invalid" in r.getMessage() for r in caplog.records)
+    assert not svc.live.is_alive() and svc.live.frames_late == 0
