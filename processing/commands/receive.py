@@ -8,6 +8,7 @@ prints how many frames arrived, were lost (gaps in seq) and were corrupt.
 """
 from __future__ import annotations
 
+import os
 import socket
 
 from ..errors import InputError
@@ -33,6 +34,7 @@ def run(args) -> int:
 
     if args.baud <= 0:
         raise InputError(f"--baud {args.baud}: expected a positive number")
+    _check_writable(args.out)  # before listening: frames received are not to be lost after
     if args.udp:
         sock = open_udp(args.udp)
         sock.settimeout(0.1)
@@ -69,6 +71,16 @@ def run(args) -> int:
     _write(args.out, rx)
     print(f"{args.out}: {st.line()}")
     return 0
+
+
+def _check_writable(path) -> None:
+    d = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise InputError(f"-o {path}: is a directory; expected a CSV file to write")
+    if not os.path.isdir(d):
+        raise InputError(f"-o {path}: no directory {d}; expected a CSV file to write")
+    if not os.access(path if os.path.exists(path) else d, os.W_OK):
+        raise InputError(f"-o {path}: not writable")
 
 
 def _write(path, rx) -> None:

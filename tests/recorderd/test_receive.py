@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import socket
 import threading
+import time
 
 import numpy as np
 
@@ -87,3 +88,16 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith(f"mocap receive: error: --serial {tmp_path / 'ttyUSB7'}: cannot open") \
         and err.count("\n") == 1
+
+
+def test_cli_refuses_an_output_it_cannot_write_before_listening(tmp_path, capsys):
+    """Frames received must not be lost at the end for want of a place to write them."""
+    t0 = time.monotonic()
+    assert mocap(["receive", "--udp", "127.0.0.1:0", "--idle", "5", "-o",
+                  str(tmp_path / "no" / "x.csv")]) == 2
+    assert time.monotonic() - t0 < 2  # refused at once, not after the idle time
+    err = capsys.readouterr().err
+    assert err.startswith(f"mocap receive: error: -o {tmp_path / 'no' / 'x.csv'}: no directory") \
+        and err.count("\n") == 1
+    assert mocap(["receive", "--udp", "127.0.0.1:0", "-o", str(tmp_path)]) == 2
+    assert "is a directory" in capsys.readouterr().err
