@@ -408,3 +408,27 @@ def test_reload_moves_the_frames_to_new_outputs_and_survives_a_bad_name(alsa_fil
     assert max(seqs[0]) < min(seqs[1])  # moved, not copied
     assert any("no-such-host.invalid" in r.getMessage() for r in caplog.records)
     assert not svc.live.is_alive() and svc.live.frames_late == 0
+
+
+def test_auto_pose_calibration_at_the_start_of_a_take(calibrated, alsa_file_pcm, make_config,
+                                                      tmp_path, monkeypatch):
+    """decode.auto_pose_calibration: the take opens with poses A and B; the device finds
+    them without being asked, stores the session and switches to directions frames."""
+    import recorderd.live as live
+    from processing.calibfile import read_session
+    monkeypatch.setattr(live, "QUEUE_S", 60.0)
+    n, raw = _take()
+    dev = alsa_file_pcm(raw + bytes(8192 * 4), "take")
+    got = []
+    _collecting_decoder(monkeypatch, got)
+    cfg = make_config(capture={"device": dev},
+                      decode={"enabled": True, "auto_pose_calibration": True, "send_late_frames": True,
+                              "range_calibration": str(calibrated / "board.toml")})
+    svc = Service(cfg, max_frames=n)
+    assert svc.run() == 0
+    assert svc.live.pose_result.startswith("done"), svc.live.pose_result
+    _, mine, _ = read_session(tmp_path / "state" / "pose.toml")
+    _, desk, _ = read_session(calibrated / "session.toml")
+    for a, b in zip(mine, desk):  # the mountings the desktop finds, within half a degree
+        assert np.degrees(np.arccos(min(1.0, (np.trace(a.T @ b) - 1) / 2))) < 0.5
+    assert svc.live.cal.payload == "directions"
