@@ -11,6 +11,13 @@ than the disk holds; after power loss or kill -9 at most the last interval is
 missing, and `repair_dir` at start-up fixes the header of whatever a crash left
 (`NAME.wav.part`) and renames it. A file with no usable header is rebuilt from
 its sidecar, or, without one, moved to `quarantine/` (never deleted).
+
+An I/O error (EIO, a card gone read-only...) never stops the thread: it is
+recorded in the status, logged once, the segment it hit is closed as well as
+the disk allows (left as `.part` if it cannot be renamed), and the next data
+starts a new segment; if that fails too, a new one is tried once per sync
+interval, and the audio meanwhile is counted as dropped. ENOSPC/EDQUOT take the
+disk-full path instead.
 """
 from __future__ import annotations
 
@@ -34,6 +41,7 @@ log = logging.getLogger("recorderd.segments")
 
 _SILENCE_CHUNK_FRAMES = 1 << 16  # a long gap is written in pieces of this many frames
 _RESUME_MIN_S = 1.0  # audio that must fit before writing resumes after a full disk
+_FULL = (errno.ENOSPC, errno.EDQUOT)
 
 
 def free_bytes(path: str) -> int:
@@ -46,12 +54,12 @@ class WriterStatus:
     segment: str  # name of the segment being written ("" when none)
     segments_done: int
     frames_written: int  # into segments, silence included
-    frames_dropped: int  # not written because the disk was full
+    frames_dropped: int  # not written: the disk was full or failing
     overruns: int
     overrun_frames: int
     disk_full: bool
     free_mb: float
-    error: str  # last write error ("" if none)
+    error: str  # the I/O error the writer is failing with ("" when writing works)
 
 
 class _Segment:
@@ -61,6 +69,7 @@ class _Segment:
         self.sidecar = sidecar_path(self.final)
         self.frames = 0
         self.dirty = False  # sidecar has news (an overrun) not yet written
+        self.failed = False  # an I/O error ended it: closing it cannot prove writing works again
 
 
 class SegmentWriter(threading.Thread):
@@ -85,6 +94,10 @@ class SegmentWriter(threading.Thread):
         self._disk_full = False
         self._free_mb = free(cfg.dir) / 1e6
         self._error = ""
+        self._retried = False  # a segment was started while failing, since the last sync
+        self._hold = False  # ... and failed too: no new segment before the next sync
+        self._errors = 0  # I/O errors so far (not full-disk ones)
+        self._logged: set = set()  # (what, errno) already logged since writing last worked
         self._last_sync = clock()
 
     # --- called from the capture thread -------------------------------------------------
@@ -115,19 +128,40 @@ class SegmentWriter(threading.Thread):
                 item = self._q.get(timeout=wait)
             except queue.Empty:
                 item = None
-            if item is None:
-                pass
-            elif item[0] == "data":
-                self._write(item[1], item[2], item[3], silence=False)
-            elif item[0] == "gap":
-                self._gap(*item[1:])
-            elif item[0] == "rotate":
-                self._finish()
-            elif item[0] == "stop":
-                self._finish()
+            if item is not None and item[0] == "stop":
+                self._guarded(self._finish)
                 return
-            if self._clock() - self._last_sync >= self.cfg.sync_interval_s:
-                self._sync()
+            self._guarded(self._handle, item)
+
+    def _handle(self, item: tuple | None) -> None:
+        if item is None:
+            pass
+        elif item[0] == "data":
+            self._write(item[1], item[2], item[3], silence=False)
+        elif item[0] == "gap":
+            self._gap(*item[1:])
+        elif item[0] == "rotate":
+            self._finish()
+        if self._clock() - self._last_sync >= self.cfg.sync_interval_s:
+            self._sync()
+
+    def _guarded(self, fn: Callable, *args) -> None:
+        """The last line of defence: a bug must not end the thread (the queue would grow
+        without bound and nothing more be written). I/O errors are handled where they happen."""
+        try:
+            fn(*args)
+        except Exception as e:
+            self._failing(f"segment writer: {type(e).__name__}: {e}")
+            if ("bug", repr(e)) not in self._logged:
+                self._logged.add(("bug", repr(e)))
+                log.exception("segment writer: unexpected error, carrying on")
+            if self._cur is not None:
+                self._cur.failed = True
+                try:
+                    self._finish()
+                except Exception:
+                    self._cur = None
+                    log.exception("segment writer: closing the segment failed too")
 
     def _gap(self, frames: int, t_mono: float, t_wall: float) -> None:
         self._overruns += 1
@@ -143,8 +177,7 @@ class SegmentWriter(threading.Thread):
         n, off, rate = len(data) // self.fb, 0, self.granted.rate_hz
         while off < n:
             if self._cur is None and not self._open(t_mono + off / rate, t_wall + off / rate):
-                self._dropped += n - off
-                self._stream_frame += n - off
+                self._drop(n - off)
                 return
             cur = self._cur
             k = min(n - off, self.limit - cur.frames)
@@ -157,43 +190,86 @@ class SegmentWriter(threading.Thread):
             self._written += wrote
             self._stream_frame += wrote
             off += wrote
-            if wrote < k:  # disk full mid-write: keep what is whole, stop writing
-                self._dropped += n - off
-                self._stream_frame += n - off
+            if wrote < k:  # disk full or failing mid-write: keep what is whole, stop writing
+                if silence:
+                    cur.doc["overruns"][-1]["frames"] = wrote
+                self._drop(n - off)
+                cur.failed = True
                 self._finish()
                 return
             if not self.ready.is_set():
-                os.fdatasync(cur.fd)
-                self._patch(cur)
+                try:
+                    os.fdatasync(cur.fd)
+                    self._patch(cur)
+                except OSError as e:
+                    self._io_error("sync", cur.part, e)
+                    cur.failed = True
+                    self._finish()
+                    continue  # the rest of this block: into a new segment, or dropped
                 self.ready.set()
             if cur.frames >= self.limit:
                 self._finish()
 
+    def _drop(self, frames: int) -> None:
+        self._dropped += frames
+        self._stream_frame += frames
+
+    def _io_error(self, what: str, path: str, e: OSError) -> None:
+        """Note an I/O error: full disk -> the disk-full state; anything else -> `_error` (and
+        if it is a second one since the last sync, no new segment before the next). Logged once
+        per kind until writing works again."""
+        if e.errno in _FULL:
+            if not self._disk_full:
+                log.error("DISK FULL: %s failed: %s: %s; recording resumes when space returns",
+                          what, path, e.strerror)
+            self._disk_full = True
+            return
+        self._failing(f"{path}: {e.strerror or e}")
+        if (what, e.errno) not in self._logged:
+            self._logged.add((what, e.errno))
+            log.error("%s failed: %s", what, self._error)
+
+    def _failing(self, error: str) -> None:
+        self._error = error
+        self._errors += 1
+        if self._retried:  # the new segment failed too: wait for the next sync
+            self._hold = True
+
+    def _resumed(self, cur: _Segment) -> None:
+        log.warning("recording resumed: %s written and synced (after: %s)",
+                    os.path.basename(cur.final), self._error)
+        self._error = ""
+        self._logged.clear()
+
     def _os_write(self, cur: _Segment, buf: bytes) -> int:
-        """Write whole frames; on ENOSPC return how many made it (a partial frame is cut off)."""
+        """Write whole frames; on an error return how many made it (a partial frame is cut off)."""
         view, done = memoryview(buf), 0
         try:
             while done < len(buf):
                 done += os.write(cur.fd, view[done:])
             return len(buf) // self.fb
         except OSError as e:
-            if e.errno not in (errno.ENOSPC, errno.EDQUOT):
-                self._error = f"{cur.part}: {e.strerror}"
-                log.error("write failed: %s", self._error)
-            self._disk_full = True
-            log.error("DISK FULL: stopped writing %s; recording resumes when space returns",
-                      os.path.basename(cur.final))
+            self._io_error("write", cur.part, e)
             whole = done // self.fb
-            os.ftruncate(cur.fd, HEADER_BYTES + (cur.frames + whole) * self.fb)
+            try:
+                os.ftruncate(cur.fd, HEADER_BYTES + (cur.frames + whole) * self.fb)
+            except OSError as e2:  # a partial frame may stay; repair_dir cuts it at start-up
+                self._io_error("truncate", cur.part, e2)
             return whole
 
     def _may_write(self) -> bool:
         need = self.cfg.min_free_mb * 1e6
         if self._disk_full:  # after ENOSPC, resume only with room for a second of audio
             need = max(need, _RESUME_MIN_S * self.granted.rate_hz * self.fb)
-        free = self._free(self.cfg.dir)
-        if free < need and self.cfg.purge_offloaded:
-            free = _purge_offloaded(self.cfg.dir, need, self._free)
+        try:
+            free = self._free(self.cfg.dir)
+            if free < need and self.cfg.purge_offloaded:
+                free = _purge_offloaded(self.cfg.dir, need, self._free)
+        except OSError as e:
+            self._io_error("free space check", self.cfg.dir, e)
+            if self._cur is not None:
+                self._cur.failed = True  # _sync closes it
+            return False
         self._free_mb = free / 1e6
         if free < need:
             if not self._disk_full:
@@ -208,8 +284,10 @@ class SegmentWriter(threading.Thread):
         return True
 
     def _open(self, t_mono: float, t_wall: float) -> bool:
-        if self._disk_full:
+        if self._disk_full or self._hold:
             return False  # _sync re-checks the disk once per interval, not per period
+        if self._error:
+            self._retried = True
         if not self._may_write():
             return False
         self._index += 1
@@ -224,20 +302,20 @@ class SegmentWriter(threading.Thread):
                "period_frames": g.period_frames, "buffer_frames": g.buffer_frames,
                "overruns": [], "daemon_version": __version__, "calibration": self.calibration,
                "frames": None, "complete": False}
+        fd = None
         try:
             fd = os.open(part, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
             os.write(fd, wav_header(g.rate_hz, g.channels, self.fmt, 0))
             cur = _Segment(part, fd, doc)
             write_sidecar(cur.sidecar, doc)
         except OSError as e:
-            self._error = f"{part}: {e.strerror}"
-            log.error("cannot start segment: %s", self._error)
-            self._disk_full = e.errno in (errno.ENOSPC, errno.EDQUOT)
-            try:
-                os.close(fd)
-                os.unlink(part)
-            except (OSError, UnboundLocalError):
-                pass
+            self._io_error("starting a segment", part, e)
+            if fd is not None:  # no audio in it yet
+                for undo in (lambda: os.close(fd), lambda: os.unlink(part)):
+                    try:
+                        undo()
+                    except OSError:
+                        pass
             return False
         self._cur = cur
         log.info("segment %s started at stream frame %d", doc["segment"], self._stream_frame)
@@ -249,38 +327,72 @@ class SegmentWriter(threading.Thread):
 
     def _sync(self) -> None:
         self._last_sync = self._clock()
+        self._hold = self._retried = False  # while failing: one new segment per interval
         cur = self._cur
         if cur is not None:
             try:
                 os.fdatasync(cur.fd)  # the data first ...
                 self._patch(cur)  # ... then a header that claims no more than is durable
-                if cur.dirty:
+            except OSError as e:  # what the kernel could not write back is gone: end here
+                self._io_error("sync", cur.part, e)
+                cur.failed = True
+                self._finish()
+                cur = None
+        if cur is not None:
+            ok = True
+            if cur.dirty:
+                try:
                     write_sidecar(cur.sidecar, cur.doc)
                     cur.dirty = False
-            except OSError as e:
-                self._error = f"{cur.part}: {e.strerror}"
-                log.error("sync failed: %s", self._error)
-        if not self._may_write() and cur is not None:
+                except OSError as e:  # the audio is fine; tried again at the next sync
+                    self._io_error("sidecar", cur.sidecar, e)
+                    ok = False
+            if ok and self._error and not cur.failed:
+                self._resumed(cur)
+        if not self._may_write() and self._cur is not None:
             self._finish()  # below the threshold during a segment: close it cleanly
 
     def _finish(self) -> None:
+        """Close the segment as well as the disk allows. Whatever fails, the file stays (as
+        `.part` if its header or rename may not have reached the disk: repair_dir fixes it)."""
         cur, self._cur = self._cur, None
         if cur is None:
             return
+        ok, errors = True, self._errors
         try:
             self._patch(cur)
             os.fdatasync(cur.fd)
-        finally:
+        except OSError as e:
+            self._io_error("closing", cur.part, e)
+            ok = False
+        try:
             os.close(cur.fd)
-        cur.doc.update(frames=cur.frames, complete=True)
+        except OSError as e:
+            self._io_error("closing", cur.part, e)
+            ok = False
+        cur.doc.update(frames=cur.frames if ok else None, complete=ok)
         try:
             write_sidecar(cur.sidecar, cur.doc)
-        except OSError as e:  # full disk: the start-of-segment sidecar is still there
-            log.error("sidecar %s not updated: %s", cur.sidecar, e.strerror)
-        os.replace(cur.part, cur.final)
-        _fsync_dir(self.cfg.dir)
+        except OSError as e:  # the start-of-segment sidecar is still there
+            self._io_error("sidecar", cur.sidecar, e)
+        name = cur.part
+        if ok:
+            try:
+                os.replace(cur.part, cur.final)
+                name = cur.final
+                _fsync_dir(self.cfg.dir)
+            except OSError as e:
+                self._io_error("rename" if name == cur.part else "directory sync",
+                               cur.part if name == cur.part else self.cfg.dir, e)
+                ok = False
         self._done += 1
-        log.info("segment %s closed: %d frames", os.path.basename(cur.final), cur.frames)
+        if ok:
+            log.info("segment %s closed: %d frames", os.path.basename(name), cur.frames)
+            if self._error and not cur.failed and self._errors == errors:
+                self._resumed(cur)
+        else:
+            log.warning("segment %s closed after an I/O error: %d frames written",
+                        os.path.basename(name), cur.frames)
 
 
 def _stream_name(d: str, prefix: str) -> str:

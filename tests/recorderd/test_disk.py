@@ -1,19 +1,27 @@
 """A full disk stops writing without crashing, never deletes a take, and recording resumes when
 space returns; the sidecars place the gap. A 1 MB tmpfs is the small filesystem (needs root;
-skipped otherwise)."""
+skipped otherwise). An I/O error (injected: EIO, EROFS) does not stop it either: the writer
+thread lives on, says what failed, and starts a later segment."""
 from __future__ import annotations
 
+import errno
+import logging
 import os
 import subprocess
+import sys
 import time
 
 import pytest
 
+from recorderd import segments as segments_mod
+from recorderd.capture import Granted
+from recorderd.config import SegmentConfig
+from recorderd.segments import SegmentWriter, repair_dir
 from recorderd.service import Service
 from recorderd.status import Health
 from test_capture import FakeClock, fake_factory  # the PCM double
 from processing.wav import read_info
-from recorderd_helpers import frame_index, segments, sidecars
+from recorderd_helpers import frame_index, ramp, segments, sidecars
 
 
 @pytest.fixture
@@ -92,3 +100,177 @@ def test_full_disk_stops_and_resumes(small_fs, make_config, how):
     gaps = [b - a for a, b in zip(ends, starts[1:]) if b != a]
     assert len(gaps) == 1 and gaps[0] == st.frames_dropped  # one gap, placed by the sidecars
     assert ends[-1] == 350 * 480  # recording resumed and ran to the end
+
+
+# --- I/O errors: one EIO (or a disk gone read-only) must not stop the recording ---------------
+
+G = Granted("fake", 48000, 2, "S16_LE", 480, 1920)
+P = 480  # frames per period fed to the writer
+SEG = 2000  # frames per segment: a rotation splits a period
+
+
+class _OS:
+    """`os` as recorderd.segments sees it, with some functions replaced."""
+
+    def __init__(self, **over):
+        self.__dict__.update(over)
+
+    def __getattr__(self, name):
+        return getattr(os, name)
+
+
+class Fault:
+    """Once armed, `name` (an `os` function of recorderd.segments, or its `_fsync_dir`) raises
+    `err` on its next `times` calls (None: until disarmed) made from writer method `caller`."""
+
+    def __init__(self, monkeypatch, name, caller=None, times=1, err=errno.EIO):
+        self.caller, self.left, self.err = caller, times, err
+        self.armed, self.fired = False, 0
+        real = getattr(segments_mod, name) if name.startswith("_") else getattr(os, name)
+
+        def fake(*a, **kw):
+            if self.armed and self.left != 0 and \
+                    (caller is None or sys._getframe(1).f_code.co_name == caller):
+                self.fired += 1
+                if self.left is not None:
+                    self.left -= 1
+                raise OSError(self.err, os.strerror(self.err))
+            return real(*a, **kw)
+        if name.startswith("_"):
+            monkeypatch.setattr(segments_mod, name, fake)
+        else:
+            monkeypatch.setattr(segments_mod, "os", _OS(**{name: fake}))
+
+
+def _writer(d):
+    """A writer on a clock of its own: it syncs (every 0.05 s) only as the test moves the clock,
+    so nothing can clear an error before the test has looked at it."""
+    clock = FakeClock()
+    cfg = SegmentConfig(dir=str(d), max_duration_s=SEG / 48000, sync_interval_s=0.05,
+                        min_free_mb=0.0)
+    w = SegmentWriter(cfg, G, clock=clock)
+    w.clock = clock
+    w.start()
+    return w
+
+
+def _feed(w, start, count, tick=True):
+    """Periods start..start+count-1 of the ramp, each moving the writer's clock one period on."""
+    for i in range(start, start + count):
+        w.clock.t += P / 48000 if tick else 0.0
+        w.put(ramp(P, i * P), w.clock.t, w.clock.t)
+        time.sleep(0.001)
+    return start + count
+
+
+def _synced(w, total):
+    """Wait for the writer to have handled `total` frames and then synced (clock moved on)."""
+    assert _until(lambda: w.status().frames_written + w.status().frames_dropped == total)
+    w.clock.t += 1.0
+
+
+def _until(cond, timeout=2.0):
+    end = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > end:
+            return False
+        time.sleep(0.005)
+    return True
+
+
+def _check_files(d, total, dropped):
+    """Every segment readable, holding exactly its frames of the ramp; the gaps are `dropped`."""
+    assert not list(d.glob("*.part")) and not (d / "quarantine").exists()
+    docs = sorted(sidecars(d), key=lambda doc: doc["index"])
+    spans = []
+    for doc in docs:
+        p = d / doc["segment"]
+        info = read_info(p)
+        with open(p, "rb") as f:
+            f.seek(info.data_offset)
+            idx = frame_index(f.read())
+        assert (idx == list(range(doc["first_frame"], doc["first_frame"] + len(idx)))).all()
+        spans.append((doc["first_frame"], doc["first_frame"] + len(idx)))
+    assert spans[0][0] == 0 and spans[-1][1] == total
+    assert sum(b[0] - a[1] for a, b in zip(spans, spans[1:])) == dropped
+    return spans
+
+
+@pytest.mark.parametrize("name,caller", [("_fsync_dir", None), ("fdatasync", "_sync"),
+                                         ("write", "_os_write"), ("replace", "_finish")])
+def test_one_io_error_does_not_stop_recording(tmp_path, monkeypatch, caplog, name, caller):
+    d = tmp_path / "seg"
+    fault = Fault(monkeypatch, name, caller)
+    w = _writer(d)
+    i = _feed(w, 0, 12)  # two segments closed, the third under way
+    assert _until(lambda: w.status().frames_written == 12 * P) and w.status().error == ""
+    w.clock.t += 0.06  # one sync interval (and a bit: float sums)
+    assert _until(lambda: w._last_sync == w.clock.t)  # synced; the clock stands still from here
+    fault.armed = True
+    if name == "fdatasync":
+        w.clock.t += 0.06  # one more sync: it fails
+    while not fault.fired and i < 30:  # else one period at a time until it hits
+        i = _feed(w, i, 0 if name == "fdatasync" else 1, tick=False)
+        _until(lambda: fault.fired, 0.2)
+    assert fault.fired == 1
+    assert _until(lambda: w.status().error)  # no sync since: nothing can have cleared it
+    err = w.status().error
+    assert err.endswith(os.strerror(errno.EIO))
+    assert (str(d) if name == "_fsync_dir" else ".wav.part") in err
+    assert w.is_alive()
+    i = _feed(w, i, 60 - i)
+    _synced(w, 60 * P)
+    assert _until(lambda: w.status().error == "")  # a later segment written and synced
+    st = w.status()
+    assert w.is_alive() and st.frames_dropped == (P if name == "write" else 0)  # the write lost
+    w.close()
+    assert not w.is_alive()
+    # the rename that failed left a .part: the start-up repair makes it a segment
+    actions = repair_dir(str(d))
+    assert len(actions) == (1 if name == "replace" else 0)
+    spans = _check_files(d, 60 * P, st.frames_dropped)
+    assert len([a for a, _ in spans if a >= 12 * P]) >= 2  # later audio: later segments
+    errors = [r for r in caplog.records if r.levelno >= logging.ERROR]
+    assert len(errors) == 1 and os.strerror(errno.EIO) in errors[0].getMessage()
+    assert any("recording resumed" in r.getMessage() for r in caplog.records)
+
+
+def test_read_only_card_does_not_spin(tmp_path, monkeypatch, caplog):
+    d = tmp_path / "seg"
+    opens = Fault(monkeypatch, "open", "_open", times=None, err=errno.EROFS)
+    w = _writer(d)
+    i = _feed(w, 0, 10)
+    assert _until(lambda: w.status().frames_written == 10 * P)
+    opens.armed = True
+    i = _feed(w, i, 100)  # 1 s of a card that refuses every new file: 20 sync intervals
+    assert _until(lambda: w.status().frames_written + w.status().frames_dropped == 110 * P)
+    assert w.is_alive() and "Read-only file system" in w.status().error
+    assert 10 <= opens.fired <= 22  # one try per sync interval, not one per period
+    opens.armed = False
+    i = _feed(w, i, 40)
+    _synced(w, 150 * P)
+    assert _until(lambda: w.status().error == "")
+    st = w.status()
+    w.close()
+    assert st.frames_dropped > 0 and st.frames_written + st.frames_dropped == 150 * P
+    assert repair_dir(str(d)) == []
+    _check_files(d, 150 * P, st.frames_dropped)
+    assert len([r for r in caplog.records if r.levelno >= logging.ERROR]) == 1  # logged once
+
+
+def test_unexpected_error_does_not_end_the_thread(tmp_path, caplog):
+    d = tmp_path / "seg"
+    w = _writer(d)
+    i = _feed(w, 0, 7)
+    w.put(None, 0.0, 0.0)  # a bug: not bytes
+    assert _until(lambda: "TypeError" in w.status().error) and w.is_alive()
+    i = _feed(w, i, 30)
+    _synced(w, 37 * P)
+    assert _until(lambda: w.status().error == "")
+    st = w.status()
+    w.close()
+    assert st.frames_written + st.frames_dropped == 37 * P
+    assert repair_dir(str(d)) == []
+    _check_files(d, 37 * P, st.frames_dropped)
+    assert any(r.exc_info for r in caplog.records)  # the traceback is in the log
+
