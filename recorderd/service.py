@@ -188,7 +188,8 @@ class Service:
             self.notifier.send("READY=1", f"STATUS={self._make_status().line()}")
         wd = self.notifier.watchdog_interval_s
         if wd is not None and self._ready_sent and now - self._last_ping >= wd \
-                and self._last_audio is not None and now - self._last_audio < wd:
+                and self._last_audio is not None and now - self._last_audio < wd \
+                and (w is None or w.is_alive()):  # a dead writer: let systemd restart us
             self.notifier.send("WATCHDOG=1")
             self._last_ping = now
         st = None
@@ -219,12 +220,15 @@ class Service:
         log.info("reloaded outputs and calibration (SIGHUP)")
 
     def _current_health(self) -> Health:
-        w = self.writer.status() if self.writer else None
+        wr = self.writer
+        w = wr.status() if wr else None
         locked = self.live.status().locked if self.live else None
         fresh = self._last_audio is not None and time.monotonic() - self._last_audio < 1.0
+        # the writer failing (an I/O error, being retried) or its thread gone: not recording
+        writer_ok = wr is None or (not w.error and (wr.ident is None or wr.is_alive()))
         return health_of(device_ok=self.capture.is_open and (fresh or self._last_audio is None)
-                         and not self._error, ready=bool(self.writer and self.writer.ready.is_set()),
-                         disk_full=bool(w and w.disk_full), locked=locked)
+                         and not self._error, ready=bool(wr and wr.ready.is_set()),
+                         disk_full=bool(w and w.disk_full), locked=locked, writer_ok=writer_ok)
 
     def _make_status(self) -> Status:
         w = self.writer.status() if self.writer else None

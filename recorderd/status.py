@@ -18,7 +18,8 @@ class Health(str, Enum):
     RECORDING = "recording"  # audio arriving and being written (and, with decode, in sync)
     NO_SYNC = "no_sync"  # recording, but the decoder sees no sync signal (board off? jack out?)
     DISK_FULL = "disk_full"  # audio arriving, NOT being written (below segments.min_free_mb)
-    ERROR = "error"  # no audio: the device is gone or failing (being reopened)
+    ERROR = "error"  # no audio (the device is gone or failing, being reopened), or audio not
+    # being written (the disk is failing, being retried; or the writer thread died): see `error`
     STOPPING = "stopping"
 
 
@@ -30,7 +31,7 @@ class Status:
     overruns: int
     overrun_frames: int
     frames_written: int
-    frames_dropped: int  # captured but not written (disk full)
+    frames_dropped: int  # captured but not written (disk full or failing)
     decoded_hz: float | None  # frames per second leaving the decoder (None: decode off)
     locked: bool | None  # decoder in sync (None: decode off)
     error: str  # the last error, "" if none
@@ -55,8 +56,10 @@ class Status:
         return d
 
 
-def health_of(*, device_ok: bool, ready: bool, disk_full: bool, locked: bool | None) -> Health:
-    if not device_ok:
+def health_of(*, device_ok: bool, ready: bool, disk_full: bool, locked: bool | None,
+              writer_ok: bool = True) -> Health:
+    """`writer_ok`: the segment writer's thread is alive and its last write/sync worked."""
+    if not device_ok or not writer_ok:
         return Health.ERROR
     if disk_full:
         return Health.DISK_FULL

@@ -1,7 +1,7 @@
 """A full disk stops writing without crashing, never deletes a take, and recording resumes when
 space returns; the sidecars place the gap. A 1 MB tmpfs is the small filesystem (needs root;
-skipped otherwise). An I/O error (injected: EIO, EROFS) does not stop it either: the writer
-thread lives on, says what failed, and starts a later segment."""
+skipped otherwise). An I/O error (injected: EIO, EROFS) does the same: the writer thread lives
+on, says what failed, starts a later segment, and its health and the watchdog tell the truth."""
 from __future__ import annotations
 
 import errno
@@ -18,7 +18,7 @@ from recorderd.capture import Granted
 from recorderd.config import SegmentConfig
 from recorderd.segments import SegmentWriter, repair_dir
 from recorderd.service import Service
-from recorderd.status import Health
+from recorderd.status import Health, health_of
 from test_capture import FakeClock, fake_factory  # the PCM double
 from processing.wav import read_info
 from recorderd_helpers import frame_index, ramp, segments, sidecars
@@ -274,3 +274,63 @@ def test_unexpected_error_does_not_end_the_thread(tmp_path, caplog):
     _check_files(d, 37 * P, st.frames_dropped)
     assert any(r.exc_info for r in caplog.records)  # the traceback is in the log
 
+
+def _service_with_hooks(make_config, hooks, reads):
+    clock = FakeClock()
+    factory, _ = fake_factory(clock, {})
+    cfg = make_config(capture={"period_frames": 480},
+                      segments={"max_duration_s": 0.1, "sync_interval_s": 0.02})
+    seen = []
+    svc = Service(cfg, pcm_factory=Pacing(factory, hooks), max_frames=reads * 480,
+                  on_status=seen.append)
+    svc.capture._clock = clock
+    return svc, seen
+
+
+def test_failing_writer_reports_error_and_keeps_the_watchdog(notify_socket, make_config,
+                                                             monkeypatch):
+    monkeypatch.setenv("WATCHDOG_USEC", "100000")  # ping every 50 ms
+    fault = Fault(monkeypatch, "write", "_os_write", times=None)
+    when = {}
+
+    def arm():
+        fault.armed, when["on"] = True, time.monotonic()
+
+    def disarm():
+        fault.armed, when["off"] = False, time.monotonic()
+    svc, seen = _service_with_hooks(make_config, {60: arm, 260: disarm}, 360)
+    assert svc.run() == 0
+    timed = notify_socket(with_times=True)
+    pings = [t for t, m in timed if m == "WATCHDOG=1"]
+    assert len([t for t in pings if when["on"] + 0.06 < t < when["off"]]) >= 3  # alive: pinged
+    health = [s.health for s in seen]
+    failing = [s for s in seen if s.health is Health.ERROR]
+    assert failing and all(os.strerror(errno.EIO) in s.error for s in failing)
+    assert Health.RECORDING in health[health.index(Health.ERROR):]  # and back once writes work
+    st = svc.status
+    assert st.frames_dropped > 0 and st.frames_written + st.frames_dropped == 360 * 480
+    assert st.error == "" and health[-1] is Health.STOPPING
+
+
+def test_dead_writer_is_not_recording_and_stops_the_watchdog(notify_socket, make_config,
+                                                             monkeypatch):
+    monkeypatch.setenv("WATCHDOG_USEC", "100000")  # ping every 50 ms
+    assert health_of(device_ok=True, ready=True, disk_full=False, locked=None,
+                     writer_ok=False) is Health.ERROR
+    when = {}
+
+    def kill():  # the thread ends (as a bug past every handler would end it)
+        svc.writer._q.put(("stop",))
+        svc.writer.join(1.0)
+        assert not svc.writer.is_alive()
+        when["dead"] = time.monotonic()
+    svc, seen = _service_with_hooks(make_config, {100: kill}, 300)
+    assert svc.run() == 0
+    timed = notify_socket(with_times=True)
+    pings = [t for t, m in timed if m == "WATCHDOG=1"]
+    assert len([t for t in pings if t < when["dead"]]) >= 2
+    assert [t for t in pings if t > when["dead"] + 0.02] == []  # systemd would restart us
+    health = [s.health for s in seen]
+    assert Health.RECORDING in health and Health.ERROR in health
+    after = health[health.index(Health.ERROR):-1]
+    assert after and all(h is Health.ERROR for h in after) and health[-1] is Health.STOPPING
