@@ -181,6 +181,10 @@ class Service:
             self.notifier.send("RELOADING=1", f"MONOTONIC_USEC={int(time.monotonic() * 1e6)}")
             self._reload_config()
             self.notifier.send("READY=1")
+        if self.live and self.writer:  # a reload or a pose calibration changed it: the next
+            cal = {"identity": self.live.cal.identity, "payload": self.live.cal.payload}
+            if cal != self.writer.calibration:  # segment's sidecar names the new one
+                self.writer.calibration = cal
         w = self.writer
         if not self._ready_sent and w is not None and self._last_audio is not None and \
                 (w.ready.is_set() or w.status().disk_full):
@@ -212,7 +216,11 @@ class Service:
                 return
             if (new.capture, new.segments) != (self.cfg.capture, self.cfg.segments):
                 log.warning("reload: [capture] and [segments] changes take effect at restart")
-            self.cfg = replace(self.cfg, decode=replace(new.decode, enabled=self.cfg.decode.enabled),
+            if (new.decode.enabled, new.decode.batch_s) != (self.cfg.decode.enabled,
+                                                            self.cfg.decode.batch_s):
+                log.warning("reload: decode.enabled and decode.batch_s take effect at restart")
+            self.cfg = replace(self.cfg, decode=replace(new.decode, enabled=self.cfg.decode.enabled,
+                                                        batch_s=self.cfg.decode.batch_s),
                                output=new.output)
         if self.live:
             self.live.cfg = self.cfg
@@ -234,11 +242,22 @@ class Service:
         w = self.writer.status() if self.writer else None
         ls = self.live.status() if self.live else None
         return Status(self._current_health(), w.segment if w else "",
-                      w.free_mb if w else self._free(self.cfg.segments.dir) / 1e6,
+                      w.free_mb if w else self._free_before_start() / 1e6,
                       w.overruns if w else 0, w.overrun_frames if w else 0,
                       w.frames_written if w else 0, w.frames_dropped if w else 0,
                       ls.decoded_hz if ls else None, ls.locked if ls else None,
                       self._error or (w.error if w else ""), time.monotonic() - self._t0)
+
+    def _free_before_start(self) -> float:
+        """Free space where the segments will go; before the writer has made the directory,
+        on the nearest parent that exists (the same filesystem, or the one it will be on)."""
+        d = os.path.abspath(self.cfg.segments.dir)
+        while not os.path.isdir(d) and os.path.dirname(d) != d:
+            d = os.path.dirname(d)
+        try:
+            return self._free(d)
+        except OSError:
+            return float("nan")
 
     def _publish(self, st: Status, now: float) -> None:
         changed = self.status is None or st.health != self.status.health
@@ -270,7 +289,11 @@ class Service:
     def _start_control(self) -> None:
         if self.cfg.control.port:
             from .control import ControlPort
-            self.control = ControlPort(self.cfg.control, self)
+            try:
+                self.control = ControlPort(self.cfg.control, self)
+            except OSError as e:  # an interface not up yet, a port in use: keep recording
+                log.error("%s; the control port is off until restart", e)
+                return
             self.control.start()
 
     def _shutdown(self) -> int:

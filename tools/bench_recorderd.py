@@ -7,9 +7,11 @@
   as fast as it goes: CPU seconds per hour of audio.
 - realtime: the daemon fed in real time through a FIFO, record-only and
   record+decode+emit (UDP to loopback + serial to a pty): CPU as % of one core
-  (user+system from the child's rusage over the wall time) and peak RSS.
-- latency: in-process, real time: from a period's arrival (its read returning)
-  to its frames leaving, and from the capture of a cycle's last sample to its
+  (the child's utime+stime from /proc over the wall time of the steady part) and
+  peak RSS (VmHWM); bytes per second read back from the UDP socket and the pty.
+- latency: in-process, real time, frames handed to a do-nothing output (the
+  socket and pty writes, timed in "realtime", are not in it): from a period's
+  arrival (its read returning) to its frames leaving, and from the capture of a cycle's last sample to its
   frame leaving (bound: one period + one cycle), over every frame sent; how
   much audio passed before the first frame (acquisition), and the frames not
   sent because acquisition made them late; serial bytes per second.

@@ -432,3 +432,14 @@ def test_auto_pose_calibration_at_the_start_of_a_take(calibrated, alsa_file_pcm,
     for a, b in zip(mine, desk):  # the mountings the desktop finds, within half a degree
         assert np.degrees(np.arccos(min(1.0, (np.trace(a.T @ b) - 1) / 2))) < 0.5
     assert svc.live.cal.payload == "directions"
+
+
+def test_a_control_port_that_cannot_bind_does_not_stop_the_recording(alsa_file_pcm, make_config,
+                                                                     caplog):
+    """control.bind names an interface that is not up yet: one error line, and recording."""
+    dev = alsa_file_pcm(bytes(48000 * 4), "silence")
+    cfg = make_config(capture={"device": dev}, control={"bind": "no-such-host.invalid", "port": 9})
+    svc = Service(cfg, max_frames=24000)
+    assert svc.run() == 0
+    assert svc.control is None and svc.writer.status().frames_written == 24000
+    assert any('control.bind "no-such-host.invalid"' in r.getMessage() for r in caplog.records)
