@@ -414,9 +414,12 @@ def _fsync_dir(d: str) -> None:
 
 
 def _purge_offloaded(d: str, need: float, free: Callable[[str], int]) -> int:
-    """Delete segments marked offloaded (`NAME.offloaded`), oldest first, until `need` is free."""
-    marks = sorted((n for n in os.listdir(d) if n.endswith(".offloaded")),
-                   key=lambda n: os.path.getmtime(os.path.join(d, n)))
+    """Delete segments marked offloaded (`NAME.offloaded`), oldest first (by when the
+    segment was last written, not when it was marked), until `need` is free."""
+    def age(mark: str) -> float:
+        wav = os.path.join(d, mark[: -len(".offloaded")] + ".wav")
+        return os.path.getmtime(wav if os.path.exists(wav) else os.path.join(d, mark))
+    marks = sorted((n for n in os.listdir(d) if n.endswith(".offloaded")), key=age)
     have = free(d)
     for m in marks:
         if have >= need:

@@ -187,7 +187,8 @@ class Service:
                 self.writer.calibration = cal
         w = self.writer
         if not self._ready_sent and w is not None and self._last_audio is not None and \
-                (w.ready.is_set() or w.status().disk_full):
+                (w.ready.is_set() or w.status().disk_full or w.status().error):
+            # a disk that is full or failing from the start: up and streaming, STATUS says why
             self._ready_sent = True
             self.notifier.send("READY=1", f"STATUS={self._make_status().line()}")
         wd = self.notifier.watchdog_interval_s

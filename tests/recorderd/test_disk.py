@@ -334,3 +334,30 @@ def test_dead_writer_is_not_recording_and_stops_the_watchdog(notify_socket, make
     assert Health.RECORDING in health and Health.ERROR in health
     after = health[health.index(Health.ERROR):-1]
     assert after and all(h is Health.ERROR for h in after) and health[-1] is Health.STOPPING
+
+
+def test_purge_deletes_the_oldest_offloaded_segments_first(tmp_path):
+    """Oldest by the segment itself, whatever order the offload marked them in."""
+    from recorderd.segments import _purge_offloaded
+    for i, name in enumerate(["take-a-0001", "take-a-0002", "take-a-0003"]):
+        for ext in (".wav", ".json"):
+            (tmp_path / f"{name}{ext}").write_bytes(b"x")
+            os.utime(tmp_path / f"{name}{ext}", (1000 + i, 1000 + i))
+        (tmp_path / f"{name}.offloaded").write_text("{}")
+        os.utime(tmp_path / f"{name}.offloaded", (2000 - i, 2000 - i))  # marked newest first
+    left = lambda d: 3 - len(list(tmp_path.glob("*.wav")))  # noqa: E731  free = segments gone
+    assert _purge_offloaded(str(tmp_path), 2, left) == 2
+    assert sorted(p.name for p in tmp_path.glob("*.wav")) == ["take-a-0003.wav"]
+
+
+def test_a_card_failing_from_the_start_still_sends_ready(notify_socket, make_config, monkeypatch):
+    """No period ever reaches the disk: the daemon is still up (streaming, retrying), so it
+    tells systemd READY=1, with the error in STATUS, rather than time out into restarts."""
+    fault = Fault(monkeypatch, "write", "_os_write", times=None)
+    fault.armed = True
+    svc, seen = _service_with_hooks(make_config, {}, 100)
+    assert svc.run() == 0
+    msgs = notify_socket()
+    ready = [m for m in msgs if m.startswith("READY=1")]
+    assert ready and "STATUS=error" in ready[0] and os.strerror(errno.EIO) in ready[0]
+    assert svc.status.frames_written == 0
