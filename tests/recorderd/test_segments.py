@@ -69,3 +69,8 @@ def test_rotate_on_request_keeps_every_frame(make_config, tmp_path):
     assert frame_index(joined(d)).tolist() == list(range(300 * 480))
     docs = sidecars(d)
     assert [s["first_frame"] for s in docs][0] == 0 and all(s["complete"] for s in docs)
+    # on a clock that keeps audio time, each sidecar's CLOCK_MONOTONIC time is its first
+    # frame's capture time: the differences are the frames between them, to a period
+    for a, b in zip(docs, docs[1:]):
+        dt = (b["first_frame"] - a["first_frame"]) / 48000
+        assert abs((b["monotonic_s"] - a["monotonic_s"]) - dt) <= 480 / 48000
