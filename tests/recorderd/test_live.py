@@ -443,3 +443,17 @@ def test_a_control_port_that_cannot_bind_does_not_stop_the_recording(alsa_file_p
     assert svc.run() == 0
     assert svc.control is None and svc.writer.status().frames_written == 24000
     assert any('control.bind "no-such-host.invalid"' in r.getMessage() for r in caplog.records)
+
+
+def test_no_device_and_no_segments_dir_yet_keeps_retrying(make_config, tmp_path, monkeypatch):
+    """Boot with the USB sound card not plugged in and the segments directory not made yet:
+    the daemon waits for the device (status says why), it does not exit."""
+    monkeypatch.setenv("ALSA_CONFIG_PATH", str(tmp_path / "none.conf"))
+    (tmp_path / "none.conf").write_text("")
+    cfg = make_config(capture={"device": "nosuchcard", "reopen_max_s": 0.1},
+                      segments={"dir": str(tmp_path / "not" / "yet")})
+    seen = []
+    svc = Service(cfg, on_status=seen.append)
+    threading.Timer(1.5, svc.request_stop).start()
+    assert svc.run() == 0
+    assert seen and 'capture device "nosuchcard"' in seen[0].error and seen[0].free_mb > 0
