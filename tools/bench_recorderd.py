@@ -86,6 +86,19 @@ def proc_cpu_s(pid: int) -> float:
     return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
 
 
+def fifo_in(td: str) -> tuple[Path, Path]:
+    """A scratch directory and the FIFO in it that the daemon's file PCM reads."""
+    d = Path(td)
+    os.mkfifo(d / "in.fifo")
+    return d, d / "in.fifo"
+
+
+def udp_receiver() -> socket.socket:
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    return rx
+
+
 def proc_hwm_mb(pid: int) -> float:
     for line in open(f"/proc/{pid}/status"):
         if line.startswith("VmHWM:"):
@@ -127,10 +140,8 @@ def bench_cpu(seconds: float, repeats: int) -> dict:
     out = []
     for _ in range(repeats):
         with tempfile.TemporaryDirectory(dir="/tmp") as td:
-            d = Path(td)
+            d, fifo = fifo_in(td)
             n_copies = max(1, int(seconds * RATE * FB // len(raw)) + 1)
-            fifo = d / "in.fifo"
-            os.mkfifo(fifo)
             conf, toml = write_conf(d, fifo, None)
             audio_s = n_copies * len(raw) / FB / RATE
 
@@ -184,11 +195,8 @@ def bench_realtime(seconds: float, session: Path) -> dict:
     res = {}
     for mode in ("record_only", "record_decode_emit"):
         with tempfile.TemporaryDirectory(dir="/tmp") as td:
-            d = Path(td)
-            fifo = d / "in.fifo"
-            os.mkfifo(fifo)
-            rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            rx.bind(("127.0.0.1", 0))
+            d, fifo = fifo_in(td)
+            rx = udp_receiver()
             m, s = os.openpty()
             got = {"udp": 0, "serial": 0}
             stop = threading.Event()
@@ -233,11 +241,8 @@ def bench_posecal(seconds: float, board: Path) -> dict:
     """Real time, range calibration only, poses searched at the start: peak RSS and CPU."""
     raw = take_bytes()
     with tempfile.TemporaryDirectory(dir="/tmp") as td:
-        d = Path(td)
-        fifo = d / "in.fifo"
-        os.mkfifo(fifo)
-        rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        rx.bind(("127.0.0.1", 0))
+        d, fifo = fifo_in(td)
+        rx = udp_receiver()
         conf, toml = write_conf(d, fifo, None)
         toml.write_text(toml.read_text() + f'[decode]\nenabled = true\nrange_calibration = "{board}"\n'
                         f'auto_pose_calibration = true\n[output]\nudp = ["127.0.0.1:{rx.getsockname()[1]}"]\n')
@@ -259,9 +264,7 @@ def bench_latency(session: Path, seconds: float) -> dict:
 
     raw = take_bytes()
     with tempfile.TemporaryDirectory(dir="/tmp") as td:
-        d = Path(td)
-        fifo = d / "in.fifo"
-        os.mkfifo(fifo)
+        d, fifo = fifo_in(td)
         conf, _ = write_conf(d, fifo, None)
         os.environ["ALSA_CONFIG_PATH"] = str(conf)
         arrivals = []  # (stream frame at end of the period, monotonic time of arrival)
