@@ -243,3 +243,34 @@ def test_serial_budget_five_sensors_60hz():
     share = per_s / line
     print(f"serial: {per_s} B/s = {100 * share:.1f} % of 115200 baud")
     assert share <= 0.60
+
+
+def test_serial_sink_reopens_a_replugged_adapter(tmp_path):
+    """The adapter is pulled (its pty goes away) and plugged back (a new one at the same
+    path, as udev's by-id link would): the sink counts what it could not send, retries
+    with backoff, and messages flow on the new port."""
+    now = [0.0]
+    link = tmp_path / "ttyUSB0"
+    m1, s1 = os.openpty()
+    link.symlink_to(os.ttyname(s1))
+    sink = SerialSink(str(link), 115200, clock=lambda: now[0])
+    sink.send(ENC.encode(directions_frame(1)))
+    assert FrameDecoder().feed(os.read(m1, 4096))[0].seq == 1
+    os.close(s1)
+    os.close(m1)  # pulled: the next writes fail
+    for i in range(2, 5):
+        sink.send(ENC.encode(directions_frame(i)))
+    st = sink.stats()
+    assert st.errors >= 1 and st.dropped >= 1
+    m2, s2 = os.openpty()
+    link.unlink()
+    link.symlink_to(os.ttyname(s2))  # plugged back in
+    now[0] += 30.0  # past the longest backoff
+    sink.send(ENC.encode(directions_frame(5)))
+    got = []
+    while select.select([m2], [], [], 0.2)[0]:
+        got += FrameDecoder().feed(os.read(m2, 4096))
+    assert [f.seq for f in got] == [5]  # whole, after the delimiter the sink opens with
+    sink.close()
+    os.close(s2)
+    os.close(m2)
