@@ -101,3 +101,23 @@ def test_cli_refuses_an_output_it_cannot_write_before_listening(tmp_path, capsys
         and err.count("\n") == 1
     assert mocap(["receive", "--udp", "127.0.0.1:0", "-o", str(tmp_path)]) == 2
     assert "is a directory" in capsys.readouterr().err
+
+
+def test_live_view_plots_the_elevation_of_good_frames_over_a_window(monkeypatch):
+    """`--plot`: each limb's elevation, the last WINDOW_S seconds, locked frames only."""
+    import math
+
+    import matplotlib
+    matplotlib.use("Agg")  # no display here
+    from processing.receive import LiveView
+    view = LiveView()
+    monkeypatch.setattr(view, "REDRAW_S", 0.0)
+    up = math.sin(math.radians(30))
+    frames = [Frame(seq=i, sample_index=i * 800, time_s=i / 60, flags=LOCKED,
+                    direction=((math.cos(math.radians(30)), 0.0, up),) * 5, quat=((1.0, 0, 0, 0),) * 5,
+                    dyn=(0.0,) * 5) for i in range(900)]  # 15 s
+    frames[-1] = Frame(**{**frames[-1].__dict__, "flags": LOCKED | CLIPPED})  # not good: left out
+    view.update(frames)
+    x, y = view.lines[0].get_data()
+    assert len(x) == 601 and abs(x[-1] - 898 / 60) < 1e-9 and x[-1] - x[0] <= view.WINDOW_S
+    assert np.allclose(y, 30.0)
