@@ -111,13 +111,6 @@ SUBSAMPLE = 256  # the fraction of a sample carried with sample_index
 _SENSOR_FIELDS = [("d", "<i2", 3), ("q", "<i2", 4), ("dyn", "u1")]  # = _SENSOR, packed
 
 
-def _int16(np, x, scale: float):
-    """Fixed point in steps of 1/scale, saturating; NaN (no reading) is -32768."""
-    v = np.clip(np.round(np.nan_to_num(x * scale)), -32767, 32767).astype("<i2")
-    v[np.isnan(x)] = -32768
-    return v
-
-
 def pack_frames(rate_hz: int, seq, sample_index, time_s, flags, *, direction=None, quat=None,
                 dyn=None, values=None) -> list[bytes]:
     """msgpack bodies of n frames from arrays: seq, sample_index, time_s, flags (n,), and
@@ -126,6 +119,13 @@ def pack_frames(rate_hz: int, seq, sample_index, time_s, flags, *, direction=Non
     (numpy is imported here, not above: the record-only daemon loads this module light.)"""
     import numpy as np
 
+    def int16(x, scale: float):
+        """Fixed point in steps of 1/scale, saturating; NaN (no reading) is -32768."""
+        x = np.asarray(x, float)
+        v = np.clip(np.round(np.nan_to_num(x * scale)), -32767, 32767).astype("<i2")
+        v[np.isnan(x)] = -32768
+        return v
+
     sample = np.asarray(sample_index, np.int64)
     t = np.asarray(time_s, float)
     # The time to the nearest 1/256 sample, from the exact sample index so that long
@@ -133,13 +133,13 @@ def pack_frames(rate_hz: int, seq, sample_index, time_s, flags, *, direction=Non
     frac = np.round((t * rate_hz - sample) * SUBSAMPLE)
     ticks = sample * SUBSAMPLE + np.where(np.isnan(t), 0, frac).astype(np.int64)
     if values is not None:
-        kind, blob = RAW, _int16(np, np.asarray(values, float), RAW_SCALE)
+        kind, blob = RAW, int16(values, RAW_SCALE)
     else:
         kind = DIRECTIONS
         g = np.asarray(dyn, float)
         blob = np.empty(g.shape, np.dtype(_SENSOR_FIELDS))
-        blob["d"] = _int16(np, np.asarray(direction, float), UNIT_SCALE)
-        blob["q"] = _int16(np, np.asarray(quat, float), UNIT_SCALE)
+        blob["d"] = int16(direction, UNIT_SCALE)
+        blob["q"] = int16(quat, UNIT_SCALE)
         blob["dyn"] = np.where(np.isnan(g), 255, np.clip(np.round(np.nan_to_num(g) * DYN_SCALE), 0, 254))
     rows = blob.reshape(len(sample), -1).view(np.uint8).reshape(len(sample), -1)
     pack = msgpack.Packer().pack

@@ -317,13 +317,9 @@ class LiveDecoder(threading.Thread):
             fr = self._live_only(fr)
         if len(fr):
             wires = self.enc.encode_frames(**frame_payload(fr, self.cal, self.g.rate_hz))
-            self.outputs.send_many(wires)
+            self._send_wires(wires)
             self.frames_sent += len(wires)
             self._times.extend([now] * len(wires))
-            if self._on_sent:
-                t = time.monotonic()
-                for w in wires:
-                    self._on_sent(w, t)
         if len(self._times) > 1000:
             self._times = [t for t in self._times if now - t < RATE_WINDOW_S]
 
@@ -344,10 +340,14 @@ class LiveDecoder(threading.Thread):
         return fr[~late] if late.any() else fr
 
     def _send(self, msg) -> None:
-        wire = self.enc.encode(msg)
-        self.outputs.send_many([wire])
+        self._send_wires([self.enc.encode(msg)])
+
+    def _send_wires(self, wires: list[bytes]) -> None:
+        self.outputs.send_many(wires)
         if self._on_sent:
-            self._on_sent(wire, time.monotonic())
+            t = time.monotonic()
+            for w in wires:
+                self._on_sent(w, t)
 
     def _do_reload(self) -> None:
         self._reload = False

@@ -97,9 +97,7 @@ class Service:
         self._batch_limit = max(1, round(WRITE_BATCH_S * g.rate_hz))
         self.writer = SegmentWriter(self.cfg.segments, g, calibration=None, free=self._free)
         self._start_live()
-        if self.live:  # the sidecars name the calibration the frames were computed with
-            self.writer.calibration = {"identity": self.live.cal.identity,
-                                       "payload": self.live.cal.payload}
+        self._follow_calibration()  # the sidecars name the calibration the frames use
         self.writer.start()
         self._start_control()
         backoff = REOPEN_FIRST_S
@@ -181,10 +179,6 @@ class Service:
             self.notifier.send("RELOADING=1", f"MONOTONIC_USEC={int(time.monotonic() * 1e6)}")
             self._reload_config()
             self.notifier.send("READY=1")
-        if self.live and self.writer:  # a reload or a pose calibration changed it: the next
-            cal = {"identity": self.live.cal.identity, "payload": self.live.cal.payload}
-            if cal != self.writer.calibration:  # segment's sidecar names the new one
-                self.writer.calibration = cal
         w = self.writer
         if not self._ready_sent and w is not None and self._last_audio is not None and \
                 (w.ready.is_set() or w.status().disk_full or w.status().error):
@@ -199,6 +193,7 @@ class Service:
             self._last_ping = now
         st = None
         if now - self._last_status >= STATUS_INTERVAL_S:
+            self._follow_calibration()
             st = self._make_status()
         elif now - self._last_health_check >= HEALTH_CHECK_S:
             self._last_health_check = now
@@ -206,6 +201,14 @@ class Service:
                 st = self._make_status()
         if st is not None:
             self._publish(st, now)
+
+    def _follow_calibration(self) -> None:
+        """A reload or a pose calibration on the device changed it: the next segment's
+        sidecar names the new one (checked once a second, not per period)."""
+        if self.live and self.writer:
+            cal = {"identity": self.live.cal.identity, "payload": self.live.cal.payload}
+            if cal != self.writer.calibration:
+                self.writer.calibration = cal
 
     def _reload_config(self) -> None:
         """SIGHUP: re-read the file; outputs and calibration change, capture and segments do not."""

@@ -28,13 +28,36 @@ class SinkStats:
     bytes: int
 
 
+class _Retry:
+    """When to try again after a failure: REOPEN_FIRST_S, doubling up to REOPEN_MAX_S."""
+
+    def __init__(self, clock):
+        self._clock, self._next, self._wait = clock, 0.0, REOPEN_FIRST_S
+
+    def due(self) -> bool:
+        return self._clock() >= self._next
+
+    def failed(self) -> bool:
+        """Wait longer before the next try; True on the first failure of a run (log it)."""
+        first = self._wait == REOPEN_FIRST_S
+        self.pause()
+        self._wait = min(self._wait * 2, REOPEN_MAX_S)
+        return first
+
+    def pause(self) -> None:
+        """No try before the current wait is over."""
+        self._next = self._clock() + self._wait
+
+    def succeeded(self) -> None:
+        self._wait = REOPEN_FIRST_S
+
+
 class SerialSink:
     def __init__(self, url: str, baud: int, *, clock=time.monotonic):
-        self.url, self.baud, self._clock = url, baud, clock
+        self.url, self.baud = url, baud
         self._port = None
         self._pending = bytearray()
-        self._next_open = 0.0
-        self._backoff = REOPEN_FIRST_S
+        self._retry = _Retry(clock)
         self.sent = self.dropped = self.errors = self.bytes = 0
         self._open()
 
@@ -46,12 +69,10 @@ class SerialSink:
                                                write_timeout=0)
         except (serial.SerialException, OSError, ValueError) as e:
             self._port = None
-            self._next_open = self._clock() + self._backoff
-            if self._backoff == REOPEN_FIRST_S:
+            if self._retry.failed():
                 log.warning("serial %s: %s; retrying", self.url, e)
-            self._backoff = min(self._backoff * 2, REOPEN_MAX_S)
             return False
-        self._backoff = REOPEN_FIRST_S
+        self._retry.succeeded()
         self._pending[:] = b"\0"  # a delimiter first: the receiver's next message is whole
         log.info("serial %s open at %d baud", self.url, self.baud)
         return True
@@ -61,7 +82,7 @@ class SerialSink:
 
     def send_many(self, wires: list[bytes]) -> None:
         """Queue whole messages and write them in one call (one system call per period)."""
-        if self._port is None and (self._clock() < self._next_open or not self._open()):
+        if self._port is None and (not self._retry.due() or not self._open()):
             self.dropped += len(wires)
             return
         for wire in wires:
@@ -83,7 +104,7 @@ class SerialSink:
             self.errors += 1
             log.warning("serial %s failed (%s); reopening", self.url, e)
             self.close()
-            self._next_open = self._clock() + self._backoff
+            self._retry.pause()
             return
         self.bytes += n
         del self._pending[:n]
@@ -111,17 +132,15 @@ class UdpSink:
     recording must not wait for the network."""
 
     def __init__(self, destinations: tuple[str, ...], *, clock=time.monotonic):
-        self._clock = clock
-        self._dest = [_UdpDestination(d) for d in destinations]
+        self._dest = [_UdpDestination(d, clock) for d in destinations]
         self.sent = self.dropped = self.errors = self.bytes = 0
 
     def send(self, wire: bytes) -> None:
         self.send_many([wire])
 
     def send_many(self, wires: list[bytes]) -> None:
-        now = self._clock()
         for d in self._dest:
-            if d.sock is None and not d.resolve(now):
+            if d.sock is None and not d.resolve():
                 self.dropped += len(wires)
                 continue
             for wire in wires:  # one message per datagram
@@ -140,26 +159,26 @@ class UdpSink:
 
 
 class _UdpDestination:
-    def __init__(self, spec: str):
+    def __init__(self, spec: str, clock):
         self.spec = spec
         self.host, self.port = parse_host_port(spec)
         self.sock, self.addr = None, None
-        self._next, self._backoff = 0.0, REOPEN_FIRST_S
+        self._retry = _Retry(clock)
 
-    def resolve(self, now: float) -> bool:
-        if now < self._next:
+    def resolve(self) -> bool:
+        if not self._retry.due():
             return False
         try:
             info = socket.getaddrinfo(self.host, self.port, type=socket.SOCK_DGRAM)[0]
         except (socket.gaierror, UnicodeError) as e:
-            if self._backoff == REOPEN_FIRST_S:
+            if self._retry.failed():
                 log.warning('output.udp "%s": cannot resolve (%s); retrying', self.spec,
                             getattr(e, "strerror", None) or e)
-            self._next, self._backoff = now + self._backoff, min(self._backoff * 2, REOPEN_MAX_S)
             return False
         s = socket.socket(info[0], socket.SOCK_DGRAM)
         s.setblocking(False)
-        self.sock, self.addr, self._backoff = s, info[4], REOPEN_FIRST_S
+        self.sock, self.addr = s, info[4]
+        self._retry.succeeded()
         log.info('output.udp "%s": sending to %s', self.spec, info[4][0])
         return True
 

@@ -206,12 +206,13 @@ def test_serial_over_pty_with_injected_corruption(pty_pair):
 
 
 def test_serial_sink_survives_a_vanished_port(tmp_path):
-    sink = SerialSink(str(tmp_path / "ttyUSB9"), 115200)  # not there: counted, not raised
-    sink.send(ENC.encode(HELLO))
+    now = [0.0]
+    sink = SerialSink(str(tmp_path / "ttyUSB9"), 115200, clock=lambda: now[0])  # not there:
+    sink.send(ENC.encode(HELLO))  # counted, not raised
     assert sink.stats().dropped == 1
     m, s = os.openpty()
     sink.url = os.ttyname(s)
-    sink._next_open = 0
+    now[0] += 1.0  # past the first wait
     sink.send(ENC.encode(HELLO))
     assert sink.stats().sent == 1
     os.close(s)
