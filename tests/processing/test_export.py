@@ -24,7 +24,10 @@ def _truth_pose(path):
     """The full-body rig posed by a take's true limb directions (rendered from real motion)."""
     d = json.loads(Path(path).read_text())
     t = np.array(d["time_s"])
-    dirs = np.array(d["direction"])
+    dirs = np.array(d["direction"], dtype=float)
+    # The optical reference of a real-IMU take (board7_take_broad) loses the marker now and then.
+    seen = np.isfinite(dirs).all(axis=(1, 2))
+    t, dirs = t[seen], dirs[seen]
     rig = load_rig("full_body")
     return solve_pose(rig, t, {f"s{i + 1}": dirs[:, i] for i in range(dirs.shape[1])})
 
