@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test env system-deps clean
+.PHONY: demo test test-floors env system-deps clean
 
 # pyalsaaudio compiles against ALSA's headers; install them when missing.
 system-deps:
@@ -25,5 +25,17 @@ demo: env
 test: env
 	$(BIN)/python -m pytest -p no:cacheprovider
 
+# The declared dependency floors (pyproject.toml), installed exactly, run the suite: a floor
+# below what the code needs fails here rather than on a user's machine. CI runs it after
+# `make test`.
+FLOORS := .venv-floors
+test-floors: system-deps
+	$(PY) -m venv $(FLOORS)
+	$(FLOORS)/bin/pip install -q --upgrade pip
+	$(PY) tools/floors.py > $(FLOORS)/floors.txt
+	$(FLOORS)/bin/pip install -q -c $(FLOORS)/floors.txt -e '.[device,desktop,test]'
+	$(FLOORS)/bin/python tools/floors.py --check
+	$(FLOORS)/bin/python -m pytest -p no:cacheprovider
+
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) $(FLOORS) out
