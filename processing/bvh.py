@@ -24,17 +24,20 @@ scipy's order.
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from .core.rotations import quat_multiply
 from .errors import InputError, MocapError, open_input
 
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROOT_POSITION_MODES = ("replace", "add")
+_NUMBER = "%.10g"  # channel values and offsets: 10 significant digits, ~1e-9 relative
 
 
 @dataclass
@@ -148,17 +151,16 @@ class Motion:
             t = self.local_translations()
             q = self.local_rotations()
             pos = np.empty_like(t)
-            rot: list[Rotation] = []
-            for i, j in enumerate(self.joints):
-                local = Rotation.from_quat(q[:, i])
+            quats = np.empty_like(q)
+            for i, j in enumerate(self.joints):  # parents come before their children
                 if j.parent < 0:
                     pos[:, i] = t[:, i]
-                    rot.append(local)
+                    quats[:, i] = q[:, i]
                 else:
-                    parent = rot[j.parent]
-                    pos[:, i] = pos[:, j.parent] + parent.apply(t[:, i])
-                    rot.append(parent * local)
-            quats = np.stack([r.as_quat() for r in rot], axis=1)
+                    parent = quats[:, j.parent]
+                    pos[:, i] = pos[:, j.parent] + Rotation.from_quat(parent).apply(t[:, i])
+                    quats[:, i] = quat_multiply(parent, q[:, i])
+            quats /= np.linalg.norm(quats, axis=-1, keepdims=True)
             self._cache["world"] = (pos, quats)
         pos, quats = self._cache["world"]
         return pos.copy(), quats.copy()
@@ -315,19 +317,36 @@ def parse_bvh(text: str, path: str = "<bvh>", root_position: str = "replace") ->
         raise InputError(f"{path}: malformed BVH, Frames: {n_frames}, Frame Time: {frame_time}")
 
     n_ch = sum(len(j.channels) for j in joints)
-    rows = [(n + 1, line.split()) for n, line in enumerate(lines[k:], start=k) if line.strip()]
+    rows = [(n + 1, line) for n, line in enumerate(lines[k:], start=k) if line.strip()][:n_frames]
     if len(rows) < n_frames:
         raise InputError(f"{path}: truncated BVH, 'Frames: {n_frames}' but {len(rows)} data rows")
-    for line_no, words in rows[:n_frames]:
-        if len(words) != n_ch:
-            raise InputError(f"{path}: line {line_no}: malformed BVH, {len(words)} values, "
-                             f"expected {n_ch} (one per channel)")
-    try:
-        frames = np.array([w for _, w in rows[:n_frames]], float).reshape(n_frames, n_ch)
-    except ValueError:
-        bad = next(n for n, w in rows[:n_frames] if not all(_is_float(x) for x in w))
-        raise InputError(f"{path}: line {bad}: malformed BVH, a channel value is not a number") from None
+    counts = np.array([len(line.split()) for _, line in rows], int)
+    if np.any(counts != n_ch):
+        line_no, _ = rows[int(np.flatnonzero(counts != n_ch)[0])]
+        raise InputError(f"{path}: line {line_no}: malformed BVH, {counts[counts != n_ch][0]} values, "
+                         f"expected {n_ch} (one per channel)")
+    frames = _parse_numbers(" ".join(line for _, line in rows), n_frames * n_ch)
+    if frames is None:  # a token numpy's parser refused: Python's float decides, and names the line
+        bad = next((n for n, line in rows if not all(_is_float(x) for x in line.split())), None)
+        if bad is not None:
+            raise InputError(f"{path}: line {bad}: malformed BVH, a channel value is not a number")
+        frames = np.array([float(x) for _, line in rows for x in line.split()])
+    frames = frames.reshape(n_frames, n_ch)
     return Motion(joints, frame_time, frames, root_position=root_position)
+
+
+def _parse_numbers(text: str, count: int) -> np.ndarray | None:
+    """The whitespace-separated numbers of `text` in one C-level pass; None unless all `count`
+    of them parse (numpy warns, and stops, at the first token that is not a number)."""
+    if count == 0:
+        return np.zeros(0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            values = np.fromstring(text, sep=" ")
+        except (ValueError, DeprecationWarning):
+            return None
+    return values if values.size == count else None
 
 
 def _is_float(s: str) -> bool:
@@ -356,7 +375,7 @@ def format_bvh(motion: Motion) -> str:
     out = ["HIERARCHY"]
 
     def num(v: float) -> str:
-        return f"{v:.10g}"
+        return _NUMBER % v
 
     def emit(i: int, depth: int) -> None:
         j = motion.joints[i]
@@ -378,8 +397,19 @@ def format_bvh(motion: Motion) -> str:
         raise MocapError(f"BVH motion must have exactly one root joint, has {len(roots)}")
     emit(roots[0], 0)
     out += ["MOTION", f"Frames: {motion.n_frames}", f"Frame Time: {motion.frame_time!r}"]
-    out += [" ".join(num(v) for v in row) for row in _file_order(motion)]
-    return "\n".join(out) + "\n"
+    return "\n".join(out) + "\n" + _motion_block(_file_order(motion))
+
+
+def _motion_block(frames: np.ndarray) -> str:
+    """The frame rows as text, one format applied to the whole array at once (a Python loop per
+    value costs ~1 µs each: seconds for a long take)."""
+    n, n_ch = frames.shape
+    if n == 0:
+        return ""
+    if n_ch == 0:
+        return "\n" * n
+    row = " ".join([_NUMBER] * n_ch) + "\n"
+    return (row * n) % tuple(frames.ravel().tolist())
 
 
 def _file_order(motion: Motion) -> np.ndarray:

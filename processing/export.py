@@ -13,9 +13,10 @@ import os
 import warnings
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from .bvh import Joint, Motion, write_bvh
+from .core.rotations import compose, slerp
 from .errors import InputError
 from .rig import Rig
 from .skeleton import Pose
@@ -40,14 +41,22 @@ def resample(pose: Pose, fps: float) -> Pose:
     t = t[keep]
     if len(t) < 2:
         raise InputError("need at least two frames to export")
-    # A last frame time short of the take's end by rounding only (CSV times have 7 decimals)
-    # still counts: up to END_SLACK of a frame, evaluated at the end.
-    times = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * fps + END_SLACK)) + 1) / fps
+    times = frame_times(t[0], t[-1], fps)
     at = np.minimum(times, t[-1])
-    rot = np.stack([Slerp(t, Rotation.from_quat(pose.rotations[keep, b]))(at).as_quat()
-                    for b in range(pose.rotations.shape[1])], axis=1)
+    # Every bone at once: the interval each output time falls in, and how far along it.
+    i = np.clip(np.searchsorted(t, at, side="right") - 1, 0, len(t) - 2)
+    f = (at - t[i]) / (t[i + 1] - t[i])
+    q = pose.rotations[keep]
+    rot = slerp(q[i], q[i + 1], np.broadcast_to(f[:, None], q[i].shape[:2]))
     root = np.stack([np.interp(at, t, pose.root_m[keep, a]) for a in range(3)], axis=1)
     return Pose(rig=pose.rig, times_s=times, rotations=rot, root_m=root)
+
+
+def frame_times(t0: float, t_last: float, fps: float) -> np.ndarray:
+    """The BVH's frame times on the take's clock: frame k at t0 + k/fps, t0 the first pose's time,
+    up to the last pose (a last pose short of a frame by rounding only, up to END_SLACK of a frame,
+    still gets it: CSV times have 7 decimals)."""
+    return t0 + np.arange(int(np.floor((t_last - t0) * fps + END_SLACK)) + 1) / fps
 
 
 def continuous_euler(rot: Rotation, order: str = EULER_ORDER) -> np.ndarray:
@@ -67,15 +76,20 @@ def continuous_euler(rot: Rotation, order: str = EULER_ORDER) -> np.ndarray:
     locked = np.abs(np.cos(a[:, 1])) < GIMBAL_COS
 
     def dist(x, y):  # summed wrapped angle differences, frame i to i+1
-        return np.abs(np.angle(np.exp(1j * (y[1:] - x[:-1])))).sum(axis=1).tolist()
+        return np.abs((y[1:] - x[:-1] + np.pi) % (2 * np.pi) - np.pi).sum(axis=1)
 
-    d = ((dist(a, a), dist(a, b)), (dist(b, a), dist(b, b)))
-    pick = [0] * n
-    state = 0
-    for i in range(n - 1):  # greedy, scalar: cheap
-        state = 0 if d[state][0][i] <= d[state][1][i] else 1
-        pick[i + 1] = state
-    out = np.where(np.array(pick, bool)[:, None], b, a)
+    # Greedy: from state s (0: solution a, 1: b) at frame i, go to the nearer solution at i+1.
+    # Each step is a map of {0, 1} into itself (a constant, the identity or a swap), so the state
+    # after step i is the last constant's value flipped once per swap since: no loop over frames.
+    to0 = dist(a, b) < dist(a, a)  # the step's image of state 0 (True: 1)
+    to1 = dist(b, b) < dist(b, a)  # ... of state 1
+    const = to0 == to1
+    swap_count = np.cumsum(to0 & ~to1)
+    last = np.maximum.accumulate(np.where(const, np.arange(n - 1), -1))
+    since = np.where(last >= 0, swap_count - swap_count[np.maximum(last, 0)], swap_count)
+    start = np.where(last >= 0, to0[np.maximum(last, 0)], False)
+    pick = np.concatenate([[False], start ^ (since % 2 == 1)])
+    out = np.where(pick[:, None], b, a)
     if locked.any():
         free = np.where(~locked, np.arange(n), -1)
         last = np.maximum.accumulate(free)  # the last unlocked frame at or before each frame

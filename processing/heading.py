@@ -9,7 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
 from .errors import InputError
@@ -43,6 +42,8 @@ class HeadingCurve:
         if self.interp == "linear" or len(k) == 2:
             return np.interp(t, k[:, 0], k[:, 1])
         # Natural end conditions: no invented curvature at the first and last key.
+        from scipy.interpolate import CubicSpline  # here: importing scipy.interpolate costs ~0.5 s
+
         spline = CubicSpline(k[:, 0], k[:, 1], bc_type="natural")
         return spline(np.clip(t, k[0, 0], k[-1, 0]))
 

@@ -24,6 +24,7 @@ from typing import Callable
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from .core.rotations import compose, quat_multiply
 from .heading import HeadingCurve, heading_rotations
 from .rig import Rig
 
@@ -58,13 +59,13 @@ def swing(a: np.ndarray, b: np.ndarray) -> Rotation:
 
 def _cumulative(steps: Rotation) -> Rotation:
     """Prefix products P_k = s_k · … · s_1 · s_0, vectorised (Hillis–Steele scan, log2 n passes
-    of batched 3×3 matrix products, re-orthonormalised once at the end by scipy)."""
-    m = steps.as_matrix()
+    of batched quaternion products, normalised once at the end)."""
+    q = steps.as_quat()
     shift = 1
-    while shift < len(m):
-        m[shift:] = m[shift:] @ m[:-shift]
+    while shift < len(q):
+        q[shift:] = quat_multiply(q[shift:], q[:-shift])
         shift *= 2
-    return Rotation.from_matrix(m)
+    return Rotation.from_quat(q)
 
 
 def transported_frames(directions: np.ndarray, rest: np.ndarray) -> Rotation:
@@ -81,7 +82,7 @@ def transported_frames(directions: np.ndarray, rest: np.ndarray) -> Rotation:
 def _exact(r: Rotation, rest: np.ndarray, d: np.ndarray) -> Rotation:
     """r corrected by the (tiny, well-conditioned) swing that makes r·rest equal d to rounding:
     a swing between nearly opposite vectors, and long products of them, lose digits."""
-    return swing(r.apply(rest), d) * r
+    return compose(swing(r.apply(rest), d), r)
 
 
 def aimed_frames(directions: np.ndarray, rest: np.ndarray) -> Rotation:
@@ -100,7 +101,7 @@ def twisted_frames(directions: np.ndarray, rest: np.ndarray, tilts: Rotation) ->
     d = np.asarray(directions, float)
     # The rest pose relates to calibration pose A (limb x forward, z up) by the smallest
     # rotation from the rest direction to x: a T-pose arm keeps its up, a leg's front faces forward.
-    cand = tilts * swing(rest, X_AXIS)
+    cand = compose(tilts, swing(rest, X_AXIS))
     seen = np.abs(d[:, 2]) < np.sin(np.radians(TWIST_MAX_ELEVATION_DEG))
     return _with_twist(d, rest, cand, seen)
 
@@ -109,14 +110,14 @@ def _with_twist(d: np.ndarray, rest: np.ndarray, wanted: Rotation, seen: np.ndar
     """Rotations aiming rest at d, twisted about d like `wanted` where `seen`; elsewhere the
     twist (measured against a parallel-transported frame, unwrapped) is interpolated."""
     ref = transported_frames(d, rest)
-    wanted = swing(wanted.apply(rest), d) * wanted  # aim exactly at d, keep the twist
-    rv = (wanted * ref.inv()).as_rotvec()  # a rotation about d: the twist of `wanted` against ref
+    wanted = compose(swing(wanted.apply(rest), d), wanted)  # aim exactly at d, keep the twist
+    rv = compose(wanted, ref.inv()).as_rotvec()  # a rotation about d: the twist of `wanted` against ref
     phi = np.einsum("ij,ij->i", rv, d)
     seen = np.flatnonzero(seen)
     if len(seen) == 0:
         return ref
     phi = np.interp(np.arange(len(d)), seen, np.unwrap(phi[seen]))
-    return _exact(Rotation.from_rotvec(phi[:, None] * d) * ref, rest, d)
+    return _exact(compose(Rotation.from_rotvec(phi[:, None] * d), ref), rest, d)
 
 
 @dataclass
@@ -144,7 +145,7 @@ class Pose:
         out = self.rotations.copy()
         for b, bone in enumerate(self.rig.bones):
             if bone.parent >= 0:
-                out[:, b] = (self.rotation(bone.parent).inv() * self.rotation(b)).as_quat()
+                out[:, b] = compose(self.rotation(bone.parent).inv(), self.rotation(b)).as_quat()
         return out
 
 
@@ -183,7 +184,7 @@ def solve_pose(rig: Rig, times_s: np.ndarray, directions: dict[str, np.ndarray],
     def follow(b: int, placed: list[Rotation]) -> Rotation:
         bone = rig.bones[b]
         base = placed[bone.parent] if bone.unsensed == "parent" and bone.parent >= 0 else identity
-        return heading_rotations(t, headings.get(bone.name)) * base if bone.name in headings else base
+        return compose(heading_rotations(t, headings.get(bone.name)), base) if bone.name in headings else base
 
     first: list[Rotation] = []
     for b, bone in enumerate(rig.bones):
@@ -191,7 +192,7 @@ def solve_pose(rig: Rig, times_s: np.ndarray, directions: dict[str, np.ndarray],
             turn = heading_rotations(t, headings.get(bone.name))
             d = turn.apply(_unit(directions[bone.sensor]))
             if tilts is not None and bone.sensor in tilts:
-                first.append(twisted_frames(d, bone.rest, turn * Rotation.from_quat(tilts[bone.sensor])))
+                first.append(twisted_frames(d, bone.rest, compose(turn, Rotation.from_quat(tilts[bone.sensor]))))
             else:
                 first.append(aimed_frames(d, bone.rest))
         else:
@@ -205,7 +206,7 @@ def solve_pose(rig: Rig, times_s: np.ndarray, directions: dict[str, np.ndarray],
         for b, bone in enumerate(rig.bones):
             base = first[b] if bone.sensor else follow(b, placed)
             if changed[b]:
-                base = swing(base.apply(bone.rest), _unit(after[:, b])) * base
+                base = compose(swing(base.apply(bone.rest), _unit(after[:, b])), base)
             placed.append(base)
     rotations = np.stack([r.as_quat() for r in placed], axis=1)
     return Pose(rig=rig, times_s=t, rotations=rotations, root_m=rig.root_positions(t))

@@ -29,7 +29,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from .errors import MocapError
 from .skeleton import bone_starts, chain_positions
@@ -185,6 +184,7 @@ def build_curve(identity: float, keys, pins, t_first: float, t_last: float) -> C
 def _piece(inner, lo, hi, t_first, t_last) -> CubicSpline:
     """Clamped spline through `inner` [(t, v)] whose ends meet the identity (finite lo/hi) or level
     off at the take's ends, with zero slope and zero curvature at both ends."""
+    from scipy.interpolate import CubicSpline  # here: importing scipy.interpolate costs ~0.5 s
     t0, t1 = inner[0][0], inner[-1][0]
     left, right = [], []  # (t, value, solved): `solved` knots take the value giving zero end curvature
     if math.isfinite(lo):
