@@ -171,10 +171,15 @@ def to_motion(pose: Pose) -> Motion:
 def export_bvh(path: str | os.PathLike, pose: Pose, fps: float = 30) -> Pose:
     """Write the BVH at `fps`; returns the resampled pose it wrote (for checks and CSVs)."""
     uniform = resample(pose, fps)
+    write_pose_bvh(path, uniform, fps)
+    return uniform
+
+
+def write_pose_bvh(path: str | os.PathLike, uniform: Pose, fps: float) -> None:
+    """Write a pose already at the BVH's frames (`resample`'s output) at `fps`."""
     motion = to_motion(uniform)
     motion.frame_time = 1.0 / fps
     write_bvh(path, motion)
-    return uniform
 
 
 def joint_names(rig: Rig) -> list[str]:

@@ -197,19 +197,39 @@ def solve_pose(rig: Rig, times_s: np.ndarray, directions: dict[str, np.ndarray],
                 first.append(aimed_frames(d, bone.rest))
         else:
             first.append(follow(b, first))
-    placed = first
-    if warp is not None:
-        before = np.stack([r.apply(bone.rest) for r, bone in zip(first, rig.bones)], axis=1)
-        after = np.asarray(warp(t, before.copy()), float)
-        changed = np.max(np.linalg.norm(after - before, axis=2), axis=0) > WARP_CHANGED_TOL
-        placed = []
-        for b, bone in enumerate(rig.bones):
-            base = first[b] if bone.sensor else follow(b, placed)
-            if changed[b]:
-                base = compose(swing(base.apply(bone.rest), _unit(after[:, b])), base)
-            placed.append(base)
+    placed = first if warp is None else _warped(rig, t, first, warp)
     rotations = np.stack([r.as_quat() for r in placed], axis=1)
     return Pose(rig=rig, times_s=t, rotations=rotations, root_m=rig.root_positions(t))
+
+
+def warp_pose(pose: Pose, warp: Warp) -> Pose:
+    """The pose with its bone directions warped (eq. 24–25), as solve_pose(..., warp=warp) does:
+    e.g. for a pose already resampled to the BVH's frames."""
+    rig = pose.rig
+    placed = _warped(rig, pose.times_s, [pose.rotation(b) for b in range(len(rig.bones))], warp)
+    return Pose(rig=rig, times_s=pose.times_s, rotations=np.stack([r.as_quat() for r in placed], axis=1),
+                root_m=pose.root_m)
+
+
+def _warped(rig: Rig, t: np.ndarray, first: list[Rotation], warp: Warp) -> list[Rotation]:
+    """Each bone turned by the smallest rotation onto its warped direction; an unsensed bone that
+    follows its parent keeps its rotation relative to the (warped) parent. Bones the warp leaves
+    alone, under parents it leaves alone, keep their rotations bit for bit."""
+    before = np.stack([r.apply(bone.rest) for r, bone in zip(first, rig.bones)], axis=1)
+    after = np.asarray(warp(t, before.copy()), float)
+    changed = np.max(np.linalg.norm(after - before, axis=2), axis=0) > WARP_CHANGED_TOL
+    placed: list[Rotation] = []
+    moved: list[bool] = []
+    for b, bone in enumerate(rig.bones):
+        base = first[b]
+        follows = not bone.sensor and bone.unsensed == "parent" and bone.parent >= 0 and moved[bone.parent]
+        if follows:  # first[b] = heading · first[parent]: the same heading on the warped parent
+            base = compose(compose(first[b], first[bone.parent].inv()), placed[bone.parent])
+        if changed[b]:
+            base = compose(swing(base.apply(bone.rest), _unit(after[:, b])), base)
+        placed.append(base)
+        moved.append(bool(changed[b] or follows))
+    return placed
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

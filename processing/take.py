@@ -32,6 +32,9 @@ from .take_folder import EDITS_FILE, TAKE_FILE, TakeConfig, check_segments, load
 CACHE_DIR = ".cache"
 OUT_DIR = "out"
 CACHE_VERSION = 1  # bump when a stage's output format or meaning changes
+# The export stage's own version (in its key only, so that no take has to be decoded again):
+# 2 = warp constraints solved at the BVH's frames.
+EXPORT_VERSION = 2
 SMALL_FILE_BYTES = 1 << 20  # files up to this size are fingerprinted by content, larger by size+mtime
 STAGES = ("decode", "calibrate", "orient", "export")
 
@@ -171,24 +174,11 @@ def take_frames(path: str | os.PathLike, progress: Progress | None = None):
 def pose_from_directions(d: Directions, rig: Rig, edits: Edits | None = None,
                          progress: Progress | None = None) -> tuple[Pose, np.ndarray]:
     """Heading (eq. 17), then warp (eq. 24), then the chain (eq. 16) for the directions; also
-    each bone's flag per frame (its sensor's dynamic acceleration above the orient threshold)."""
+    each bone's flag per frame (its sensor's dynamic acceleration above the orient threshold).
+    The warp's constraints hold at the capture frames nearest their times; `export_poses` makes
+    them hold at the BVH's frames instead."""
     edits = edits or Edits()
-    edits.check(rig)
-    names = [f"s{k + 1}" for k in range(d.direction.shape[1])]
-    present = [n for k, n in enumerate(names) if np.isfinite(d.direction[:, k]).all(axis=1).any()]
-    rig.check_sensors(present, "the directions")
-    used = [names.index(b.sensor) for b in rig.bones if b.sensor]
-    ok = np.isfinite(d.direction[:, used]).all(axis=(1, 2)) & np.isfinite(d.quat[:, used]).all(axis=(1, 2))
-    if not ok.all():
-        if progress:
-            progress(f"  {int((~ok).sum())} frames without a direction for every rig sensor left out")
-        d = Directions(d.seq[ok], d.time_s[ok], d.direction[ok], d.dyn[ok], d.quat[ok], d.meta)
-    if len(d.time_s) < 2:
-        raise InputError(f"the directions hold {len(d.time_s)} frames; need at least two")
-    if np.any(np.diff(d.time_s) <= 0):
-        raise InputError("the directions' frame times must increase")
-    dirs = {n: d.direction[:, k] for k, n in enumerate(names)}
-    tilts = {n: d.quat[:, k][:, [1, 2, 3, 0]] for k, n in enumerate(names)}  # scalar first -> last
+    d = _usable(d, rig, edits, progress)
     constraints = edits.warp_constraints()
     warp = None
     if constraints:
@@ -196,17 +186,94 @@ def pose_from_directions(d: Directions, rig: Rig, edits: Edits | None = None,
 
         def warp(t, directions):
             out, notes = apply_warp(t, directions, rig.names, constraints, rig)
-            for n in notes:
-                if progress:
-                    progress(f"  warp: {n}")
+            _say_warp(notes, progress)
             return out
-    pose = solve_pose(rig, d.time_s, dirs, tilts, edits.headings, warp)
+    pose = solve_pose(rig, d.time_s, *_sensors(d), edits.headings, warp)
+    return pose, _flags(d, rig)
+
+
+def export_poses(d: Directions, rig: Rig, edits: Edits | None, fps: float,
+                 progress: Progress | None = None) -> tuple[Pose, Pose, np.ndarray]:
+    """(pose at the capture's frames, pose at the BVH's frames, flags): heading, warp and chain as
+    pose_from_directions, but the warp is solved at the BVH's frames (frame k at t0 + k/fps, t0
+    the first posed frame's time), so each constraint holds exactly at the BVH frame nearest its
+    time; the capture-frame pose (the CSVs) gets the same displacement curves at its own times."""
+    from dataclasses import replace
+
+    from .export import resample
+    from .skeleton import warp_pose
+
+    edits = edits or Edits()
+    d = _usable(d, rig, edits, progress)
+    pose = solve_pose(rig, d.time_s, *_sensors(d), edits.headings)
+    uniform = resample(pose, fps)
+    constraints = edits.warp_constraints()
+    if constraints:
+        from .warp import warp_function
+
+        frames = uniform.times_s
+        span = (d.time_s[0], d.time_s[-1])
+        # Each constraint moves to its BVH frame (one outside the take stays, to be refused as such).
+        at_frames = [replace(c, at_s=float(frames[bvh_frame(c.at_s, frames[0], fps, len(frames))]))
+                     if span[0] <= c.at_s <= span[1] else c for c in constraints]
+        warp, notes = warp_function(frames, uniform.directions, rig.names, at_frames, rig)
+        _say_warp(notes, progress)
+        uniform = warp_pose(uniform, warp)
+        pose = warp_pose(pose, warp)
+    return pose, uniform, _flags(d, rig)
+
+
+def bvh_frame(at_s: float, t0: float, fps: float, n_frames: int) -> int:
+    """The BVH frame nearest a time on the take's clock (frame k sits at t0 + k/fps)."""
+    return int(np.clip(np.rint((at_s - t0) * fps), 0, n_frames - 1))
+
+
+def posed_directions(d: Directions, rig: Rig) -> Directions:
+    """The frames the take poses and exports: those with a direction for every sensor of the rig
+    (the BVH's frame 0 is the first of them)."""
+    names = [f"s{k + 1}" for k in range(d.direction.shape[1])]
+    used = [names.index(b.sensor) for b in rig.bones if b.sensor and b.sensor in names]
+    ok = np.isfinite(d.direction[:, used]).all(axis=(1, 2)) & np.isfinite(d.quat[:, used]).all(axis=(1, 2))
+    return d if ok.all() else Directions(d.seq[ok], d.time_s[ok], d.direction[ok], d.dyn[ok], d.quat[ok], d.meta)
+
+
+def _usable(d: Directions, rig: Rig, edits: Edits, progress: Progress | None) -> Directions:
+    edits.check(rig)
+    names = [f"s{k + 1}" for k in range(d.direction.shape[1])]
+    present = [n for k, n in enumerate(names) if np.isfinite(d.direction[:, k]).all(axis=1).any()]
+    rig.check_sensors(present, "the directions")
+    kept = posed_directions(d, rig)
+    if kept is not d and progress:
+        progress(f"  {len(d.time_s) - len(kept.time_s)} frames without a direction for every rig sensor left out")
+    if len(kept.time_s) < 2:
+        raise InputError(f"the directions hold {len(kept.time_s)} frames; need at least two")
+    if np.any(np.diff(kept.time_s) <= 0):
+        raise InputError("the directions' frame times must increase")
+    return kept
+
+
+def _sensors(d: Directions) -> tuple[dict, dict]:
+    """Directions and tilts (scalar-last) per sensor name, as solve_pose takes them."""
+    names = [f"s{k + 1}" for k in range(d.direction.shape[1])]
+    dirs = {n: d.direction[:, k] for k, n in enumerate(names)}
+    tilts = {n: d.quat[:, k][:, [1, 2, 3, 0]] for k, n in enumerate(names)}  # scalar first -> last
+    return dirs, tilts
+
+
+def _say_warp(notes, progress) -> None:
+    for n in notes:
+        if progress:
+            progress(f"  warp: {n}")
+
+
+def _flags(d: Directions, rig: Rig) -> np.ndarray:
+    names = [f"s{k + 1}" for k in range(d.direction.shape[1])]
     limit = float(d.meta.get("dyn_flag_g", np.inf)) if isinstance(d.meta, dict) else np.inf
     flags = np.zeros((len(d.time_s), len(rig.bones)), bool)
     for b, bone in enumerate(rig.bones):
         if bone.sensor:
             flags[:, b] = d.dyn[:, names.index(bone.sensor)] > limit
-    return pose, flags
+    return flags
 
 
 def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -> TakeResult:
@@ -289,7 +356,7 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     # 4. export: heading -> warp -> chain -> BVH and CSVs
     rig_fp = _fingerprint(Path(cfg.rig)) if Path(cfg.rig).exists() else cfg.rig
     edits_fp = _fingerprint(cfg.edits_path) if cfg.edits_path.exists() else None
-    k_export = _key("export", k_orient, rig_fp, edits_fp, cfg.fps)
+    k_export = _key("export", k_orient, rig_fp, edits_fp, cfg.fps, EXPORT_VERSION)
     out = cfg.root / OUT_DIR
     outputs = {"bvh": out / "take.bvh", "positions": out / "positions.csv", "bones": out / "bones.csv",
                "directions": out / "directions.csv", "session": out / "session.toml"}
@@ -298,11 +365,11 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
             old.unlink()  # an output was deleted: redo the stage that writes it
 
     def do_export():
-        from .export import export_bvh, write_bones_csv, write_positions_csv
+        from .export import write_bones_csv, write_pose_bvh, write_positions_csv
         edits = load_edits(cfg.edits_path)
-        pose, flags = pose_from_directions(directions, rig, edits, say)
+        pose, uniform, flags = export_poses(directions, rig, edits, cfg.fps, say)
         out.mkdir(exist_ok=True)
-        export_bvh(outputs["bvh"], pose, cfg.fps)
+        write_pose_bvh(outputs["bvh"], uniform, cfg.fps)
         write_positions_csv(outputs["positions"], pose)
         write_bones_csv(outputs["bones"], pose, flags)
         write_directions(outputs["directions"], directions)

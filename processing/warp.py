@@ -237,6 +237,27 @@ def warp_curves(times, directions, bone_names, constraints, chain=None) -> dict[
     return _solve(times, directions, bone_names, constraints, chain)[1]
 
 
+def warp_function(times, directions, bone_names, constraints, chain=None):
+    """The warp solved on one sampling of the motion, to apply to others: the curves are keyed at
+    the frames of `times` nearest each constraint (there the constraints hold exactly, as with
+    apply_warp), and the returned function (times', directions') -> directions' evaluates the
+    same curves at any times (e.g. the capture's frames when `times` are the BVH's).
+    Returns (function, warnings)."""
+    _, curves, warnings = _solve(times, directions, bone_names, constraints, chain)
+    names = list(bone_names)
+
+    def warp(t, dirs):
+        t = np.asarray(t, float)
+        out = np.array(dirs, float)
+        for name, bone_curves in curves.items():
+            b = names.index(name)
+            _check_directions(t, out[:, b], name)
+            out[:, b] = _warped_bone(t, out[:, b], bone_curves, name, [])
+        return out
+
+    return warp, warnings
+
+
 def _solve(times, directions, bone_names, constraints, chain):
     times = np.asarray(times, float)
     b_in = np.asarray(directions, float)
@@ -255,30 +276,42 @@ def _solve(times, directions, bone_names, constraints, chain):
     for b in _bone_order(names, chain):
         if b not in by_bone:
             continue
-        bad = ~np.all(np.isfinite(b_in[:, b]), axis=1) | (np.linalg.norm(b_in[:, b], axis=1) < 1e-9)
-        if bad.any():
-            raise MocapError(f"warp: bone {names[b]} has no direction at {times[bad][0]:.3f} s "
-                             f"({bad.sum()} frames), so its constraints cannot be applied")
+        _check_directions(times, b_in[:, b], names[b])
         targets = [_target(times, out, names, b, i, c, chain, warnings) for i, c in by_bone[b]]
         curves = curves_by_bone[names[b]] = _bone_curves(times, b_in[:, b], targets, names[b], warnings)
-        covered = np.zeros(n, bool)
-        for c in curves.values():
-            covered |= c.covers(times)
-        if not covered.any():
-            continue
-        t = times[covered]
-        s = np.stack([curves["scale", k](t) for k in range(3)], axis=1)
-        o = np.stack([curves["offset", k](t) for k in range(3)], axis=1)
-        vec = b_in[covered, b] * s + o  # eq. 24, channel by channel
-        norm = np.linalg.norm(vec, axis=1)
-        if norm.min() < MIN_WARPED_NORM:
-            k = int(np.argmin(norm))
-            warnings.append(f"bone {names[b]}: the warped direction nearly vanishes at {t[k]:.3f} s "
-                            f"(|B·s+o| = {norm[k]:.3f}), so it turns fast there; "
-                            "add a key in between or give the constraints a radius")
-        vanished = norm < 1e-12  # B∘s + o exactly zero: no direction at all; keep the captured one
-        out[covered, b] = np.where(vanished[:, None], b_in[covered, b], vec / np.where(vanished, 1.0, norm)[:, None])
+        out[:, b] = _warped_bone(times, b_in[:, b], curves, names[b], warnings)
     return out, curves_by_bone, warnings
+
+
+def _check_directions(times, bone_dirs, bone) -> None:
+    bad = ~np.all(np.isfinite(bone_dirs), axis=1) | (np.linalg.norm(bone_dirs, axis=1) < 1e-9)
+    if bad.any():
+        raise MocapError(f"warp: bone {bone} has no direction at {times[bad][0]:.3f} s "
+                         f"({bad.sum()} frames), so its constraints cannot be applied")
+
+
+def _warped_bone(times, bone_dirs, curves, bone, warnings) -> np.ndarray:
+    """One bone's directions through its curves (eq. 24, normalised); frames that no curve
+    reaches are returned as they were, bit for bit."""
+    out = bone_dirs.copy()
+    covered = np.zeros(len(times), bool)
+    for c in curves.values():
+        covered |= c.covers(times)
+    if not covered.any():
+        return out
+    t = times[covered]
+    s = np.stack([curves["scale", k](t) for k in range(3)], axis=1)
+    o = np.stack([curves["offset", k](t) for k in range(3)], axis=1)
+    vec = bone_dirs[covered] * s + o  # eq. 24, channel by channel
+    norm = np.linalg.norm(vec, axis=1)
+    if norm.min() < MIN_WARPED_NORM:
+        k = int(np.argmin(norm))
+        warnings.append(f"bone {bone}: the warped direction nearly vanishes at {t[k]:.3f} s "
+                        f"(|B·s+o| = {norm[k]:.3f}), so it turns fast there; "
+                        "add a key in between or give the constraints a radius")
+    vanished = norm < 1e-12  # B∘s + o exactly zero: no direction at all; keep the captured one
+    out[covered] = np.where(vanished[:, None], bone_dirs[covered], vec / np.where(vanished, 1.0, norm)[:, None])
+    return out
 
 
 def _check(times, names, constraints, chain) -> dict[int, list]:

@@ -24,9 +24,9 @@ def run(args) -> int:
     from ..directions import read_directions
     from ..edits import load_edits
     from ..errors import InputError
-    from ..export import EXPORT_FPS, export_bvh, write_bones_csv, write_positions_csv
+    from ..export import EXPORT_FPS, write_bones_csv, write_pose_bvh, write_positions_csv
     from ..rig import load_rig
-    from ..take import pose_from_directions
+    from ..take import export_poses
 
     if args.fps not in EXPORT_FPS:
         raise InputError(f"--fps must be one of {', '.join(map(str, EXPORT_FPS))}, got {args.fps:g}")
@@ -37,8 +37,8 @@ def run(args) -> int:
         if not os.path.exists(args.edits):
             raise InputError(f"{args.edits}: no such edits file")
     edits = load_edits(args.edits) if args.edits else None
-    pose, flags = pose_from_directions(d, rig, edits, print)
-    uniform = export_bvh(args.out, pose, int(args.fps))
+    pose, uniform, flags = export_poses(d, rig, edits, int(args.fps), print)
+    write_pose_bvh(args.out, uniform, int(args.fps))
     if args.positions:
         write_positions_csv(args.positions, pose)
     if args.bones:
