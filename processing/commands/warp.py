@@ -9,11 +9,14 @@ import argparse
 import tomllib
 from pathlib import Path
 
+import numpy as np
+
 from ..directions import read_directions
 from ..edits import load_edits, save_edits
 from ..errors import InputError
 from ..rig import load_rig
-from ..take import EDITS_FILE, OUT_DIR, TAKE_FILE
+from ..export import EXPORT_FPS, frame_times
+from ..take import EDITS_FILE, OUT_DIR, TAKE_FILE, bvh_frame, posed_directions
 from ..warp import MODES, WarpConstraint
 
 DEFAULT_RIG = "full_body"  # the rig a take without `rig` in take.toml uses (processing.take.load_take)
@@ -25,7 +28,10 @@ def add_parser(sub) -> None:
                                    "A vector starting with a minus sign needs '=': --dir=-0.2,0.9,0.4.")
     p.add_argument("take", type=Path, metavar="TAKE", help="the take folder")
     p.add_argument("--bone", help="the bone to constrain (a rig bone name)")
-    p.add_argument("--at", type=float, metavar="SECONDS", help="the constraint's time on the take's clock")
+    when = p.add_mutually_exclusive_group()
+    when.add_argument("--at", type=float, metavar="SECONDS", help="the constraint's time on the take's clock")
+    when.add_argument("--frame", type=int, metavar="F",
+                      help="or the BVH frame it acts on (frame F sits at t0 + F/fps; needs the processed take)")
     target = p.add_mutually_exclusive_group()
     target.add_argument("--dir", type=_vector, metavar="X,Y,Z", help="direction the bone points at (world frame, z up)")
     target.add_argument("--pos", type=_vector, metavar="X,Y,Z", help="position of the bone's end joint (world, metres)")
@@ -53,7 +59,7 @@ def run(args) -> int:
     path = args.take / EDITS_FILE
     edits = load_edits(path)
     constraints = edits.warp_constraints()
-    adding = any(v is not None for v in (args.bone, args.at, args.dir, args.pos, args.radius))
+    adding = any(v is not None for v in (args.bone, args.at, args.frame, args.dir, args.pos, args.radius))
     if args.list:
         if adding:
             raise InputError("--list takes no constraint options")
@@ -72,31 +78,70 @@ def run(args) -> int:
         save_edits(path, edits)
         print(f"removed {args.remove}: {gone.describe()}")
         return 0
-    if args.bone is None or args.at is None or (args.dir is None and args.pos is None):
-        raise InputError("give --bone, --at and --dir or --pos to add a constraint (or --list, --remove N)")
-    c = WarpConstraint(args.bone, args.at, direction=args.dir, position=args.pos, mode=args.mode,
-                       radius_s=args.radius)
-    check_against_take(args.take, c)
+    if args.bone is None or (args.at is None and args.frame is None) or (args.dir is None and args.pos is None):
+        raise InputError("give --bone, --at and --dir or --pos to add a constraint "
+                         "(--frame F instead of --at; or --list, --remove N)")
+    ctx = _TakeContext.of(args.take)
+    at = args.at if args.frame is None else ctx.frame_time(args.frame)
+    c = WarpConstraint(args.bone, at, direction=args.dir, position=args.pos, mode=args.mode, radius_s=args.radius)
+    ctx.check(c, constraints)
     edits.warp = [*edits.warp, c.to_dict()]
     save_edits(path, edits)
     print(f"added {len(edits.warp)}: {c.describe()}")
     return 0
 
 
-def check_against_take(take: Path, c: WarpConstraint) -> None:
-    """The bone must be in the take's rig (take.toml's `rig`, default as processing.take); the
-    time must be inside the take once it has been processed (out/directions.csv). A take not yet
-    processed is checked again when the warp is applied."""
-    rig_name = DEFAULT_RIG
-    if (take / TAKE_FILE).exists():
-        try:
-            rig_name = tomllib.loads((take / TAKE_FILE).read_text()).get("rig", DEFAULT_RIG)
-        except tomllib.TOMLDecodeError as e:
-            raise InputError(f"{take / TAKE_FILE}: not valid TOML ({e})") from None
-    rig = load_rig(take / rig_name if (take / rig_name).exists() else rig_name)
-    rig.index(c.bone)
-    done = take / OUT_DIR / "directions.csv"
-    if done.exists():
-        t = read_directions(done).time_s
-        if len(t) and not t[0] <= c.at_s <= t[-1]:
-            raise InputError(f"--at {c.at_s:g}: outside the take ({t[0]:.3f}–{t[-1]:.3f} s)")
+class _TakeContext:
+    """What a new constraint is checked against: the take's rig (take.toml's `rig`, default as
+    processing.take), its BVH rate, and once it has been processed (out/directions.csv) its span
+    and the BVH's frame 0 (t0, the first posed frame). A take not yet processed is checked again
+    when the warp is applied."""
+
+    def __init__(self, take: Path, rig, fps: int, times):
+        self.take, self.rig, self.fps, self.times = take, rig, fps, times
+
+    @classmethod
+    def of(cls, take: Path) -> "_TakeContext":
+        spec = {}
+        if (take / TAKE_FILE).exists():
+            try:
+                spec = tomllib.loads((take / TAKE_FILE).read_text())
+            except tomllib.TOMLDecodeError as e:
+                raise InputError(f"{take / TAKE_FILE}: not valid TOML ({e})") from None
+        rig_name = spec.get("rig", DEFAULT_RIG)
+        rig = load_rig(take / rig_name if (take / rig_name).exists() else rig_name)
+        export = spec.get("export", {})
+        fps = export.get("fps", 30) if isinstance(export, dict) else None
+        if fps not in EXPORT_FPS:
+            raise InputError(f"{take / TAKE_FILE}: [export] fps must be one of "
+                             f"{', '.join(map(str, EXPORT_FPS))}, got {fps!r}")
+        done = take / OUT_DIR / "directions.csv"
+        times = posed_directions(read_directions(done), rig).time_s if done.exists() else None
+        return cls(take, rig, fps, times if times is not None and len(times) else None)
+
+    def frame_time(self, frame: int) -> float:
+        """The take-clock time of BVH frame `frame`: t0 + frame/fps."""
+        if self.times is None:
+            raise InputError(f"--frame {frame}: {self.take / OUT_DIR / 'directions.csv'} not found; "
+                             f"process the take first (mocap process {self.take}) or give --at SECONDS")
+        n = len(frame_times(self.times[0], self.times[-1], self.fps))
+        if not 0 <= frame < n:
+            raise InputError(f"--frame {frame}: the take's BVH has frames 0–{n - 1} at {self.fps} fps")
+        return float(self.times[0] + frame / self.fps)
+
+    def bvh_frame(self, at_s: float) -> int:
+        """The BVH frame a time acts on; before processing, counted from 0 s (t0 not known yet)."""
+        if self.times is None:
+            return int(np.rint(at_s * self.fps))
+        n = len(frame_times(self.times[0], self.times[-1], self.fps))
+        return bvh_frame(at_s, self.times[0], self.fps, n)
+
+    def check(self, c: WarpConstraint, existing: list[WarpConstraint]) -> None:
+        self.rig.index(c.bone)
+        if self.times is not None and not self.times[0] <= c.at_s <= self.times[-1]:
+            raise InputError(f"--at {c.at_s:g}: outside the take ({self.times[0]:.3f}–{self.times[-1]:.3f} s)")
+        frame = self.bvh_frame(c.at_s)
+        for i, other in enumerate(existing, 1):
+            if other.bone == c.bone and self.bvh_frame(other.at_s) == frame:
+                raise InputError(f"constraint {i} ({other.describe()}) already acts on bone {c.bone} at BVH "
+                                 f"frame {frame} ({self.fps} fps); keep one of them (--remove {i} first)")
