@@ -10,6 +10,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import zipfile
 
 import numpy as np
 
@@ -71,14 +72,14 @@ def _read_binary(path):
                         values=z["values"].astype(np.float64), locked=z["locked"].astype(bool),
                         clipped=z["clipped"].astype(bool), suspect=z["suspect"].astype(bool))
         meta = json.loads(str(z["meta"]))
-    except (KeyError, ValueError, OSError) as e:
-        raise InputError(f"{path}: not a linein-mocap binary capture ({e})") from None
+    except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
+        raise InputError(f"{path}: not a linein-mocap binary capture, or truncated ({e})") from None
     _check_shape(path, frames)
     return frames, meta
 
 
 def _read_csv(path):
-    with open(path, newline="") as f:
+    with open_input(path, "a capture (CSV or .npz)", "r") as f:
         meta, header, rows = split_meta_csv(f)
     if header is None:
         raise InputError(f"{path}: empty capture, expected a CSV header {','.join(HEADER[:3])},...")

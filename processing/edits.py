@@ -10,12 +10,11 @@ Sections (docs/TAKE.md):
 from __future__ import annotations
 
 import os
-import tomllib
 from dataclasses import dataclass, field
 
 import tomli_w
 
-from .errors import InputError, MocapError
+from .errors import InputError, MocapError, read_toml
 from .heading import INTERPOLATIONS, HeadingCurve
 
 _HEADING_KEYS = {"bone", "interp", "keys"}
@@ -104,14 +103,9 @@ def parse_edits(data: dict, where: str = "edits") -> Edits:
 def load_edits(path: str | os.PathLike) -> Edits:
     """The edits file; a missing file is no edits."""
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
+    if not os.path.lexists(path):
         return Edits()
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(f"{path}: not valid TOML ({err})") from None
-    return parse_edits(data, path)
+    return parse_edits(read_toml(path, "an edits file (TOML)"), path)
 
 
 def save_edits(path: str | os.PathLike, edits: Edits) -> None:

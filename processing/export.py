@@ -103,7 +103,7 @@ def _held(r: Rotation, order: str, angles: np.ndarray, first: np.ndarray) -> np.
     compensate (sum or difference), the one that reproduces the rotation."""
     cands = [np.stack([first, angles[:, 1], angles[:, 2] + s * (angles[:, 0] - first)], axis=1)
              for s in (1.0, -1.0)]
-    err = [(Rotation.from_euler(order, c) * r.inv()).magnitude() for c in cands]
+    err = [compose(Rotation.from_euler(order, c), r.inv()).magnitude() for c in cands]
     return np.where((err[0] <= err[1])[:, None], cands[0], cands[1])
 
 

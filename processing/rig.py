@@ -12,14 +12,13 @@ Ready rigs live in processing/rigs/ and are loaded by name (`arm`,
 from __future__ import annotations
 
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .core.layout import N_SENSORS
-from .errors import InputError
+from .errors import InputError, read_toml
 
 PRESET_DIR = Path(__file__).with_name("rigs")
 SENSORS = tuple(f"s{i + 1}" for i in range(N_SENSORS))
@@ -98,12 +97,9 @@ def load_rig(source: str | os.PathLike) -> Rig:
     path = Path(source)
     if not path.exists() and (PRESET_DIR / f"{source}.toml").exists():
         path = PRESET_DIR / f"{source}.toml"
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such rig file (presets: {', '.join(presets())})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"{path}: not valid TOML ({e})") from None
+    if not path.exists():
+        raise InputError(f"{path}: no such rig file (presets: {', '.join(presets())})")
+    data = read_toml(path, "a rig file (TOML)")
     try:
         return parse_rig(data, default_name=path.stem)
     except InputError as e:

@@ -285,6 +285,9 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     cfg = load_take(path)
     rig = load_rig(cfg.rig)  # a bad rig or edits file fails before any stage runs
     load_edits(cfg.edits_path).check(rig)
+    cal, source = read_range(cfg.range)  # and the calibration files, before an hour's decoding
+    if cfg.session is not None:
+        read_session(cfg.session)
     res = TakeResult(cfg)
     cache = _Cache(cfg.root)
     say = progress or (lambda msg: None)
@@ -321,7 +324,6 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     res.frames = frames
 
     # 2. calibrate: the board's range calibration and the session's pose calibration (mountings)
-    cal, source = read_range(cfg.range)
     k_cal = _key("calibrate", k_decode, _fingerprint(cfg.range),
                  _fingerprint(cfg.session) if cfg.session else None, cfg.pose_a, cfg.pose_b, cfg.pose_method)
 

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import json
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import InputError
+from .errors import InputError, read_toml
 
 TAKE_FILE = "take.toml"
 EDITS_FILE = "edits.toml"
@@ -44,10 +43,7 @@ def load_take(path: str | os.PathLike) -> TakeConfig:
         raise InputError(f"{root}: not a take folder (expected a directory with the recording's WAVs)")
     spec: dict = {}
     if (root / TAKE_FILE).exists():
-        try:
-            spec = tomllib.loads((root / TAKE_FILE).read_text())
-        except tomllib.TOMLDecodeError as e:
-            raise InputError(f"{root / TAKE_FILE}: not valid TOML ({e})") from None
+        spec = read_toml(root / TAKE_FILE, "a take file (TOML)")
     where = root / TAKE_FILE
     extra = sorted(set(spec) - _TAKE_KEYS)
     if extra:

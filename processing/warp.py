@@ -27,11 +27,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import MocapError
 from .skeleton import bone_starts, chain_positions
+
+if TYPE_CHECKING:
+    from scipy.interpolate import CubicSpline
 
 MODES = ("offset", "scale")
 # A scale key is d_k / B_k: below this |B_k| the factor would exceed 1/0.05 = 20 and amplify noise

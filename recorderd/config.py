@@ -219,4 +219,6 @@ def load_config(path: str | os.PathLike = DEFAULT_PATH) -> Config:
         raise ConfigError(f"{path}: cannot read ({e.strerror})") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not valid TOML ({e})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file (binary content); expected a TOML config") from None
     return parse_config(doc, path)

@@ -89,6 +89,8 @@ def run(args) -> int:
     rate = settings.rate_hz
     if is_bvh:
         motion = read_bvh(src)
+        if motion.n_frames == 0:
+            raise InputError(f"{src}: the BVH has no frames (Frames: 0); nothing to retime")
         path = keys.object_path_from_bvh(motion, args.object, rate, args.unit_m, args.up)
     else:
         anim = keys.read_keys(src)

@@ -6,14 +6,13 @@ so the edit is non-destructive and `mocap process`/`mocap export` apply it (head
 from __future__ import annotations
 
 import argparse
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from ..directions import read_directions
 from ..edits import load_edits, save_edits
-from ..errors import InputError
+from ..errors import InputError, read_toml
 from ..rig import load_rig
 from ..export import EXPORT_FPS, frame_times
 from ..take import EDITS_FILE, OUT_DIR, TAKE_FILE, bvh_frame, posed_directions
@@ -104,10 +103,7 @@ class _TakeContext:
     def of(cls, take: Path) -> "_TakeContext":
         spec = {}
         if (take / TAKE_FILE).exists():
-            try:
-                spec = tomllib.loads((take / TAKE_FILE).read_text())
-            except tomllib.TOMLDecodeError as e:
-                raise InputError(f"{take / TAKE_FILE}: not valid TOML ({e})") from None
+            spec = read_toml(take / TAKE_FILE, "a take file (TOML)")
         rig_name = spec.get("rig", DEFAULT_RIG)
         rig = load_rig(take / rig_name if (take / rig_name).exists() else rig_name)
         export = spec.get("export", {})

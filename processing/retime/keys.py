@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..errors import InputError, MocapError
+from ..errors import InputError, MocapError, read_json
 
 FORMAT = "linein-mocap-keys"
 VERSION = 1
@@ -140,11 +140,7 @@ def from_json(doc: dict, where: str = "keys") -> KeyedAnimation:
 
 
 def read_keys(path: str | os.PathLike) -> KeyedAnimation:
-    try:
-        with open(path) as f:
-            doc = json.load(f)
-    except json.JSONDecodeError as e:
-        raise InputError(f"{os.fspath(path)}: not JSON ({e.msg}, line {e.lineno})")
+    doc = read_json(path, "a key file (JSON)")
     return from_json(doc, os.fspath(path))
 
 

@@ -23,7 +23,7 @@ import os
 
 import numpy as np
 
-from ..errors import InputError, MocapError
+from ..errors import InputError, MocapError, read_json
 from .timemap import TimeMap, piecewise_linear
 
 FORMAT = "linein-mocap-peaks"
@@ -85,11 +85,7 @@ def write_peaks(path: str | os.PathLike, object_name: str, sensor_name: str, obj
 
 def read_peaks(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     where = os.fspath(path)
-    try:
-        with open(path) as f:
-            doc = json.load(f)
-    except json.JSONDecodeError as e:
-        raise InputError(f"{where}: not JSON ({e.msg}, line {e.lineno})")
+    doc = read_json(path, "a peaks file (JSON)")
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise InputError(f"{where}: not a peaks file (expected \"format\": \"{FORMAT}\")")
     return peaks_from_table(doc, where)
