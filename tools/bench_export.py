@@ -5,7 +5,11 @@
    motion): worst joint position difference, bone length spread, largest Euler step.
 2. Simulated slow takes of vertical-plane built-in motions through the whole take workflow:
    sensed joints' rms distance from the source motion's (its own FK, root and scale aligned).
-3. Speed: a 10-minute, 60 Hz five-sensor take posed and exported at 30 fps.
+3. Speed: a 10-minute, 60 Hz five-sensor take through `mocap export` at 30 fps, step by step
+   (read, pose solve, resampling, Euler angles, BVH writing), the whole command in a fresh
+   process, and the BVH read back with forward kinematics.
+
+    .venv/bin/python tools/bench_export.py [--speed] [--repo PATH]
 """
 from __future__ import annotations
 
@@ -97,40 +101,92 @@ def vertical_plane(motion: str, speed: float, tmp: Path, headings: dict | None =
             "max_cm": 100 * float(err.max())}
 
 
-def speed(tmp: Path) -> dict:
-    n = 36000
+def long_directions(n: int = 36000):
+    """A 10-minute 60 Hz five-sensor take: uneven frame times, random smooth rotations with tilts."""
+    from processing.directions import Directions
     rng = np.random.default_rng(0)
     t = np.cumsum(1 / 60 + rng.uniform(-0.001, 0.001, n))
-    dirs, tilts = {}, {}
+    direction, quat = np.zeros((n, 5, 3)), np.zeros((n, 5, 4))
     for k in range(5):
         r = Rotation.from_rotvec(np.cumsum(rng.normal(scale=0.02, size=(n, 3)), axis=0))
-        dirs[f"s{k + 1}"], tilts[f"s{k + 1}"] = r.apply([1, 0, 0]), r.as_quat()
+        direction[:, k], quat[:, k] = r.apply([1, 0, 0]), r.as_quat()[:, [3, 0, 1, 2]]
+    return Directions(np.arange(n), t, direction, np.zeros((n, 5)), quat, {"dyn_flag_g": 0.05})
+
+
+def _timed(fn, *args):
+    """(result, wall s, CPU s of this process): the machine is shared, CPU time is the steadier."""
+    w, c = time.perf_counter(), time.process_time()
+    out = fn(*args)
+    return out, time.perf_counter() - w, time.process_time() - c
+
+
+def speed(tmp: Path) -> dict:
+    """The 10-minute take through `mocap export`'s steps, each timed (wall and CPU), then the whole
+    command in a fresh process (imports included) and the BVH read back with forward kinematics."""
+    import resource
+    import subprocess
+
+    from processing import export as ex
+    from processing.bvh import write_bvh
+    from processing.directions import read_directions, write_directions
+    from processing.take import pose_from_directions
+
     rig = load_rig("full_body")
-    t0 = time.perf_counter()
-    pose = solve_pose(rig, t, dirs, tilts)
-    t1 = time.perf_counter()
-    export_bvh(tmp / "long.bvh", pose, 30)
-    t2 = time.perf_counter()
-    return {"frames": n, "solve_s": t1 - t0, "export_s": t2 - t1}
+    d = long_directions()
+    csv, bvh = tmp / "long.csv", tmp / "long.bvh"
+    write_directions(csv, d)
+    out = {}
+    d, out["read_csv_wall"], out["read_csv_cpu"] = _timed(read_directions, csv)
+    (pose, _), out["solve_wall"], out["solve_cpu"] = _timed(pose_from_directions, d, rig)
+    uniform, out["resample_wall"], out["resample_cpu"] = _timed(ex.resample, pose, 30)
+    motion, out["euler_wall"], out["euler_cpu"] = _timed(ex.to_motion, uniform)
+    motion.frame_time = 1 / 30
+    _, out["write_wall"], out["write_cpu"] = _timed(write_bvh, bvh, motion)
+    m, out["read_bvh_wall"], out["read_bvh_cpu"] = _timed(read_bvh, bvh)
+    _, out["fk_wall"], out["fk_cpu"] = _timed(m.world_transforms)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    w = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "processing.cli", "export", str(csv), "--rig", "full_body",
+                    "-o", str(bvh)], cwd=REPO, check=True, capture_output=True)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    out["command_wall"] = time.perf_counter() - w
+    out["command_cpu"] = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    w = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import processing.cli as c; c.build_parser()"], cwd=REPO, check=True)
+    out["imports_wall"] = time.perf_counter() - w
+    return out
 
 
 def main() -> int:
     tmp = Path(tempfile.mkdtemp())
     try:
-        for truth in sorted(TAKES.glob("board7_take_*.truth.json")):
-            print(truth.name, json.dumps(round_trip(truth, tmp)))
-        print(json.dumps(vertical_plane("reach", 0.25, tmp)))  # sagittal plane: no heading edit
-        print(json.dumps(vertical_plane("reach", 1.0, tmp)))
-        # frontal plane: the arm's plane is 90 degrees to the right of the facing
-        side = {"upper_arm_r": -90.0, "forearm_r": -90.0}
-        print(json.dumps(vertical_plane("arm-wave", 0.25, tmp)))
-        print(json.dumps(vertical_plane("arm-wave", 0.25, tmp, side)))
+        if "--speed" not in sys.argv:
+            for truth in sorted(TAKES.glob("board7_take_*.truth.json")):
+                print(truth.name, json.dumps(round_trip(truth, tmp)))
+            print(json.dumps(vertical_plane("reach", 0.25, tmp)))  # sagittal plane: no heading edit
+            print(json.dumps(vertical_plane("reach", 1.0, tmp)))
+            # frontal plane: the arm's plane is 90 degrees to the right of the facing
+            side = {"upper_arm_r": -90.0, "forearm_r": -90.0}
+            print(json.dumps(vertical_plane("arm-wave", 0.25, tmp)))
+            print(json.dumps(vertical_plane("arm-wave", 0.25, tmp, side)))
         runs = [speed(tmp) for _ in range(3)]
-        print("10-min take:", json.dumps({k: float(np.median([r[k] for r in runs])) for k in runs[0]}))
+        print("10-min take, median of 3 (s):", json.dumps({k: round(float(np.median([r[k] for r in runs])), 3)
+                                                      for k in runs[0]}))
     finally:
         shutil.rmtree(tmp)
     return 0
 
 
 if __name__ == "__main__":
+    # --repo PATH: time another checkout's `processing` (e.g. main, for a before/after figure).
+    if "--repo" in sys.argv:
+        REPO = Path(sys.argv[sys.argv.index("--repo") + 1]).resolve()
+        sys.path.insert(0, str(REPO))
+        for name in [m for m in sys.modules if m == "processing" or m.startswith("processing.")]:
+            del sys.modules[name]
+        from processing.bvh import bvh_to_world, read_bvh  # noqa: E402,F811
+        from processing.export import export_bvh  # noqa: E402,F811
+        from processing.motions import DEFAULT_BONES, builtin  # noqa: E402,F811
+        from processing.rig import load_rig  # noqa: E402,F811
+        from processing.skeleton import bone_starts, solve_pose  # noqa: E402,F811
     sys.exit(main())

@@ -27,7 +27,6 @@ def run(args) -> int:
     import tomli_w
 
     from ..errors import InputError
-    from ..calibfile import read_range, read_session
     from ..export import EXPORT_FPS
     from ..rig import load_rig
     from ..take import TAKE_FILE, load_take
@@ -43,9 +42,6 @@ def run(args) -> int:
     for name, path in (("range", args.range), ("session", args.session)):
         if path and not Path(path).is_file():
             raise InputError(f"{path}: no such {name} calibration file")
-    read_range(args.range)  # a calibration that does not read is refused now, not at `mocap process`
-    if args.session:
-        read_session(args.session)
     rig = args.rig
     if Path(rig).is_file():
         rig_name = Path(rig).name

@@ -153,7 +153,6 @@ CASES = [
     ("retime peaks", "peaks.json", "p.json", ["retime", "{good:keys.json}", "--object", "hand", "--capture",
                                               "{good:cap.npz}", "--calibration", "{good:board.toml}", "--sensor",
                                               "s1", "--method", "peaks", "--peaks", "{bad}", "-o", "{tmp}/r.json"]),
-    ("take-init range", "board.toml", "x.toml", ["take-init", "{tmp}/T", "{good:rec.wav}", "--range", "{bad}"]),
     ("take-init wav", "rec.wav", "x.wav", ["take-init", "{tmp}/T", "{bad}", "--range", "{good:board.toml}"]),
     ("simulate motion", "anim.bvh", "x.bvh", ["simulate", "take", "--motion", "{bad}", "-o", "{tmp}/sim"]),
 ]
