@@ -254,3 +254,34 @@ def test_a_keyed_root_is_exported_as_root_translation(tmp_path):
     # world x (facing) is BVH Z; 2 m over 1 s, in centimetres
     np.testing.assert_allclose(m.channel(0, "Zposition"), 200 * np.arange(31) / 30, atol=1e-6)
     np.testing.assert_allclose(m.channel(0, "Yposition"), 100.0)
+
+
+def _greedy_by_frame(a, b):
+    """The branch choice of continuous_euler as a plain loop over frames (the reference)."""
+    def d(x, y, i):
+        return np.abs(np.angle(np.exp(1j * (y[i + 1] - x[i])))).sum()
+    pick, state = [0], 0
+    for i in range(len(a) - 1):
+        src = (a, b)[state]
+        state = 0 if d(src, a, i) <= d(src, b, i) else 1
+        pick.append(state)
+    return np.array(pick, bool)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("order", ["ZXY", "ZYX", "XZY"])
+def test_vectorised_branch_choice_equals_the_frame_loop(seed, order):
+    """The middle angle swept through ±90° again and again, with noisy outer angles and a few
+    wild frames, so that both Tait-Bryan solutions get chosen and switched many times."""
+    rng = np.random.default_rng(seed)
+    u = np.linspace(0, 1, 400)
+    euler = np.stack([0.4 * np.sin(7 * u + seed), 4 * np.pi * u * (1 + 0.2 * np.sin(13 * u)),
+                      0.3 * np.cos(5 * u)], axis=1) + rng.normal(scale=0.05, size=(400, 3))
+    euler[rng.integers(0, 400, 8)] = rng.uniform(-np.pi, np.pi, (8, 3))
+    rot = Rotation.from_euler(order, euler)
+    a = rot.as_euler(order)
+    b = np.stack([a[:, 0] + np.pi, np.pi - a[:, 1], a[:, 2] + np.pi], axis=1)
+    pick = _greedy_by_frame(a, b)
+    assert 0 < pick.sum() < len(pick)
+    want = np.degrees(np.unwrap(np.where(pick[:, None], b, a), axis=0))
+    assert np.allclose(continuous_euler(rot, order), want, atol=1e-9)
