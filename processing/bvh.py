@@ -31,7 +31,7 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .core.rotations import quat_multiply
+from .core.rotations import euler_quat, quat_multiply
 from .errors import InputError, MocapError, open_input
 
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
@@ -140,8 +140,8 @@ class Motion:
             order = j.rotation_order
             if order:
                 angles = np.stack([self.channel(i, f"{a}rotation") for a in order], axis=1)
-                # Uppercase = intrinsic in scipy: R = R_first · R_second · R_third.
-                out[:, i] = Rotation.from_euler(order, angles, degrees=True).as_quat()
+                # Intrinsic: R = R_first · R_second · R_third.
+                out[:, i] = euler_quat(order, np.radians(angles))
         return out
 
     # --- forward kinematics ----------------------------------------------

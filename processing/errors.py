@@ -39,19 +39,18 @@ def open_input(path, what: str, mode: str = "rb"):
 
 def read_toml(path, what: str) -> dict:
     """A TOML file the user named, parsed; unreadable or not TOML: one InputError line."""
-    with open_input(path, what, "r") as f:
-        text = f.read()
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"{os.fspath(path)}: not valid TOML ({e})") from None
+    return _parsed(path, what, tomllib.loads, tomllib.TOMLDecodeError, lambda e: f"not valid TOML ({e})")
 
 
 def read_json(path, what: str):
     """A JSON file the user named, parsed; unreadable or not JSON: one InputError line."""
+    return _parsed(path, what, json.loads, json.JSONDecodeError, lambda e: f"not JSON ({e.msg}, line {e.lineno})")
+
+
+def _parsed(path, what, parse, error, says):
     with open_input(path, what, "r") as f:
         text = f.read()
     try:
-        return json.loads(text)
-    except json.JSONDecodeError as e:
-        raise InputError(f"{os.fspath(path)}: not JSON ({e.msg}, line {e.lineno})") from None
+        return parse(text)
+    except error as e:
+        raise InputError(f"{os.fspath(path)}: {says(e)}") from None

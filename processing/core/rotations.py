@@ -46,3 +46,20 @@ def slerp(q0: np.ndarray, q1: np.ndarray, f: np.ndarray) -> np.ndarray:
     w1 = np.where(small, f, np.sin(f * theta) / s)
     out = w0 * q0 + w1 * q1
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+_AXES = {"X": 0, "Y": 1, "Z": 2}
+
+
+def euler_quat(order: str, angles: np.ndarray) -> np.ndarray:
+    """Scalar-last quaternions (..., 4) of intrinsic Euler angles in radians (..., len(order)):
+    R = R_first · R_second · R_third, as scipy's `Rotation.from_euler` with upper-case axes (which
+    costs ~2 µs a rotation in scipy 1.17: half a second for a long BVH's joints)."""
+    angles = np.asarray(angles, float)
+    q = None
+    for k, axis in enumerate(order.upper()):
+        e = np.zeros(angles.shape[:-1] + (4,))
+        e[..., _AXES[axis]] = np.sin(0.5 * angles[..., k])
+        e[..., 3] = np.cos(0.5 * angles[..., k])
+        q = e if q is None else quat_multiply(q, e)
+    return q

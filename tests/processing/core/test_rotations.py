@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation, Slerp
 
-from processing.core.rotations import compose, quat_multiply, slerp
+from processing.core.rotations import compose, euler_quat, quat_multiply, slerp
 
 
 def angle_between(p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -36,3 +36,10 @@ def test_slerp_follows_scipys_geodesic_and_hits_the_ends(seed, spread):
     assert angle_between(got, want).max() < 1e-9
     assert angle_between(slerp(q0.as_quat(), flipped, np.zeros(20)), q0.as_quat()).max() < 1e-12
     assert angle_between(slerp(q0.as_quat(), flipped, np.ones(20)), q1.as_quat()).max() < 1e-12
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31), order=st.sampled_from(["ZXY", "ZYX", "XZY", "XYZ", "YXZ", "YZX", "XYX", "Z"]))
+def test_euler_quaternions_are_scipys_intrinsic_ones(seed, order):
+    angles = np.random.default_rng(seed).uniform(-4, 4, (30, len(order)))
+    assert angle_between(euler_quat(order, angles), Rotation.from_euler(order, angles).as_quat()).max() < 1e-12
