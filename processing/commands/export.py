@@ -1,7 +1,8 @@
 """`mocap export directions.csv --rig RIG -o take.bvh [--fps 30] [--edits edits.toml]`:
 the limb directions on a skeleton, as BVH for Blender/Maya/MotionBuilder (docs/RIG.md).
 
-Applies the edits' heading curves and warp constraints, builds the chain (thesis eq. 15-17)
+Applies the edits' heading curves and warp constraints (met at the BVH frames they name: frame k
+at t0 + k/fps, t0 the first frame's time), builds the chain (thesis eq. 15-17)
 and resamples to a uniform frame rate. Optionally also writes the joint positions and the
 per-bone directions/rotations with flags as CSV.
 """
