@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .core.rotations import compose, quat_multiply
+from .core.rotations import compose, quat_multiply, rotvec
 from .heading import HeadingCurve, heading_rotations
 from .rig import Rig
 
@@ -111,7 +111,7 @@ def _with_twist(d: np.ndarray, rest: np.ndarray, wanted: Rotation, seen: np.ndar
     twist (measured against a parallel-transported frame, unwrapped) is interpolated."""
     ref = transported_frames(d, rest)
     wanted = compose(swing(wanted.apply(rest), d), wanted)  # aim exactly at d, keep the twist
-    rv = compose(wanted, ref.inv()).as_rotvec()  # a rotation about d: the twist of `wanted` against ref
+    rv = rotvec(compose(wanted, ref.inv()).as_quat())  # a rotation about d: the twist of `wanted` against ref
     phi = np.einsum("ij,ij->i", rv, d)
     seen = np.flatnonzero(seen)
     if len(seen) == 0:

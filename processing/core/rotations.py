@@ -63,3 +63,16 @@ def euler_quat(order: str, angles: np.ndarray) -> np.ndarray:
         e[..., 3] = np.cos(0.5 * angles[..., k])
         q = e if q is None else quat_multiply(q, e)
     return q
+
+
+def rotvec(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (..., 3) of scalar-last quaternions, angle in [0, π], as scipy's
+    `as_rotvec` (which costs ~2 µs a rotation in scipy 1.17)."""
+    q = np.asarray(q, float)
+    q = np.where(q[..., 3:] < 0, -q, q)  # the w ≥ 0 half: the angle is at most π
+    v, w = q[..., :3], q[..., 3]
+    n = np.linalg.norm(v, axis=-1)
+    angle = 2.0 * np.arctan2(n, w)
+    # angle / sin(angle / 2) → 2 as the angle → 0 (|q| = 1, so n = sin(angle / 2))
+    scale = np.where(n > 1e-12, angle / np.where(n > 1e-12, n, 1.0), 2.0 / np.maximum(w, 1e-300))
+    return v * scale[..., None]

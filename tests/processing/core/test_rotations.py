@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation, Slerp
 
-from processing.core.rotations import compose, euler_quat, quat_multiply, slerp
+from processing.core.rotations import compose, euler_quat, quat_multiply, rotvec, slerp
 
 
 def angle_between(p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -43,3 +43,14 @@ def test_slerp_follows_scipys_geodesic_and_hits_the_ends(seed, spread):
 def test_euler_quaternions_are_scipys_intrinsic_ones(seed, order):
     angles = np.random.default_rng(seed).uniform(-4, 4, (30, len(order)))
     assert angle_between(euler_quat(order, angles), Rotation.from_euler(order, angles).as_quat()).max() < 1e-12
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31), scale=st.sampled_from([1e-14, 1e-7, 0.3, 3.0, np.pi]))
+def test_rotation_vectors_are_scipys(seed, scale):
+    rng = np.random.default_rng(seed)
+    axis = rng.normal(size=(30, 3))
+    r = Rotation.from_rotvec(axis / np.linalg.norm(axis, axis=1, keepdims=True) * rng.uniform(0, scale, (30, 1)))
+    q = r.as_quat() * np.where(rng.uniform(size=(30, 1)) < 0.5, -1, 1)  # either sign
+    assert np.abs(rotvec(q) - r.as_rotvec()).max() < 1e-12 or scale == np.pi
+    assert angle_between(Rotation.from_rotvec(rotvec(q)).as_quat(), r.as_quat()).max() < 1e-12
