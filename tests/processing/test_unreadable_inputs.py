@@ -154,6 +154,7 @@ CASES = [
                                               "{good:cap.npz}", "--calibration", "{good:board.toml}", "--sensor",
                                               "s1", "--method", "peaks", "--peaks", "{bad}", "-o", "{tmp}/r.json"]),
     ("take-init wav", "rec.wav", "x.wav", ["take-init", "{tmp}/T", "{bad}", "--range", "{good:board.toml}"]),
+    ("receive serial", "rec.wav", "ttyUSB9", ["receive", "--serial", "{bad}", "-o", "{tmp}/r.csv", "--duration", "1"]),
     ("simulate motion", "anim.bvh", "x.bvh", ["simulate", "take", "--motion", "{bad}", "-o", "{tmp}/sim"]),
 ]
 TAKE_CASES = [
