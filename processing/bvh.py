@@ -38,6 +38,7 @@ ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROOT_POSITION_MODES = ("replace", "add")
 _NUMBER = "%.10g"  # channel values and offsets: 10 significant digits, ~1e-9 relative
+_BLOCK_ROWS = 4096  # frames formatted per operation: as fast as all at once, memory bounded
 
 
 @dataclass
@@ -409,7 +410,8 @@ def _motion_block(frames: np.ndarray) -> str:
     if n_ch == 0:
         return "\n" * n
     row = " ".join([_NUMBER] * n_ch) + "\n"
-    return (row * n) % tuple(frames.ravel().tolist())
+    parts = (frames[i:i + _BLOCK_ROWS] for i in range(0, n, _BLOCK_ROWS))
+    return "".join((row * len(p)) % tuple(p.ravel().tolist()) for p in parts)
 
 
 def _file_order(motion: Motion) -> np.ndarray:
