@@ -1,7 +1,8 @@
 """`mocap export directions.csv --rig RIG -o take.bvh [--fps 30] [--edits edits.toml]`:
 the limb directions on a skeleton, as BVH for Blender/Maya/MotionBuilder (docs/RIG.md).
 
-Applies the edits' heading curves and warp constraints, builds the chain (thesis eq. 15-17)
+Applies the edits' heading curves and warp constraints (met at the BVH frames they name: frame k
+at t0 + k/fps, t0 the first frame's time), builds the chain (thesis eq. 15-17)
 and resamples to a uniform frame rate. Optionally also writes the joint positions and the
 per-bone directions/rotations with flags as CSV.
 """
@@ -24,9 +25,9 @@ def run(args) -> int:
     from ..directions import read_directions
     from ..edits import load_edits
     from ..errors import InputError
-    from ..export import EXPORT_FPS, export_bvh, write_bones_csv, write_positions_csv
+    from ..export import EXPORT_FPS, write_bones_csv, write_pose_bvh, write_positions_csv
     from ..rig import load_rig
-    from ..take import pose_from_directions
+    from ..take import export_poses
 
     if args.fps not in EXPORT_FPS:
         raise InputError(f"--fps must be one of {', '.join(map(str, EXPORT_FPS))}, got {args.fps:g}")
@@ -37,8 +38,8 @@ def run(args) -> int:
         if not os.path.exists(args.edits):
             raise InputError(f"{args.edits}: no such edits file")
     edits = load_edits(args.edits) if args.edits else None
-    pose, flags = pose_from_directions(d, rig, edits, print)
-    uniform = export_bvh(args.out, pose, int(args.fps))
+    pose, uniform, flags = export_poses(d, rig, edits, int(args.fps), print)
+    write_pose_bvh(args.out, uniform, int(args.fps))
     if args.positions:
         write_positions_csv(args.positions, pose)
     if args.bones:
