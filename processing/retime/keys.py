@@ -170,8 +170,19 @@ class ObjectPath:
     key_times: np.ndarray  # the keys' times (for matching the sensor's smoothing)
 
 
-def _grid(t0: float, t1: float, rate_hz: float) -> np.ndarray:
-    n = int(np.floor((t1 - t0) * rate_hz + 1e-9)) + 1
+# A BVH's Frame Time is printed rounded (0.0333333, .0083333, 0.016667: up to 2e-5 of
+# itself), so its frames' span in grid steps is a hair short of the true count
+# (99.9999 for 51 frames at 30 fps). The grid covers the last key: its count is rounded UP,
+# less this fraction of slack, so it ends on the last frame, never a step before it (whose
+# map then ends a step early, and a map ending on the performance's last sample pushed
+# that frame outside it: issue 14, point 7).
+FRAME_TIME_PRINT_REL = 5e-5
+
+
+def _grid(t0: float, t1: float, rate_hz: float, slack_rel: float = FRAME_TIME_PRINT_REL) -> np.ndarray:
+    """Every 1/rate_hz s from t0 up to the first sample at or after t1 (less the slack)."""
+    steps = (t1 - t0) * rate_hz
+    n = int(np.ceil(steps - min(0.5, max(1e-9, slack_rel * steps)))) + 1
     if n < 3:
         raise MocapError(f"the keys span {t1 - t0:.3f} s: too short to retime (need 3 samples at {rate_hz:g} Hz)")
     return t0 + np.arange(n) / rate_hz
@@ -187,6 +198,6 @@ def object_path_from_keys(anim: KeyedAnimation, name: str, rate_hz: float) -> Ob
 def object_path_from_bvh(motion, joint: str, rate_hz: float, unit_m: float = 0.01, up: str = "y") -> ObjectPath:
     p = bvh_joint_position(motion, joint)
     t = motion.times
-    grid = _grid(t[0], t[-1], rate_hz)
+    grid = _grid(t[0], t[-1], rate_hz)  # may end past the last frame: the spline extends
     pos = CubicSpline(t, p, axis=0, bc_type="natural")(grid) if len(t) >= 3 else np.interp(grid, t, p)
     return ObjectPath(float(t[0]), pos, unit_m, AXES[up], t)

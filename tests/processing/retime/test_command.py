@@ -1,5 +1,6 @@
 """`mocap retime` end to end through the CLI, and its one-line errors."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -96,3 +97,36 @@ def test_capture_needs_calibration(files, capsys):
     assert main(["retime", str(d / "keys.json"), "--object", "hand", "--capture", str(d / "cap.npz"),
                  "--sensor", "s3", "-o", str(d / "o.json")]) == 2
     assert "--capture needs --calibration" in capsys.readouterr().err
+
+
+BANDAI = Path(__file__).resolve().parents[3] / "../shared/data/bvh/bandai2_raise-up-both-hands_normal_001.bvh"
+
+
+@pytest.mark.skipif(not BANDAI.exists(), reason="../shared/data/bvh not present")
+def test_a_bvh_with_a_rounded_frame_time_retimes_to_a_performance_ending_on_its_last_frame(tmp_path, capsys):
+    """Issue 14, point 7: `Frame Time: 0.0333333` (the Bandai files) once made the 60 Hz key
+    grid stop a step before the last frame, so a map ending on the performance's last
+    sample put that frame 16 ms outside and the retime was refused."""
+    from scipy.interpolate import CubicSpline
+
+    from processing.bvh import read_bvh
+
+    m = read_bvh(BANDAI)
+    assert m.frame_time == 0.0333333
+    hand = m.world_transforms()[0][:, m.index("Hand_R")] * 0.01
+    ts = 5.588 + np.arange(int(m.duration_s * 59.3) + 1) / 59.3  # the action fills the performance
+    f = CubicSpline(m.times, hand, axis=0)(ts - ts[0], 2) / 9.80665 + [0.0, 1.0, 0.0]
+    n = len(ts)
+    cal = RangeCalibration(offset=np.full(15, 0.02), gain=np.full(15, 0.18), method="ellipsoid", residual_g=0.001)
+    f5 = np.zeros((n, 5, 3))
+    f5[:, :, 2] = 1.0
+    f5[:, 2] = np.clip(f, -2, 2)
+    write_capture(tmp_path / "cap.npz", Frames(np.arange(n), ts, cal.to_values(f5), np.ones(n, bool),
+                                               np.zeros(n, bool), np.zeros(n, bool)))
+    write_board(tmp_path / "board.toml", cal, "test")
+    assert main(["retime", str(BANDAI), "--object", "Hand_R", "--capture", str(tmp_path / "cap.npz"),
+                 "--calibration", str(tmp_path / "board.toml"), "--sensor", "s3", "--open", "0",
+                 "-o", str(tmp_path / "out.bvh")]) == 0, capsys.readouterr().err
+    out = read_bvh(tmp_path / "out.bvh")
+    # the same timing: the output spans about as many frames (the still start is not timed)
+    assert m.n_frames - 3 <= out.n_frames <= m.n_frames

@@ -61,3 +61,20 @@ def test_unknown_object_and_object_without_position():
     a = KeyedAnimation({"cam": {"focal": Channel(np.array([0.0, 1.0]), np.array([1.0, 2.0]))}})
     with pytest.raises(MocapError, match="has no location_x/y/z channel"):
         a.position("cam", np.zeros(3))
+
+
+@pytest.mark.parametrize("frame_time, n", [(0.0333333, 51), (0.0083333, 1247), (0.016667, 192),
+                                           (0.0333333, 18001), (1 / 24, 12)])
+def test_the_key_grid_of_a_bvh_ends_on_its_last_frame_whatever_the_frame_time_rounding(frame_time, n):
+    from processing.bvh import Joint, Motion
+    from processing.retime.keys import object_path_from_bvh
+
+    root = Joint("Root", -1, np.zeros(3), ("Xposition", "Yposition", "Zposition"))
+    m = Motion([root], frame_time, np.zeros((n, 3)))
+    path = object_path_from_bvh(m, "Root", 60.0)
+    end = path.t0_s + (len(path.position) - 1) / 60.0
+    # never short of the last frame by more than the rounding; past it by the rounding, or by less than a step
+    # where the frame rate does not divide 60 Hz
+    assert m.times[-1] - 1e-3 < end < m.times[-1] + 1 / 60.0
+    if abs(round(60 * frame_time * (n - 1)) - 60 * frame_time * (n - 1)) < 0.01:
+        assert end - m.times[-1] < 1e-3
