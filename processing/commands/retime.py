@@ -69,11 +69,11 @@ def run(args) -> int:
 
     from ..bvh import read_bvh, write_bvh
     from ..errors import InputError, MocapError
-    from ..retime import apply, keys, pairing, performance, timemap
+    from ..retime import apply, keys, performance, timemap
     from ..retime.dtw import DtwSettings
     from ..retime.peaks import PeakSettings
-    from ..retime.pipeline import (RetimeSettings, detect_peaks, make_curves, object_curve_for, retime,
-                                   sensor_smooth_s)
+    from ..retime.peakstore import choose_peaks, peak_store
+    from ..retime.pipeline import RetimeSettings, make_curves, retime, sensor_smooth_s
 
     src, out = Path(args.keys), Path(args.output)
     is_bvh = src.suffix.lower() == ".bvh"
@@ -100,47 +100,13 @@ def run(args) -> int:
     pace = (perf.span[1] - perf.span[0]) / max((len(path.position) - 1) / rate, 1e-9)
     curves = make_curves(path.position, path.t0_s, path.unit_m, path.up, perf.time_s, perf.acc_g, rate,
                          sensor_smooth_s(path.key_times, settings, pace))
-    needed = settings.method == "peaks" or settings.anchor_peaks
-    # Where the peaks live: --peaks FILE; with a take, its edits.toml [retime] when the peaks
-    # are used (peaks method, anchors); otherwise OUT.peaks.json, for the user to edit.
-    in_edits = bool(args.take) and not args.peaks and needed
-    if in_edits:
-        from ..edits import load_edits, save_edits
-
-        peaks_path = Path(args.take) / "edits.toml"
-        edits = load_edits(peaks_path)
-        given = (pairing.peaks_from_table(edits.retime, f"{peaks_path} [retime]")
-                 if edits.retime and "object_peaks_s" in edits.retime else None)
-    else:
-        peaks_path = Path(args.peaks) if args.peaks else out.with_suffix(".peaks.json")
-        given = pairing.read_peaks(peaks_path) if args.peaks and peaks_path.exists() else None
-    wrote = False
-    if given is None:
-        # Detected peaks are stored BEFORE pairing, so that when the counts do not pair the
-        # user has them to edit. With dtw they are only for editing/anchoring.
-        try:
-            k, q = detect_peaks(curves, settings, object_curve_for(settings))
-        except MocapError:
-            if needed:
-                raise
-            k = q = None
-        if k is not None:
-            detection = {"threshold_g": k.threshold_g, "epsilon_g_per_s": k.epsilon_g_per_s,
-                         "sensor_threshold_g": q.threshold_g, "sensor_epsilon_g_per_s": q.epsilon_g_per_s,
-                         "lag_s": settings.peaks.lag_s}
-            if in_edits:
-                edits.retime = pairing.peaks_table(args.object, perf.sensor, k.time_s, q.time_s, detection)
-                save_edits(peaks_path, edits)
-            else:
-                pairing.write_peaks(peaks_path, args.object, perf.sensor, k.time_s, q.time_s, detection)
-            wrote = True
-            if needed:
-                given = (k.time_s, q.time_s)
+    store = peak_store(out, args.take, args.peaks, settings.method == "peaks" or settings.anchor_peaks)
+    chosen = choose_peaks(store, curves, settings, args.object, perf.sensor)
     try:
-        result = retime(curves, settings, given)
+        result = retime(curves, settings, chosen.given)
     except MocapError as e:
-        if wrote:
-            raise MocapError(f"{e} (detected peaks are in {peaks_path})") from None
+        if chosen.wrote:
+            raise MocapError(f"{e} (detected peaks are in {store.path})") from None
         raise
     tm = result.time_map
     if is_bvh:
@@ -156,11 +122,11 @@ def run(args) -> int:
         from ..plot.retime import plot_retime
 
         obj_pk, sen_pk = (result.object_peaks_s, result.sensor_peaks_s) if result.object_peaks_s is not None \
-            else ((k.time_s, q.time_s) if wrote else (None, None))
+            else ((chosen.detected[0].time_s, chosen.detected[1].time_s) if chosen.detected else (None, None))
         plot_retime(args.plot, curves, result, obj_pk, sen_pk)
     conf = tm.confidence[~np.isnan(tm.confidence)]
     low = f", lowest segment confidence {conf.min():.2f}" if conf.size else ""
     print(f"retime ({result.method}): {what} -> {out}; time map {map_path}"
-          f"{'; peaks ' + str(peaks_path) if wrote else ''}{low}")
+          f"{'; peaks ' + str(store.path) if chosen.wrote else ''}{low}")
     return 0
 
