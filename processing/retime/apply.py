@@ -7,16 +7,17 @@ rule at the new spacing (what the thesis's redistribution does in Maya).
 BVH: the output keeps the input's frame rate. Frame k of the output lies at
 performance time t0 + k / fps, where t0 = map(time of the first input frame);
 its pose is the input's at original time map^-1(t0 + k / fps): rotations by
-spherical linear interpolation between the neighbouring frames (scipy Slerp,
-per joint), re-expressed in each joint's own Euler order and unwrapped so no
+spherical linear interpolation between the neighbouring frames (one batched
+call for every joint), re-expressed in each joint's own Euler order and unwrapped so no
 channel jumps by 360 degrees; position channels linearly.
 """
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
-from ..bvh import POSITION_CHANNELS, Motion
+from ..bvh import Motion
+from ..core.resample import lerp_many, slerp_many
 from ..errors import MocapError
 from .keys import KeyedAnimation
 from .timemap import TimeMap
@@ -39,29 +40,42 @@ def retime_keys(anim: KeyedAnimation, tm: TimeMap, perf_span: tuple[float, float
     return anim.retimed(tm)
 
 
+def resample_motion(motion: Motion, u: np.ndarray, frame_time: float | None = None) -> Motion:
+    """A motion whose frame k shows `motion`'s pose at its time u[k] (clipped into its span),
+    at `frame_time` (default the input's). Rotations: one batched slerp over every joint
+    (processing.core.resample), back to each joint's own Euler order, unwrapped so no
+    channel jumps by a turn, on the branch of the input's first frame; positions linearly."""
+    t_in = motion.times
+    frames = lerp_many(t_in, motion.frames, u)  # position channels (rotation ones replaced below)
+    joints = [i for i, j in enumerate(motion.joints) if j.rotation_order]
+    if joints:
+        quats = slerp_many(t_in, motion.local_rotations()[:, joints], u)
+        cols = motion_columns(motion)
+        for order in dict.fromkeys(motion.joints[i].rotation_order for i in joints):
+            group = [k for k, i in enumerate(joints) if motion.joints[i].rotation_order == order]
+            idx = np.array([[cols[joints[k]][f"{a}rotation"] for a in order] for k in group])  # (g, 3)
+            new = Rotation.from_quat(quats[:, group].reshape(-1, 4)).as_euler(order, degrees=True)
+            new = np.unwrap(new.reshape(len(u), len(group), 3), period=360.0, axis=0)
+            first = motion.frames[0][idx]
+            new += 360.0 * np.round((first - new[0]) / 360.0)  # keep the input's branch
+            frames[:, idx] = new
+    return Motion(motion.joints, motion.frame_time if frame_time is None else frame_time, frames,
+                  motion.root_position)
+
+
+def motion_columns(motion: Motion) -> list[dict[str, int]]:
+    """Per joint, its channels' column numbers in `motion.frames`."""
+    out, k = [], 0
+    for j in motion.joints:
+        out.append({name: k + c for c, name in enumerate(j.channels)})
+        k += len(j.channels)
+    return out
+
+
 def retime_bvh(motion: Motion, tm: TimeMap, perf_span: tuple[float, float],
                tol_s: float = 0.01) -> tuple[Motion, float]:
     """Returns (resampled motion, performance time of its first frame)."""
-    t_in = motion.times
-    ends = check_inside(tm, t_in[[0, -1]], perf_span, tol_s)
-    fps = motion.fps
-    n_out = int(np.floor((ends[1] - ends[0]) * fps + 1e-6)) + 1
-    t_out = ends[0] + np.arange(n_out) / fps
-    u = np.clip(tm.inverse(t_out), t_in[0], t_in[-1])
-    frames = np.empty((n_out, motion.frames.shape[1]))
-    col = 0
-    for i, j in enumerate(motion.joints):
-        order = j.rotation_order
-        if order:
-            angles = np.stack([motion.channel(i, f"{a}rotation") for a in order], axis=1)
-            rots = Slerp(t_in, Rotation.from_euler(order, angles, degrees=True))(u)
-            new = np.unwrap(rots.as_euler(order, degrees=True), period=360.0, axis=0)
-            # keep the input's branch: shift by whole turns towards its first frame
-            new += 360.0 * np.round((angles[0] - new[0]) / 360.0)
-        for name in j.channels:
-            if name in POSITION_CHANNELS:
-                frames[:, col] = np.interp(u, t_in, motion.channel(i, name))
-            else:
-                frames[:, col] = new[:, order.index(name[0])]
-            col += 1
-    return Motion(motion.joints, motion.frame_time, frames, motion.root_position), float(ends[0])
+    ends = check_inside(tm, motion.times[[0, -1]], perf_span, tol_s)
+    n_out = int(np.floor((ends[1] - ends[0]) * motion.fps + 1e-6)) + 1
+    t_out = ends[0] + np.arange(n_out) / motion.fps
+    return resample_motion(motion, tm.inverse(t_out)), float(ends[0])
