@@ -37,7 +37,8 @@ from processing.errors import MocapError  # noqa: E402
 from processing.retime import accel  # noqa: E402
 from processing.retime.dtw import DtwSettings  # noqa: E402
 from processing.retime.keys import Channel, KeyedAnimation  # noqa: E402
-from processing.retime.pipeline import RetimeSettings, make_curves, retime, sensor_smooth_s  # noqa: E402
+from processing.retime.pipeline import (RetimeSettings, curves_for, make_curves, retime,  # noqa: E402
+                                       sensor_smooth_s)
 
 DATA = ROOT / "../shared/data/bvh"
 FRAME_S = 1 / 60  # errors are counted in frames at 60 fps
@@ -370,6 +371,219 @@ def write_long_take(out: Path, minutes: float = 10.0) -> list[str]:
             "--calibration", str(out / "board.toml"), "--sensor", "s5", "-o", str(out / "retimed.json")]
 
 
+# Hidden-case kinds of issue 14 point 8: 120 fps BVHs (every frame a key) of fast limbs,
+# the performance rendered through the simulator at a speed that makes about 15 % of the
+# sensor's frames clip at +-2 g. "tune": what the clipping handling was designed on;
+# "test": motions, limbs and warp seeds it never saw (the figures that count).
+HIDDEN = [  # file, joint, root_position, speed, set; clipped frames: see the bench's output
+    ("cmu_131_02_start_walk_stop.bvh", "RightAnkle", "replace", 1.0, "tune"),
+    ("bandai2_raise-up-both-hands_normal_001.bvh", "Hand_R", "replace", 1.6, "tune"),
+    ("cmuiclone_006_05_basketball_forward_dribble.bvh", "CC_Base_R_Hand", "add", 0.7, "tune"),
+    ("cmu_131_02_start_walk_stop.bvh", "rhand", "replace", 1.3, "test"),
+    ("bandai2_raise-up-both-hands_normal_002.bvh", "Hand_L", "replace", 1.5, "test"),
+    ("cmuiclone_006_05_basketball_forward_dribble.bvh", "CC_Base_L_Foot", "add", 0.7, "test"),
+    ("cmuiclone_007_01_walk.bvh", "CC_Base_R_Foot", "replace", 0.7, "test"),
+    ("cmuiclone_007_01_walk.bvh", "CC_Base_L_Hand", "replace", 0.7, "test"),
+]
+HIDDEN_FPS = 120.0
+HIDDEN_SEEDS = {"tune": 101, "test": 202}  # warps of the test set are drawn from another seed
+CACHE = Path("/tmp/bench_retime_cache")
+
+
+def at_120(m):
+    """The motion at 120 fps. A 30 or 60 fps file is up-sampled smoothly (a rotation spline
+    per joint, a cubic spline per position channel): slerp between frames 4 or 2 steps apart
+    would put an acceleration spike at every source frame, clipping that no limb makes."""
+    from scipy.spatial.transform import RotationSpline
+
+    from scipy.spatial.transform import Rotation
+
+    from processing.bvh import Motion
+
+    if abs(m.fps - HIDDEN_FPS) < 0.01:
+        return m
+    u = np.arange(0.0, m.duration_s + 1e-9, 1 / HIDDEN_FPS)
+    frames = CubicSpline(m.times, m.frames, axis=0)(u)
+    col = 0
+    for j in m.joints:
+        order = j.rotation_order
+        if order:
+            idx = [col + j.channels.index(f"{a}rotation") for a in order]
+            r = RotationSpline(m.times, Rotation.from_euler(order, m.frames[:, idx], degrees=True))(u)
+            e = np.unwrap(r.as_euler(order, degrees=True), period=360.0, axis=0)
+            frames[:, idx] = e + 360.0 * np.round((m.frames[0, idx] - e[0]) / 360.0)
+        col += len(j.channels)
+    return Motion(m.joints, 1 / HIDDEN_FPS, frames, m.root_position)
+
+
+def hidden_performance(name: str, joint: str, rp: str, speed: float, board_seed: int = 7):
+    """The decoded frames of the motion (at 120 fps) played at `speed` by a sensor at `joint`,
+    cached; returns (frames, motion start on the take's clock, the 120 fps motion)."""
+    from processing.core.decoder import DecoderSettings, decode
+    from processing.core.frames import Frames
+    from processing.simulate import render_take
+    from processing.simulate.scenes import TakeTimeline
+
+    m = at_120(read_bvh(DATA / name, root_position=rp))
+    CACHE.mkdir(exist_ok=True)
+    f = CACHE / f"{name}.{joint}.{speed}.{board_seed}.v2.npz"
+    tl = TakeTimeline()
+    if not f.exists():
+        k = m.index(joint)
+        while np.linalg.norm(m.joints[k].offset) < 1e-9:
+            k = m.joints[k].parent
+        bone = f"{m.joints[m.joints[k].parent].name}->{m.joints[k].name}"
+        take = render_take(m, [bone] * 5, speed=speed, board_seed=board_seed, fraction=1.0,
+                           unit_m=unit_m(name), timeline=tl)
+        fr = decode(take.audio, DecoderSettings(sample_rate_hz=take.fs))
+        np.savez(f, **{k_: getattr(fr, k_) for k_ in ("seq", "time_s", "values", "locked", "clipped", "suspect")})
+    z = np.load(f)
+    return Frames(**{k_: z[k_] for k_ in z.files}), tl.motion_start, m
+
+
+def bench_hidden(warps: int = 3, which: str = "test", settings: RetimeSettings = RetimeSettings(),
+                 verbose: bool = True, only: str | None = None):
+    """Issue 14 point 8's kind of case, through the command's own steps (keys from the BVH
+    by forward kinematics, the performance from decoded frames and the board calibration).
+    Errors in frames at the BVH's 120 fps; the last key's error in ms."""
+    from processing.retime import performance
+    from processing.retime.apply import resample_motion
+    from processing.retime.keys import object_path_from_bvh
+
+    rows = []
+    rng = np.random.default_rng(HIDDEN_SEEDS[which])
+    cal = board_calibration(7)
+    for name, joint, rp, speed, kind in HIDDEN:
+        if kind != which or (only and only not in name + joint):
+            continue
+        frames, start, m = hidden_performance(name, joint, rp, speed)
+        T = m.duration_s / speed  # the action's length in the performance
+        perf = performance.from_frames(frames, cal, "s1").cut(start - LEAD_S, start + T + LEAD_S)
+        clip = float(np.mean(performance.saturated(perf.acc_g).any(axis=1)))
+        for wk in range(warps):
+            t_w, w = smooth_warp(T, rng)
+            s_k = np.arange(0.0, w[-1], 1 / HIDDEN_FPS)  # the animator's frames
+            true = start + np.interp(s_k, w, t_w)  # their true performance times
+            keys = resample_motion(m, speed * (true - start), 1 / HIDDEN_FPS)
+            t0 = time.perf_counter()
+            try:
+                path = object_path_from_bvh(keys, joint, settings.rate_hz, unit_m(name), "y")
+                curves = curves_for(path, perf, settings)
+                tm = retime(curves, settings).time_map
+                signed = (tm(s_k) - true) * HIDDEN_FPS
+                err, status = np.abs(signed), "ok"
+            except MocapError as e:
+                err, signed, status = np.full(s_k.size, np.nan), np.full(s_k.size, np.nan), f"failed: {e}"
+            rows.append(dict(case=f"{name.split('.')[0]}:{joint}@{speed}", warp=wk, clipped=clip,
+                             median=float(np.median(err)), p95=float(np.percentile(err, 95)),
+                             max=float(np.max(err)), last_ms=float(err[-1] / HIDDEN_FPS * 1000),
+                             last_signed_ms=float(signed[-1] / HIDDEN_FPS * 1000),
+                             first_signed_ms=float(signed[0] / HIDDEN_FPS * 1000),
+                             err=err, status=status, seconds=time.perf_counter() - t0))
+            if verbose:
+                r_ = rows[-1]
+                print(f"{r_['case']:64s} clip {clip:4.0%} w{wk} med {r_['median']:6.2f} p95 {r_['p95']:6.2f} "
+                      f"max {r_['max']:6.1f} first {r_['first_signed_ms']:+6.0f} last {r_['last_signed_ms']:+6.0f} ms "
+                      f"{status[:50]}", flush=True)
+    e = np.concatenate([r["err"] for r in rows])
+    return dict(set=which, cases=len(rows), failed=sum(r["status"] != "ok" for r in rows),
+                clipped_frames=float(np.mean([r["clipped"] for r in rows])),
+                median=float(np.nanmedian(e)), p95=float(np.nanpercentile(e, 95)), worst=float(np.nanmax(e)),
+                worst_case_median=float(max(r["median"] for r in rows)),
+                last_key_median_ms=float(np.median([r["last_ms"] for r in rows])),
+                last_key_worst_ms=float(max(r["last_ms"] for r in rows)),
+                last_key_signed_median_ms=float(np.median([r["last_signed_ms"] for r in rows])))
+
+
+def write_long_bvh(out: Path, minutes: float = 10.0) -> list[str]:
+    """A 10-minute BVH retime as files: CMU 131 (120 fps, 31 joints) played forwards and
+    backwards in turn, keyed through long_take's slow warp (every frame a key); the
+    performance is its right ankle's kinematic sensor on the true timing. Returns the
+    `mocap retime` command line."""
+    from processing.bvh import Motion, write_bvh
+    from processing.calibfile import write_board
+    from processing.capture import write_capture
+    from processing.core.calibration import RangeCalibration
+    from processing.core.frames import Frames
+    from processing.retime.apply import resample_motion
+
+    out.mkdir(parents=True, exist_ok=True)
+    m = read_bvh(DATA / "cmu_131_02_start_walk_stop.bvh")
+    t_long, p_long, t_w, w = long_take(minutes)
+    reps = -(-(len(t_long) - 1) // (m.n_frames - 1))
+    rows = [m.frames if k % 2 == 0 else m.frames[::-1] for k in range(reps)]
+    frames = np.concatenate([rows[0]] + [r[1:] for r in rows[1:]])[:len(t_long)]
+    long_m = Motion(m.joints, m.frame_time, frames)
+    s = np.arange(0.0, w[-1], m.frame_time)  # the animator's frames, 120 fps
+    write_bvh(out / "keys.bvh", resample_motion(long_m, np.interp(s, w, t_w)))
+    rng = np.random.default_rng(5)
+    st, sf = kinematic_sensor(t_long, p_long, rng)
+    n = len(st)
+    cal = RangeCalibration(offset=np.full(15, 0.01), gain=np.full(15, 0.2), method="ellipsoid")
+    f5 = np.zeros((n, 5, 3))
+    f5[:, :, 2] = 1.0
+    f5[:, 4] = sf
+    write_capture(out / "capture.npz", Frames(np.arange(n), st, cal.to_values(f5), np.ones(n, bool),
+                                              np.zeros(n, bool), np.zeros(n, bool)))
+    write_board(out / "board.toml", cal, "bench_retime --long-bvh")
+    return long_bvh_command(out)
+
+
+def long_bvh_command(out: Path) -> list[str]:
+    return ["retime", str(out / "keys.bvh"), "--object", "RightAnkle", "--unit-m", str(UNIT_M["cmu_131"]),
+            "--capture", str(out / "capture.npz"), "--calibration", str(out / "board.toml"), "--sensor", "s5",
+            "-o", str(out / "retimed.bvh")]
+
+
+def profile_long_bvh(out: Path, repeats: int = 3) -> dict:
+    """`mocap retime` of write_long_bvh's files: the wall time of the command (a fresh
+    process each run), and in-process the split by stage, the same calls as the command."""
+    import subprocess
+
+    from processing.bvh import write_bvh
+    from processing.retime import apply, performance
+    from processing.retime.keys import object_path_from_bvh
+    from processing.retime.pipeline import RetimeSettings
+
+    argv = write_long_bvh(out) if not (out / "keys.bvh").exists() else long_bvh_command(out)
+    walls = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "processing.cli", *argv], check=True, cwd=ROOT,
+                       stdout=subprocess.DEVNULL)
+        walls.append(time.perf_counter() - t0)
+    splits = []
+    settings = RetimeSettings()
+    for _ in range(repeats):
+        st = {}
+        t0 = time.perf_counter()
+        m = read_bvh(out / "keys.bvh")
+        st["read BVH"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        path = object_path_from_bvh(m, "RightAnkle", settings.rate_hz, UNIT_M["cmu_131"], "y")
+        st["forward kinematics + key grid"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        perf = performance.from_capture(out / "capture.npz", out / "board.toml", "s5")
+        st["read capture"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        pace = (perf.span[1] - perf.span[0]) / ((len(path.position) - 1) / settings.rate_hz)
+        curves = make_curves(path.position, path.t0_s, path.unit_m, path.up, perf.time_s, perf.acc_g,
+                             settings.rate_hz, sensor_smooth_s(path.key_times, settings, pace))
+        tm = retime(curves, settings).time_map
+        st["curves + DTW + map"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        new, _ = apply.retime_bvh(m, tm, perf.span)
+        st["resample BVH"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        write_bvh(out / "retimed_inproc.bvh", new)
+        st["write BVH"] = time.perf_counter() - t0
+        splits.append(st)
+    med = {k: float(np.median([s_[k] for s_ in splits])) for k in splits[0]}
+    return dict(frames=int(m.n_frames), sensor_frames=int(len(perf.time_s)), command_wall_s=walls,
+                command_wall_median_s=float(np.median(walls)), split_median_s=med,
+                split_sum_s=float(sum(med.values())))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--warps", type=int, default=4, help="time warps per motion and joint")
@@ -380,10 +594,26 @@ def main(argv=None) -> int:
     ap.add_argument("--pair", action="store_true", help="raise-up 001 keys vs 002 performance")
     ap.add_argument("--speed", type=float, metavar="MINUTES", help="time one long take")
     ap.add_argument("--long-files", metavar="DIR", help="write the 10-minute case as files and print the command")
+    ap.add_argument("--long-bvh", metavar="DIR", help="time `mocap retime` of a 10-minute 120 fps BVH (files "
+                    "written there on the first run), with the split by stage")
     ap.add_argument("--pace", type=float, default=1.0,
                     help="the keys' overall pace: 4 = a slow-motion (quarter speed) capture retimed to real time")
+    ap.add_argument("--hidden", choices=("tune", "test"), help="issue 14 point 8's cases: 120 fps BVH keys, "
+                    "fast limbs rendered with clipping")
+    ap.add_argument("--only", help="--hidden: only cases whose file:joint contains this")
+    ap.add_argument("--hold", type=float, default=RetimeSettings().key_hold_s,
+                    help="--hidden: RetimeSettings.key_hold_s (0: the keyed curve ends at the keys)")
+    ap.add_argument("--saturation", default="cap+weight", choices=("cap+weight", "cap", "weight", "ignore"),
+                    help="--hidden: how saturated sensor samples are handled (RetimeSettings.saturation)")
     ap.add_argument("--ablation", action="store_true", help="the DTW method with one choice changed at a time")
     args = ap.parse_args(argv)
+    if args.hidden:
+        settings = RetimeSettings(saturation=args.saturation, key_hold_s=args.hold)
+        print(json.dumps(bench_hidden(args.warps, args.hidden, settings, only=args.only), indent=1))
+        return 0
+    if args.long_bvh:
+        print(json.dumps(profile_long_bvh(Path(args.long_bvh)), indent=1))
+        return 0
     if args.long_files:
         print(" ".join(write_long_take(Path(args.long_files))))
         return 0

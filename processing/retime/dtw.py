@@ -49,6 +49,8 @@ class DtwSettings:
     penalty: float = 0.2  # added to every non-diagonal step: where the features say nothing
     # (both still), the path keeps slope 1, i.e. the keys' own spacing
     engine: str = "numpy"  # "numpy" (this module) or "dtaidistance" (its C code: band, no slope limit)
+    neutral_cost: float = 1.0  # local cost of a sample of weight 0 (align's y_weight): about what a
+    # matched pair of samples costs, so an untrusted stretch neither attracts nor repels the path
 
 
 def sakoe_band(n: int, m: int, half_width: int) -> tuple[np.ndarray, np.ndarray]:
@@ -61,13 +63,17 @@ def sakoe_band(n: int, m: int, half_width: int) -> tuple[np.ndarray, np.ndarray]
 
 def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                 max_slope: int = 2, open_start: int = 0, open_end: int = 0,
-                normalise: bool = True, penalty: float = 0.0) -> tuple[np.ndarray, float]:
+                normalise: bool = True, penalty: float = 0.0,
+                y_weight: np.ndarray | None = None, neutral: float = 1.0) -> tuple[np.ndarray, float]:
     """DTW restricted to columns lo[i]..hi[i] of each row i (both non-decreasing).
     Returns (path (L, 2) int64, mean local cost per unit weight). `normalise`: compare
     free starts by mean cost (tracks each cell's start; off in corridor passes, where
-    the start is already known to within the corridor and the weights barely differ)."""
+    the start is already known to within the corridor and the weights barely differ).
+    `y_weight` (m,) in [0, 1]: how far each sample of y is trusted; the local cost is
+    w * |x_i - y_j|^2 + (1 - w) * neutral (a saturated sensor sample says little)."""
     x = np.asarray(x, float).reshape(len(x), -1)
     y = np.asarray(y, float).reshape(len(y), -1)
+    y_weight = None if y_weight is None else np.clip(np.asarray(y_weight, float), 0.0, 1.0)
     n, m, K = len(x), len(y), int(max_slope)
     if K < 2:
         raise MocapError("DTW max_slope must be at least 2")
@@ -98,6 +104,9 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         w = b - a + 1
         d = y[a:b + 1] - x[i]
         c = np.einsum("jd,jd->j", d, d)
+        if y_weight is not None:
+            wj = y_weight[a:b + 1]
+            c = wj * c + (1.0 - wj) * neutral
         Ci, Di = C[i], D[i]
         Ci[:P] = inf
         Ci[P:P + w] = c
@@ -198,19 +207,23 @@ def corridor_from_path(path: np.ndarray, factor: int, n: int, m: int, radius: in
 
 
 def align(x: np.ndarray, y: np.ndarray, settings: DtwSettings = DtwSettings(),
-          anchors: list[tuple[int, int]] | None = None) -> tuple[np.ndarray, float]:
+          anchors: list[tuple[int, int]] | None = None,
+          y_weight: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """Warping path between x (n, d) and y (m, d). `anchors`: (i, j) pairs the path must
     pass through (e.g. user-confirmed peak pairs); segments between them are aligned
-    separately with closed ends there. Returns (path, mean cost per unit weight)."""
+    separately with closed ends there. `y_weight` (m,): trust in each sample of y
+    (dtw_in_band; the dtaidistance engine ignores it). Returns (path, mean cost per unit weight)."""
     x = np.asarray(x, float).reshape(len(x), -1)
     y = np.asarray(y, float).reshape(len(y), -1)
     if len(x) < 2 or len(y) < 2:
         raise MocapError("DTW needs at least two samples on each side")
     if settings.engine not in ENGINES:
         raise MocapError(f"DTW engine {settings.engine!r}: expected one of {', '.join(ENGINES)}")
+    if y_weight is not None and len(y_weight) != len(y):
+        raise MocapError(f"DTW y_weight has {len(y_weight)} samples for {len(y)}")
     if anchors:
-        return _align_anchored(x, y, settings, sorted(anchors))
-    return _align(x, y, settings)
+        return _align_anchored(x, y, settings, sorted(anchors), y_weight)
+    return _align(x, y, settings, y_weight=y_weight)
 
 
 def align_dtaidistance(x: np.ndarray, y: np.ndarray, half_width: int, open_start: int, open_end: int):
@@ -234,7 +247,8 @@ def align_dtaidistance(x: np.ndarray, y: np.ndarray, half_width: int, open_start
     return p, float(np.mean(np.sum((x[p[:, 0]] - y[p[:, 1]]) ** 2, axis=1)))
 
 
-def _align(x, y, settings: DtwSettings, open_start: int | None = None, open_end: int | None = None):
+def _align(x, y, settings: DtwSettings, open_start: int | None = None, open_end: int | None = None,
+           y_weight: np.ndarray | None = None):
     open_start = settings.open_ends if open_start is None else open_start
     open_end = settings.open_ends if open_end is None else open_end
     n, m = len(x), len(y)
@@ -243,15 +257,17 @@ def _align(x, y, settings: DtwSettings, open_start: int | None = None, open_end:
         return align_dtaidistance(x, y, half, open_start, open_end)
     if n * (2 * half + 1) <= settings.coarse_above or min(n, m) < 8 * settings.coarse_factor:
         lo, hi = sakoe_band(n, m, half)
-        return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end, penalty=settings.penalty)
+        return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end, penalty=settings.penalty,
+                           y_weight=y_weight, neutral=settings.neutral_cost)
     f = settings.coarse_factor
     xc, yc = decimate_features(x, f), decimate_features(y, f)
     # One coarse level only: decimating further would average away the rhythm of steps
     # (about 1 Hz), so a large coarse band is stored in single precision instead.
     coarse = DtwSettings(band=settings.band, band_min=max(2, settings.band_min // f),
                          max_slope=settings.max_slope, coarse_above=np.iinfo(np.int64).max,
-                         penalty=settings.penalty)
-    cpath, _ = _align(xc, yc, coarse, -(-open_start // f), -(-open_end // f))
+                         penalty=settings.penalty, neutral_cost=settings.neutral_cost)
+    wc = None if y_weight is None else decimate_features(np.asarray(y_weight, float)[:, None], f)[:, 0]
+    cpath, _ = _align(xc, yc, coarse, -(-open_start // f), -(-open_end // f), wc)
     lo, hi = corridor_from_path(cpath, f, n, m, settings.corridor)
     lo[0] = 0  # the free starts stay reachable
     hi[0] = max(hi[0], open_start)
@@ -259,10 +275,10 @@ def _align(x, y, settings: DtwSettings, open_start: int | None = None, open_end:
     lo = np.minimum.accumulate(lo[::-1])[::-1]
     hi = np.maximum.accumulate(hi)
     return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end, normalise=False,
-                       penalty=settings.penalty)
+                       penalty=settings.penalty, y_weight=y_weight, neutral=settings.neutral_cost)
 
 
-def _align_anchored(x, y, settings, anchors):
+def _align_anchored(x, y, settings, anchors, y_weight=None):
     n, m = len(x), len(y)
     cuts = [(0, 0)] + [(int(i), int(j)) for i, j in anchors] + [(n - 1, m - 1)]
     for (i0, j0), (i1, j1) in zip(cuts, cuts[1:]):
@@ -278,7 +294,8 @@ def _align_anchored(x, y, settings, anchors):
             cost = 0.0
         else:
             p, cost = _align(x[i0:i1 + 1], y[j0:j1 + 1], settings,
-                             settings.open_ends if first else 0, settings.open_ends if last else 0)
+                             settings.open_ends if first else 0, settings.open_ends if last else 0,
+                             None if y_weight is None else y_weight[j0:j1 + 1])
             p = p + (i0, j0)
         parts.append(p if not parts else p[1:])
         w = (i1 - i0) + (j1 - j0) + 2

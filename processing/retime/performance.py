@@ -17,6 +17,8 @@ from ..errors import InputError, MocapError
 
 SENSORS = tuple(f"s{i + 1}" for i in range(N_SENSORS))
 MIN_FRAMES = 8
+RANGE_G = 2.0  # the accelerometer's full scale (SIGNAL.md: about +-2 g); beyond it an axis saturates
+SATURATION_MARGIN_G = 0.03  # a saturated axis calibrates to within the range calibration's error of it
 
 
 @dataclass(frozen=True)
@@ -24,6 +26,7 @@ class Performance:
     time_s: np.ndarray  # (n,) good frames' times
     acc_g: np.ndarray  # (n, 3) the sensor's calibrated specific force, g, sensor frame
     sensor: str
+    saturated: np.ndarray | None = None  # (n,) bool: an axis at the rail (|f| only a lower bound)
 
     @property
     def span(self) -> tuple[float, float]:
@@ -38,7 +41,14 @@ class Performance:
             a, b = self.span
             raise MocapError(f"--span {t0:g}:{t1:g} holds {int(sel.sum())} good frames; "
                              f"the performance spans {a:.2f}-{b:.2f} s")
-        return Performance(self.time_s[sel], self.acc_g[sel], self.sensor)
+        return Performance(self.time_s[sel], self.acc_g[sel], self.sensor,
+                           None if self.saturated is None else self.saturated[sel])
+
+
+def saturated(acc_g: np.ndarray) -> np.ndarray:
+    """(n, 3) bool: the axes that read at the sensor's rail, where the true specific force may
+    be larger (the magnitude there is only a lower bound)."""
+    return np.abs(np.asarray(acc_g, float)) >= RANGE_G - SATURATION_MARGIN_G
 
 
 def sensor_index(name: str, bones: dict[str, str] | None = None, where: str = "the take") -> int:
@@ -60,7 +70,7 @@ def from_frames(frames, calibration, sensor: str, bones: dict[str, str] | None =
     acc = calibration.apply(frames.values[good])[:, k]
     t = frames.time_s[good]
     keep = np.r_[True, np.diff(t) > 0]
-    return Performance(t[keep], acc[keep], SENSORS[k])
+    return Performance(t[keep], acc[keep], SENSORS[k], saturated(acc[keep]).any(axis=1))
 
 
 def from_capture(capture_path, calibration_path, sensor: str) -> Performance:

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d
 from scipy.signal import savgol_filter
 
 from ..errors import MocapError
@@ -24,10 +25,14 @@ from .dtw import DtwSettings, align
 from .features import FeatureSettings, features
 from .pairing import pair, peaks_map
 from .peaks import PeakSettings, find_peaks
+from .performance import RANGE_G, SATURATION_MARGIN_G
 from .timemap import TimeMap, from_path, with_confidence
 
 METHODS = ("dtw", "peaks")
 PRESCALE_ABOVE = 1.6  # overall pace ratios beyond this (either way) are taken out before DTW
+RAIL_EXCESS_G = RANGE_G - SATURATION_MARGIN_G - 1.0  # |f| - 1 g where an axis reads at its rail
+GAP_CYCLES = 1.6  # a hole between good frames longer than this many cycles is no measurement
+SATURATION_REACH_S = 0.15  # a saturated sample spoils the features this far (their smoothing window)
 OBJECT_CURVES = ("sensor", "eq19")
 
 
@@ -48,6 +53,9 @@ class RetimeSettings:
     prescale: bool = True  # dtw: remove the overall pace difference first (see retime)
     check_span: bool = True  # peaks: refuse a map that moves keys outside the performance
     sensor_smooth_keys: float = 2.0  # sensor vector smoothing window, in key spacings (make_curves)
+    key_hold_s: float = 0.5  # dtw: the keyed curve is extended by the held end poses (make_curves)
+    saturation: str = "cap+weight"  # saturated sensor samples (make_curves' sensor_saturated): "cap" both
+    # curves at the rail, "weight" trust them less in the DTW, both, or "ignore"
 
 
 @dataclass(frozen=True)
@@ -60,6 +68,7 @@ class Curves:
     perf: np.ndarray  # sensor | |a| - 1 | in g (eq. 21)
     key_signed: np.ndarray | None = None  # the object's predicted |a - g| - 1, signed
     perf_signed: np.ndarray | None = None  # the sensor's |a| - 1, signed
+    perf_weight: np.ndarray | None = None  # trust in each sensor sample, [0, 1] (0: saturated)
 
     def key_curve(self, which: str) -> np.ndarray:
         return self.key_sensor if which == "sensor" else self.key_eq19
@@ -85,21 +94,60 @@ class Result:
 
 def make_curves(position: np.ndarray, key_t0_s: float, unit_m: float, up: np.ndarray,
                 sensor_t_s: np.ndarray, sensor_acc_g: np.ndarray, rate_hz: float,
-                sensor_smooth_s: float = 0.0) -> Curves:
+                sensor_smooth_s: float = 0.0, sensor_saturated: np.ndarray | None = None,
+                saturation: str = "cap+weight", key_hold_s: float = 0.0) -> Curves:
     """`position`: (n, 3) the object's world position sampled at rate_hz from key_t0_s;
     `sensor_acc_g`: (m, 3) calibrated accelerations at times sensor_t_s.
     `sensor_smooth_s`: Savitzky-Golay window applied to the acceleration VECTOR before
     eq. 21, matching the smoothing that sparse keys impose on the keyed curve (a
-    spline through keys every d seconds has no detail much finer than d)."""
+    spline through keys every d seconds has no detail much finer than d).
+    `sensor_saturated` (m,) bool: samples with an axis at the sensor's rail (or that the
+    decoder could not trust). Their |f| is only a lower bound. With "cap" in `saturation`
+    both curves are capped at the rail: min(|f|, rail) is what the sensor CAN report
+    whatever its orientation (an axis saturates only when |f| exceeds the rail, and then
+    the reading's |f| is at least the rail), so the two curves agree there again; with
+    "weight" those samples (widened by the smoothing windows) count less in the DTW.
+    `key_hold_s`: the keyed curve starts this much before the first key and ends this much
+    after the last, the object held still there (keys hold their end values), so the keys'
+    own ends are matched inside the curves, not at their edges (RetimeSettings.key_hold_s)."""
     dt = 1.0 / rate_hz
+    hold = int(round(key_hold_s * rate_hz))
+    if hold > 0:
+        position = np.concatenate([np.repeat(position[:1], hold, 0), position, np.repeat(position[-1:], hold, 0)])
+        key_t0_s = key_t0_s - hold * dt
     grid, f = accel.resample_uniform(sensor_t_s, sensor_acc_g, rate_hz)
     win = int(round(sensor_smooth_s * rate_hz)) | 1
     if win > 3 and win < len(f):
         f = savgol_filter(f, win, 2, axis=0, mode="interp")
     signed = accel.sensor_excess(f)
     key_signed = accel.predicted_sensor_excess(position, dt, unit_m, up)
+    weight = None
+    if sensor_saturated is not None and saturation != "ignore":
+        if "cap" in saturation:
+            rail = RAIL_EXCESS_G
+            signed, key_signed = np.minimum(signed, rail), np.minimum(key_signed, rail)
+        if "weight" in saturation:
+            _, sat = accel.resample_uniform(sensor_t_s, np.asarray(sensor_saturated, float), rate_hz)
+            # frames the decoder dropped (clipped recording, gaps) leave holes the resampling
+            # bridges by a straight line: not a measurement either
+            cycle = float(np.median(np.diff(sensor_t_s)))
+            k = np.clip(np.searchsorted(sensor_t_s, grid), 1, len(sensor_t_s) - 1)
+            hole = (sensor_t_s[k] - sensor_t_s[k - 1]) > GAP_CYCLES * cycle
+            sat = np.maximum(sat, hole)
+            reach = max(win, int(round(SATURATION_REACH_S * rate_hz))) | 1
+            weight = 1.0 - np.clip(maximum_filter1d(sat, reach, mode="nearest"), 0.0, 1.0)
     return Curves(rate_hz, key_t0_s, accel.object_magnitude(position, dt, unit_m), np.abs(key_signed),
-                  float(grid[0]), np.abs(signed), key_signed, signed)
+                  float(grid[0]), np.abs(signed), key_signed, signed, weight)
+
+
+def curves_for(path, perf, settings: RetimeSettings) -> Curves:
+    """The two curves of a keyed object's path (keys.ObjectPath) and a performance
+    (performance.Performance) as `mocap retime` builds them from its settings."""
+    rate = settings.rate_hz
+    pace = (perf.span[1] - perf.span[0]) / max((len(path.position) - 1) / rate, 1e-9)
+    return make_curves(path.position, path.t0_s, path.unit_m, path.up, perf.time_s, perf.acc_g, rate,
+                       sensor_smooth_s(path.key_times, settings, pace), perf.saturated, settings.saturation,
+                       settings.key_hold_s if settings.method == "dtw" else 0.0)
 
 
 def sensor_smooth_s(key_times_s: np.ndarray, settings: RetimeSettings,
@@ -170,7 +218,7 @@ def retime(curves: Curves, settings: RetimeSettings = RetimeSettings(),
         anchors = [(int(round((a - curves.key_t0_s) * r * scale)), int(round((b - curves.perf_t0_s) * r)))
                    for a, b in zip(*pairs)]
     dtw = DtwSettings(**{**settings.dtw.__dict__, "open_ends": int(round(settings.open_s * r))})
-    path, cost = align(fx, fy, dtw, anchors)
+    path, cost = align(fx, fy, dtw, anchors, curves.perf_weight)
     tm = from_path(path, r, 0.0, curves.perf_t0_s, settings.map_smooth_s)
     tm = TimeMap(curves.key_t0_s + tm.src_s / scale, tm.dst_s, tm.confidence)
     fx0 = fx if scale == 1.0 else features(curves.key_curve(which), r, settings.features,
