@@ -603,7 +603,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", help="--hidden: only cases whose file:joint contains this")
     ap.add_argument("--hold", type=float, default=RetimeSettings().key_hold_s,
                     help="--hidden: RetimeSettings.key_hold_s (0: the keyed curve ends at the keys)")
-    ap.add_argument("--saturation", default="cap+weight", choices=("cap+weight", "cap", "weight", "ignore"),
+    ap.add_argument("--saturation", default="cap", choices=("cap+weight", "cap", "weight", "ignore"),
                     help="--hidden: how saturated sensor samples are handled (RetimeSettings.saturation)")
     ap.add_argument("--ablation", action="store_true", help="the DTW method with one choice changed at a time")
     args = ap.parse_args(argv)

@@ -73,7 +73,7 @@ def run(args) -> int:
     from ..retime.dtw import DtwSettings
     from ..retime.peaks import PeakSettings
     from ..retime.peakstore import choose_peaks, peak_store
-    from ..retime.pipeline import RetimeSettings, make_curves, retime, sensor_smooth_s
+    from ..retime.pipeline import RetimeSettings, curves_for, retime
 
     src, out = Path(args.keys), Path(args.output)
     is_bvh = src.suffix.lower() == ".bvh"
@@ -97,9 +97,7 @@ def run(args) -> int:
             else performance.from_capture(args.capture, args.calibration, args.sensor))
     if args.span:
         perf = perf.cut(*args.span)
-    pace = (perf.span[1] - perf.span[0]) / max((len(path.position) - 1) / rate, 1e-9)
-    curves = make_curves(path.position, path.t0_s, path.unit_m, path.up, perf.time_s, perf.acc_g, rate,
-                         sensor_smooth_s(path.key_times, settings, pace))
+    curves = curves_for(path, perf, settings)
     store = peak_store(out, args.take, args.peaks, settings.method == "peaks" or settings.anchor_peaks)
     chosen = choose_peaks(store, curves, settings, args.object, perf.sensor)
     try:

@@ -53,8 +53,9 @@ class RetimeSettings:
     prescale: bool = True  # dtw: remove the overall pace difference first (see retime)
     check_span: bool = True  # peaks: refuse a map that moves keys outside the performance
     sensor_smooth_keys: float = 2.0  # sensor vector smoothing window, in key spacings (make_curves)
-    key_hold_s: float = 0.5  # dtw: the keyed curve is extended by the held end poses (make_curves)
-    saturation: str = "cap+weight"  # saturated sensor samples (make_curves' sensor_saturated): "cap" both
+    key_hold_s: float = 0.5  # dtw: the keyed curve is extended by the held end poses (make_curves),
+    # never by more than open_s (the stillness the performance may have beyond the action)
+    saturation: str = "cap"  # saturated sensor samples (make_curves' sensor_saturated): "cap" both
     # curves at the rail, "weight" trust them less in the DTW, both, or "ignore"
 
 
@@ -95,7 +96,7 @@ class Result:
 def make_curves(position: np.ndarray, key_t0_s: float, unit_m: float, up: np.ndarray,
                 sensor_t_s: np.ndarray, sensor_acc_g: np.ndarray, rate_hz: float,
                 sensor_smooth_s: float = 0.0, sensor_saturated: np.ndarray | None = None,
-                saturation: str = "cap+weight", key_hold_s: float = 0.0) -> Curves:
+                saturation: str = "cap", key_hold_s: float = 0.0) -> Curves:
     """`position`: (n, 3) the object's world position sampled at rate_hz from key_t0_s;
     `sensor_acc_g`: (m, 3) calibrated accelerations at times sensor_t_s.
     `sensor_smooth_s`: Savitzky-Golay window applied to the acceleration VECTOR before
@@ -147,7 +148,7 @@ def curves_for(path, perf, settings: RetimeSettings) -> Curves:
     pace = (perf.span[1] - perf.span[0]) / max((len(path.position) - 1) / rate, 1e-9)
     return make_curves(path.position, path.t0_s, path.unit_m, path.up, perf.time_s, perf.acc_g, rate,
                        sensor_smooth_s(path.key_times, settings, pace), perf.saturated, settings.saturation,
-                       settings.key_hold_s if settings.method == "dtw" else 0.0)
+                       min(settings.key_hold_s, settings.open_s) if settings.method == "dtw" else 0.0)
 
 
 def sensor_smooth_s(key_times_s: np.ndarray, settings: RetimeSettings,
