@@ -17,7 +17,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..bvh import Motion
-from ..core.resample import lerp_many, slerp_many
+from ..core.resample import euler_to_quat, lerp_many, slerp_many
 from ..errors import MocapError
 from .keys import KeyedAnimation
 from .timemap import TimeMap
@@ -47,20 +47,25 @@ def resample_motion(motion: Motion, u: np.ndarray, frame_time: float | None = No
     channel jumps by a turn, on the branch of the input's first frame; positions linearly."""
     t_in = motion.times
     frames = lerp_many(t_in, motion.frames, u)  # position channels (rotation ones replaced below)
-    joints = [i for i, j in enumerate(motion.joints) if j.rotation_order]
-    if joints:
-        quats = slerp_many(t_in, motion.local_rotations()[:, joints], u)
-        cols = motion_columns(motion)
-        for order in dict.fromkeys(motion.joints[i].rotation_order for i in joints):
-            group = [k for k, i in enumerate(joints) if motion.joints[i].rotation_order == order]
-            idx = np.array([[cols[joints[k]][f"{a}rotation"] for a in order] for k in group])  # (g, 3)
-            new = Rotation.from_quat(quats[:, group].reshape(-1, 4)).as_euler(order, degrees=True)
-            new = np.unwrap(new.reshape(len(u), len(group), 3), period=360.0, axis=0)
-            first = motion.frames[0][idx]
-            new += 360.0 * np.round((first - new[0]) / 360.0)  # keep the input's branch
-            frames[:, idx] = new
+    cols = motion_columns(motion)
+    for order, group in rotation_groups(motion).items():
+        idx = np.array([[cols[i][f"{a}rotation"] for a in order] for i in group])  # (g, 3) columns
+        quats = slerp_many(t_in, euler_to_quat(order, motion.frames[:, idx]), u)
+        new = Rotation.from_quat(quats.reshape(-1, 4)).as_euler(order, degrees=True)
+        new = np.unwrap(new.reshape(len(quats), len(group), 3), period=360.0, axis=0)
+        new += 360.0 * np.round((motion.frames[0][idx] - new[0]) / 360.0)  # keep the input's branch
+        frames[:, idx] = new
     return Motion(motion.joints, motion.frame_time if frame_time is None else frame_time, frames,
                   motion.root_position)
+
+
+def rotation_groups(motion: Motion) -> dict[str, list[int]]:
+    """The joints with rotation channels, grouped by Euler order (a file may mix orders)."""
+    out: dict[str, list[int]] = {}
+    for i, j in enumerate(motion.joints):
+        if j.rotation_order:
+            out.setdefault(j.rotation_order, []).append(i)
+    return out
 
 
 def motion_columns(motion: Motion) -> list[dict[str, int]]:
