@@ -87,8 +87,10 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     jump = int(np.max(lo[K:] - lo[:-K])) if n > K else int(lo[-1] - lo[0])
     full = P + wd + max(jump, 0) + K
     dtype = np.float32 if n * full > SINGLE_ABOVE else np.float64
-    D = np.empty((n, full), dtype)
-    C = np.empty((n, full), dtype)
+    # Rows are pre-filled with inf and only their band [P, P + w) is written: the padding
+    # outside it stays inf (a row costs a few numpy calls; per-call overhead is the time).
+    D = np.full((n, full), np.inf, dtype)
+    C = np.full((n, full), np.inf, dtype)
     track = normalise and open_start > 0
     S = np.empty((n, full), np.int32) if track else None  # i0 + j0 of each cell's start
     steps = np.zeros((n, wd), np.int8)
@@ -98,52 +100,52 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     codes = np.array([_DIAG] + list(range(2, K + 1)) + [-k for k in range(2, K + 1)], np.int8)
     origins = [(1, 1)] + [(1, k) for k in range(2, K + 1)] + [(k, 1) for k in range(2, K + 1)]
     cols = np.arange(wd)
-    inf = np.inf
+    lo_l, hi_l = lo.tolist(), hi.tolist()
     for i in range(n):
-        a, b = int(lo[i]), int(hi[i])
+        a, b = lo_l[i], hi_l[i]
         w = b - a + 1
         d = y[a:b + 1] - x[i]
         c = np.einsum("jd,jd->j", d, d)
         if y_weight is not None:
             wj = y_weight[a:b + 1]
             c = wj * c + (1.0 - wj) * neutral
-        Ci, Di = C[i], D[i]
-        Ci[:P] = inf
+        Ci = C[i]
         Ci[P:P + w] = c
-        Ci[P + w:] = inf
         if i == 0:  # starts: (0, j <= psi); no step reaches row 0
-            best = np.where(np.arange(a, b + 1) <= open_start, 2 * c, inf)
+            best = np.where(np.arange(a, b + 1) <= open_start, 2 * c, np.inf)
             code = np.zeros(w, np.int8)
             if track:
                 S[0, P:P + w] = np.arange(a, b + 1)
         else:
             for q, (r, s_) in enumerate(origins):
+                v = buf[q, :w]
                 if i - r < 0:
-                    buf[q, :w] = inf
+                    v[:] = np.inf
                     continue
-                o = P + a - int(lo[i - r]) - s_
+                o = P + a - lo_l[i - r] - s_
                 if r == 1:  # (i-1, j-k) -> (i, j-k+1) [x2] -> (i, j-k+2 .. j)
-                    v = D[i - 1, o:o + w] + 2 * Ci[P - s_ + 1:P - s_ + 1 + w]
+                    np.multiply(Ci[P - s_ + 1:P - s_ + 1 + w], 2, out=v)
+                    v += D[i - 1, o:o + w]
                     for t in range(s_ - 2, -1, -1):
-                        v = v + Ci[P - t:P - t + w]
+                        v += Ci[P - t:P - t + w]
                 else:  # (i-r, j-1) -> (i-r+1, j) [x2] -> (i-r+2 .. i, j)
-                    v = D[i - r, o:o + w] + c
-                    o1 = P + a - int(lo[i - r + 1])
-                    v = v + 2 * C[i - r + 1, o1:o1 + w]
+                    o1 = P + a - lo_l[i - r + 1]
+                    np.multiply(C[i - r + 1, o1:o1 + w], 2, out=v)
+                    v += D[i - r, o:o + w]
+                    v += c
                     for t in range(1, r - 1):
-                        ot = P + a - int(lo[i - t])
-                        v = v + C[i - t, ot:ot + w]
-                buf[q, :w] = v if q == 0 or not penalty else v + penalty
+                        ot = P + a - lo_l[i - t]
+                        v += C[i - t, ot:ot + w]
+                if q and penalty:
+                    v += penalty
                 if track:
                     sbuf[q, :w] = S[i - r, o:o + w]
             choice = np.argmin(buf[:, :w], axis=0)
-            best = buf[choice, cols[:w]]
+            best = buf[:, :w].min(axis=0)
             code = codes[choice]
             if track:
                 S[i, P:P + w] = sbuf[choice, cols[:w]]
-        Di[:P] = inf
-        Di[P:P + w] = best
-        Di[P + w:] = inf
+        D[i, P:P + w] = best
         steps[i, :w] = code
     return _finish(D, S, steps, lo, hi, n, m, int(open_end), P)
 
