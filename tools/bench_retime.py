@@ -495,11 +495,11 @@ def bench_hidden(warps: int = 3, which: str = "test", settings: RetimeSettings =
                 last_key_signed_median_ms=float(np.median([r["last_signed_ms"] for r in rows])))
 
 
-def write_long_bvh(out: Path, minutes: float = 10.0) -> list[str]:
-    """A 10-minute BVH retime as files: CMU 131 (120 fps, 31 joints) played forwards and
-    backwards in turn, keyed through long_take's slow warp (every frame a key); the
-    performance is its right ankle's kinematic sensor on the true timing. Returns the
-    `mocap retime` command line."""
+def write_long_bvh(out: Path, minutes: float = 10.0, fps: float = 30.0) -> list[str]:
+    """A 10-minute BVH retime as files: CMU 131 (31 joints) played forwards and backwards in
+    turn, keyed through long_take's slow warp at `fps` (every frame a key; 30: a keyed
+    animation's export); the performance is its right ankle's kinematic sensor on the true
+    timing. Returns the `mocap retime` command line."""
     from processing.bvh import Motion, write_bvh
     from processing.calibfile import write_board
     from processing.capture import write_capture
@@ -514,8 +514,8 @@ def write_long_bvh(out: Path, minutes: float = 10.0) -> list[str]:
     rows = [m.frames if k % 2 == 0 else m.frames[::-1] for k in range(reps)]
     frames = np.concatenate([rows[0]] + [r[1:] for r in rows[1:]])[:len(t_long)]
     long_m = Motion(m.joints, m.frame_time, frames)
-    s = np.arange(0.0, w[-1], m.frame_time)  # the animator's frames, 120 fps
-    write_bvh(out / "keys.bvh", resample_motion(long_m, np.interp(s, w, t_w)))
+    s = np.arange(0.0, w[-1], 1 / fps)  # the animator's frames
+    write_bvh(out / "keys.bvh", resample_motion(long_m, np.interp(s, w, t_w), 1 / fps))
     rng = np.random.default_rng(5)
     st, sf = kinematic_sensor(t_long, p_long, rng)
     n = len(st)
@@ -546,42 +546,42 @@ def profile_long_bvh(out: Path, repeats: int = 3) -> dict:
     from processing.retime.pipeline import RetimeSettings
 
     argv = write_long_bvh(out) if not (out / "keys.bvh").exists() else long_bvh_command(out)
-    walls = []
+    walls, cpus = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
         subprocess.run([sys.executable, "-m", "processing.cli", *argv], check=True, cwd=ROOT,
                        stdout=subprocess.DEVNULL)
+        c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         walls.append(time.perf_counter() - t0)
-    splits = []
+        cpus.append(c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime)
     settings = RetimeSettings()
-    for _ in range(repeats):
-        st = {}
-        t0 = time.perf_counter()
-        m = read_bvh(out / "keys.bvh")
-        st["read BVH"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        path = object_path_from_bvh(m, "RightAnkle", settings.rate_hz, UNIT_M["cmu_131"], "y")
-        st["forward kinematics + key grid"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        perf = performance.from_capture(out / "capture.npz", out / "board.toml", "s5")
-        st["read capture"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        pace = (perf.span[1] - perf.span[0]) / ((len(path.position) - 1) / settings.rate_hz)
-        curves = make_curves(path.position, path.t0_s, path.unit_m, path.up, perf.time_s, perf.acc_g,
-                             settings.rate_hz, sensor_smooth_s(path.key_times, settings, pace))
-        tm = retime(curves, settings).time_map
-        st["curves + DTW + map"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        new, _ = apply.retime_bvh(m, tm, perf.span)
-        st["resample BVH"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        write_bvh(out / "retimed_inproc.bvh", new)
-        st["write BVH"] = time.perf_counter() - t0
-        splits.append(st)
-    med = {k: float(np.median([s_[k] for s_ in splits])) for k in splits[0]}
-    return dict(frames=int(m.n_frames), sensor_frames=int(len(perf.time_s)), command_wall_s=walls,
-                command_wall_median_s=float(np.median(walls)), split_median_s=med,
-                split_sum_s=float(sum(med.values())))
+    runs = {"wall": [], "cpu": []}
+    for kind, clock in (("wall", time.perf_counter), ("cpu", time.process_time)):
+        for _ in range(repeats):
+            st, t0 = {}, clock()
+
+            def lap(stage):
+                nonlocal t0
+                t1 = clock()
+                st[stage], t0 = t1 - t0, t1
+
+            m = read_bvh(out / "keys.bvh")
+            lap("read BVH")
+            path = object_path_from_bvh(m, "RightAnkle", settings.rate_hz, UNIT_M["cmu_131"], "y")
+            lap("forward kinematics + key grid")
+            perf = performance.from_capture(out / "capture.npz", out / "board.toml", "s5")
+            lap("read capture")
+            tm = retime(curves_for(path, perf, settings), settings).time_map
+            lap("curves + DTW + map")
+            new, _ = apply.retime_bvh(m, tm, perf.span)
+            lap("resample BVH")
+            write_bvh(out / "retimed_inproc.bvh", new)
+            lap("write BVH")
+            runs[kind].append(st)
+    med = {kind: {k: round(float(np.median([r[k] for r in rs])), 3) for k in rs[0]} for kind, rs in runs.items()}
+    return dict(frames=int(m.n_frames), fps=float(m.fps), sensor_frames=int(len(perf.time_s)),
+                command_wall_s=walls, command_cpu_s=cpus, command_wall_median_s=float(np.median(walls)),
+                command_cpu_median_s=float(np.median(cpus)), split_median_s=med)
 
 
 def main(argv=None) -> int:
