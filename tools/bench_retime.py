@@ -153,13 +153,13 @@ def make_keys(t_m, p_m, t_w, w, key_step_s):
 
 
 def run_case(anim: KeyedAnimation, sensor_t, sensor_f, settings: RetimeSettings):
-    r = settings.rate_hz
-    s0, s1 = anim.span("obj")
-    grid = s0 + np.arange(int(np.floor((s1 - s0) * r)) + 1) / r
-    pace = (sensor_t[-1] - sensor_t[0]) / (s1 - s0)
-    curves = make_curves(anim.position("obj", grid), s0, anim.unit_m, anim.up_vector, sensor_t, sensor_f, r,
-                         sensor_smooth_s(anim.key_times(), settings, pace))
-    return retime(curves, settings)
+    """The command's steps on a key file and a sensor's accelerations (curves_for)."""
+    from processing.retime.keys import object_path_from_keys
+    from processing.retime.performance import Performance, saturated
+
+    path = object_path_from_keys(anim, "obj", settings.rate_hz)
+    perf = Performance(np.asarray(sensor_t), np.asarray(sensor_f), "s1", saturated(sensor_f).any(axis=1))
+    return retime(curves_for(path, perf, settings), settings)
 
 
 METHODS = {
@@ -598,6 +598,7 @@ def main(argv=None) -> int:
                     "written there on the first run), with the split by stage")
     ap.add_argument("--pace", type=float, default=1.0,
                     help="the keys' overall pace: 4 = a slow-motion (quarter speed) capture retimed to real time")
+    ap.add_argument("--methods", help="comma-separated subset of " + ", ".join(METHODS))
     ap.add_argument("--hidden", choices=("tune", "test"), help="issue 14 point 8's cases: 120 fps BVH keys, "
                     "fast limbs rendered with clipping")
     ap.add_argument("--only", help="--hidden: only cases whose file:joint contains this")
@@ -626,9 +627,10 @@ def main(argv=None) -> int:
     if args.speed:
         print(json.dumps(bench_speed(args.speed), indent=1))
         return 0
-    rows = bench_cases(args.warps, args.key_step, METHODS, sensor=args.sensor, pace=args.pace)
-    s = summary(rows, METHODS)
-    print(table(rows, METHODS))
+    methods = {k: v for k, v in METHODS.items() if not args.methods or k in args.methods.split(",")}
+    rows = bench_cases(args.warps, args.key_step, methods, sensor=args.sensor, pace=args.pace)
+    s = summary(rows, methods)
+    print(table(rows, methods))
     print(json.dumps(s, indent=1))
     if args.json:
         Path(args.json).write_text(json.dumps(s, indent=1))
