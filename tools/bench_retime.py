@@ -345,20 +345,13 @@ def ablation(warps: int, sensor: str):
         print(f"| {k} | {v['median']:.2f} | {v['p95']:.2f} | {v['case_median_worst']:.2f} |", flush=True)
 
 
-def write_long_take(out: Path, minutes: float = 10.0) -> list[str]:
-    """bench_speed's case as files, for timing `mocap retime` itself end to end."""
+def write_performance(out: Path, st, sf, note: str) -> None:
+    """A capture (sensor s5 = sf at times st, the others still) and its board calibration."""
     from processing.calibfile import write_board
     from processing.capture import write_capture
     from processing.core.calibration import RangeCalibration
     from processing.core.frames import Frames
-    from processing.retime.keys import write_keys
 
-    out.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(5)
-    t_m, p_m, t_w, w = long_take(minutes)
-    anim, _, _ = make_keys(t_m, p_m, t_w, w, 0.1)
-    write_keys(out / "keys.json", dataclasses.replace(anim, objects={"foot": anim.objects["obj"]}))
-    st, sf = kinematic_sensor(t_m, p_m, rng)
     n = len(st)
     cal = RangeCalibration(offset=np.full(15, 0.01), gain=np.full(15, 0.2), method="ellipsoid")
     f5 = np.zeros((n, 5, 3))
@@ -366,7 +359,19 @@ def write_long_take(out: Path, minutes: float = 10.0) -> list[str]:
     f5[:, 4] = sf
     write_capture(out / "capture.npz", Frames(np.arange(n), st, cal.to_values(f5), np.ones(n, bool),
                                               np.zeros(n, bool), np.zeros(n, bool)))
-    write_board(out / "board.toml", cal, "bench_retime --long-files")
+    write_board(out / "board.toml", cal, note)
+
+
+def write_long_take(out: Path, minutes: float = 10.0) -> list[str]:
+    """bench_speed's case as files, for timing `mocap retime` itself end to end."""
+    from processing.retime.keys import write_keys
+
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(5)
+    t_m, p_m, t_w, w = long_take(minutes)
+    anim, _, _ = make_keys(t_m, p_m, t_w, w, 0.1)
+    write_keys(out / "keys.json", dataclasses.replace(anim, objects={"foot": anim.objects["obj"]}))
+    write_performance(out, *kinematic_sensor(t_m, p_m, rng), "bench_retime --long-files")
     return ["mocap", "retime", str(out / "keys.json"), "--object", "foot", "--capture", str(out / "capture.npz"),
             "--calibration", str(out / "board.toml"), "--sensor", "s5", "-o", str(out / "retimed.json")]
 
@@ -501,10 +506,6 @@ def write_long_bvh(out: Path, minutes: float = 10.0, fps: float = 30.0) -> list[
     animation's export); the performance is its right ankle's kinematic sensor on the true
     timing. Returns the `mocap retime` command line."""
     from processing.bvh import Motion, write_bvh
-    from processing.calibfile import write_board
-    from processing.capture import write_capture
-    from processing.core.calibration import RangeCalibration
-    from processing.core.frames import Frames
     from processing.retime.apply import resample_motion
 
     out.mkdir(parents=True, exist_ok=True)
@@ -517,15 +518,7 @@ def write_long_bvh(out: Path, minutes: float = 10.0, fps: float = 30.0) -> list[
     s = np.arange(0.0, w[-1], 1 / fps)  # the animator's frames
     write_bvh(out / "keys.bvh", resample_motion(long_m, np.interp(s, w, t_w), 1 / fps))
     rng = np.random.default_rng(5)
-    st, sf = kinematic_sensor(t_long, p_long, rng)
-    n = len(st)
-    cal = RangeCalibration(offset=np.full(15, 0.01), gain=np.full(15, 0.2), method="ellipsoid")
-    f5 = np.zeros((n, 5, 3))
-    f5[:, :, 2] = 1.0
-    f5[:, 4] = sf
-    write_capture(out / "capture.npz", Frames(np.arange(n), st, cal.to_values(f5), np.ones(n, bool),
-                                              np.zeros(n, bool), np.zeros(n, bool)))
-    write_board(out / "board.toml", cal, "bench_retime --long-bvh")
+    write_performance(out, *kinematic_sensor(t_long, p_long, rng), "bench_retime --long-bvh")
     return long_bvh_command(out)
 
 
