@@ -114,3 +114,47 @@ def test_keys_from_a_slow_motion_capture_retime_to_real_time():
         else:
             with pytest.raises(MocapError, match="no path inside the band"):
                 retime(curves, s)
+
+
+def test_saturated_samples_cap_both_curves_at_the_rail():
+    """Issue 14 point 8: what a +-2 g sensor can report is min(|f|, rail), whatever its
+    orientation; with the performance's saturated frames given, both curves are capped there."""
+    from processing.retime.performance import saturated
+    from processing.retime.pipeline import RAIL_EXCESS_G
+
+    c = make_case(noise_g=0.0)
+    f = np.clip(c.sensor_f, -2.0, 2.0)  # the strokes reach 4 g: some axes clip
+    sat = saturated(f).any(axis=1)
+    assert 0.005 < sat.mean() < 0.5
+    path = object_path_from_keys(c.anim, "hand", 60.0)
+    args = (path.position, path.t0_s, path.unit_m, path.up, c.sensor_t, f, 60.0)
+    raw, capped = make_curves(*args), make_curves(*args, sensor_saturated=sat)
+    assert raw.perf_signed.max() > RAIL_EXCESS_G and capped.perf_signed.max() <= RAIL_EXCESS_G + 1e-12
+    assert capped.key_signed.max() <= RAIL_EXCESS_G + 1e-12 and raw.key_signed.max() > RAIL_EXCESS_G
+    below = raw.perf_signed < RAIL_EXCESS_G
+    assert np.array_equal(capped.perf_signed[below], raw.perf_signed[below])  # nothing else changes
+    assert capped.perf_weight is None
+    weighted = make_curves(*args, sensor_saturated=sat, saturation="cap+weight")
+    assert weighted.perf_weight.min() == 0.0 and np.median(weighted.perf_weight) == 1.0
+
+
+@pytest.mark.parametrize("seed, a, scale", [(3, (0.25, -0.1, 0.0), 1.15), (0, (0.2, -0.1, 0.05), 1.1)])
+def test_held_ends_time_the_first_and_last_keys(seed, a, scale):
+    """The keyed curve extended by its held end poses (curves_for): the keys' ends are matched
+    inside both curves, so the first and last keys land where they belong."""
+    from processing.retime.performance import Performance
+    from processing.retime.pipeline import curves_for
+
+    c = make_case(seed=seed, a=a, scale=scale)
+    path = object_path_from_keys(c.anim, "hand", 60.0)
+    perf = Performance(c.sensor_t, c.sensor_f, "s3")
+    ends = {}
+    for hold in (0.0, 0.5):
+        s = RetimeSettings(key_hold_s=hold)
+        curves = curves_for(path, perf, s)
+        assert len(curves.key_sensor) == len(path.position) + 2 * int(round(60 * min(hold, s.open_s)))
+        err = (retime(curves, s).time_map(c.key_s) - c.true_s) * 60
+        ends[hold] = max(abs(err[0]), abs(err[-1]))
+        assert np.median(np.abs(err)) < 1.5
+    # without the hold the free end slid inwards (11-12 frames on these warps)
+    assert ends[0.5] < 4.0 and ends[0.5] < ends[0.0] / 2
