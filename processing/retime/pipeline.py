@@ -31,6 +31,7 @@ from .timemap import TimeMap, from_path, with_confidence
 METHODS = ("dtw", "peaks")
 PRESCALE_ABOVE = 1.6  # overall pace ratios beyond this (either way) are taken out before DTW
 RAIL_EXCESS_G = RANGE_G - SATURATION_MARGIN_G - 1.0  # |f| - 1 g where an axis reads at its rail
+HOLD_KEY_SPACING_S = 1 / 24  # keys this dense (every frame of an animation) get held ends
 GAP_CYCLES = 1.6  # a hole between good frames longer than this many cycles is no measurement
 SATURATION_REACH_S = 0.15  # a saturated sample spoils the features this far (their smoothing window)
 OBJECT_CURVES = ("sensor", "eq19")
@@ -53,7 +54,7 @@ class RetimeSettings:
     prescale: bool = True  # dtw: remove the overall pace difference first (see retime)
     check_span: bool = True  # peaks: refuse a map that moves keys outside the performance
     sensor_smooth_keys: float = 2.0  # sensor vector smoothing window, in key spacings (make_curves)
-    key_hold_s: float = 0.5  # dtw: the keyed curve is extended by the held end poses (make_curves),
+    key_hold_s: float = 0.5  # dtw on dense keys: the keyed curve is extended by the held end poses (hold_s),
     # never by more than open_s (the stillness the performance may have beyond the action)
     saturation: str = "cap"  # saturated sensor samples (make_curves' sensor_saturated): "cap" both
     # curves at the rail, "weight" trust them less in the DTW, both, or "ignore"
@@ -148,7 +149,18 @@ def curves_for(path, perf, settings: RetimeSettings) -> Curves:
     pace = (perf.span[1] - perf.span[0]) / max((len(path.position) - 1) / rate, 1e-9)
     return make_curves(path.position, path.t0_s, path.unit_m, path.up, perf.time_s, perf.acc_g, rate,
                        sensor_smooth_s(path.key_times, settings, pace), perf.saturated, settings.saturation,
-                       min(settings.key_hold_s, settings.open_s) if settings.method == "dtw" else 0.0)
+                       hold_s(path.key_times, settings))
+
+
+def hold_s(key_times_s: np.ndarray, settings: RetimeSettings) -> float:
+    """How far the keyed curve is extended by its held end poses: key_hold_s (at most open_s)
+    for DTW on dense keys (a BVH: every frame a key). Measured (docs/BENCHMARKS.md): on
+    120 fps BVHs it takes the last key's median error from 78 to 5 ms; on keys every 0.1 s
+    it raised the p95 (6.2 to 8.2 frames, walking hands), so sparse keys are not extended."""
+    d = np.diff(np.unique(np.asarray(key_times_s, float)))
+    if settings.method != "dtw" or not d.size or np.median(d) > HOLD_KEY_SPACING_S:
+        return 0.0
+    return min(settings.key_hold_s, settings.open_s)
 
 
 def sensor_smooth_s(key_times_s: np.ndarray, settings: RetimeSettings,

@@ -139,22 +139,26 @@ def test_saturated_samples_cap_both_curves_at_the_rail():
 
 
 @pytest.mark.parametrize("seed, a, scale", [(3, (0.25, -0.1, 0.0), 1.15), (0, (0.2, -0.1, 0.05), 1.1)])
-def test_held_ends_time_the_first_and_last_keys(seed, a, scale):
-    """The keyed curve extended by its held end poses (curves_for): the keys' ends are matched
-    inside both curves, so the first and last keys land where they belong."""
+def test_held_ends_time_the_first_and_last_dense_keys(seed, a, scale):
+    """Dense keys (every frame of an animation): the keyed curve extended by its held end
+    poses (curves_for), so the keys' ends are matched inside both curves, not at their edges."""
     from processing.retime.performance import Performance
     from processing.retime.pipeline import curves_for
 
-    c = make_case(seed=seed, a=a, scale=scale)
+    c = make_case(seed=seed, a=a, scale=scale, key_step=1 / 30)
     path = object_path_from_keys(c.anim, "hand", 60.0)
     perf = Performance(c.sensor_t, c.sensor_f, "s3")
     ends = {}
     for hold in (0.0, 0.5):
         s = RetimeSettings(key_hold_s=hold)
         curves = curves_for(path, perf, s)
-        assert len(curves.key_sensor) == len(path.position) + 2 * int(round(60 * min(hold, s.open_s)))
+        assert len(curves.key_sensor) == len(path.position) + 2 * int(round(60 * hold))
         err = (retime(curves, s).time_map(c.key_s) - c.true_s) * 60
         ends[hold] = max(abs(err[0]), abs(err[-1]))
         assert np.median(np.abs(err)) < 1.5
-    # without the hold the free end slid inwards (11-12 frames on these warps)
-    assert ends[0.5] < 4.0 and ends[0.5] < ends[0.0] / 2
+    # without the hold the free end slides inwards (4 frames on these warps)
+    assert ends[0.5] < 3.0 and ends[0.5] < 0.7 * ends[0.0]
+    # sparse keys (every 0.1 s) are not extended: measured worse there (docs/BENCHMARKS.md)
+    sparse = make_case(seed=seed, a=a, scale=scale)
+    sp = object_path_from_keys(sparse.anim, "hand", 60.0)
+    assert len(curves_for(sp, perf, RetimeSettings()).key_sensor) == len(sp.position)
