@@ -17,7 +17,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..bvh import Motion
-from ..core.resample import euler_to_quat, lerp_many, slerp_many
+from ..core.resample import lerp_many, slerp_many
+from ..core.rotations import euler_quat
 from ..errors import MocapError
 from .keys import KeyedAnimation
 from .timemap import TimeMap
@@ -50,7 +51,7 @@ def resample_motion(motion: Motion, u: np.ndarray, frame_time: float | None = No
     cols = motion_columns(motion)
     for order, group in rotation_groups(motion).items():
         idx = np.array([[cols[i][f"{a}rotation"] for a in order] for i in group])  # (g, 3) columns
-        quats = slerp_many(t_in, euler_to_quat(order, motion.frames[:, idx]), u)
+        quats = slerp_many(t_in, euler_quat(order, np.radians(motion.frames[:, idx])), u)
         new = Rotation.from_quat(quats.reshape(-1, 4)).as_euler(order, degrees=True)
         new = np.unwrap(new.reshape(len(quats), len(group), 3), period=360.0, axis=0)
         new += 360.0 * np.round((motion.frames[0][idx] - new[0]) / 360.0)  # keep the input's branch

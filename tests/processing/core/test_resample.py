@@ -1,18 +1,9 @@
-"""Batched rotation resampling agrees with scipy's per-joint Slerp and from_euler."""
+"""Batched rotation resampling agrees with scipy's per-joint Slerp."""
 import numpy as np
 from hypothesis import given, settings, strategies as st
 from scipy.spatial.transform import Rotation, Slerp
 
-from processing.core.resample import euler_to_quat, lerp_many, slerp_many
-
-
-@settings(max_examples=25, deadline=None)
-@given(st.integers(0, 10_000), st.sampled_from(["ZYX", "ZXY", "XYZ", "YZX"]))
-def test_euler_to_quat_is_scipys_intrinsic_from_euler(seed, order):
-    a = np.random.default_rng(seed).uniform(-360, 360, (50, 3))
-    q = euler_to_quat(order, a)
-    ref = Rotation.from_euler(order, a, degrees=True)
-    assert np.allclose((Rotation.from_quat(q) * ref.inv()).magnitude(), 0, atol=1e-9)
+from processing.core.resample import lerp_many, slerp_many
 
 
 @settings(max_examples=25, deadline=None)
