@@ -3,7 +3,10 @@
 Header: `seq,time_s,s1_dx,s1_dy,s1_dz,...,s5_dz,s1_dyn,...,s5_dyn,s1_qw,s1_qx,s1_qy,s1_qz,...`
 - `sK_d*`: unit direction of limb K's bone (its x axis) in the world frame, z up;
 - `sK_dyn`: dynamic acceleration at the sensor in g (how far the reading is from gravity);
-- `sK_q*`: the limb's tilt as a quaternion, scalar first (w, x, y, z), limb -> world.
+- `sK_q*`: the limb's tilt as a quaternion, scalar first (w, x, y, z), limb -> world;
+- `sK_conf`: confidence in [0, 1] from the part of the reading the estimate could not
+  explain (`# conf` says how; 0 where the reading was saturated and bridged). Older
+  files without it read as NaN.
 `# key: value` lines before the header carry metadata (JSON values), as in captures.
 """
 from __future__ import annotations
@@ -21,7 +24,9 @@ from .errors import InputError, open_input
 DIR_COLS = tuple(f"s{s + 1}_d{a}" for s in range(N_SENSORS) for a in "xyz")
 DYN_COLS = tuple(f"s{s + 1}_dyn" for s in range(N_SENSORS))
 QUAT_COLS = tuple(f"s{s + 1}_q{a}" for s in range(N_SENSORS) for a in "wxyz")
-HEADER = ("seq", "time_s", *DIR_COLS, *DYN_COLS, *QUAT_COLS)
+CONF_COLS = tuple(f"s{s + 1}_conf" for s in range(N_SENSORS))
+HEADER = ("seq", "time_s", *DIR_COLS, *DYN_COLS, *QUAT_COLS)  # what every directions CSV has
+WRITTEN = (*HEADER, *CONF_COLS)  # what write_directions writes (the confidence came later)
 
 
 @dataclass
@@ -32,18 +37,23 @@ class Directions:
     dyn: np.ndarray  # (n, 5) dynamic acceleration, g
     quat: np.ndarray  # (n, 5, 4) scalar first, limb -> world
     meta: dict = field(default_factory=dict)
+    conf: np.ndarray | None = None  # (n, 5) confidence in [0, 1]; None: not known (NaN on disk)
+
+    def confidence(self) -> np.ndarray:
+        return np.full(self.dyn.shape, np.nan) if self.conf is None else self.conf
 
 
 def write_directions(path, d: Directions) -> None:
     n = len(d.seq)
-    cols = np.column_stack([d.seq, d.time_s, d.direction.reshape(n, -1), d.dyn, d.quat.reshape(n, -1)])
+    cols = np.column_stack([d.seq, d.time_s, d.direction.reshape(n, -1), d.dyn, d.quat.reshape(n, -1),
+                            d.confidence()])
     buf = io.StringIO()
     buf.write(meta_lines(d.meta))
-    buf.write(",".join(HEADER) + "\n")
+    buf.write(",".join(WRITTEN) + "\n")
     if n:
         np.savetxt(buf, cols, delimiter=",",
                    fmt=["%d", "%.7f"] + ["%.6f"] * len(DIR_COLS) + ["%.4f"] * len(DYN_COLS)
-                   + ["%.6f"] * len(QUAT_COLS))
+                   + ["%.6f"] * len(QUAT_COLS) + ["%.3f"] * len(CONF_COLS))
     with open(path, "w") as f:
         f.write(buf.getvalue())
 
@@ -68,4 +78,5 @@ def read_directions(path) -> Directions:
 
     return Directions(seq=a[:, col["seq"]].astype(np.int64), time_s=a[:, col["time_s"]],
                       direction=take(DIR_COLS).reshape(n, N_SENSORS, 3), dyn=take(DYN_COLS),
-                      quat=take(QUAT_COLS).reshape(n, N_SENSORS, 4), meta=meta)
+                      quat=take(QUAT_COLS).reshape(n, N_SENSORS, 4), meta=meta,
+                      conf=take(CONF_COLS) if all(c in col for c in CONF_COLS) else None)

@@ -20,6 +20,7 @@ from .core.calibration import CalibrationError, RangeCalibration, angle_deg, pos
 from .core.frames import Frames
 from .core.layout import N_SENSORS
 from .core.orientation import limb_force, tilt
+from .core.saturation import bridge, saturated
 from .core.still import StillSettings, in_intervals, still_intervals, still_mask
 from .directions import Directions
 from .errors import InputError
@@ -104,17 +105,22 @@ def orient_take(frames: Frames, cal: RangeCalibration, s: OrientSettings = Orien
     else:
         pose = {"method": "given"}
     fl = limb_force(f, mountings)
+    # An axis at its rail is not a value: bridged from its neighbours, confidence 0.
+    rail = saturated(f.reshape(len(f), N_SENSORS, 3))
     if s.dynamic == "compensate":
-        fl, dyn = dynamic.compensate(fr.time_s, fr.seq, fl, s.compensation)
+        fl, dyn = dynamic.compensate(fr.time_s, fr.seq, fl, s.compensation, bad=rail)
     elif s.dynamic == "none":
         dyn = dynamic.magnitude_deviation(fl)
+        fl = bridge(fr.seq, fl, rail)
     else:
         raise InputError(f"unknown dynamic mode {s.dynamic!r}; expected 'compensate' or 'none'")
+    conf = np.where(rail, 0.0, dynamic.confidence(dyn))
     if s.smoothing is not None:
         fl = smooth(fr.seq, fl, s.smoothing)
     d, q = tilt(fl, s.method, yaw_rad)
     meta = {"method": s.method, "dynamic": s.dynamic, "dyn_flag_g": dynamic.DynamicSettings().max_dev_g,
+            "conf": f"1 / (1 + (unexplained g / {dynamic.CONFIDENCE_HALF_G})^2); 0 at a saturated reading",
             "quaternion": "scalar first (w, x, y, z), limb -> world; world z up, x facing at pose A"}
     if s.smoothing is not None:
         meta["smoothing"] = [s.smoothing.width, s.smoothing.order]
-    return Directions(fr.seq, fr.time_s, d, dyn, q, meta), pose
+    return Directions(fr.seq, fr.time_s, d, dyn, q, meta, conf), pose

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .core.runs import runs
+
 
 @dataclass(frozen=True)
 class Smoothing:
@@ -32,13 +34,6 @@ class Smoothing:
         except ValueError:
             raise ValueError(f"--smooth expects WIDTH,ORDER (two integers, e.g. 9,3), not {text!r}") from None
         return cls(w, o)
-
-
-def runs(seq: np.ndarray) -> list[slice]:
-    """Slices of consecutive seq (a gap is any step other than +1)."""
-    cut = np.flatnonzero(np.diff(np.asarray(seq)) != 1) + 1
-    edges = np.concatenate([[0], cut, [len(seq)]])
-    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
 
 
 def smooth(seq: np.ndarray, x: np.ndarray, s: Smoothing = Smoothing()) -> np.ndarray:

@@ -137,12 +137,12 @@ def _frames_from(a: dict):
 
 def _directions_arrays(d: Directions) -> dict:
     return {"seq": d.seq, "time_s": d.time_s, "direction": d.direction, "dyn": d.dyn, "quat": d.quat,
-            "meta": np.array(json.dumps(d.meta))}
+            "conf": d.confidence(), "meta": np.array(json.dumps(d.meta))}
 
 
 def _directions_from(a: dict) -> Directions:
     return Directions(seq=a["seq"], time_s=a["time_s"], direction=a["direction"], dyn=a["dyn"],
-                      quat=a["quat"], meta=json.loads(str(a["meta"])))
+                      quat=a["quat"], meta=json.loads(str(a["meta"])), conf=a["conf"])
 
 
 def _decode_key(cfg: TakeConfig) -> str:
@@ -182,7 +182,8 @@ def pose_from_directions(d: Directions, rig: Rig, edits: Edits | None = None,
     if not ok.all():
         if progress:
             progress(f"  {int((~ok).sum())} frames without a direction for every rig sensor left out")
-        d = Directions(d.seq[ok], d.time_s[ok], d.direction[ok], d.dyn[ok], d.quat[ok], d.meta)
+        d = Directions(d.seq[ok], d.time_s[ok], d.direction[ok], d.dyn[ok], d.quat[ok], d.meta,
+                       d.confidence()[ok])
     if len(d.time_s) < 2:
         raise InputError(f"the directions hold {len(d.time_s)} frames; need at least two")
     if np.any(np.diff(d.time_s) <= 0):

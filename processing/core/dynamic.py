@@ -26,6 +26,18 @@ class DynamicSettings:
     margin_s: float = 0.05  # flag this much around each flagged frame
 
 
+# Confidence in a frame's tilt: 1 / (1 + (r / CONFIDENCE_HALF_G)^2), r the part of the reading
+# (g) the estimate does not explain. 0.1 g unexplained can tilt the estimate by up to ~6 deg:
+# there the confidence is one half.
+CONFIDENCE_HALF_G = 0.1
+
+
+def confidence(unexplained_g: np.ndarray) -> np.ndarray:
+    """(n, k) in [0, 1] from the unexplained part of the reading (g); NaN -> 0."""
+    r = np.nan_to_num(np.asarray(unexplained_g, float), nan=np.inf)
+    return 1.0 / (1.0 + (r / CONFIDENCE_HALF_G) ** 2)
+
+
 def magnitude_deviation(f: np.ndarray) -> np.ndarray:
     """(n, k, 3) readings in g -> (n, k) | |f| - 1 |."""
     return np.abs(np.linalg.norm(f, axis=-1) - 1.0)
@@ -52,6 +64,13 @@ class CompensationSettings:
     # takes part of the error away and adds none; 0 turns the correction off.
     joint_distance_m: float | tuple = 0.1
     swing_window_s: float = 0.6  # the direction is smoothed over this before differentiating
+    # The estimate may turn away from the (swing-corrected) reading by at most the angle
+    # an acceleration of tilt_bound_k times the local rms | |f| - 1 | can tilt it: an
+    # acceleration in a random direction tilts by |a_perp| ~ sqrt(2) |a_par| and changes
+    # the magnitude by |a_par|; 2 leaves room above that. Where the magnitude stays near
+    # 1 g while the direction moves (fast rotation) the reading wins; this is what keeps
+    # the estimate never worse than the plain tilt (docs/ORIENTATION.md). 0: no bound.
+    tilt_bound_k: float = 2.0
 
 
 def _lowpass(x, fs, hz, order):
@@ -108,12 +127,33 @@ def swing_acceleration(time_s, g, window_s: float) -> np.ndarray | None:
     return (np.cross(al, ex) + np.cross(om, np.cross(om, ex))) / G_M_S2
 
 
+def bound_tilt(time_s, f, g, s: CompensationSettings):
+    """g (n, k, 3) turned back towards the reading f's direction where it departs from it by
+    more than asin(tilt_bound_k * rms | |f| - 1 |), the rms low-passed at energy_hz."""
+    fs = 1.0 / float(np.median(np.diff(time_s)))
+    energy = _lowpass(magnitude_deviation(f) ** 2, fs, s.energy_hz, s.order)
+    if energy is None or s.tilt_bound_k <= 0:
+        return g
+    limit = np.arcsin(np.clip(s.tilt_bound_k * np.sqrt(np.maximum(energy, 0)), 0, 1))
+    u = f / np.linalg.norm(f, axis=-1, keepdims=True)
+    angle = np.arccos(np.clip(np.sum(u * g, axis=-1), -1, 1))
+    # Slerp from u towards g by the limit (the whole way where within it).
+    frac = np.where(angle > limit, limit / np.maximum(angle, 1e-12), 1.0)
+    sin_a = np.sin(angle)
+    turn = sin_a > 1e-9
+    wu = np.where(turn, np.sin((1 - frac) * angle) / np.where(turn, sin_a, 1), 1 - frac)
+    wg = np.where(turn, np.sin(frac * angle) / np.where(turn, sin_a, 1), frac)
+    out = wu[..., None] * u + wg[..., None] * g
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
 def _segment_compensate(time_s, f, s: CompensationSettings):
     """One gap-free run, all sensors: (gravity estimate (n, k, 3), dynamic part (n, k), g)."""
     if len(time_s) < 2:
         n = np.linalg.norm(f, axis=-1, keepdims=True)
         return f / np.where(n > 0, n, 1), magnitude_deviation(f)
     g = _blend(time_s, f, s)
+    fc = f  # the reading less the modelled swing
     dist = np.broadcast_to(np.asarray(s.joint_distance_m, float), f.shape[1:2])
     if np.any(dist > 0):
         b = swing_acceleration(time_s, g, s.swing_window_s)
@@ -121,12 +161,15 @@ def _segment_compensate(time_s, f, s: CompensationSettings):
             # A limb at rest does not swing, whatever the smoothed derivatives say
             # next to a move: no correction while the sensor holds still.
             rest = np.stack([still_mask(time_s, f[:, k], 1.0, SWING_REST) for k in range(f.shape[1])], 1)
-            g = _blend(time_s, f - np.where(rest[..., None], 0.0, dist[None, :, None] * b), s)
+            fc = f - np.where(rest[..., None], 0.0, dist[None, :, None] * b)
+            g = _blend(time_s, fc, s)
+    g = bound_tilt(time_s, fc, g, s)
     return g, np.linalg.norm(f - g, axis=-1)
 
 
 def compensate(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray,
-               s: CompensationSettings = CompensationSettings()) -> tuple[np.ndarray, np.ndarray]:
+               s: CompensationSettings = CompensationSettings(),
+               bad: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Gravity's direction from limb-frame readings f (n, k, 3), using the whole take.
 
     Gravity turns with the limb, smoothly; the body's own acceleration comes in bursts
@@ -138,6 +181,8 @@ def compensate(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray,
     joint (swing_acceleration, at joint_distance_m along the bone) is taken out of the
     reading and the estimate made again. Losses of up to max_bridge_frames are
     bridged for the filter (the lost frames stay lost); longer gaps split the take.
+    bad (n, k): readings that are not values (saturated): bridged like lost frames, and
+    the estimate at them is the bridged one.
     Returns unit gravity estimates (n, k, 3) and the dynamic part |f - g| (n, k) in g.
     """
     f = np.asarray(f, float)
@@ -149,7 +194,9 @@ def compensate(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray,
         q = seq[a:b] - seq[a]
         grid = np.arange(q[-1] + 1)
         tg = np.interp(grid, q, time_s[a:b])
-        fg = np.stack([[np.interp(grid, q, f[a:b, k, i]) for i in range(3)]
+        ok = np.ones((b - a, f.shape[1]), bool) if bad is None else ~np.asarray(bad)[a:b]
+        fg = np.stack([[np.interp(grid, q[ok[:, k]], f[a:b, k, i][ok[:, k]]) if ok[:, k].any()
+                        else np.full(len(grid), np.nan) for i in range(3)]
                        for k in range(f.shape[1])]).transpose(2, 0, 1)
         g, d = _segment_compensate(tg, fg, s)
         out[a:b], dyn[a:b] = g[q], d[q]
