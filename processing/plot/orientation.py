@@ -37,8 +37,14 @@ def plot_elevation(d, path, flag_g: float | None = None) -> None:
         ax.set_ylim(-95, 95)
         ax.set_yticks([-90, -45, 0, 45, 90])
         ax.set_ylabel(f"s{k + 1} elev. (deg)")
+        if d.conf is not None:  # the confidence (0..1) on the right axis, scaled to 0..90
+            c = d.conf[:, k].copy()
+            if gap.any():
+                c = np.insert(c, np.flatnonzero(gap), np.nan)
+            ax.plot(tt, 90 * c, lw=0.6, color="C2", alpha=0.8)
         ax.grid(alpha=0.3)
-    axes[0, 0].set_title(f"Limb elevation; shaded: dynamic acceleration > {flag_g:g} g")
+    conf = "; green: confidence x 90" if d.conf is not None else ""
+    axes[0, 0].set_title(f"Limb elevation; shaded: dynamic acceleration > {flag_g:g} g{conf}")
     axes[-1, 0].set_xlabel("time (s)")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
