@@ -276,19 +276,27 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
                                   lambda a: (a["mountings"], json.loads(str(a["pose"]))))
 
     # 3. orient (with smoothing)
-    k_orient = _key("orient", k_cal, cfg.method, cfg.dynamic, cfg.smooth)
+    # dynamic = "joint": the per-sensor compensation, then all bones fitted jointly with the rig
+    joint = cfg.dynamic == "joint"
+    rig_fp = _fingerprint(Path(cfg.rig)) if Path(cfg.rig).exists() else cfg.rig
+    k_orient = _key("orient", k_cal, cfg.method, cfg.dynamic, cfg.smooth, rig_fp if joint else None)
 
     def do_orient():
         sm = Smoothing(*cfg.smooth) if cfg.smooth else None
-        s = OrientSettings(method=cfg.method, dynamic=cfg.dynamic, smoothing=sm)
+        s = OrientSettings(method=cfg.method, dynamic="compensate" if joint else cfg.dynamic, smoothing=sm)
         d, _ = orient_take(frames, cal, s, mountings=mountings)
+        if joint:
+            from .jointfit import fit_take
+            t0 = time.perf_counter()
+            d = fit_take(frames, cal, mountings, d, rig)
+            d.meta["dynamic"] = "joint"
+            say(f"  joint fit with rig {rig.name!r}: {time.perf_counter() - t0:.1f} s")
         return d, _directions_arrays(d)
 
     directions = stage(3, "orient", k_orient, do_orient, _directions_from)
     res.directions = directions
 
     # 4. export: heading -> warp -> chain -> BVH and CSVs
-    rig_fp = _fingerprint(Path(cfg.rig)) if Path(cfg.rig).exists() else cfg.rig
     edits_fp = _fingerprint(cfg.edits_path) if cfg.edits_path.exists() else None
     k_export = _key("export", k_orient, rig_fp, edits_fp, cfg.fps)
     out = cfg.root / OUT_DIR

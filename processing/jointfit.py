@@ -1,0 +1,285 @@
+"""All bones' orientations over a take, fitted jointly to all sensors (docs/ORIENTATION.md,
+"Joint fit with the rig").
+
+A sensor reads, in its limb frame, f = R^T (z + a / g): R the limb's orientation, a the
+sensor's own acceleration. With the rig known, a follows from the motion: the sensor sits
+`lever` of the way along its bone, its bone hangs from its parents, so
+
+    a_s = a_root + sum over moving ancestors b of l_b d_b'' + lever_s l_s d_s''
+
+(d_b = R_b x the bone's direction: its second derivative holds the tangential and the
+centripetal terms), a_root the unsensed root's acceleration, one smooth unknown shared by
+all sensors (the derivative of a velocity spline: its mean over a window is a change of
+velocity over that window, so it cannot stand in for a tilt). Each bone's orientation is
+R_b(t) = S_b(t) exp(delta_b(t)): S_b a rotation spline through the per-sensor estimate (the
+seed) at the knots, delta_b a cubic B-spline; both smooth, so d'' exists. The fit is a
+robust least-squares problem (scipy.optimize.least_squares, sparse Jacobian by
+`jac_sparsity`), solved in overlapping windows of the take; the reading residual it leaves
+is what the model could not explain (the confidence).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.interpolate import BSpline
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation, RotationSpline, Slerp
+
+from .core.dynamic import G_M_S2, confidence
+from .core.layout import N_SENSORS
+from .core.runs import runs
+from .directions import Directions
+from .rig import Rig
+from .skeleton import X_AXIS
+
+EZ = np.array([0.0, 0.0, 1.0])
+LOSS, XS = "soft_l1", "jac"  # robust: heel strikes and jolts are not in the model
+
+
+@dataclass(frozen=True)
+class JointFitSettings:
+    knot_s: float = 0.1  # orientation knots: limb motion has little above 5 Hz
+    root_knot_s: float = 0.25  # the root's velocity changes more slowly than the limbs turn
+    window_s: float = 10.0  # solved at a time ...
+    overlap_s: float = 1.0  # ... with this much on each side, dropped after the solve
+    reading_g: float = 0.05  # reading residual scale (g): noise + what the model lacks
+    smooth_rad: float = 0.05  # allowed second difference of the correction between knots
+    delta_rad: float = 0.5  # the correction's own prior (keeps the heading near the seed's)
+    velocity_m_s: float = 2.0  # the root's velocity prior
+    lever: float = 0.5  # where along its bone the sensor sits (fraction), prior ...
+    lever_sd: float = 0.25  # ... and its spread (the lever is fitted per window)
+    max_nfev: int = 12  # robust iterations per window: the seed is close
+    min_frames: int = 60  # runs shorter than a second keep the seed
+    max_bridge_frames: int = 15  # losses up to 0.25 s are bridged (as the compensation does)
+
+
+def _design(t: np.ndarray, spacing: float, deriv: int = 0):
+    """Cubic B-spline design matrix (n, K) on uniform knots covering t (sparse csr)."""
+    k = 3
+    n_int = max(int(np.ceil((t[-1] - t[0]) / spacing)), 1)
+    inner = np.linspace(t[0], t[-1], n_int + 1)
+    h = inner[1] - inner[0]
+    knots = np.concatenate([inner[0] - h * np.arange(k, 0, -1), inner, inner[-1] + h * np.arange(1, k + 1)])
+    nb = len(knots) - k - 1
+    if deriv == 0:
+        return BSpline.design_matrix(t, knots, k).tocsr(), nb
+    cols = []
+    for j in range(nb):
+        c = np.zeros(nb)
+        c[j] = 1.0
+        cols.append(BSpline(knots, c, k).derivative(deriv)(t))
+    return sp.csr_matrix(np.column_stack(cols)), nb
+
+
+@dataclass
+class _Chain:
+    """Which fitted bones (sensor indices) move each sensor, with their lengths."""
+    sensed: list[int]  # sensor index per fitted bone (the bone of sensor k is fitted bone k)
+    ancestors: list[list[tuple[int, float]]]  # per sensor: (sensor index of a moving ancestor, length)
+    length: np.ndarray  # (5,) each sensor's bone length
+
+
+def _chain(rig: Rig, sensors: list[int]) -> _Chain:
+    names = [f"s{k + 1}" for k in range(N_SENSORS)]
+    by_sensor = {names.index(b.sensor): i for i, b in enumerate(rig.bones) if b.sensor}
+    anc, length = [], np.zeros(N_SENSORS)
+    for k in sensors:
+        b = rig.bones[by_sensor[k]]
+        length[k] = b.length_m
+        out, p = [], b.parent
+        while p >= 0:
+            pb = rig.bones[p]
+            if pb.sensor and names.index(pb.sensor) in sensors:
+                out.append((names.index(pb.sensor), pb.length_m))
+            elif pb.unsensed != "parent":
+                break  # a bone that keeps its rest direction: nothing above it moves this sensor
+            p = pb.parent
+        anc.append(out)
+    return _Chain(sensors, anc, length)
+
+
+class _Window:
+    """One window's problem: readings f (n, m, 3) of the m fitted sensors, weights w (n, m)."""
+
+    def __init__(self, t, f, w, seed: list, chain: _Chain, s: JointFitSettings):
+        self.t, self.f, self.w, self.s, self.chain = t, f, w, s, chain
+        n, m = f.shape[:2]
+        self.n, self.m = n, m
+        self.dt = float(np.median(np.diff(t)))
+        self.A, self.K = _design(t, s.knot_s)
+        self.Ad, self.Kr = _design(t, s.root_knot_s, deriv=1)
+        tk = np.linspace(t[0], t[-1], max(int(np.ceil((t[-1] - t[0]) / s.knot_s)), 1) + 1)
+        idx = np.unique(np.clip(np.searchsorted(t, tk), 0, n - 1))
+        self.ref = []
+        for j in range(m):
+            r = seed[j]
+            q = Rotation.from_quat(r.as_quat()[idx])
+            self.ref.append(RotationSpline(t[idx], q)(t) if len(np.unique(idx)) > 3 else r)
+        self.pos = {k: j for j, k in enumerate(chain.sensed)}
+        self.nx = m * self.K * 3 + self.Kr * 3 + m
+
+    def unpack(self, x):
+        m, K = self.m, self.K
+        c = x[:m * K * 3].reshape(m, K, 3)
+        v = x[m * K * 3:m * K * 3 + self.Kr * 3].reshape(self.Kr, 3)
+        lever = x[-m:]
+        return c, v, lever
+
+    def rotations(self, c):
+        return [self.ref[j] * Rotation.from_rotvec(self.A @ c[j]) for j in range(self.m)]
+
+    def _dd(self, d):
+        dd = np.empty_like(d)
+        dd[1:-1] = (d[2:] - 2 * d[1:-1] + d[:-2]) / self.dt ** 2
+        dd[0], dd[-1] = dd[1], dd[-2]
+        return dd
+
+    def predict(self, x):
+        """Predicted readings (n, m, 3), g, and the rotations."""
+        c, v, lever = self.unpack(x)
+        rots = self.rotations(c)
+        dd = [self._dd(r.apply(X_AXIS)) for r in rots]
+        a_root = self.Ad @ v
+        out = np.empty((self.n, self.m, 3))
+        for j, k in enumerate(self.chain.sensed):
+            a = a_root + lever[j] * self.chain.length[k] * dd[j]
+            for anc, l in self.chain.ancestors[j]:
+                a = a + l * dd[self.pos[anc]]
+            out[:, j] = rots[j].inv().apply(EZ + a / G_M_S2)
+        return out, rots
+
+    def residuals(self, x):
+        s = self.s
+        pred, _ = self.predict(x)
+        r_read = ((pred - self.f) * self.w[..., None] / s.reading_g).ravel()
+        c, v, lever = self.unpack(x)
+        r_smooth = (np.diff(c, 2, axis=1) / s.smooth_rad).ravel()
+        r_delta = (c / s.delta_rad).ravel()
+        r_v = (v / s.velocity_m_s).ravel()
+        r_lever = (lever - s.lever) / s.lever_sd
+        return np.concatenate([r_read, r_smooth, r_delta, r_v, r_lever])
+
+    def sparsity(self):
+        n, m, K, Kr = self.n, self.m, self.K, self.Kr
+        # Frame i depends on the knots whose support reaches frames i-2 .. i+2 (second differences).
+        a = (abs(self.A) > 0).astype(np.int8).tocsr()
+        wide = a.copy()
+        for sh in (1, 2):
+            z = sp.csr_matrix((sh, K), dtype=np.int8)
+            wide = wide + sp.vstack([a[sh:], z]) + sp.vstack([z, a[:-sh]])
+        wide = (wide > 0).astype(np.int8)
+        ad = (abs(self.Ad) > 0).astype(np.int8)
+        blocks = [[None] * (m + 2) for _ in range(m)]
+        ones3 = sp.csr_matrix(np.ones((3, 3), np.int8))
+        for j in range(m):
+            deps = {j} | {self.pos[anc] for anc, _ in self.chain.ancestors[j]}
+            for b in range(m):
+                blocks[j][b] = sp.kron(wide, ones3) if b in deps else sp.csr_matrix((3 * n, 3 * K), dtype=np.int8)
+            blocks[j][m] = sp.kron(ad, ones3)
+            col = np.zeros((3 * n, m), np.int8)
+            col[:, j] = 1
+            blocks[j][m + 1] = sp.csr_matrix(col)
+        read = sp.bmat(blocks, format="csr")
+        # Rows of read are (sensor, frame, axis); residuals are (frame, sensor, axis): permute.
+        perm = np.arange(3 * n * m).reshape(m, n, 3).transpose(1, 0, 2).ravel()
+        read = read[perm]
+        nc = m * K * 3
+        d2 = sp.diags([1, -2, 1], [0, 1, 2], shape=(K - 2, K), dtype=np.int8)
+        smooth = sp.block_diag([sp.kron(d2, sp.eye(3, dtype=np.int8))] * m)
+        prior = sp.eye(self.nx, dtype=np.int8)
+        smooth = sp.hstack([smooth, sp.csr_matrix((smooth.shape[0], self.nx - nc), dtype=np.int8)])
+        return sp.vstack([read, smooth, prior]).tocsr()
+
+    def solve(self):
+        x0 = np.concatenate([np.zeros(self.m * self.K * 3), np.zeros(self.Kr * 3),
+                             np.full(self.m, self.s.lever)])
+        res = least_squares(self.residuals, x0, jac_sparsity=self.sparsity(), method="trf",
+                            loss=LOSS, tr_solver="lsmr", max_nfev=self.s.max_nfev, x_scale=XS)
+        pred, rots = self.predict(res.x)
+        return rots, np.linalg.norm(pred - self.f, axis=-1)
+
+
+def fit_directions(seed: Directions, f_limb: np.ndarray, rig: Rig, bad: np.ndarray | None = None,
+                   s: JointFitSettings = JointFitSettings()) -> Directions:
+    """The per-sensor directions `seed` refined by the joint fit: f_limb (n, 5, 3) the limb-frame
+    readings of the same frames, bad (n, 5) readings that are not values (saturated).
+
+    Short losses are bridged on the cycle grid (no reading there: weight 0); longer gaps
+    split the take. Each frame's result leans on the fit by how much the per-sensor model
+    left unexplained (1 - the seed's confidence): where gravity alone explains the reading
+    (slow motion, still poses) the seed stays."""
+    names = [f"s{k + 1}" for k in range(N_SENSORS)]
+    sensors = sorted(names.index(b.sensor) for b in rig.bones if b.sensor)
+    chain = _chain(rig, sensors)
+    quat = seed.quat.copy()
+    resid = seed.dyn.copy()
+    f = np.asarray(f_limb, float)[:, sensors]
+    ok = np.isfinite(f).all(-1) & np.isfinite(seed.quat[:, sensors]).all(-1)
+    if bad is not None:
+        ok &= ~np.asarray(bad)[:, sensors]
+    seq = np.asarray(seed.seq)
+    cut = np.flatnonzero(np.diff(seq) > s.max_bridge_frames + 1) + 1
+    for a0, b0 in zip(np.concatenate([[0], cut]), np.concatenate([cut, [len(seq)]])):
+        q = seq[a0:b0] - seq[a0]
+        n = int(q[-1]) + 1
+        if b0 - a0 < s.min_frames or not ok[a0:b0].any(axis=0).all():
+            continue
+        t = np.interp(np.arange(n), q, seed.time_s[a0:b0])
+        w = np.zeros((n, len(sensors)))
+        w[q] = ok[a0:b0]
+        fg = np.zeros((n, len(sensors), 3))
+        fg[q] = np.where(ok[a0:b0][..., None], f[a0:b0], 0.0)
+        seed_r = []
+        for j, k in enumerate(sensors):
+            good = ok[a0:b0, j]
+            rk = Rotation.from_quat(seed.quat[a0:b0][good, k][:, [1, 2, 3, 0]])
+            seed_r.append(Slerp(q[good], rk)(np.clip(np.arange(n), q[good][0], q[good][-1])))
+        dt = float(np.median(np.diff(t)))
+        step = max(int(round(s.window_s / dt)), 2)
+        pad = int(round(s.overlap_s / dt))
+        fit_r = [[] for _ in sensors]
+        fit_res = np.zeros((n, len(sensors)))
+        for a in range(0, n, step):
+            lo, hi = max(a - pad, 0), min(a + step + pad, n)
+            lo = min(lo, max(hi - s.min_frames, 0))
+            sl = slice(lo, hi)
+            rots, res = _Window(t[sl], fg[sl], w[sl], [r[sl] for r in seed_r], chain, s).solve()
+            keep = slice(a - lo, min(a + step, n) - lo)
+            for j in range(len(sensors)):
+                fit_r[j].append(rots[j][keep])
+            fit_res[a:min(a + step, n)] = res[keep]
+        rows = np.arange(a0, b0)
+        for j, k in enumerate(sensors):
+            fr = Rotation.concatenate(fit_r[j])[q]
+            sr = Rotation.from_quat(np.where(np.isfinite(seed.quat[rows, k]), seed.quat[rows, k],
+                                             [1.0, 0, 0, 0])[:, [1, 2, 3, 0]])
+            lean = 1.0 - np.where(ok[rows, j], seed.confidence()[rows, k], 0.0)
+            lean = np.where(np.isfinite(lean), lean, 1.0)
+            out = sr * Rotation.from_rotvec(lean[:, None] * (sr.inv() * fr).as_rotvec())
+            quat[rows, k] = out.as_quat(scalar_first=True)
+            resid[rows, k] = np.where(ok[rows, j], fit_res[q, j], np.inf)
+    d = np.stack([Rotation.from_quat(np.nan_to_num(quat[:, k][:, [1, 2, 3, 0]], nan=0) + [0, 0, 0, 1e-300]
+                                     ).apply(X_AXIS) for k in range(N_SENSORS)], 1)
+    d[~np.isfinite(quat).all(-1)] = np.nan
+    meta = dict(seed.meta)
+    meta["jointfit"] = {"rig": rig.name, "knot_s": s.knot_s, "window_s": s.window_s}
+    meta["conf"] = ("1 / (1 + (reading residual of the joint fit, g / 0.1)^2); "
+                    "0 at a saturated reading")
+    conf = confidence(np.where(np.isfinite(resid), resid, np.inf))
+    return Directions(seed.seq, seed.time_s, d, np.where(np.isfinite(resid), resid, seed.dyn), quat, meta, conf)
+
+
+def fit_take(frames, cal, mountings: np.ndarray, seed: Directions, rig: Rig,
+             s: JointFitSettings = JointFitSettings()) -> Directions:
+    """The take workflow's joint fit: the good frames' readings (as `orient_take` uses them)
+    and their per-sensor directions `seed` -> refined directions."""
+    from .core.orientation import limb_force
+    from .core.saturation import saturated
+
+    fr = frames[frames.good]
+    f = cal.apply(fr.values).reshape(len(fr), N_SENSORS, 3)
+    if not np.array_equal(fr.seq, seed.seq):
+        raise ValueError("the directions are not those of these frames")
+    return fit_directions(seed, limb_force(f, mountings), rig, saturated(f), s)

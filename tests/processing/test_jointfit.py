@@ -1,0 +1,57 @@
+"""The joint fit takes the limbs' own acceleration out where a single sensor cannot: a
+swinging arm and leg of the full_body rig, readings from the chain's exact kinematics."""
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation
+
+from processing.core.dynamic import confidence
+from processing.core.orientation import elevation_deg
+from processing.directions import Directions
+from processing.jointfit import fit_directions
+from processing.rig import load_rig
+
+FS = 60.0
+G = 9.80665
+
+
+def _swing_take(seconds=4.0, lever=0.5):
+    rig = load_rig("full_body")
+    t = np.arange(0, seconds, 1 / FS)
+    w = 2 * np.pi * np.array([0.9, 1.1, 0.8, 1.0, 1.2])
+    amp = np.radians([30, 25, 30, 25, 25])
+    el0 = np.radians([-40, -20, -40, -55, -50])
+    el = el0 + amp * np.sin(w * t[:, None] + np.arange(5))
+    # Limb frames: pitch about the limb's y (elevation), no roll, heading 0: x forward-ish.
+    r = [Rotation.from_euler("ZYX", np.column_stack([np.zeros_like(t), -el[:, k], np.zeros_like(t)]))
+         for k in range(5)]
+    d = np.stack([rk.apply([1.0, 0, 0]) for rk in r], 1)
+    L = {b.sensor: b.length_m for b in rig.bones if b.sensor}
+    root = np.column_stack([0.05 * np.sin(2 * np.pi * 0.7 * t), np.zeros_like(t), 0.03 * np.sin(2 * np.pi * 1.3 * t)])
+    pos = np.stack([root + lever * L["s1"] * d[:, 0], root + L["s1"] * d[:, 0] + lever * L["s2"] * d[:, 1],
+                    root + lever * L["s3"] * d[:, 2], root + lever * L["s4"] * d[:, 3],
+                    root + L["s4"] * d[:, 3] + lever * L["s5"] * d[:, 4]], 1)
+    acc = CubicSpline(t, pos, axis=0)(t, 2) / G
+    f = np.stack([r[k].inv().apply(np.array([0, 0, 1.0]) + acc[:, k]) for k in range(5)], 1)
+    return rig, t, f, d
+
+
+def test_joint_fit_removes_the_chain_acceleration():
+    rig, t, f, truth = _swing_take()
+    n = len(t)
+    u = f / np.linalg.norm(f, axis=-1, keepdims=True)
+    # Seed: the plain tilt (pitch-roll, heading 0) of each reading.
+    pitch = -np.arctan2(u[..., 0], np.hypot(u[..., 1], u[..., 2]))
+    roll = np.arctan2(u[..., 1], u[..., 2])
+    q = Rotation.from_euler("ZYX", np.stack([np.zeros_like(pitch), pitch, roll], -1).reshape(-1, 3))
+    quat = q.as_quat(scalar_first=True).reshape(n, 5, 4)
+    dyn = np.linalg.norm(f - u, axis=-1)
+    seed = Directions(np.arange(n), t, q.apply([1.0, 0, 0]).reshape(n, 5, 3), dyn, quat, {},
+                      np.zeros((n, 5)))  # confidence 0: lean on the fit everywhere
+    out = fit_directions(seed, f, rig)
+    m = (t > 0.5) & (t < t[-1] - 0.5)
+    err = lambda d: np.sqrt(np.mean((elevation_deg(d) - elevation_deg(truth))[m] ** 2, axis=0))
+    e_seed, e_fit = err(seed.direction), err(out.direction)
+    assert np.all(e_fit < 0.9 * e_seed), (e_seed.round(2), e_fit.round(2))
+    # The fit explains more of the readings than gravity alone did: its confidence is higher.
+    assert out.conf.shape == (n, 5)
+    assert np.all(out.conf[m].mean(0) > confidence(dyn)[m].mean(0))
