@@ -9,6 +9,7 @@ smoothing, and on broad the 2006 method; then the simulator cases of
 tests/processing/test_orient_dynamic.py (shaking, translation, clipping at 2 g).
 
     .venv/bin/python tools/bench_dynamic.py [--quick]
+    .venv/bin/python tools/bench_dynamic.py --joint   # `mocap process`, full_body, compensate vs joint
 """
 from __future__ import annotations
 
@@ -58,11 +59,41 @@ def takes(work: Path, quick: bool):
         yield f"{path.stem}@1", r["wav"], tk["wav"], tk["truth_json"]
 
 
+def joint(work: Path):
+    """The shared natural and slow takes through `mocap process` (full_body rig, the truth's
+    pose intervals), [orient] dynamic = compensate and = joint: overall and per-sensor rms."""
+    from processing.take import process_take
+
+    t = SHARED / "data/takes"
+    rng = work / "board7.toml"
+    from processing.calibfile import write_board
+    write_board(rng, calibrate(_decode_ours(t / "board7_range.wav")), "board7_range.wav")
+    print("| take | dynamic | elevation rms | per sensor | still rms | orient stage s |")
+    print("|---|---|---|---|---|---|")
+    for n in ("raise_slow", "walk_slowwarp", "raise_natural", "walk_natural"):
+        for mode in ("compensate", "joint"):
+            folder = work / f"{n}_{mode}"
+            folder.mkdir()
+            (folder / "take.wav").symlink_to((t / f"board7_take_{n}.wav").resolve())
+            (folder / "take.toml").write_text(f'range = "{rng}"\nrig = "full_body"\npose_a = [0.5, 1.8]\n'
+                                              f'pose_b = [3.2, 4.8]\n[orient]\ndynamic = "{mode}"\n')
+            t0 = time.perf_counter()
+            res = process_take(folder, progress=None)
+            el = time.perf_counter() - t0
+            sc = score(t / f"board7_take_{n}.truth.json", res.outputs["directions"])
+            print(f"| {n} | {mode} | {sc['elev_rms_deg']:.3f} | {_fmt(sc['elev_rms_per_sensor'])} | "
+                  f"{sc['still_rms_deg']:.3f} | {el:.1f} |", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="two BVH files only")
+    ap.add_argument("--joint", action="store_true", help="the joint fit through mocap process")
     a = ap.parse_args(argv)
     work = Path(tempfile.mkdtemp(prefix="bench_dynamic_"))
+    if a.joint:
+        joint(work)
+        return 0
     t0 = time.time()
     print("| take | " + " | ".join(VARIANTS) + " | 2006 | worst sensor, compensated - plain |")
     print("|---|---|---|---|---|")
