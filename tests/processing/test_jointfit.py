@@ -4,8 +4,8 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
-from processing.core.dynamic import confidence
-from processing.core.orientation import elevation_deg
+from processing.core.dynamic import compensate, confidence
+from processing.core.orientation import elevation_deg, tilt
 from processing.directions import Directions
 from processing.jointfit import fit_directions
 from processing.rig import load_rig
@@ -38,15 +38,10 @@ def _swing_take(seconds=4.0, lever=0.5):
 def test_joint_fit_removes_the_chain_acceleration():
     rig, t, f, truth = _swing_take()
     n = len(t)
-    u = f / np.linalg.norm(f, axis=-1, keepdims=True)
-    # Seed: the plain tilt (pitch-roll, heading 0) of each reading.
-    pitch = -np.arctan2(u[..., 0], np.hypot(u[..., 1], u[..., 2]))
-    roll = np.arctan2(u[..., 1], u[..., 2])
-    q = Rotation.from_euler("ZYX", np.stack([np.zeros_like(pitch), pitch, roll], -1).reshape(-1, 3))
-    quat = q.as_quat(scalar_first=True).reshape(n, 5, 4)
-    dyn = np.linalg.norm(f - u, axis=-1)
-    seed = Directions(np.arange(n), t, q.apply([1.0, 0, 0]).reshape(n, 5, 3), dyn, quat, {},
-                      np.zeros((n, 5)))  # confidence 0: lean on the fit everywhere
+    # Seed: the per-sensor path (compensation, pitch-roll tilt with heading 0), as a take's.
+    g, dyn = compensate(t, np.arange(n), f)
+    d, quat = tilt(g)
+    seed = Directions(np.arange(n), t, d, dyn, quat, {}, confidence(dyn))
     out = fit_directions(seed, f, rig)
     m = (t > 0.5) & (t < t[-1] - 0.5)
     err = lambda d: np.sqrt(np.mean((elevation_deg(d) - elevation_deg(truth))[m] ** 2, axis=0))
