@@ -140,12 +140,12 @@ def _frames_from(a: dict):
 
 def _directions_arrays(d: Directions) -> dict:
     return {"seq": d.seq, "time_s": d.time_s, "direction": d.direction, "dyn": d.dyn, "quat": d.quat,
-            "meta": np.array(json.dumps(d.meta))}
+            "conf": d.confidence(), "meta": np.array(json.dumps(d.meta))}
 
 
 def _directions_from(a: dict) -> Directions:
     return Directions(seq=a["seq"], time_s=a["time_s"], direction=a["direction"], dyn=a["dyn"],
-                      quat=a["quat"], meta=json.loads(str(a["meta"])))
+                      quat=a["quat"], meta=json.loads(str(a["meta"])), conf=a["conf"])
 
 
 def _decode_key(cfg: TakeConfig) -> str:
@@ -234,7 +234,9 @@ def posed_directions(d: Directions, rig: Rig) -> Directions:
     names = [f"s{k + 1}" for k in range(d.direction.shape[1])]
     used = [names.index(b.sensor) for b in rig.bones if b.sensor and b.sensor in names]
     ok = np.isfinite(d.direction[:, used]).all(axis=(1, 2)) & np.isfinite(d.quat[:, used]).all(axis=(1, 2))
-    return d if ok.all() else Directions(d.seq[ok], d.time_s[ok], d.direction[ok], d.dyn[ok], d.quat[ok], d.meta)
+    if ok.all():
+        return d
+    return Directions(d.seq[ok], d.time_s[ok], d.direction[ok], d.dyn[ok], d.quat[ok], d.meta, d.confidence()[ok])
 
 
 def _usable(d: Directions, rig: Rig, edits: Edits, progress: Progress | None) -> Directions:
@@ -344,19 +346,27 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
                                   lambda a: (a["mountings"], json.loads(str(a["pose"]))))
 
     # 3. orient (with smoothing)
-    k_orient = _key("orient", k_cal, cfg.method, cfg.dynamic, cfg.smooth)
+    # dynamic = "joint": the per-sensor compensation, then all bones fitted jointly with the rig
+    joint = cfg.dynamic == "joint"
+    rig_fp = _fingerprint(Path(cfg.rig)) if Path(cfg.rig).exists() else cfg.rig
+    k_orient = _key("orient", k_cal, cfg.method, cfg.dynamic, cfg.smooth, rig_fp if joint else None)
 
     def do_orient():
         sm = Smoothing(*cfg.smooth) if cfg.smooth else None
-        s = OrientSettings(method=cfg.method, dynamic=cfg.dynamic, smoothing=sm)
+        s = OrientSettings(method=cfg.method, dynamic="compensate" if joint else cfg.dynamic, smoothing=sm)
         d, _ = orient_take(frames, cal, s, mountings=mountings)
+        if joint:
+            from .jointfit import fit_take
+            t0 = time.perf_counter()
+            d = fit_take(frames, cal, mountings, d, rig)
+            d.meta["dynamic"] = "joint"
+            say(f"  joint fit with rig {rig.name!r}: {time.perf_counter() - t0:.1f} s")
         return d, _directions_arrays(d)
 
     directions = stage(3, "orient", k_orient, do_orient, _directions_from)
     res.directions = directions
 
     # 4. export: heading -> warp -> chain -> BVH and CSVs
-    rig_fp = _fingerprint(Path(cfg.rig)) if Path(cfg.rig).exists() else cfg.rig
     edits_fp = _fingerprint(cfg.edits_path) if cfg.edits_path.exists() else None
     k_export = _key("export", k_orient, rig_fp, edits_fp, cfg.fps, EXPORT_VERSION)
     out = cfg.root / OUT_DIR
