@@ -24,6 +24,35 @@ demo: env
 
 test: env
 	$(BIN)/python -m pytest -p no:cacheprovider
+	$(MAKE) --no-print-directory test-blender
 
 clean:
 	rm -rf $(VENV) out
+	rm -rf $(BVENV)
+
+# The Blender add-on (blender/linein_mocap, docs/BLENDER.md): its zip, and its tests with Blender
+# as a Python module in a venv of its own (bpy 5.0.1 is built for Python 3.11 and needs numpy<2,
+# which the main venv does not pin); they call the main venv's mocap.
+BPY ?= python3.11
+BVENV := .venv-blender
+BSTAMP := $(BVENV)/.installed
+ADDON_ZIP := out/linein_mocap.zip
+
+.PHONY: blender-addon blender-env test-blender
+
+$(ADDON_ZIP): $(wildcard blender/linein_mocap/*)
+	@mkdir -p out
+	$(PY) tools/build_blender_addon.py blender/linein_mocap $@
+
+blender-addon: $(ADDON_ZIP)
+
+$(BSTAMP):
+	$(BPY) -m venv $(BVENV)
+	$(BVENV)/bin/pip install -q --upgrade pip
+	$(BVENV)/bin/pip install -q 'bpy==5.0.1' 'numpy<2' pytest
+	touch $(BSTAMP)
+
+blender-env: $(BSTAMP)
+
+test-blender: env blender-env blender-addon
+	LINEIN_MOCAP=$(CURDIR)/$(BIN)/mocap $(BVENV)/bin/python -m pytest -p no:cacheprovider tests/blender
