@@ -53,7 +53,14 @@ class LineinSettings(bpy.types.PropertyGroup):
 
 
 def _fail(op, e: Exception):
-    op.report({"ERROR"}, str(e).splitlines()[0] if str(e) else type(e).__name__)
+    """A failed command says its own line; anything else (a file that cannot be written, a
+    malformed answer) its type and first line, so the report is one line either way."""
+    text = (str(e).strip().splitlines() or [""])[0]
+    if not isinstance(e, runner.MocapFailed):
+        text = f"{type(e).__name__}: {text}" if text else type(e).__name__
+    op.report({"ERROR"}, text)
+    if hasattr(bpy.context.scene, "linein"):
+        bpy.context.scene.linein.last_error = text
     return {"CANCELLED"}
 
 
@@ -67,7 +74,7 @@ class LINEIN_OT_import_take(bpy.types.Operator):
         s = context.scene.linein
         try:
             arm, _, info = take_import.import_take(context, mocap_path(context), bpy.path.abspath(s.take_dir), s)
-        except runner.MocapFailed as e:
+        except Exception as e:  # noqa: BLE001  one line in the report, never a traceback
             return _fail(self, e)
         s.constraints = "\n".join(_describe(c) for c in info["warp"])
         self.report({"INFO"}, f"imported {arm.name}: {info['frames']} frames at {info['fps']} fps")
@@ -90,7 +97,7 @@ class LINEIN_OT_retime(bpy.types.Operator):
                 new = retime.retime_armature(context, mocap_path(context), obj, s, s)
             else:
                 new = retime.retime_to_sensor(context, mocap_path(context), obj, s, s)
-        except runner.MocapFailed as e:
+        except Exception as e:  # noqa: BLE001  one line in the report, never a traceback
             return _fail(self, e)
         self.report({"INFO"}, f"{obj.name}: new action {new.name!r}")
         return {"FINISHED"}
@@ -121,7 +128,7 @@ class LINEIN_OT_warp_add(bpy.types.Operator):
                 raise warp.WarpError("choose the bone to constrain (pose mode: the active bone)")
             said = warp.add_constraint(context, mocap_path(context), obj, bone, s, s)
             s.constraints = "\n".join(_describe(c) for c in warp.list_constraints(mocap_path(context), obj, None))
-        except runner.MocapFailed as e:
+        except Exception as e:  # noqa: BLE001  one line in the report, never a traceback
             return _fail(self, e)
         self.report({"INFO"}, said)
         return {"FINISHED"}
@@ -142,7 +149,7 @@ class LINEIN_OT_warp_remove(bpy.types.Operator):
             else:
                 said = warp.remove_constraint(mocap_path(context), obj, s.warp_number, s)
             s.constraints = "\n".join(_describe(c) for c in warp.list_constraints(mocap_path(context), obj, None))
-        except runner.MocapFailed as e:
+        except Exception as e:  # noqa: BLE001  one line in the report, never a traceback
             return _fail(self, e)
         self.report({"INFO"}, said)
         return {"FINISHED"}
@@ -159,7 +166,7 @@ class LINEIN_OT_warp_apply(bpy.types.Operator):
         try:
             warp.take_of(obj)
             action, n = warp.apply_warp(context, mocap_path(context), obj, s)
-        except runner.MocapFailed as e:
+        except Exception as e:  # noqa: BLE001  one line in the report, never a traceback
             return _fail(self, e)
         self.report({"INFO"}, f"{obj.name}: new action {action.name!r} ({n} constraint(s))")
         return {"FINISHED"}
