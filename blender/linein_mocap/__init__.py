@@ -30,7 +30,9 @@ def mocap_path(context) -> str:
 class LineinSettings(bpy.types.PropertyGroup):
     take_dir: StringProperty(name="Take", subtype="DIR_PATH", description="the take folder (take.toml, WAVs)")
     sensor: StringProperty(name="Sensor", description="s1..s5 or the rig bone it drives (default: the bone)")
-    bone: StringProperty(name="Bone", description="retime only this bone's channels (empty: the whole action)")
+    bone: StringProperty(name="Bone", description="the bone the sensor rode (empty: the object itself)")
+    bone_only: BoolProperty(name="Only this bone's keys", default=True,
+                            description="move only the bone's own channels (off: every key of the action)")
     whole_armature: BoolProperty(name="All sensors", description="retime the whole armature to every sensor "
                                  "of the take (bones named as the take's rig)")
     sensor_along: FloatProperty(name="Sensor along bone", default=0.5, min=0.0, max=1.0,
@@ -187,6 +189,7 @@ class LINEIN_PT_panel(bpy.types.Panel):
         box.label(text="Retime")
         box.prop(s, "sensor")
         box.prop(s, "bone")
+        box.prop(s, "bone_only")
         box.prop(s, "sensor_along")
         row = box.row()
         row.prop(s, "span_start")

@@ -136,14 +136,16 @@ def _span(info: dict, settings) -> str:
 
 
 def retime_to_sensor(context, mocap: str, obj, settings, status):
-    """One object (or one bone's channels) to one sensor of the take."""
+    """One object (or one bone's channels) to one sensor of the take. With a bone, the sensor
+    rides that bone; `settings.bone_only` moves only its channels, otherwise the whole action."""
     action = obj.animation_data.action if obj.animation_data else None
     if action is None:
         raise RetimeError(f"{obj.name} has no action to retime (key it first)")
     bone = settings.bone if obj.type == "ARMATURE" else ""
     if bone and bone not in obj.pose.bones:
         raise RetimeError(f"{obj.name} has no bone {bone!r}")
-    curves = chosen_fcurves(action, obj, bone)
+    only = bone if settings.bone_only else ""
+    curves = chosen_fcurves(action, obj, only)
     info = take_info(mocap, settings.take_dir, status)
     sensor = settings.sensor or bone
     if not sensor:
@@ -157,7 +159,7 @@ def retime_to_sensor(context, mocap: str, obj, settings, status):
         moved = json.load(f)["objects"][obj.name]
     src, dst = read_time_map(os.path.splitext(keys_out)[0] + ".timemap.csv")
     new = new_action(obj, action, f"retimed to {sensor}")
-    for fc in chosen_fcurves(new, obj, bone):
+    for fc in chosen_fcurves(new, obj, only):
         fcurves.move_keys(fc, [frame_of(info, t) for t, _ in moved[fcurves.channel_name(fc)]["keys"]])
     fps = context.scene.render.fps / context.scene.render.fps_base  # the action's own clock
     add_time_map_curve(obj, new, [1.0 + s * fps for s in src], [frame_of(info, t) for t in dst])

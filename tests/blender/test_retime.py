@@ -166,3 +166,45 @@ def test_whole_armature_to_every_sensor(scene, take, tmp_path):
         want = [map_times(src, dst, (x - 1) / info["fps"]) for x, _, _ in keys]
         times = [info["bvh_t0_s"] + (x - 1) / info["fps"] for x, _, _ in got]
         assert max(abs(a - b) for a, b in zip(times, want)) < TOL_S
+
+
+def test_a_known_warp_of_the_takes_own_motion_is_undone(scene, take):
+    """The take's own animation, keyed every 3rd frame and put on a wrong timing (a smooth
+    warp moving keys up to 0.5 s), retimed to the forearm's sensor: the keys go back near the
+    frames the actor performed them on. This checks what the add-on hands to `mocap retime`:
+    the sensor's world path in metres, z up, on the right clocks."""
+    import math
+
+    s = scene.linein
+    s.take_dir = str(take)
+    assert bpy.ops.linein.import_take() == {"FINISHED"}
+    arm = bpy.context.active_object
+    start = next(m.frame for m in scene.timeline_markers if m.name == "motion start")
+    first, last = start - 15, scene.frame_end
+    length = last - first
+    shift = 15.0  # frames, at most (0.5 s at 30 fps)
+
+    def wrong(f):  # monotone: slope 1 + pi*shift/length*cos(...) > 0
+        return f + shift * math.sin(math.pi * (f - first) / length)
+
+    truth = {}
+    for fc in _curves(arm.animation_data.action, arm):
+        pts = fc.keyframe_points
+        for k in reversed(range(len(pts))):
+            f = pts[k].co.x
+            if f < first or f > last or (f - first) % 3:
+                pts.remove(pts[k], fast=True)
+        for k in pts:
+            truth.setdefault(wrong(k.co.x), k.co.x)
+            k.co.x = wrong(k.co.x)
+            k.handle_left.x = k.handle_right.x = k.co.x
+        fc.update()
+    s.bone, s.bone_only, s.sensor, s.sensor_along = "forearm_r", False, "forearm_r", 0.6
+    s.span_start = arm["linein_t0_s"] + (first - 1 - shift) / arm["linein_fps"]
+    assert bpy.ops.linein.retime() == {"FINISHED"}, s.last_error
+    fc = next(fc for fc in _curves(arm.animation_data.action, arm) if "forearm_r" in fc.data_path)
+    wrong_frames = sorted(truth)
+    err = sorted(abs(k.co.x - truth[w]) for k, w in zip(fc.keyframe_points, wrong_frames))
+    before = sorted(abs(w - truth[w]) for w in wrong_frames)
+    median, p95 = err[len(err) // 2], err[int(0.95 * len(err))]
+    assert median < 1.5 and p95 < 5, (median, p95, before[len(before) // 2])
