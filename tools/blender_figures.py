@@ -6,13 +6,15 @@ add-on's operators. Run with the Blender venv:
 Armatures do not show in a render, so each bone gets a thin cylinder parented to it (a stick
 figure that moves with the pose). Writes blender_import.png (the imported take at pose A,
 pose B and two moments of the motion) and blender_warp.png (a warped forearm and hand over
-the original, grey). A plot of the sensor curves is tools/blender_curves.py (main venv)."""
+the original, grey). A plot of the sensor curves is tools/blender_curves.py (main venv).
+
+The warp pitches the forearm and then the hand up about the world's y axis at one frame."""
 import os
 import sys
 from pathlib import Path
 
 import bpy
-from mathutils import Quaternion, Vector
+from mathutils import Matrix, Quaternion, Vector
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "blender"))
@@ -42,12 +44,14 @@ def sticks(arm, colour):
         ob.location = (0, -bone.length, 0)  # bone parenting starts at the tail
 
 
-def camera(target, distance=3.2):
+def camera(target, offset):
     sc = bpy.context.scene
-    cam = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
-    sc.collection.objects.link(cam)
-    sc.camera = cam
-    cam.location = Vector(target) + Vector((distance * 0.9, -distance * 0.7, 0.5))
+    cam = sc.camera
+    if cam is None:
+        cam = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+        sc.collection.objects.link(cam)
+        sc.camera = cam
+    cam.location = Vector(target) + Vector(offset)
     cam.rotation_euler = (Vector(target) - cam.location).to_track_quat("-Z", "Y").to_euler()
 
 
@@ -72,7 +76,7 @@ def main(take: str, out: str):
     assert bpy.ops.linein.import_take() == {"FINISHED"}, s.last_error
     arm = bpy.context.active_object
     sticks(arm, (0.15, 0.35, 0.8, 1))
-    camera((0, 0, 1.0))
+    camera((0, 0, 1.0), (2.9, -2.2, 0.5))
     marks = {m.name: m.frame for m in sc.timeline_markers}
     start, end = marks["motion start"], sc.frame_end
     shots = [marks["pose A"] + 5, marks["pose B"] + 5, int(start + 0.3 * (end - start)), int(start + 0.6 * (end - start))]
@@ -88,14 +92,16 @@ def main(take: str, out: str):
     sc.collection.objects.link(ghost)
     sticks(ghost, (0.6, 0.6, 0.6, 1))
     s.warp_radius = 0.6
-    for bone, turn in (("forearm_r", 0.9), ("hand_r", 0.6)):
+    for bone, turn in (("forearm_r", -0.6), ("hand_r", -0.5)):  # pitched up about the world's y
         pb = arm.pose.bones[bone]
-        pb.rotation_quaternion = pb.rotation_quaternion @ Quaternion((1, 0, 0), turn)
+        pivot = Matrix.Translation(pb.head)
+        pb.matrix = pivot @ Matrix.Rotation(turn, 4, "Y") @ pivot.inverted() @ pb.matrix
         bpy.context.view_layer.update()
         with bpy.context.temp_override(active_pose_bone=pb, active_object=arm):
             assert bpy.ops.linein.warp_add() == {"FINISHED"}, s.last_error
     bpy.context.view_layer.objects.active = arm
     assert bpy.ops.linein.warp_apply() == {"FINISHED"}, s.last_error
+    camera((0.25, 0, 1.25), (0.0, -2.2, 0.1))  # the right side: the arm's swing in the picture
     render(Path(out) / "blender_warp.png", frame)
     assert bpy.ops.linein.warp_remove(every=True) == {"FINISHED"}
     print(s.constraints or "no constraints left", "|", s.last_command)
