@@ -40,6 +40,7 @@ def test_joints_agree_with_bvhio_within_1mm(imported, tmp_path):
             ours = np.array(ev.matrix_world @ ev.pose.bones[name].head)
             worst = max(worst, np.abs(ours - to_world @ np.array(track[i])).max())
     assert set(ref) == {b.name for b in arm.pose.bones}
+    print(f"import: worst joint difference to bvhio {worst * 1000:.4f} mm")
     assert worst < 1e-3, f"{worst * 1000:.3f} mm"
 
 

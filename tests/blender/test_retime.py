@@ -16,6 +16,14 @@ from conftest import addon_module, mocap, mocap_path
 TOL_S = 1e-6
 
 
+def _tolerance_s(frame: float, fps: float) -> float:
+    """1e-6 s, or where Blender's float32 key frames cannot hold that (past frame 512 at 30 fps
+    their spacing is 6.1e-5 frames, 2.0e-6 s), half that spacing."""
+    import numpy as np
+
+    return max(TOL_S, float(np.spacing(np.float32(frame))) / 2 / fps)
+
+
 def _info(take, tmp_path) -> dict:
     mocap("take-info", take, "-o", tmp_path / "info.json")
     return json.loads((tmp_path / "info.json").read_text())
@@ -105,7 +113,9 @@ def test_keys_are_what_mocap_retime_gives_on_the_same_key_file(scene, take, tmp_
         if name in ref:
             want = [t for t, _ in ref[name]["keys"]]
             times = [info["bvh_t0_s"] + (x - 1) / info["fps"] for x, _, _ in got]
-            assert max(abs(a - b) for a, b in zip(times, want)) < TOL_S
+            worst = max(abs(a - b) for a, b in zip(times, want))
+            print(f"retime {what} {name}: {len(got)} keys, largest difference to mocap retime {worst:.2e} s")
+            assert all(abs(a - b) <= _tolerance_s(x, info["fps"]) for a, b, (x, _, _) in zip(times, want, got))
             moved += 1
         else:  # another bone's channel: untouched
             assert what == "bone" and "forearm_r" not in path and got == keys
@@ -165,7 +175,7 @@ def test_whole_armature_to_every_sensor(scene, take, tmp_path):
         assert [(v, i) for _, v, i in got] == [(v, i) for _, v, i in keys]
         want = [map_times(src, dst, (x - 1) / info["fps"]) for x, _, _ in keys]
         times = [info["bvh_t0_s"] + (x - 1) / info["fps"] for x, _, _ in got]
-        assert max(abs(a - b) for a, b in zip(times, want)) < TOL_S
+        assert all(abs(a - b) <= _tolerance_s(x, info["fps"]) for a, b, (x, _, _) in zip(times, want, got))
 
 
 def test_a_known_warp_of_the_takes_own_motion_is_undone(scene, take):
@@ -207,4 +217,6 @@ def test_a_known_warp_of_the_takes_own_motion_is_undone(scene, take):
     err = sorted(abs(k.co.x - truth[w]) for k, w in zip(fc.keyframe_points, wrong_frames))
     before = sorted(abs(w - truth[w]) for w in wrong_frames)
     median, p95 = err[len(err) // 2], err[int(0.95 * len(err))]
+    print(f"retime known warp: {len(err)} keys, error median {median:.2f} / p95 {p95:.2f} frames "
+          f"(put off by median {before[len(before) // 2]:.2f} frames)")
     assert median < 1.5 and p95 < 5, (median, p95, before[len(before) // 2])

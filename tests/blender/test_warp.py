@@ -7,6 +7,7 @@ import shutil
 import subprocess
 
 import bpy
+import numpy as np
 import pytest
 from mathutils import Quaternion
 
@@ -29,6 +30,12 @@ def steady_take(tmp_path_factory):
 def _frame_supported() -> bool:
     done = subprocess.run([mocap_path(), "warp", "--help"], capture_output=True, text=True)
     return "--frame" in done.stdout
+
+
+def _angle(a, b) -> float:
+    """In double precision (mathutils' own angle is float32 acos: blind below ~3e-4 rad)."""
+    a, b = np.array(a, float), np.array(b, float)
+    return float(np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b))
 
 
 def _evaluated(arm, frame):
@@ -67,7 +74,9 @@ def _warp_and_check(scene, take_src, tmp_path):
     assert warped != original and original.name in bpy.data.actions
     for bone, frame, d in wanted:
         head, tail = _evaluated(arm, frame)[bone]
-        assert (tail - head).normalized().angle(d) < TOL_RAD, (bone, frame)
+        miss = _angle(tail - head, d)
+        print(f"warp: {bone} at frame {frame} missed by {miss:.2e} rad")
+        assert miss < TOL_RAD, (bone, frame)
     reach = [(f - RADIUS_S * fps - 1, f + RADIUS_S * fps + 1) for _, f, _ in wanted]
     outside = [f for f in before if not any(a <= f <= b for a, b in reach)]
     assert len(outside) > len(before) / 2
