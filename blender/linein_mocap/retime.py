@@ -167,6 +167,34 @@ def retime_to_sensor(context, mocap: str, obj, settings, status):
     return new
 
 
+def export_in_take_axes(context, obj, info: dict, path: str, first: int, last: int) -> None:
+    """The armature's animation as a BVH in the take's export axes and units (what the take's
+    own BVH uses). Blender's exporter writes armature space, so a copy of the armature is
+    turned into those axes first (its rest bones turn; poses, relative to them, follow)."""
+    from mathutils import Matrix
+
+    keep_active, keep_selected = context.view_layer.objects.active, list(context.selected_objects)
+    dup = obj.copy()
+    dup.data = obj.data.copy()
+    context.collection.objects.link(dup)
+    try:
+        for o in keep_selected:
+            o.select_set(False)
+        dup.select_set(True)
+        context.view_layer.objects.active = dup
+        dup.matrix_world = Matrix(info["world_to_export"]).to_4x4()
+        bpy.ops.object.transform_apply(location=False, rotation=True, scale=False)
+        bpy.ops.export_anim.bvh(filepath=path, frame_start=first, frame_end=last,
+                                global_scale=info["units_per_m"], rotate_mode="NATIVE", root_transform_only=False)
+    finally:
+        data = dup.data
+        bpy.data.objects.remove(dup)
+        bpy.data.armatures.remove(data)
+        for o in keep_selected:
+            o.select_set(True)
+        context.view_layer.objects.active = keep_active
+
+
 def retime_armature(context, mocap: str, obj, settings, status):
     """A whole armature to all of the take's sensors: the armature's animation as a BVH,
     `mocap retime ANIM.bvh --take TAKE -o OUT.bvh` (the rig's bone names pair sensors with
@@ -180,13 +208,10 @@ def retime_armature(context, mocap: str, obj, settings, status):
     anim, out = os.path.join(d, "retime-anim.bvh"), os.path.join(d, "retimed-anim.bvh")
     first = int(min(fc.keyframe_points[0].co.x for fc in curves))
     last = int(max(fc.keyframe_points[-1].co.x for fc in curves) + 0.999)
-    from .take_import import import_axes
-
-    fwd, up = import_axes(info)
-    context.view_layer.objects.active = obj
-    bpy.ops.export_anim.bvh(filepath=anim, frame_start=first, frame_end=last, global_scale=info["units_per_m"],
-                            rotate_mode="NATIVE", root_transform_only=False, axis_forward=fwd, axis_up=up)
-    runner.run(mocap, ["retime", anim, "--take", info["take"], "-o", out], status)
+    export_in_take_axes(context, obj, info, anim, first, last)
+    up = "xyz"[[abs(round(r[2])) for r in info["world_to_export"]].index(1)]
+    runner.run(mocap, ["retime", anim, "--take", info["take"], "--unit-m", f"{1 / info['units_per_m']:g}",
+                       "--up", up, "-o", out], status)
     src, dst = read_time_map(os.path.splitext(out)[0] + ".timemap.csv")
     fps = context.scene.render.fps / context.scene.render.fps_base  # the action's own clock
     new = new_action(obj, action, "retimed to the take")
