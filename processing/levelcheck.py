@@ -20,6 +20,7 @@ import numpy as np
 from .core.decoder import DecoderSettings, StreamDecoder
 from .core.frames import Frames
 from .core.layout import CYCLE_HZ_RANGE
+from .core.runs import true_runs
 from .errors import InputError
 from .wav import iter_blocks, read_info
 
@@ -107,10 +108,7 @@ def window_rms(x: np.ndarray, n: int) -> np.ndarray:
 
 def runs(mask: np.ndarray, window_s: float) -> tuple[Interval, ...]:
     """Runs of True in a per-window mask as time intervals."""
-    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
-    edges = np.flatnonzero(m[1:] != m[:-1])
-    return tuple(Interval(a * window_s, (b - a) * window_s)
-                 for a, b in zip(edges[::2], edges[1::2]))
+    return tuple(Interval(a * window_s, (b - a) * window_s) for a, b in zip(*true_runs(mask)))
 
 
 def refine(run: Interval, quiet: np.ndarray, n: int, fs: float) -> Interval:

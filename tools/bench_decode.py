@@ -29,10 +29,25 @@ sys.path.insert(0, {root!r})
 os.sched_setaffinity(0, {{os.sched_getaffinity(0).pop()}})
 method, path = sys.argv[1], sys.argv[2]
 t0, c0 = time.perf_counter(), time.process_time()
-if method == "batch":
+if method in ("batch", "batch_npz", "batch_csv"):
     from processing.decode import decode_files
-    frames, _, _ = decode_files([path])
+    frames, _, meta = decode_files([path])
     n = len(frames)
+    if method != "batch":
+        from processing.capture import write_capture
+        out = os.path.join(os.path.dirname(path), "bench_out." + method[6:])
+        write_capture(out, frames, meta)
+        os.unlink(out)
+elif method == "numpy_pass":
+    # The floor: every sample read from the file and touched once by numpy
+    # (scaled to float32, as the decoder's first step does).
+    import numpy as np
+    from processing.wav import iter_blocks, read_info
+    info = read_info(path)
+    n, peak = 0, 0.0
+    for big in iter_blocks(info, 1 << 18, native=True):
+        x = big.astype(np.float32) * np.float32(1 / 32768)
+        peak = max(peak, float(np.abs(x).max()))
 elif method in ("stream1024", "stream1024_every"):
     from processing.core.decoder import DecoderSettings, StreamDecoder
     from processing.wav import iter_blocks, read_info
@@ -98,7 +113,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=1.0)
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--methods", default="batch,stream1024,baseline2006")
+    ap.add_argument("--methods", default="numpy_pass,batch,batch_npz,batch_csv,stream1024,baseline2006")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     path = make_hour(args.hours)
@@ -123,6 +138,12 @@ def main(argv=None) -> int:
         w = statistics.median(r["wall"] for r in runs)
         print(f"| {m} | {w:.2f} | {audio_s / w:.0f} | {statistics.median(r['cpu'] for r in runs):.2f} "
               f"| {max(r['rss_mb'] for r in runs):.0f} | {runs[0]['frames']} |")
+    if "numpy_pass" in rows:
+        floor = statistics.median(r["wall"] for r in rows["numpy_pass"])
+        for m in ("batch", "batch_npz", "batch_csv"):
+            if m in rows:
+                print(f"\n{m} vs one numpy pass wall-time ratio: "
+                      f"{statistics.median(r['wall'] for r in rows[m]) / floor:.2f}")
     if "baseline2006" in rows and "batch" in rows:
         print(f"\nbatch vs 2006 method wall-time ratio: "
               f"{statistics.median(r['wall'] for r in rows['batch']) / base:.2f}")

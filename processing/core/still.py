@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .runs import true_runs
+
 
 @dataclass(frozen=True)
 class StillSettings:
@@ -21,12 +23,6 @@ class StillSettings:
     max_std: float = 0.01  # per-axis std allowed over the window (g, or fraction of scale)
     min_duration_s: float = 0.4  # a pose must be held at least this long to count
     trim_s: float = 0.1  # dropped at both ends of an interval: settling after a move
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[(start, stop)) index runs where mask is True."""
-    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
 def moving_mean(z: np.ndarray, w: int) -> np.ndarray:
@@ -69,7 +65,7 @@ def still_intervals(time_s: np.ndarray, mask: np.ndarray,
                     settings: StillSettings = StillSettings()) -> list[tuple[float, float]]:
     """The still runs of `mask` as (t0, t1) seconds, trimmed, at least min_duration_s long."""
     out = []
-    for a, b in _runs(np.asarray(mask, bool)):
+    for a, b in zip(*true_runs(mask)):
         t0, t1 = time_s[a] + settings.trim_s, time_s[b - 1] - settings.trim_s
         if t1 - t0 >= settings.min_duration_s:
             out.append((float(t0), float(t1)))

@@ -5,15 +5,11 @@ import numpy as np
 
 from ..core.layout import N_SENSORS
 from ..core.orientation import elevation_deg
+from ..core.runs import true_runs
 from . import pyplot
 
 AXIS_TARGETS = {"+x": (1, 0, 0), "-x": (-1, 0, 0), "+y": (0, 1, 0), "-y": (0, -1, 0),
                 "+z": (0, 0, 1), "-z": (0, 0, -1)}
-
-
-def _runs(mask):
-    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1))
 
 
 def plot_elevation(d, path, flag_g: float | None = None) -> None:
@@ -32,7 +28,7 @@ def plot_elevation(d, path, flag_g: float | None = None) -> None:
             idx = np.flatnonzero(gap)
             y, tt = np.insert(y, idx, np.nan), np.insert(tt, idx, np.nan)
         ax.plot(tt, y, lw=1, color="C0")
-        for a, b in _runs(d.dyn[:, k] > flag_g):
+        for a, b in zip(*true_runs(d.dyn[:, k] > flag_g)):
             ax.axvspan(t[a], t[min(b, len(t) - 1)], color="C3", alpha=0.2, lw=0)
         ax.set_ylim(-95, 95)
         ax.set_yticks([-90, -45, 0, 45, 90])
