@@ -20,6 +20,13 @@ class Frames:
     locked: np.ndarray  # bool: cycle timed from sync edges (False: flywheel/no sync)
     clipped: np.ndarray  # bool: a sample of the cycle hit full scale
     suspect: np.ndarray  # bool: interpolated, torn by a gap, or otherwise not trustworthy
+    # bool: decoded before the polarity was settled (it may be half a cycle off
+    # and negated); None when built: all False
+    polarity_uncertain: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.polarity_uncertain is None:
+            self.polarity_uncertain = np.zeros(len(self.seq), bool)
 
     @classmethod
     def empty(cls) -> "Frames":
@@ -30,6 +37,7 @@ class Frames:
             locked=np.zeros(0, bool),
             clipped=np.zeros(0, bool),
             suspect=np.zeros(0, bool),
+            polarity_uncertain=np.zeros(0, bool),
         )
 
     def __len__(self) -> int:
