@@ -1,6 +1,6 @@
 """Decoded captures on disk: the CSV of `mocap decode` and a compact binary form.
 
-CSV: `seq,time_s,s1_x..s5_z,locked,clipped,suspect`, `#` lines carry metadata
+CSV: `seq,time_s,s1_x..s5_z,locked,clipped,suspect,polarity_uncertain`, `#` lines carry metadata
 as `# key: value`. Binary (`.npz`, see docs/CAPTURE_FORMAT.md): the same
 columns as typed arrays plus a JSON metadata string; about 8x smaller and
 100x faster to load than the CSV.
@@ -14,25 +14,37 @@ import os
 import numpy as np
 
 from .core.frames import Frames
+from .csvformat import fixed_field, int_field, table_text
 from .csvmeta import meta_lines, split_meta_csv
 from .core.layout import N_VALUES, VALUE_COLUMNS
 from .errors import InputError, open_input
 
-HEADER = ("seq", "time_s", *VALUE_COLUMNS, "locked", "clipped", "suspect")
+FLAGS = ("locked", "clipped", "suspect", "polarity_uncertain")
+HEADER = ("seq", "time_s", *VALUE_COLUMNS, *FLAGS)
 BINARY_VERSION = 1
 
 
 def write_csv(path, frames: Frames, meta: dict | None = None) -> None:
-    with open(path, "w", newline="") as f:
-        f.write(meta_lines(meta))
-        f.write(",".join(HEADER) + "\n")
-        cols = np.column_stack([frames.seq, frames.time_s, frames.values,
-                                frames.locked, frames.clipped, frames.suspect])
-        fmt = ["%d", "%.7f"] + ["%.7g"] * N_VALUES + ["%d"] * 3
+    with open(path, "wb") as f:
+        f.write(meta_lines(meta).encode())
+        f.write((",".join(HEADER) + "\n").encode())
         if len(frames):
-            buf = io.StringIO()
-            np.savetxt(buf, cols, fmt=fmt, delimiter=",")
-            f.write(buf.getvalue())
+            f.write(_csv_rows(frames))
+
+
+def _csv_rows(frames: Frames) -> bytes:
+    """Every row in one vectorised step (csvformat.py): seq, time to 0.1 us,
+    values to 1e-7 of full scale (the hiss is 1e-4), flags 0/1."""
+    if not np.all(np.isfinite(frames.values)) or not np.all(np.isfinite(frames.time_s)):
+        rows = np.column_stack([frames.seq, frames.time_s, frames.values,
+                                *(getattr(frames, k) for k in FLAGS)])
+        buf = io.StringIO()
+        np.savetxt(buf, rows, fmt=["%d", "%.7f"] + ["%.7g"] * N_VALUES + ["%d"] * len(FLAGS), delimiter=",")
+        return buf.getvalue().encode()
+    fields = [int_field(frames.seq), fixed_field(frames.time_s, 7),
+              *(fixed_field(v, 7) for v in frames.values.T),
+              *(int_field(getattr(frames, k)) for k in FLAGS)]
+    return table_text(fields)
 
 
 def write_binary(path, frames: Frames, meta: dict | None = None) -> None:
@@ -40,7 +52,7 @@ def write_binary(path, frames: Frames, meta: dict | None = None) -> None:
         np.savez_compressed(
             f, version=np.int64(BINARY_VERSION), seq=frames.seq, time_s=frames.time_s,
             values=frames.values.astype(np.float32), locked=frames.locked,
-            clipped=frames.clipped, suspect=frames.suspect,
+            clipped=frames.clipped, suspect=frames.suspect, polarity_uncertain=frames.polarity_uncertain,
             meta=np.array(json.dumps(meta or {})))
 
 
@@ -69,7 +81,10 @@ def _read_binary(path):
                              f"expected {BINARY_VERSION}")
         frames = Frames(seq=z["seq"].astype(np.int64), time_s=z["time_s"].astype(np.float64),
                         values=z["values"].astype(np.float64), locked=z["locked"].astype(bool),
-                        clipped=z["clipped"].astype(bool), suspect=z["suspect"].astype(bool))
+                        clipped=z["clipped"].astype(bool), suspect=z["suspect"].astype(bool),
+                        # older captures have no polarity flags: settled then, as far as they knew
+                        polarity_uncertain=(z["polarity_uncertain"].astype(bool)
+                                            if "polarity_uncertain" in z.files else None))
         meta = json.loads(str(z["meta"]))
     except (KeyError, ValueError, OSError) as e:
         raise InputError(f"{path}: not a linein-mocap binary capture ({e})") from None
@@ -101,7 +116,7 @@ def _read_csv(path):
     frames = Frames(seq=a[:, col["seq"]].astype(np.int64), time_s=a[:, col["time_s"]],
                     values=a[:, [col[c] for c in VALUE_COLUMNS]],
                     locked=flag("locked", True), clipped=flag("clipped", False),
-                    suspect=flag("suspect", False))
+                    suspect=flag("suspect", False), polarity_uncertain=flag("polarity_uncertain", False))
     return frames, meta
 
 

@@ -7,6 +7,7 @@ what the decoder could not do into one-line errors.
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 import time
@@ -80,9 +81,12 @@ class Progress:
 
 
 def decode_files(paths, settings: dict | None = None, progress: bool = False):
-    """Decode WAV segments in order; returns (frames, status, meta)."""
+    """Decode WAV segments in order; returns (frames, status, meta).
+
+    Files are decoded offline: the polarity is settled on the whole recording
+    (in the same pass) unless the evidence is overwhelming sooner."""
     infos = open_segments(paths)
-    d = StreamDecoder(DecoderSettings(sample_rate_hz=infos[0].rate, **(settings or {})))
+    d = StreamDecoder(DecoderSettings(sample_rate_hz=infos[0].rate, **{"offline": True, **(settings or {})}))
     parts: list[Frames] = []
     bar = Progress(sum(i.n_frames for i in infos)) if progress else None
     done = 0
@@ -110,8 +114,15 @@ def decode_files(paths, settings: dict | None = None, progress: bool = False):
         raise InputError(_why_nothing(infos, st))
     meta = dict(sources=[os.path.basename(i.path) for i in infos], sample_rate_hz=infos[0].rate,
                 format=infos[0].format_name, duration_s=round(sum(i.duration_s for i in infos), 6),
-                decoder={k: v for k, v in asdict(st).items() if k not in ("state", "locked")})
+                decoder={k: _jsonable(v) for k, v in asdict(st).items() if k not in ("state", "locked")},
+                polarity=polarity_line(st))
     return frames, st, meta
+
+
+def _jsonable(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None  # JSON has no inf
+    return v
 
 
 def _why_nothing(infos, st: DecoderStatus) -> str:
@@ -127,11 +138,24 @@ def _why_nothing(infos, st: DecoderStatus) -> str:
     return f"{name}: sync found but no complete cycle decoded in {seconds:.1f} s of audio"
 
 
+FIX_POLARITY = ('set [decode] inverted = "yes" or "no" in take.toml or the calibration file '
+                '(mocap decode --inverted yes|no)')
+
+
+def polarity_line(st: DecoderStatus) -> str:
+    """The polarity decision and its margin, in words."""
+    pol = "inverted" if st.inverted else "not inverted"
+    if st.polarity_evidence == "told":
+        return pol + " (as told)"
+    why = st.polarity_evidence or "no frames to weigh"
+    if not st.polarity_certain:
+        return f"{pol} (uncertain: nothing told the polarities apart, {why}; {FIX_POLARITY})"
+    return f"{pol} ({why})"
+
+
 def summary(st: DecoderStatus, frames: Frames) -> str:
     side = {0: "left", 1: "right"}.get(st.sync_channel, "?")
-    pol = "inverted" if st.inverted else "not inverted"
-    if not st.polarity_certain:
-        pol += " (uncertain: no input moved enough to tell)"
+    pol = polarity_line(st)
     corner = "DC-coupled" if not st.corner_hz or st.corner_hz < 0.05 else f"AC corner {st.corner_hz:.2f} Hz"
     hum = f", hum {'/'.join(f'{h:g}' for h in st.hum_hz)} Hz removed" if st.hum_hz else ""
     rate = f"{st.cycle_hz:.2f}" if st.cycle_hz else "?"
