@@ -153,6 +153,38 @@ def polarity_line(st: DecoderStatus) -> str:
     return f"{pol} ({why})"
 
 
+def resolve_settings(tables, calibration=None) -> dict:
+    """Decoder settings from `[decode]` tables in order of precedence (take.toml,
+    a session file, the board file): the first that sets a key wins, the first
+    that remembers its recording's polarity gives the prior; the range
+    calibration is evidence for the polarity."""
+    out: dict = {}
+    for key in ("inverted", "sync_channel"):
+        v = next((getattr(t, key) for t in tables if getattr(t, key) is not None), None)
+        if v is not None:
+            out[key] = v
+    prior = next((t.recorded_inverted for t in tables if t.recorded_inverted is not None), None)
+    if prior is not None:
+        out["prior_inverted"] = prior
+    if calibration is not None:
+        out["calibration"] = calibration
+    return out
+
+
+def polarity_caveat(frames: Frames) -> str | None:
+    """When frames were decoded with a guessed polarity: the real cause of
+    what fails downstream, and the setting that fixes it."""
+    if not len(frames) or not frames.polarity_uncertain.any():
+        return None
+    return f"the decoder could not tell the recording's polarity and assumed it; {FIX_POLARITY}"
+
+
+def blame_polarity(frames: Frames, error: Exception) -> Exception:
+    """`error` as it should reach the user: led by the polarity caveat if there is one."""
+    why = polarity_caveat(frames)
+    return InputError(f"{why} (then: {error})") if why else error
+
+
 def summary(st: DecoderStatus, frames: Frames) -> str:
     side = {0: "left", 1: "right"}.get(st.sync_channel, "?")
     pol = polarity_line(st)

@@ -94,45 +94,35 @@ def _stderr(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def decode_segments(segments, progress: Progress | None = None):
-    """Consecutive segments decoded as one stream (a cycle may span a boundary)."""
-    try:
-        from .decode import decode_files
-    except ImportError:
-        decode_files = None
-    if decode_files is not None:
-        out = decode_files([str(s) for s in segments], progress=progress is not None and sys.stderr.isatty())
-        return out[0] if isinstance(out, tuple) else out
-    from .core.decoder import DecoderSettings, StreamDecoder
-    from .core.frames import Frames
-    from .wav import iter_blocks, read_info
+def decode_segments(segments, progress: Progress | None = None, settings: dict | None = None):
+    """Consecutive segments decoded as one stream (a cycle may span a boundary, the
+    sidecars place the gaps between them): processing.decode.decode_files' frames."""
+    from .decode import decode_files
 
-    infos = [read_info(s) for s in segments]
-    rates = {i.rate for i in infos}
-    if len(rates) != 1:
-        raise InputError(f"segments have different sample rates ({sorted(rates)} Hz)")
-    dec = StreamDecoder(DecoderSettings(sample_rate_hz=infos[0].rate))
-    parts = []
-    for k, info in enumerate(infos, 1):
-        if info.channels != 2:
-            raise InputError(f"{info.path}: {info.channels} channels; expected a stereo line-in recording")
-        if progress:
-            progress(f"  decoding {Path(info.path).name} ({k}/{len(infos)}, {info.n_frames / info.rate:.1f} s)")
-        for block in iter_blocks(info):
-            parts.append(dec.feed(block))
-    parts.append(dec.flush())
-    return Frames.concat(parts)
+    frames, _, _ = decode_files([str(s) for s in segments], settings,
+                                progress=progress is not None and sys.stderr.isatty())
+    return frames
+
+
+def decode_settings(cfg: TakeConfig) -> dict:
+    """The decoder's settings for the take: take.toml's [decode], then the session's
+    and the board's, and the board's range calibration as polarity evidence."""
+    from .calibfile import read_decode, read_range
+    from .decode import resolve_settings
+
+    tables = [cfg.decode] + ([read_decode(cfg.session)] if cfg.session else []) + [read_decode(cfg.range)]
+    return resolve_settings(tables, read_range(cfg.range)[0])
 
 
 def _frames_arrays(fr) -> dict:
     return {"seq": fr.seq, "time_s": fr.time_s, "values": fr.values, "locked": fr.locked,
-            "clipped": fr.clipped, "suspect": fr.suspect}
+            "clipped": fr.clipped, "suspect": fr.suspect, "polarity_uncertain": fr.polarity_uncertain}
 
 
 def _frames_from(a: dict):
     from .core.frames import Frames
     return Frames(seq=a["seq"], time_s=a["time_s"], values=a["values"], locked=a["locked"],
-                  clipped=a["clipped"], suspect=a["suspect"])
+                  clipped=a["clipped"], suspect=a["suspect"], polarity_uncertain=a["polarity_uncertain"])
 
 
 def _directions_arrays(d: Directions) -> dict:
@@ -145,9 +135,11 @@ def _directions_from(a: dict) -> Directions:
                       quat=a["quat"], meta=json.loads(str(a["meta"])))
 
 
-def _decode_key(cfg: TakeConfig) -> str:
+def _decode_key(cfg: TakeConfig, settings: dict) -> str:
     sidecars = [s.with_suffix(".json") for s in cfg.segments]
-    return _key("decode", [_fingerprint(s) for s in cfg.segments], [_fingerprint(p) for p in sidecars if p.exists()])
+    told = {k: v for k, v in settings.items() if k != "calibration"}
+    return _key("decode", [_fingerprint(s) for s in cfg.segments], [_fingerprint(p) for p in sidecars if p.exists()],
+                told, _fingerprint(cfg.range), _fingerprint(cfg.session) if cfg.session else None)
 
 
 def take_frames(path: str | os.PathLike, progress: Progress | None = None):
@@ -155,14 +147,15 @@ def take_frames(path: str | os.PathLike, progress: Progress | None = None):
     absent): for commands that need only the frames, e.g. retiming."""
     cfg = load_take(path)
     cache = _Cache(cfg.root)
-    key = _decode_key(cfg)
+    settings = decode_settings(cfg)
+    key = _decode_key(cfg, settings)
     hit = cache.load("decode", key)
     if hit is not None:
         try:
             return _frames_from(hit)
         except (KeyError, ValueError):
             pass
-    fr = decode_segments(cfg.segments, progress)
+    fr = decode_segments(cfg.segments, progress, settings)
     if len(fr):
         cache.save("decode", key, _frames_arrays(fr))
     return fr
@@ -212,6 +205,7 @@ def pose_from_directions(d: Directions, rig: Rig, edits: Edits | None = None,
 def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -> TakeResult:
     """Run the take's stages, reusing every cached result whose inputs did not change."""
     from .calibfile import read_range, read_session, write_session
+    from .decode import blame_polarity
     from .orient import OrientSettings, calibrate_poses, find_poses, orient_take
     from .smoothing import Smoothing
 
@@ -242,10 +236,11 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
         return value
 
     # 1. decode
-    k_decode = _decode_key(cfg)
+    settings = decode_settings(cfg)
+    k_decode = _decode_key(cfg, settings)
 
     def do_decode():
-        fr = decode_segments(cfg.segments, say)
+        fr = decode_segments(cfg.segments, say, settings)
         if len(fr) == 0:
             raise InputError(f"{cfg.root}: no frames decoded from the segments (is the sync channel there?)")
         return fr, _frames_arrays(fr)
@@ -265,9 +260,12 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
             fr = frames[frames.good]
             f = cal.apply(fr.values)
             pa, pb = cfg.pose_a, cfg.pose_b
-            if pa is None:
-                pa, pb = find_poses(fr.time_s, fr.seq, f)
-            mountings, rows = calibrate_poses(fr.time_s, f, pa, pb, cfg.pose_method)
+            try:
+                if pa is None:
+                    pa, pb = find_poses(fr.time_s, fr.seq, f)
+                mountings, rows = calibrate_poses(fr.time_s, f, pa, pb, cfg.pose_method)
+            except InputError as e:
+                raise blame_polarity(frames, e) from None
             pose = {"method": cfg.pose_method, "pose_a_s": list(pa), "pose_b_s": list(pb), "sensor": rows}
         return (mountings, pose), {"mountings": mountings, "pose": np.array(json.dumps(pose))}
 

@@ -8,11 +8,14 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from .core.calibfile import CalibrationFileError, DecodeTable, parse_decode
 from .errors import InputError
 
 TAKE_FILE = "take.toml"
 EDITS_FILE = "edits.toml"
-_TAKE_KEYS = {"segments", "range", "session", "pose_a", "pose_b", "pose_method", "rig", "orient", "export"}
+_TAKE_KEYS = {"segments", "range", "session", "pose_a", "pose_b", "pose_method", "rig", "orient", "export",
+              "decode"}
+_DECODE_KEYS = ("inverted", "sync_channel")
 _ORIENT_KEYS = {"method", "dynamic", "smooth"}
 _EXPORT_KEYS = {"fps"}
 
@@ -31,6 +34,7 @@ class TakeConfig:
     dynamic: str
     smooth: tuple[int, int] | None
     fps: int
+    decode: DecodeTable = DecodeTable()  # [decode]: inverted, sync_channel ("auto" unless set)
 
     @property
     def edits_path(self) -> Path:
@@ -106,13 +110,17 @@ def load_take(path: str | os.PathLike) -> TakeConfig:
     from .export import EXPORT_FPS
     if fps not in EXPORT_FPS:
         raise InputError(f"{where}: [export] fps must be one of {', '.join(map(str, EXPORT_FPS))}, got {fps!r}")
+    try:
+        decode = parse_decode(str(where), spec.get("decode"), keys=_DECODE_KEYS)
+    except CalibrationFileError as e:
+        raise InputError(str(e)) from None
     rig = spec.get("rig", "full_body")
     rig_path = root / rig
     return TakeConfig(root=root, segments=segments, range=rng, session=session, pose_a=pose_a, pose_b=pose_b,
                       pose_method=spec.get("pose_method", "wahba"),
                       rig=str(rig_path) if rig_path.exists() else rig,
                       method=orient.get("method", "pitch-roll"), dynamic=orient.get("dynamic", "compensate"),
-                      smooth=smooth, fps=fps)
+                      smooth=smooth, fps=fps, decode=decode)
 
 
 def check_segments(segments, root: Path) -> None:

@@ -14,7 +14,7 @@ from ..core.calibration import CalibrationError, check_coverage, fit_ellipsoid, 
 from ..core.layout import N_SENSORS
 from ..core.still import StillSettings, in_intervals, still_intervals, still_mask
 from ..errors import InputError
-from ._load import load_frames
+from ._load import load_capture, recorded_polarity
 
 # Range recordings hold each orientation ~1 s between jerks: short windows find the holds.
 RANGE_STILL = StillSettings(window_s=0.1, max_std=0.003, min_duration_s=0.1, trim_s=0.03)
@@ -59,8 +59,8 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    frames, _ = load_frames(args.range)
+    frames, meta = load_capture(args.range)
     cal = calibrate(frames, args.method)
-    write_board(args.out, cal, os.path.basename(args.range))
+    write_board(args.out, cal, os.path.basename(args.range), recorded_polarity(frames, meta))
     print(f"{args.out}: {cal.method}, residual {cal.residual_g * 1000:.2f} mg rms over still frames")
     return 0

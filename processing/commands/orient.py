@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import os
 
-from ..calibfile import read_range, read_session, write_session
+from ..calibfile import read_decode, read_range, read_session, write_session
+from ..decode import blame_polarity, resolve_settings
 from ..core.orientation import METHODS
 from ..directions import write_directions
 from ..errors import InputError
 from ..orient import OrientSettings, orient_take
 from ..smoothing import Smoothing
-from ._load import load_frames
+from ._load import load_capture, recorded_polarity
 
 
 def _interval(text: str, name: str):
@@ -57,14 +58,18 @@ def run(args) -> int:
     pa = _interval(args.pose_a, "pose-a") if args.pose_a else None
     pb = _interval(args.pose_b, "pose-b") if args.pose_b else None
     mountings = read_session(args.session)[1] if args.session else None
-    frames, _ = load_frames(args.capture)
+    tables = ([read_decode(args.session)] if args.session else []) + [read_decode(args.range)]
+    frames, meta = load_capture(args.capture, resolve_settings(tables, cal))
     s = OrientSettings(method=args.method, pose_method=args.pose_method, dynamic=args.dynamic, smoothing=sm)
-    d, pose = orient_take(frames, cal, s, pa, pb, mountings)
+    try:
+        d, pose = orient_take(frames, cal, s, pa, pb, mountings)
+    except InputError as e:
+        raise blame_polarity(frames, e) from None
     d.meta["source"] = os.path.basename(args.capture)
     write_directions(args.out, d)
     sess = args.session_out or os.path.splitext(args.out)[0] + ".session.toml"
     if mountings is None:
-        write_session(sess, cal, source or os.path.basename(args.range), pose)
+        write_session(sess, cal, source or os.path.basename(args.range), pose, recorded_polarity(frames, meta))
         per = " ".join(f"s{k + 1} {r['angle_deg']:.1f}/{r['residual_deg']:.2f}"
                        for k, r in enumerate(pose["sensor"]))
         print(f"{args.out}: {len(d.seq)} frames; poses A {pose['pose_a_s'][0]:.2f}-{pose['pose_a_s'][1]:.2f} s, "
