@@ -42,6 +42,7 @@ QUIET_S = 0.3  # window over which a still board holds each value
 QUIET_FRACTION = 0.02
 # Cost floors: the spread the right hypothesis shows anyway, so that two
 # tiny costs (nothing to tell) make a ratio near 1, not a verdict.
+REFERENCE_FLOOR = 0.01  # motion under 1 % of 1 g rms, summed over the inputs, is no motion (hiss, hum residue)
 TRIPLET_FLOOR = 0.002  # var(log|v|): offsets of ~0.1 g change a right triplet's |v| by a few %
 CALIBRATION_FLOOR = 1e-4  # (|f| - 1)^2: a 1 % calibration
 MIN_STILL_FRAMES = 30  # board-still frames (0.5 s) before the triplets or calibration count
@@ -66,6 +67,7 @@ class _Tally:
 
     def __init__(self):
         self.n = 0
+        self.norm_sum = 0.0  # of the triplets' |v|: the raw 1 g level
         self.sum = np.zeros(N_VALUES)
         self.sum2 = np.zeros(N_VALUES)
         self.still = 0  # board-still frames
@@ -78,6 +80,7 @@ class _Tally:
         if n < 3:
             return
         self.n += n
+        self.norm_sum += float(np.linalg.norm(values.reshape(n, N_SENSORS, 3), axis=2).mean(axis=1).sum())
         self.sum += values.sum(axis=0)
         self.sum2 += (values * values).sum(axis=0)
         still = board_still(time_s, values)
@@ -96,7 +99,8 @@ class _Tally:
         if self.n < 2:
             return np.nan
         mean = self.sum / self.n
-        return float(np.sum(self.sum2 / self.n - mean * mean))
+        g = self.norm_sum / self.n
+        return float(np.sum(self.sum2 / self.n - mean * mean)) + N_VALUES * (REFERENCE_FLOOR * g) ** 2
 
     def triplet_cost(self) -> float:
         m = self.log_sum / max(self.still, 1)
