@@ -470,7 +470,9 @@ class StreamDecoder:
         fr = Frames.concat(tr.held)
         tr.held = []
         if np.isfinite(pol.let_out_to):
-            fr = fr[fr.time_s >= pol.let_out_to]
+            # After the prior's flagged frames, the kept track's start at the
+            # deciding block (its earlier ones were weighed and dropped).
+            fr = fr[fr.time_s >= max(pol.let_out_to, since if since is not None else -np.inf)]
         return Frames.concat([first, self._let_out(fr, certain=certain, sign=sign)])
 
     def _let_out(self, fr: Frames, certain: bool, sign: float | None = None) -> Frames:

@@ -143,3 +143,24 @@ def test_a_noise_free_recording_is_not_taken_for_gaps(fmt, recwarn):
     frames = decode(rec.audio, DecoderSettings(sample_rate_hz=rec.fs))
     assert len(frames) >= len(rec.truth.seq) - 2
     assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cuts=st.lists(st.integers(0, 5 * 48000), max_size=40), batch_s=st.sampled_from([0.0, 0.25]),
+       offline=st.booleans())
+def test_any_chunking_gives_the_batch_frames_while_the_polarity_is_open(cuts, batch_s, offline, still_start):
+    """Both hypotheses tracked until the board moves (4 s in): any split still gives
+    the batch frames, flags and all, streaming and offline."""
+    audio, batch = still_start[offline]
+    d = StreamDecoder(DecoderSettings(sample_rate_hz=48000, batch_s=batch_s, offline=offline))
+    parts = [d.feed(c) for c in np.split(audio, sorted(cuts))] + [d.flush()]
+    assert Frames.concat(parts).equals(batch)
+
+
+@pytest.fixture(scope="module")
+def still_start():
+    from polarity_scenes import render_scene, still_scene
+    audio, *_ = render_scene(still_scene(6.0, seed=9, start_still_s=4.0), invert=True, seed=9)
+    out = {off: (audio, decode(audio, DecoderSettings(sample_rate_hz=48000, offline=off))) for off in (False, True)}
+    assert out[False][1].polarity_uncertain.any() and not out[True][1].polarity_uncertain.any()
+    return out
