@@ -46,12 +46,28 @@ WARMUP_S = 12.0  # steady CPU is measured after this: start-up, and the decoder'
 # (9 s of audio on this take: nobody moves sensor 3 y before, so the polarity waits)
 
 
+STILL_START_S = 0.0  # --still-start: seconds of a board that never moves before the take
+
+
 def take_bytes() -> bytes:
     from processing.wav import read_info
     info = read_info(TAKE)
     with open(TAKE, "rb") as f:
         f.seek(info.data_offset)
-        return f.read(info.n_frames * FB)
+        raw = f.read(info.n_frames * FB)
+    return still_start_bytes(STILL_START_S) + raw if STILL_START_S > 0 else raw
+
+
+def still_start_bytes(seconds: float) -> bytes:
+    """A simulated board that never moves, `seconds` long, as 16-bit stereo: the
+    decoder cannot tell the polarity during it (docs/DECODER.md, "Polarity")."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+    from processing.simulate import LineInSettings, Trajectory, make_board, render_linein
+    q = np.tile(Rotation.random(5, random_state=3).as_quat(), (2, 1, 1))
+    traj = Trajectory(np.array([0.0, seconds]), q, np.zeros((2, 5, 3)))
+    audio, _ = render_linein(LineInSettings(duration_s=seconds, seed=3), traj, make_board(7))
+    return np.clip(np.round(audio * 32768), -32768, 32767).astype("<i2").tobytes()
 
 
 def calibrate(d: Path) -> Path:
@@ -353,7 +369,7 @@ def bench_latency(session: Path, seconds: float) -> dict:
 
 
 def main() -> int:
-    global BATCH_S, PERIOD
+    global BATCH_S, PERIOD, STILL_START_S
     from recorderd.config import CaptureConfig
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=60.0, help="audio per real-time run")
@@ -362,14 +378,18 @@ def main() -> int:
     ap.add_argument("--batch", type=float, default=0.0, help="decode.batch_s for the decoder")
     ap.add_argument("--period", type=int, default=CaptureConfig.period_frames,
                     help="capture.period_frames (default: the daemon's)")
+    ap.add_argument("--still-start", type=float, default=0.0, metavar="S",
+                    help="S seconds of a board that never moves before the take (the decoder's "
+                         "polarity stays open: its memory bound)")
     a = ap.parse_args()
-    BATCH_S, PERIOD = a.batch, a.period
+    BATCH_S, PERIOD, STILL_START_S = a.batch, a.period, a.still_start
     if not TAKE.is_file():
         print(f"{TAKE} missing", file=sys.stderr)
         return 2
     only = set(a.only.split(","))
     out = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "machine": os.uname().machine,
-           "cores": os.cpu_count(), "decode_batch_s": BATCH_S, "period_frames": PERIOD}
+           "cores": os.cpu_count(), "decode_batch_s": BATCH_S, "period_frames": PERIOD,
+           "still_start_s": STILL_START_S}
     with tempfile.TemporaryDirectory() as td:
         session = calibrate(Path(td)) if only & {"realtime", "latency", "posecal"} else None
         if "cpu" in only:
