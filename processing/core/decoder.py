@@ -45,9 +45,12 @@ PAD = 3  # samples around a cycle's window for fractional indexing
 # what acquisition used to look at) and settles the polarity as soon as the
 # evidence is certain after them; frames of later undecided blocks go out
 # flagged. Offline waits for the whole recording unless the evidence is
-# overwhelming.
+# overwhelming, or certain the same way for OFFLINE_STEADY_BLOCKS blocks in
+# a row (10 s: a moving board's reference evidence alone stays near a margin
+# of 2, and tracking both hypotheses to the end would double the cost).
 STREAM_MIN_BLOCKS = 3
 OFFLINE_EARLY_MARGIN = 20.0
+OFFLINE_STEADY_BLOCKS = 10
 
 
 @dataclass(frozen=True)
@@ -192,6 +195,7 @@ class _PolarityState:
     certain: bool = False
     block: int = 0  # the next block to weigh: frame times from block * BLOCK_S
     weighed: int = 0  # blocks with frames weighed so far
+    steady: int = 0  # blocks in a row whose verdict was certain the same way
     let_out_to: float = -np.inf  # frames before this time (s) were let out (or dropped)
     let_out_sign: float | None = None  # the hypothesis of the frames let out so far
     reversals: int = 0
@@ -432,8 +436,14 @@ class StreamDecoder:
                 pol.evidence.add(tr.sign, blk.time_s, blk.values)
             pol.block += 1
             pol.weighed += 1
-            pol.verdict = v = pol.evidence.verdict()
-            early = (v.margin >= OFFLINE_EARLY_MARGIN) if off else pol.weighed >= STREAM_MIN_BLOCKS
+            last, pol.verdict = pol.verdict, pol.evidence.verdict()
+            v = pol.verdict
+            same = v.certain and last is not None and last.certain and last.inverted == v.inverted
+            pol.steady = pol.steady + 1 if same else int(v.certain)
+            if off:
+                early = v.margin >= OFFLINE_EARLY_MARGIN or pol.steady >= OFFLINE_STEADY_BLOCKS
+            else:
+                early = pol.weighed >= STREAM_MIN_BLOCKS
             if v.certain and early:
                 return self._decide(-1.0 if v.inverted else 1.0, certain=True, since=t0)
         if final:
