@@ -58,8 +58,8 @@ class Verdict:
     ratios: dict  # per kind of evidence, cost(inverted) / cost(as recorded)
 
     def describe(self) -> str:
-        parts = ", ".join(f"{k} {v:.3g}" for k, v in self.ratios.items())
-        return f"margin {self.margin:.3g} ({parts})"
+        parts = ", ".join(f"{k} {v:.3g}" for k, v in self.ratios.items()) or "no evidence"
+        return f"margin {self.margin:.3g}; cost inverted/as recorded: {parts}"
 
 
 class _Tally:
