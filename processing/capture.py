@@ -22,14 +22,15 @@ from .errors import InputError, open_input
 FLAGS = ("locked", "clipped", "suspect", "polarity_uncertain")
 HEADER = ("seq", "time_s", *VALUE_COLUMNS, *FLAGS)
 BINARY_VERSION = 1
+CSV_CHUNK = 1 << 15  # rows formatted at once (about 8 MB of text)
 
 
 def write_csv(path, frames: Frames, meta: dict | None = None) -> None:
     with open(path, "wb") as f:
         f.write(meta_lines(meta).encode())
         f.write((",".join(HEADER) + "\n").encode())
-        if len(frames):
-            f.write(_csv_rows(frames))
+        for i in range(0, len(frames), CSV_CHUNK):  # bounded memory: the text of a chunk at a time
+            f.write(_csv_rows(frames[i:i + CSV_CHUNK]))
 
 
 def _csv_rows(frames: Frames) -> bytes:
