@@ -185,7 +185,7 @@ def check_levels(x: np.ndarray, fs: float, *, path: str = "", fmt: str = "",
     if x.ndim != 2 or x.shape[1] != 2:
         raise InputError(f"{path or 'input'}: {x.shape[1] if x.ndim == 2 else 1} channel(s); "
                          "expected a stereo line-in recording (multiplexer + sync)")
-    dec = StreamDecoder(DecoderSettings(sample_rate_hz=fs))
+    dec = StreamDecoder(DecoderSettings(sample_rate_hz=fs, offline=True))  # polarity: the whole file
     frames = Frames.concat([dec.feed(x[i: i + block]) for i in range(0, len(x), block)]
                            + [dec.flush()])
     st = dec.status()

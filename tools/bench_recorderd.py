@@ -15,6 +15,8 @@
   frame leaving (bound: one period + one cycle), over every frame sent; how
   much audio passed before the first frame (acquisition), and the frames not
   sent because acquisition made them late; serial bytes per second.
+- --still-start S: S seconds of a simulated board that never moves before the take
+  (the decoder's polarity stays open meanwhile): the memory bound of issue 14.
 - posecal: the daemon in real time with `decode.auto_pose_calibration` (the take
   starts with poses A and B): peak RSS with a pose calibration on the device.
 
