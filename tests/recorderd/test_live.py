@@ -243,7 +243,8 @@ def test_raw_frames_without_a_session(alsa_file_pcm, make_config, monkeypatch):
 def test_live_outputs_skip_the_start_up_backlog_and_a_stall(alsa_file_pcm, make_config, tmp_path,
                                                             monkeypatch):
     """In real time, default settings: the frames of the audio held while the decoder
-    acquired (9 s here: nobody moves sensor 3 y, so the polarity waits) are not sent, nor
+    acquired (about 4 s here: acquisition, then the first 3 s of frames held while the
+    polarity is weighed, docs/DECODER.md "4. Polarity") are not sent, nor
     those of the periods that queued while decoding stalled for 0.5 s; every other frame
     is, equal to the batch decoder's."""
     from processing.receive import Receiver
@@ -282,7 +283,7 @@ def test_live_outputs_skip_the_start_up_backlog_and_a_stall(alsa_file_pcm, make_
     assert np.abs(fr.values - ref.values[sent]).max() <= 0.5 / 8192 + 1e-9
     t = ref.time_s
     first = t[sent][0]
-    assert 6.0 < first < 10.0  # the start-up backlog: a prefix
+    assert 3.0 < first < 10.0  # the start-up backlog: a prefix
     missed = t[~sent & (t > first)]  # the stall: a run of frames from just before it
     assert len(missed) > 10 and 10.0 < missed.min() and missed.max() < 11.5
     assert sent[t > 11.5].all()  # and back to live after it
