@@ -196,6 +196,7 @@ class _PolarityState:
     block: int = 0  # the next block to weigh: frame times from block * BLOCK_S
     weighed: int = 0  # blocks with frames weighed so far
     steady: int = 0  # blocks in a row whose verdict was certain the same way
+    first_certain: polarity.Verdict | None = None  # the first certain verdict after the held blocks
     let_out_to: float = -np.inf  # frames before this time (s) were let out (or dropped)
     let_out_sign: float | None = None  # the hypothesis of the frames let out so far
     reversals: int = 0
@@ -438,6 +439,8 @@ class StreamDecoder:
             pol.weighed += 1
             last, pol.verdict = pol.verdict, pol.evidence.verdict()
             v = pol.verdict
+            if v.certain and pol.first_certain is None and pol.weighed >= STREAM_MIN_BLOCKS:
+                pol.first_certain = v
             same = v.certain and last is not None and last.certain and last.inverted == v.inverted
             pol.steady = pol.steady + 1 if same else int(v.certain)
             if off:
@@ -447,9 +450,14 @@ class StreamDecoder:
             if v.certain and early:
                 return self._decide(-1.0 if v.inverted else 1.0, certain=True, since=t0)
         if final:
-            v = pol.verdict
+            v, first = pol.verdict, pol.first_certain
             if v is not None and v.certain:
                 return self._decide(-1.0 if v.inverted else 1.0, certain=True)
+            if v is not None and first is not None and v.leans_inverted == first.inverted:
+                # Certain on part of the recording, and the whole of it leans the
+                # same way (a moving board's reference evidence hovers near a
+                # margin of 1.5-2): what streaming would have decided.
+                return self._decide(-1.0 if first.inverted else 1.0, certain=True)
             return self._decide(-1.0 if self.settings.prior_inverted else 1.0, certain=False)
         if off or pol.weighed < STREAM_MIN_BLOCKS:
             return Frames.empty()

@@ -56,6 +56,7 @@ class Verdict:
     margin: float  # cost of the other hypothesis over this one's, >= 1
     certain: bool  # margin >= MARGIN
     ratios: dict  # per kind of evidence, cost(inverted) / cost(as recorded)
+    leans_inverted: bool = False  # the way the evidence leans, certain or not
 
     def describe(self) -> str:
         parts = ", ".join(f"{k} {v:.3g}" for k, v in self.ratios.items()) or "no evidence"
@@ -151,4 +152,5 @@ class Evidence:
         margin = float(np.exp(abs(score)))
         certain = margin >= MARGIN
         inverted = (score < 0) if certain else self.prior_inverted
-        return Verdict(inverted=inverted, margin=margin, certain=certain, ratios=ratios)
+        return Verdict(inverted=inverted, margin=margin, certain=certain, ratios=ratios,
+                       leans_inverted=score < 0)

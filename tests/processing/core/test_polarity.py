@@ -109,3 +109,16 @@ def test_streaming_flags_frames_until_the_evidence_comes_and_counts_the_reversal
     # Offline, the same recording is decided on the whole of it: no frame flagged.
     off, st = _decode(audio, offline=True)
     assert st.inverted is True and not off.polarity_uncertain.any() and st.polarity_reversals == 0
+
+
+@pytest.mark.parametrize("invert", [False, True])
+def test_offline_keeps_an_early_certain_verdict_the_whole_recording_still_leans_to(invert):
+    """A tumbling board with gaps, a drop and a sync loss: the reference evidence
+    over the whole of it ends just under the margin, still leaning the right way."""
+    from processing.simulate import LineInSettings, render_recording
+    s = LineInSettings(duration_s=8, seed=7, hp_corner_hz=(12, 9), gain_fs_per_v=0.9, hum_fs=0.004, invert=invert,
+                       gaps=((1.5, 0.03, "silence"), (3.9, 0.01, "drop")), sync_loss=((2.5, 0.3),))
+    rec = render_recording(s)
+    frames, st = _decode(rec.audio, offline=True)
+    assert st.inverted == invert and st.polarity_certain and not frames.polarity_uncertain.any()
+    assert score(frames, rec.truth)["rms_pct"] < 0.1
