@@ -22,12 +22,19 @@ def add_parser(sub) -> None:
     p.add_argument("--corner-hz", type=float, metavar="HZ",
                    help="force the AC-coupling corner of the multiplexer channel (0: DC-coupled)")
     p.add_argument("--keep-hum", action="store_true", help="do not remove mains hum")
+    p.add_argument("--range", metavar="BOARD.toml",
+                   help="the board's range or session calibration: evidence for the polarity "
+                        "(|f| = 1 g at rest), and its [decode] settings unless the flags say otherwise")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     settings = {}
+    if args.range:
+        from ..calibfile import read_decode, read_range
+        from ..decode import resolve_settings
+        settings = resolve_settings([read_decode(args.range)], read_range(args.range)[0])
     if args.sync_channel:
         settings["sync_channel"] = 0 if args.sync_channel == "left" else 1
     if args.inverted:

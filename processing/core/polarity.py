@@ -96,11 +96,15 @@ class _Tally:
             f = np.linalg.norm(calibration.apply(values[still]), axis=2)
             self.cal_err2 += float(((f - 1.0) ** 2).sum()) / N_SENSORS
 
-    def reference_cost(self) -> float:
+    def raw_g(self) -> float:
+        return self.norm_sum / self.n if self.n else np.nan
+
+    def reference_cost(self, g: float) -> float:
+        """The values' total variance, with the floor at `g`, the raw 1 g level
+        (one for both hypotheses: their triplets' magnitudes differ)."""
         if self.n < 2:
             return np.nan
         mean = self.sum / self.n
-        g = self.norm_sum / self.n
         return float(np.sum(self.sum2 / self.n - mean * mean)) + N_VALUES * (REFERENCE_FLOOR * g) ** 2
 
     def triplet_cost(self) -> float:
@@ -141,7 +145,8 @@ class Evidence:
     def verdict(self) -> Verdict:
         up, down = self.tally[1.0], self.tally[-1.0]
         ratios = {}
-        r_up, r_down = up.reference_cost(), down.reference_cost()
+        g = max(up.raw_g(), down.raw_g())  # the right triplets' |v|: a mixed one with the reference in it is smaller
+        r_up, r_down = up.reference_cost(g), down.reference_cost(g)
         if np.isfinite(r_up) and np.isfinite(r_down) and r_up > 0 and r_down > 0:
             ratios["reference"] = r_down / r_up
         if min(up.still, down.still) >= MIN_STILL_FRAMES:

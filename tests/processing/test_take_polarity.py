@@ -92,3 +92,20 @@ def test_downstream_errors_lead_with_an_uncertain_polarity(tmp_path, capsys):
                  "-o", str(tmp_path / "d.csv")]) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "polarity" in err[0] and '[decode] inverted = "yes" or "no"' in err[0], err
+
+
+def test_mocap_decode_takes_the_board_file_as_evidence(tmp_path, capsys):
+    """A still board, inverted: uncertain alone, decided with `--range`, told with `--inverted`."""
+    audio, _, board, s = render_scene(still_scene(5.0, still_sensors=range(5), seed=8), invert=True, seed=8)
+    from processing.capture import read_capture
+    from processing.wav import write_wav
+    write_wav(tmp_path / "r.wav", 48000, audio, "int16")
+    write_board(tmp_path / "b.toml", true_calibration(board, s), "x")
+    out = str(tmp_path / "c.npz")
+    assert main(["decode", str(tmp_path / "r.wav"), "-o", out]) == 0
+    assert "uncertain" in capsys.readouterr().err and read_capture(out)[0].polarity_uncertain.all()
+    assert main(["decode", "-q", str(tmp_path / "r.wav"), "-o", out, "--range", str(tmp_path / "b.toml")]) == 0
+    fr, meta = read_capture(out)
+    assert meta["decoder"]["inverted"] and meta["decoder"]["polarity_certain"] and not fr.polarity_uncertain.any()
+    assert main(["decode", "-q", str(tmp_path / "r.wav"), "-o", out, "--inverted", "yes"]) == 0
+    assert read_capture(out)[1]["polarity"] == "inverted (as told)"
