@@ -20,6 +20,7 @@ import numpy as np
 from .core.decoder import DecoderSettings, StreamDecoder
 from .core.frames import Frames
 from .core.layout import CYCLE_HZ_RANGE
+from .core.runs import true_runs
 from .errors import InputError
 from .wav import iter_blocks, read_info
 
@@ -107,10 +108,7 @@ def window_rms(x: np.ndarray, n: int) -> np.ndarray:
 
 def runs(mask: np.ndarray, window_s: float) -> tuple[Interval, ...]:
     """Runs of True in a per-window mask as time intervals."""
-    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
-    edges = np.flatnonzero(m[1:] != m[:-1])
-    return tuple(Interval(a * window_s, (b - a) * window_s)
-                 for a, b in zip(edges[::2], edges[1::2]))
+    return tuple(Interval(a * window_s, (b - a) * window_s) for a, b in zip(*true_runs(mask)))
 
 
 def refine(run: Interval, quiet: np.ndarray, n: int, fs: float) -> Interval:
@@ -187,7 +185,7 @@ def check_levels(x: np.ndarray, fs: float, *, path: str = "", fmt: str = "",
     if x.ndim != 2 or x.shape[1] != 2:
         raise InputError(f"{path or 'input'}: {x.shape[1] if x.ndim == 2 else 1} channel(s); "
                          "expected a stereo line-in recording (multiplexer + sync)")
-    dec = StreamDecoder(DecoderSettings(sample_rate_hz=fs))
+    dec = StreamDecoder(DecoderSettings(sample_rate_hz=fs, offline=True))  # polarity: the whole file
     frames = Frames.concat([dec.feed(x[i: i + block]) for i in range(0, len(x), block)]
                            + [dec.flush()])
     st = dec.status()
