@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import errno
 import logging
+import os
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -40,6 +41,13 @@ class Granted:
     format: str
     period_frames: int
     buffer_frames: int
+
+
+def _interrupted(e: Exception) -> bool:
+    """pyalsaaudio reports snd_pcm_readi's -EINTR as ALSAAudioError("Interrupted system call
+    [device]"), the strerror text and no errno; no frames were read then (cli.py says which
+    signals may interrupt a read)."""
+    return getattr(e, "errno", None) == errno.EINTR or str(e).startswith(os.strerror(errno.EINTR))
 
 
 def _alsa_pcm(cfg: CaptureConfig):
@@ -80,6 +88,7 @@ class Capture:
         self.delivered = 0  # frames handed out, silence included
         self._anchor: tuple[float, int] | None = None  # (time, delivered) when data ended "now"
         self._lost_pending = False
+        self.interrupted = 0  # reads a signal interrupted (retried: nothing lost)
 
     @property
     def is_open(self) -> bool:
@@ -106,7 +115,8 @@ class Capture:
                 self._pcm = None
 
     def read(self) -> tuple[bytes, int]:
-        """One period: `(data, lost_frames_before_it)`; `(b"", 0)` if nothing came.
+        """One period: `(data, lost_frames_before_it)`; `(b"", 0)` if nothing came (or a
+        signal interrupted the read before any frame arrived).
 
         Raises CaptureError when the device failed (vanished, I/O error); the
         stream's clock is kept, so after `open()` again the next read reports
@@ -118,6 +128,11 @@ class Capture:
         try:
             n, data = self._pcm.read()
         except Exception as e:  # alsaaudio.ALSAAudioError: device gone, I/O error
+            if _interrupted(e):  # nothing was transferred; the caller reads again (or stops)
+                self.interrupted += 1
+                log.info("read on %s interrupted by a signal (%d so far): no audio lost, "
+                         "reading again", self.cfg.device, self.interrupted)
+                return b"", 0
             self.close()
             raise CaptureError(f'capture device "{self.cfg.device}": read failed ({e})') from None
         t1 = self._clock()

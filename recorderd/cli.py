@@ -21,6 +21,21 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def install_handlers(svc) -> None:
+    """The handlers only set flags, and a signal must never change the samples. A read a
+    signal interrupts can hand back a period of stale memory (ALSA's `file` PCM ignores its
+    infile's EINTR). So SIGHUP and SIGUSR1 are SA_RESTART: the kernel resumes the read and
+    Python runs the handler as soon as it returns, within one period. SIGTERM and SIGINT
+    still interrupt, so that a stalled device cannot hold up a stop; the service then
+    discards the period read while the stop arrived (service.py)."""
+    for sig, handler, restart in ((signal.SIGTERM, svc.request_stop, False),
+                                  (signal.SIGINT, svc.request_stop, False),
+                                  (signal.SIGHUP, svc.request_reload, True),
+                                  (signal.SIGUSR1, svc.request_rotate, True)):
+        signal.signal(sig, handler)
+        signal.siginterrupt(sig, not restart)  # after signal(), which resets it to "interrupt"
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -42,10 +57,7 @@ def main(argv: list[str] | None = None) -> int:
         svc = Service(cfg)
         led = StatusLed.from_settings(LedSettings(name=cfg.led.name, sysfs_dir=cfg.led.sysfs_dir))
         svc.add_status_listener(led.on_status)
-        signal.signal(signal.SIGTERM, svc.request_stop)
-        signal.signal(signal.SIGINT, svc.request_stop)
-        signal.signal(signal.SIGHUP, svc.request_reload)
-        signal.signal(signal.SIGUSR1, svc.request_rotate)
+        install_handlers(svc)
         try:
             return svc.run()
         finally:

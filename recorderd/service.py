@@ -117,6 +117,11 @@ class Service:
                 continue
             fb = self.capture.frame_bytes
             n = len(data) // fb
+            if self._stop and n:  # SIGTERM/SIGINT arrived during this read (its handler runs
+                # as the read returns): an interrupted read may hold stale memory, so it is
+                # not recorded. At most one period, at the end; never a wrong sample.
+                log.info("stop requested during a read: its %d frames are not recorded", n)
+                break
             first_lost = self.capture.delivered - n - lost  # stream index of the gap's first frame
             if self.max_frames is not None:
                 room = self.max_frames - total

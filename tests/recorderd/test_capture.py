@@ -1,8 +1,7 @@
-"""Overruns and device errors at the Capture boundary: a PCM double that returns -EPIPE on a
-clock it controls, so the loss the daemon measures can be checked against the truth."""
+"""Overruns and device errors at the Capture boundary: a PCM double (pcm_doubles.py) that
+returns -EPIPE on a clock it controls, so the loss the daemon measures can be checked against
+the truth."""
 from __future__ import annotations
-
-import errno
 
 import pytest
 
@@ -11,59 +10,8 @@ from recorderd.config import CaptureConfig
 from recorderd.errors import CaptureError
 from recorderd.service import Service
 
+from pcm_doubles import RATE, FakeClock, fake_factory
 from recorderd_helpers import frame_index, joined, ramp, sidecars
-
-RATE = 48000
-
-
-class FakeClock:
-    def __init__(self):
-        self.t = 1000.0
-
-    def __call__(self):
-        return self.t
-
-
-class FakePCM:
-    """Delivers a ramp one period per read; each read 'waits' one period on the clock.
-    `events[k] = ("xrun", lost)` makes read k an overrun that lost `lost` frames;
-    `("error", None)` makes it fail like a pulled USB device."""
-
-    def __init__(self, cfg, clock, events, pos, fmt="S16_LE", rate=RATE):
-        self.cfg, self.clock, self.events, self.pos = cfg, clock, events, pos
-        self.fmt, self.rate = fmt, rate
-        self.closed = False
-
-    def info(self):
-        return {"rate": self.rate, "channels": 2, "format_name": self.fmt,
-                "period_size": self.cfg.period_frames, "buffer_size": 4 * self.cfg.period_frames}
-
-    def read(self):
-        k = self.pos["reads"]
-        self.pos["reads"] += 1
-        ev = self.events.get(k)
-        p = self.cfg.period_frames
-        if ev and ev[0] == "xrun":  # the buffer filled and `lost` frames were dropped
-            self.pos["frame"] += ev[1]
-            self.clock.t += ev[1] / RATE
-            return -errno.EPIPE, b""
-        if ev and ev[0] == "error":
-            raise OSError("No such device")
-        self.clock.t += p / RATE
-        data = ramp(p, self.pos["frame"])
-        self.pos["frame"] += p
-        return p, data
-
-    def close(self):
-        self.closed = True
-
-
-def fake_factory(clock, events, **kw):
-    pos = {"reads": 0, "frame": 0}
-
-    def factory(cfg):
-        return FakePCM(cfg, clock, events, pos, **kw)
-    return factory, pos
 
 
 def test_overrun_measured_exactly():
@@ -143,3 +91,16 @@ def test_unknown_alsa_device_is_one_line(alsa_file_pcm):
     alsa_file_pcm(ramp(10))
     with pytest.raises(CaptureError, match=r'capture device "nosuch": cannot open'):
         Capture(CaptureConfig(device="nosuch")).open()
+
+
+def test_interrupted_read_is_read_again_and_nothing_is_lost(caplog):
+    clock = FakeClock()
+    factory, _ = fake_factory(clock, {2: ("eintr", None), 3: ("eintr", None)})
+    cap = Capture(CaptureConfig(period_frames=480), pcm_factory=factory, clock=clock)
+    cap.open()
+    with caplog.at_level("INFO", "recorderd.capture"):
+        got = [cap.read() for _ in range(7)]
+    assert cap.is_open and [lost for _, lost in got] == [0] * 7
+    assert [len(d) for d, _ in got] == [1920, 1920, 0, 1920, 0, 1920, 1920]  # nothing came twice
+    assert (frame_index(b"".join(d for d, _ in got)) == range(5 * 480)).all()
+    assert cap.interrupted == 2 and "interrupted by a signal" in caplog.text

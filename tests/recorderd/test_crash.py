@@ -4,69 +4,32 @@ of header lags the data, and the next start repairs what the crash left. The dae
 real time (one period per write)."""
 from __future__ import annotations
 
-import fcntl
 import os
 import random
 import signal
-import subprocess
-import sys
 import time
 
 
 from processing.wav import read_info
 from recorderd.service import WRITE_BATCH_S
-from recorderd_helpers import REPO, frame_index, ramp
+from recorderd_helpers import fifo_config, feed_fifo, frame_index, open_fifo_writer, start_daemon
 
 RATE, PERIOD = 48000, 480
 SYNC_S = 0.1
-F_SETPIPE_SZ = 1031
-
-
-def _conf(tmp_path, fifo):
-    conf = tmp_path / "asound.conf"
-    conf.write_text(f'pcm.fifo {{\n type file\n slave.pcm {{ type null }}\n file "/dev/null"\n'
-                    f' infile "{fifo}"\n format "raw"\n}}\n')
-    toml = tmp_path / "recorderd.toml"
-    toml.write_text(f'[capture]\ndevice = "fifo"\nperiod_frames = {PERIOD}\n'
-                    f'[segments]\ndir = "{tmp_path / "seg"}"\nmax_duration_s = 0.25\n'
-                    f'sync_interval_s = {SYNC_S}\nmin_free_mb = 0\n'
-                    f'[daemon]\nstate_dir = "{tmp_path / "state"}"\nlog_level = "warning"\n')
-    return conf, toml
 
 
 def _start(tmp_path, fifo, notify_path):
-    conf, toml = _conf(tmp_path, fifo)
-    env = {**os.environ, "ALSA_CONFIG_PATH": str(conf), "NOTIFY_SOCKET": notify_path,
-           "PYTHONPATH": str(REPO)}
-    return subprocess.Popen([sys.executable, "-m", "recorderd", "--config", str(toml)],
-                            env=env, stderr=subprocess.PIPE, cwd=tmp_path)
+    conf, toml = fifo_config(tmp_path, fifo, period=PERIOD,
+                             segments=f"max_duration_s = 0.25\nsync_interval_s = {SYNC_S}")
+    return start_daemon(conf, toml, tmp_path, notify_path)
 
 
-def _open_writer(fifo, proc, timeout=10.0):
-    end = time.monotonic() + timeout
-    while True:
-        try:
-            fd = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
-            break
-        except OSError:
-            if proc.poll() is not None or time.monotonic() > end:
-                raise AssertionError(f"daemon did not open the FIFO: {proc.stderr.read()!r}")
-            time.sleep(0.005)
-    fcntl.fcntl(fd, F_SETPIPE_SZ, 4096)  # keep the pipe's own buffer to one page
-    fcntl.fcntl(fd, fcntl.F_SETFL, 0)  # blocking writes from here on
-    return fd
+def _open_writer(fifo, proc):
+    return open_fifo_writer(fifo, proc)
 
 
 def _feed(fd, start, seconds):
-    """Write whole periods in real time; returns frames written."""
-    t0, k = time.monotonic(), 0
-    while time.monotonic() - t0 < seconds:
-        os.write(fd, ramp(PERIOD, start + k * PERIOD))
-        k += 1
-        lag = t0 + k * PERIOD / RATE - time.monotonic()
-        if lag > 0:
-            time.sleep(lag)
-    return k * PERIOD
+    return feed_fifo(fd, start, seconds, period=PERIOD, rate=RATE)
 
 
 def _stream_files(seg, start):

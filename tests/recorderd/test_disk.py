@@ -19,7 +19,7 @@ from recorderd.config import SegmentConfig
 from recorderd.segments import SegmentWriter, repair_dir
 from recorderd.service import Service
 from recorderd.status import Health, health_of
-from test_capture import FakeClock, fake_factory  # the PCM double
+from pcm_doubles import FakeClock, fake_factory  # the PCM double
 from processing.wav import read_info
 from recorderd_helpers import frame_index, ramp, segments, sidecars
 

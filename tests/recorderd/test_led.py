@@ -153,7 +153,7 @@ def test_the_daemons_status_callback_drives_the_led(make_config):
     """The hook as the daemon offers it (Service(on_status=...)): health changes reach the
     LED, and the stop leaves it off."""
     from recorderd.service import Service
-    from test_capture import FakeClock, fake_factory
+    from pcm_doubles import FakeClock, fake_factory
 
     clock = FakeClock()
     factory, _ = fake_factory(clock, {})

@@ -10,7 +10,7 @@ from recorderd.errors import CaptureError
 from recorderd.sdnotify import Notifier
 from recorderd.service import Service
 from recorderd.status import Health
-from test_capture import FakeClock, fake_factory
+from pcm_doubles import FakeClock, fake_factory
 from test_disk import Pacing
 
 

@@ -53,7 +53,7 @@ def test_sidecar_times_follow_frames(alsa_file_pcm, make_config, tmp_path):
 
 
 def test_rotate_on_request_keeps_every_frame(make_config, tmp_path):
-    from test_capture import FakeClock, fake_factory
+    from pcm_doubles import FakeClock, fake_factory
     from test_disk import Pacing
     import threading
     clock = FakeClock()
