@@ -50,6 +50,55 @@ def _interrupted(e: Exception) -> bool:
     return getattr(e, "errno", None) == errno.EINTR or str(e).startswith(os.strerror(errno.EINTR))
 
 
+def device_absent(device: str, cards: dict[int, str] | None = None,
+                  has_pcm: Callable[[int, int], bool | None] | None = None) -> str | None:
+    """Why `device` cannot be there now (`--check-config`), or None if it may be.
+
+    Only what a name says about hardware is checked, without opening anything (the daemon
+    may hold the device): a card named by index or id (`hw:1,0`, `plughw:CARD=Device,DEV=0`,
+    `sysdefault:1`), its capture PCM, and `default` with no card at all. A PCM the ALSA
+    configuration defines (a `file` or `dsnoop` PCM by its own name) is not checked.
+    `cards` (index -> id) and `has_pcm(card, dev)` default to this machine's."""
+    if cards is None:
+        cards = _cards()
+        if cards is None:
+            return None  # no ALSA here to ask
+    if has_pcm is None:
+        has_pcm = _has_capture_pcm
+    name, _, args = device.partition(":")
+    have = ", ".join(f"{i} {cid}" for i, cid in sorted(cards.items())) or "none"
+    if not args:
+        if name in ("default", "sysdefault") and not cards:
+            return "no sound card is present"
+        return None
+    parts = dict(enumerate(args.split(",")))
+    card = parts.get(0, "")
+    card = card[len("CARD="):] if card.startswith("CARD=") else card
+    dev = parts.get(1, "0")
+    dev = dev[len("DEV="):] if dev.startswith("DEV=") else dev
+    index = int(card) if card.isdigit() else next((i for i, c in cards.items() if c == card), None)
+    if index is None or index not in cards:
+        return f"no sound card {card} (cards present: {have})"
+    if dev.isdigit() and has_pcm(index, int(dev)) is False:
+        return f"card {index} ({cards[index]}) has no capture device {dev}"
+    return None
+
+
+def _cards() -> dict[int, str] | None:
+    try:
+        import alsaaudio
+    except ImportError:
+        return None
+    return {i: alsaaudio.card_name(i)[0] for i in alsaaudio.card_indexes()}
+
+
+def _has_capture_pcm(card: int, dev: int) -> bool | None:
+    """From /proc/asound (None where it is not mounted: cannot tell)."""
+    if not os.path.isdir("/proc/asound"):
+        return None
+    return os.path.isdir(f"/proc/asound/card{card}/pcm{dev}c")
+
+
 def _alsa_pcm(cfg: CaptureConfig):
     import alsaaudio  # the one import of the C binding in the daemon
 

@@ -47,7 +47,11 @@ def main(argv: list[str] | None = None) -> int:
                 from .live import load_calibration
                 cal = load_calibration(cfg)
                 decode = f"on, {cal.payload} frames, calibration {cal.identity or 'none'}"
-            print(f"{cfg.path}: ok: {c.device} {c.rate_hz} Hz {c.format}, segments of "
+            from .capture import device_absent
+            absent = device_absent(c.device)
+            head = (f'config ok, but capture device "{c.device}" is absent now ({absent}); '
+                    f"recorderd starts and waits for it:" if absent else f"ok: {c.device}")
+            print(f"{cfg.path}: {head} {c.rate_hz} Hz {c.format}, segments of "
                   f"{s.max_duration_s:g} s in {s.dir}, decode {decode}")
             return 0
         logging.basicConfig(stream=sys.stderr, level=cfg.daemon.log_level.upper(),

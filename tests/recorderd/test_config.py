@@ -9,6 +9,7 @@ import tomllib
 
 import pytest
 
+from recorderd.capture import device_absent
 from recorderd.cli import main
 from recorderd.config import Config, keys, load_config, parse_config
 from recorderd.errors import ConfigError
@@ -99,3 +100,35 @@ def test_importing_the_daemon_is_light():
             "'processing.core', 'processing', 'numpy', 'alsaaudio') if m in sys.modules]; print(heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("device, why", [
+    ("hw:1,0", None), ("hw:1", None), ("plughw:CARD=Device,DEV=0", None), ("sysdefault:1", None),
+    ("default", None), ("fifo", None), ("dsnoop:CARD=PCH", None),
+    ("hw:5,0", "no sound card 5 (cards present: 0 PCH, 1 Device)"),
+    ("plughw:CARD=Other,DEV=0", "no sound card Other (cards present: 0 PCH, 1 Device)"),
+    ("hw:1,2", "card 1 (Device) has no capture device 2"),
+    ("plughw:CARD=Device,DEV=3", "card 1 (Device) has no capture device 3"),
+])
+def test_absent_device_is_named(device, why):
+    cards = {0: "PCH", 1: "Device"}
+    assert device_absent(device, cards, lambda card, dev: dev == 0) == why
+
+
+def test_no_card_at_all_for_default():
+    assert device_absent("default", {}, lambda c, d: None) == "no sound card is present"
+    assert device_absent("fifo", {}, lambda c, d: None) is None  # a PCM the ALSA config defines
+
+
+def test_check_config_says_when_the_card_is_absent(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("recorderd.capture._cards", lambda: {0: "PCH"})
+    p = tmp_path / "c.toml"
+    p.write_text('[capture]\ndevice = "hw:3,0"\n')
+    assert main(["--check-config", "--config", str(p)]) == 0  # valid: the daemon waits for it
+    out = capsys.readouterr().out
+    assert f'{p}: config ok, but capture device "hw:3,0" is absent now (no sound card 3 ' \
+           "(cards present: 0 PCH)); recorderd starts and waits for it:" in out
+    p.write_text('[capture]\ndevice = "hw:0,0"\n')
+    monkeypatch.setattr("recorderd.capture._has_capture_pcm", lambda c, d: True)
+    assert main(["--check-config", "--config", str(p)]) == 0
+    assert capsys.readouterr().out.startswith(f"{p}: ok: hw:0,0 48000 Hz")
