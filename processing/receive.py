@@ -17,13 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from recorderd.frames import CLIPPED, LOCKED, SUSPECT, UNCALIBRATED, Frame, FrameDecoder, Hello
-
 from .core.frames import Frames
+from .core.wire import CLIPPED, LOCKED, SUSPECT, Frame, FrameDecoder, Hello, is_good
 from .directions import Directions
 from .errors import InputError
 
-GOOD_MASK = LOCKED | CLIPPED | SUSPECT | UNCALIBRATED  # a good frame has exactly LOCKED of these
 RCVBUF_BYTES = 4 << 20
 
 
@@ -55,10 +53,9 @@ class Receiver:
         return self._dec.hello
 
     def feed(self, data: bytes) -> list[Frame]:
-        if self._datagrams:  # one message per datagram: each starts clean
-            self._dec._synced = True
         new = []
-        for m in self._dec.feed(data):
+        msgs = self._dec.feed_datagram(data) if self._datagrams else self._dec.feed(data)
+        for m in msgs:
             if isinstance(m, Hello):
                 self.hellos += 1
                 continue
@@ -77,7 +74,7 @@ class Receiver:
     def _good(self, kind: str) -> list[Frame]:
         out = []
         for f in self.frames:
-            if (f.flags & GOOD_MASK) == LOCKED and (f.direction if kind == "directions" else f.values):
+            if is_good(f.flags) and (f.direction if kind == "directions" else f.values):
                 out.append(f)
         return out
 
@@ -179,7 +176,7 @@ class LiveView:
 
     def update(self, frames) -> None:
         for f in frames:
-            if f.direction is not None and (f.flags & GOOD_MASK) == LOCKED:
+            if f.direction is not None and is_good(f.flags):
                 self.t.append(f.time_s)
                 self.el.append([math.degrees(math.asin(max(-1.0, min(1.0, d[2])))) for d in f.direction])
         now = time.monotonic()

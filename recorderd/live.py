@@ -39,13 +39,13 @@ from processing.core.decoder import DecoderSettings, StreamDecoder
 from processing.core.frames import Frames
 from processing.core.layout import CYCLE_HZ_RANGE
 from processing.core.orientation import limb_force, tilt
+from processing.core.wire import CLIPPED, LOCKED, SUSPECT, UNCALIBRATED, FrameEncoder, Hello
 
 from . import __version__
 from .capture import Granted
 from .config import Config
 from .errors import ConfigError
 from .formats import FORMATS
-from .frames import CLIPPED, LOCKED, SUSPECT, UNCALIBRATED, FrameEncoder, Hello
 from .sinks import Outputs
 
 log = logging.getLogger("recorderd.live")
@@ -131,7 +131,7 @@ def to_float(raw: bytes, fmt_name: str, channels: int) -> np.ndarray:
 
 
 def frame_payload(fr: Frames, cal: Calibration, rate_hz: int, method: str = "pitch-roll") -> dict:
-    """Decoded frames -> the arrays of their protocol frames (recorderd.frames.pack_frames):
+    """Decoded frames -> the arrays of their protocol frames (processing.core.wire.pack_frames):
     directions with a session calibration, raw values without."""
     flags = (np.where(fr.locked, LOCKED, 0) | np.where(fr.clipped, CLIPPED, 0)
              | np.where(fr.suspect, SUSPECT, 0))

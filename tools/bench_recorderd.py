@@ -259,7 +259,7 @@ def bench_latency(session: Path, seconds: float) -> dict:
 
     import recorderd.live as live
     from recorderd.config import parse_config
-    from recorderd.frames import FrameDecoder
+    from processing.core.wire import FrameDecoder
     from recorderd.service import Service
 
     raw = take_bytes()

@@ -4,21 +4,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 
 REPO = Path(__file__).resolve().parents[2]
 SHARED = REPO.parent / "shared" / "data"
 
-
-def ramp(n_frames: int, start: int = 0) -> bytes:
-    """Stereo S16_LE where frame i holds (i mod 2^16, i div 2^16): no two frames alike."""
-    i = np.arange(start, start + n_frames, dtype=np.int64)
-    return np.column_stack([i & 0xFFFF, (i >> 16) & 0xFFFF]).astype("<u2").tobytes()
-
-
-def frame_index(raw: bytes) -> np.ndarray:
-    a = np.frombuffer(raw, "<u2").reshape(-1, 2).astype(np.int64)
-    return a[:, 0] | (a[:, 1] << 16)
+from pcm_doubles import frame_index, ramp  # noqa: E402,F401  (the ramp, shared with the doubles)
 
 
 def segments(d) -> list[Path]:

@@ -95,9 +95,12 @@ def test_docs_describe_every_key():
 
 
 def test_importing_the_daemon_is_light():
+    """Recording alone loads none of the heavy modules (the wire format's module is light too)."""
     code = ("import sys, recorderd.cli, recorderd.service, recorderd.config, recorderd.sinks, "
-            "recorderd.frames; heavy = [m for m in ('matplotlib', 'scipy.interpolate', "
-            "'processing.core', 'processing', 'numpy', 'alsaaudio') if m in sys.modules]; print(heavy)")
+            "recorderd.capture, recorderd.segments, recorderd.control, recorderd.led, "
+            "processing.core.wire; "
+            "heavy = [m for m in ('numpy', 'scipy', 'matplotlib', 'alsaaudio', 'serial') "
+            "if m in sys.modules]; print(heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 

@@ -19,7 +19,7 @@ from processing.cli import main as mocap
 from processing.decode import decode_files
 from processing.directions import read_directions
 from processing.wav import read_info
-from recorderd.frames import UNIT_SCALE
+from processing.core.wire import UNIT_SCALE
 from recorderd.service import Service
 from recorderd_helpers import SHARED, segments
 
@@ -140,7 +140,7 @@ import sys
 import numpy as np
 from recorderd.config import parse_config
 from recorderd.live import load_calibration, frame_payload, to_float
-from recorderd.frames import FrameEncoder
+from processing.core.wire import FrameEncoder
 from processing.core.decoder import DecoderSettings, StreamDecoder
 cfg = parse_config({{"decode": {{"enabled": True, "pose_calibration": {str(calibrated / "session.toml")!r}}}}})
 cal = load_calibration(cfg)
@@ -358,7 +358,7 @@ def test_reload_moves_the_frames_to_new_outputs_and_survives_a_bad_name(alsa_fil
 
     import recorderd.live as live
     from recorderd.config import load_config
-    from recorderd.frames import FrameDecoder
+    from processing.core.wire import FrameDecoder
     if not TAKE.is_file():
         pytest.skip("../shared/data/takes not present")
     n, raw = _take()

@@ -11,8 +11,8 @@ import numpy as np
 from processing.cli import main as mocap
 from processing.directions import read_directions
 from processing.receive import Receiver
-from recorderd.frames import CLIPPED, LOCKED, Frame, FrameEncoder
-from test_frames import HELLO, directions_frame
+from processing.core.wire import CLIPPED, LOCKED, Frame, FrameEncoder
+from wire_samples import HELLO, directions_frame
 
 ENC = FrameEncoder(48000)
 

@@ -1,4 +1,8 @@
-"""The frame protocol (docs/PROTOCOL.md): pure encode/decode, no I/O.
+"""The frames wire format (docs/PROTOCOL.md): pure encode/decode, no I/O.
+
+The contract between the device (recorderd sends) and the desktop (`mocap receive`
+reads), so it lives in the shared core. It loads light: msgpack, zlib and struct at
+import; numpy only when frames are packed (`pack_frames`).
 
     wire = FrameEncoder().encode(msg)            # bytes: COBS(msgpack body + CRC-32) + 0x00
     msgs = FrameDecoder().feed(received_bytes)   # any chunking; corrupt messages counted, skipped
@@ -17,15 +21,26 @@ from dataclasses import dataclass
 
 import msgpack
 
+from .layout import N_SENSORS, N_VALUES
+
 SCHEMA_VERSION = 1
 HELLO, DIRECTIONS, RAW = 0, 1, 2
-N_SENSORS, N_VALUES = 5, 15  # the board (processing/core/layout.py), not imported: stay light
 
 UNIT_SCALE = 32767  # direction and quaternion components in [-1, 1] -> int16
 DYN_SCALE = 64  # dynamic acceleration, g -> uint8 steps of 1/64 g (saturates at 3.98 g)
 RAW_SCALE = 8192  # raw values, WAV full scale -> int16 (range +-4 full scale)
 
-LOCKED, CLIPPED, SUSPECT, UNCALIBRATED = 1, 2, 4, 8  # frame flag bits
+# Frame flag bits. A good frame's flags are exactly LOCKED, so a receiver that knows fewer
+# bits than the sender still takes none of the frames a new bit marks.
+LOCKED, CLIPPED, SUSPECT, UNCALIBRATED = 1, 2, 4, 8
+POLARITY_UNCERTAIN = 16  # decoded before the decoder was sure of the recorder's polarity
+FLAG_NAMES = {LOCKED: "locked", CLIPPED: "clipped", SUSPECT: "suspect",
+              UNCALIBRATED: "uncalibrated", POLARITY_UNCERTAIN: "polarity_uncertain"}
+
+
+def is_good(flags: int) -> bool:
+    """A frame fit to use as a measurement: timed from the sync and nothing else flagged."""
+    return flags == LOCKED
 
 _SENSOR = struct.Struct("<3h4hB")  # direction x,y,z; quaternion w,x,y,z; dyn
 _RAW = struct.Struct(f"<{N_VALUES}h")
@@ -52,7 +67,7 @@ class Frame:
     sample_index: int  # the sample at or before the start of the cycle's slot 0, since the stream began
     time_s: float  # that instant in seconds on the audio clock, to 1/256 sample
     # (sent as sample_index + a fraction in 1/256 sample: the hello's rate turns it into seconds)
-    flags: int  # LOCKED | CLIPPED | SUSPECT | UNCALIBRATED
+    flags: int  # LOCKED | CLIPPED | SUSPECT | UNCALIBRATED | POLARITY_UNCERTAIN
     direction: tuple | None = None  # 5 x (x, y, z): unit vector of each bone, world frame, z up
     quat: tuple | None = None  # 5 x (w, x, y, z): tilt, scalar first, rotating limb -> world
     dyn: tuple | None = None  # 5 dynamic accelerations, g
@@ -241,6 +256,11 @@ class FrameDecoder:
         self.corrupt = 0
         self.messages = 0
         self.hello: Hello | None = None
+
+    def feed_datagram(self, data: bytes) -> list[Hello | Frame]:
+        """One UDP datagram: it starts a message, whatever came before."""
+        self._synced = True
+        return self.feed(data)
 
     def feed(self, data: bytes) -> list[Hello | Frame]:
         out = []
