@@ -14,21 +14,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core import dynamic
+from .core import dynamic, poses
 from .core.dynamic import CompensationSettings
-from .core.calibration import CalibrationError, RangeCalibration, angle_deg, pose_calibrate
+from .core.calibration import RangeCalibration
 from .core.frames import Frames
-from .core.layout import N_SENSORS
 from .core.orientation import limb_force, tilt
-from .core.still import StillSettings, in_intervals, still_intervals, still_mask
+from .core.poses import POSE_MAX_STD_G, POSE_MIN_APART_DEG, POSE_STILL  # noqa: F401 (re-exported)
+from .core.still import StillSettings
 from .directions import Directions
 from .errors import InputError
 from .smoothing import Smoothing, smooth
-
-POSE_STILL = StillSettings(window_s=0.3, max_std=0.01, min_duration_s=0.5, trim_s=0.1)
-POSE_MAX_STD_G = 0.03  # a given pose interval whose readings wander more is not still
-POSE_MIN_APART_DEG = 45.0  # pose B must differ from pose A by this much on every sensor
-
 
 @dataclass(frozen=True)
 class OrientSettings:
@@ -42,47 +37,18 @@ class OrientSettings:
 
 def find_poses(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray, s: StillSettings = POSE_STILL):
     """The first still interval (pose A) and the next one that differs on every sensor (B)."""
-    mask = np.all([still_mask(time_s, f[:, k], 1.0, s, seq) for k in range(N_SENSORS)], axis=0)
-    found = still_intervals(time_s, mask, s)
-    if not found:
-        raise InputError("no still interval in the take: it must start with pose A then pose B, "
-                         f"each held for at least {s.min_duration_s} s (or give --pose-a/--pose-b)")
-    a = found[0]
-    ma = f[in_intervals(time_s, [a])].mean(0)
-    for b in found[1:]:
-        mb = f[in_intervals(time_s, [b])].mean(0)
-        if np.all(angle_deg(ma, mb) > POSE_MIN_APART_DEG):
-            return a, b
-    raise InputError(f"found pose A at {a[0]:.1f}-{a[1]:.1f} s but no later still pose that differs "
-                     "from it on every sensor (pose B: limbs hanging); give --pose-a/--pose-b")
-
-
-def _pose_mean(time_s, f, interval, name):
-    m = in_intervals(time_s, [interval])
-    if m.sum() < 3:
-        raise InputError(f"pose {name} {interval[0]:g}:{interval[1]:g} s holds {m.sum()} good frames; "
-                         "expected an interval inside the take")
-    sd = f[m].std(0).max(1)
-    if np.any(sd > POSE_MAX_STD_G):
-        k = int(np.argmax(sd))
-        raise InputError(f"pose {name} {interval[0]:g}:{interval[1]:g} s is not still: sensor {k + 1} "
-                         f"varies by {sd[k]:.2f} g (at most {POSE_MAX_STD_G} g)")
-    return f[m].mean(0)
+    try:
+        return poses.find_poses(time_s, seq, f, s)
+    except poses.PoseError as e:
+        raise InputError(str(e)) from None
 
 
 def calibrate_poses(time_s, f, pose_a, pose_b, method="wahba"):
     """Mountings (5, 3, 3) and the per-sensor report table for the session file."""
-    ma, mb = _pose_mean(time_s, f, pose_a, "A"), _pose_mean(time_s, f, pose_b, "B")
-    Ms, rows = [], []
-    for k in range(N_SENSORS):
-        try:
-            M, rep = pose_calibrate(np.array([ma[k], mb[k]]), method=method, sensor=k)
-        except CalibrationError as e:
-            raise InputError(str(e)) from None
-        Ms.append(M)
-        rows.append({"mounting": M.tolist(), "angle_deg": round(rep.angle_deg, 3),
-                     "residual_deg": round(rep.residual_deg, 4)})
-    return np.array(Ms), rows
+    try:
+        return poses.calibrate_poses(time_s, f, pose_a, pose_b, method)
+    except poses.PoseError as e:
+        raise InputError(str(e)) from None
 
 
 def orient_take(frames: Frames, cal: RangeCalibration, s: OrientSettings = OrientSettings(),

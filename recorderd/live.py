@@ -1,7 +1,7 @@
 """On-device decoding: captured periods -> frames on the configured outputs.
 
-The only way into `processing` from the daemon, and imported only when
-`decode.enabled` is true (a test proves recording alone loads none of it).
+The daemon's only way into `processing.core`, and imported only when `decode.enabled`
+is true (a test proves recording alone loads none of it).
 
 Per frame, causally, as `mocap orient --session S --dynamic none` computes it:
 range calibration -> sensor-frame force f (g) -> limb frame with the session's
@@ -39,7 +39,13 @@ from processing.core.decoder import DecoderSettings, StreamDecoder
 from processing.core.frames import Frames
 from processing.core.layout import CYCLE_HZ_RANGE
 from processing.core.orientation import limb_force, tilt
+from processing.core.poses import PoseError, calibrate_poses, find_poses
 from processing.core.wire import CLIPPED, LOCKED, SUSPECT, UNCALIBRATED, FrameEncoder, Hello
+
+# The calibration files' format (read_range, read_session, write_session; errors as
+# CalFileError). Its one import: it moves into processing.core with the files' format.
+from processing import calibfile as calfile  # noqa: E402
+from processing.errors import InputError as CalFileError  # noqa: E402
 
 from . import __version__
 from .capture import Granted
@@ -88,25 +94,22 @@ def load_calibration(cfg: Config, session: str | None = None) -> Calibration:
     A configured file that cannot be read is a ConfigError naming the key. The session a
     pose calibration on the device left in the state directory is not configured: if it
     is unreadable, that is logged and the board file is used instead."""
-    from processing import calibfile
-    from processing.errors import InputError
-
     d = cfg.decode
     own = device_session_path(cfg)
     session = session or d.pose_calibration or own
     files, cal, mount = [], None, None
     if os.path.isfile(session):
         try:
-            cal, mount, _ = calibfile.read_session(session)
+            cal, mount, _ = calfile.read_session(session)
             files.append(session)
-        except InputError as e:
+        except CalFileError as e:
             if session != own:
                 raise ConfigError(f"decode.pose_calibration: {e}") from None
             log.error("ignoring the device's own pose calibration: %s", e)
     if not files and d.range_calibration:
         try:
-            cal, _ = calibfile.read_range(d.range_calibration)
-        except InputError as e:
+            cal, _ = calfile.read_range(d.range_calibration)
+        except CalFileError as e:
             raise ConfigError(f"decode.range_calibration: {e}") from None
         files.append(d.range_calibration)
     h = hashlib.sha256()
@@ -260,10 +263,6 @@ class LiveDecoder(threading.Thread):
                 return
 
     def _pose_step(self, fr: Frames) -> None:
-        from processing import calibfile
-        from processing.errors import InputError
-        from processing.orient import calibrate_poses, find_poses
-
         p = self._pose
         p["parts"].append(fr[fr.good])
         if not len(fr):
@@ -280,7 +279,7 @@ class LiveDecoder(threading.Thread):
             f = self.cal.range.apply(buf.values)
             a, b = find_poses(buf.time_s, buf.seq, f)
             mount, rows = calibrate_poses(buf.time_s, f, a, b)
-        except InputError as e:
+        except PoseError as e:
             if now - p["since"] > POSE_WINDOW_S:
                 self._pose = None
                 self.pose_result = f"failed: {e}"
@@ -290,7 +289,7 @@ class LiveDecoder(threading.Thread):
         os.makedirs(os.path.dirname(path), exist_ok=True)
         pose = {"method": "wahba", "pose_a_s": list(a), "pose_b_s": list(b), "sensor": rows,
                 "source": f"recorderd {self.stream}"}
-        calibfile.write_session(path + ".tmp", self.cal.range, self.cal.identity, pose)
+        calfile.write_session(path + ".tmp", self.cal.range, self.cal.identity, pose)
         os.replace(path + ".tmp", path)
         self._pose = None
         self._session = path

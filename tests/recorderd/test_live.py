@@ -153,7 +153,7 @@ for i in range(0, len(raw) - 16384, 16384):
         parts.append(fr[fr.good])
 # and a pose calibration on the device, as LiveDecoder._pose_step does it
 from processing.core.frames import Frames
-from processing.orient import calibrate_poses, find_poses
+from processing.core.poses import calibrate_poses, find_poses
 buf = Frames.concat(parts)
 f = cal.range.apply(buf.values)
 a, b = find_poses(buf.time_s, buf.seq, f)

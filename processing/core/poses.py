@@ -1,0 +1,68 @@
+"""Pose calibration from a take's frames: find the two standard still poses (A, then B) and
+fit each sensor's mounting from them (the math itself: calibration.pose_calibrate).
+
+Shared by the desktop (`mocap orient`, take folders) and the device (a `calibrate` request
+to recorderd), so it lives in the core: arrays in, arrays and a report table out, no I/O.
+A take that does not hold the poses raises PoseError with a one-line message.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .calibration import CalibrationError, angle_deg, pose_calibrate
+from .layout import N_SENSORS
+from .still import StillSettings, in_intervals, still_intervals, still_mask
+
+
+class PoseError(ValueError):
+    """The frames do not hold usable poses; the message says what is missing."""
+
+
+POSE_STILL = StillSettings(window_s=0.3, max_std=0.01, min_duration_s=0.5, trim_s=0.1)
+POSE_MAX_STD_G = 0.03  # a given pose interval whose readings wander more is not still
+POSE_MIN_APART_DEG = 45.0  # pose B must differ from pose A by this much on every sensor
+
+
+def find_poses(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray, s: StillSettings = POSE_STILL):
+    """The first still interval (pose A) and the next one that differs on every sensor (B)."""
+    mask = np.all([still_mask(time_s, f[:, k], 1.0, s, seq) for k in range(N_SENSORS)], axis=0)
+    found = still_intervals(time_s, mask, s)
+    if not found:
+        raise PoseError("no still interval in the take: it must start with pose A then pose B, "
+                        f"each held for at least {s.min_duration_s} s (or give --pose-a/--pose-b)")
+    a = found[0]
+    ma = f[in_intervals(time_s, [a])].mean(0)
+    for b in found[1:]:
+        mb = f[in_intervals(time_s, [b])].mean(0)
+        if np.all(angle_deg(ma, mb) > POSE_MIN_APART_DEG):
+            return a, b
+    raise PoseError(f"found pose A at {a[0]:.1f}-{a[1]:.1f} s but no later still pose that differs "
+                    "from it on every sensor (pose B: limbs hanging); give --pose-a/--pose-b")
+
+
+def _pose_mean(time_s, f, interval, name):
+    m = in_intervals(time_s, [interval])
+    if m.sum() < 3:
+        raise PoseError(f"pose {name} {interval[0]:g}:{interval[1]:g} s holds {m.sum()} good frames; "
+                        "expected an interval inside the take")
+    sd = f[m].std(0).max(1)
+    if np.any(sd > POSE_MAX_STD_G):
+        k = int(np.argmax(sd))
+        raise PoseError(f"pose {name} {interval[0]:g}:{interval[1]:g} s is not still: sensor {k + 1} "
+                        f"varies by {sd[k]:.2f} g (at most {POSE_MAX_STD_G} g)")
+    return f[m].mean(0)
+
+
+def calibrate_poses(time_s, f, pose_a, pose_b, method="wahba"):
+    """Mountings (5, 3, 3) and the per-sensor report table for the session file."""
+    ma, mb = _pose_mean(time_s, f, pose_a, "A"), _pose_mean(time_s, f, pose_b, "B")
+    Ms, rows = [], []
+    for k in range(N_SENSORS):
+        try:
+            M, rep = pose_calibrate(np.array([ma[k], mb[k]]), method=method, sensor=k)
+        except CalibrationError as e:
+            raise PoseError(str(e)) from None
+        Ms.append(M)
+        rows.append({"mounting": M.tolist(), "angle_deg": round(rep.angle_deg, 3),
+                     "residual_deg": round(rep.residual_deg, 4)})
+    return np.array(Ms), rows
