@@ -46,7 +46,9 @@ def main(argv: list[str] | None = None) -> int:
             if cfg.decode.enabled:  # the calibration files must read, too
                 from .live import load_calibration
                 cal = load_calibration(cfg)
-                decode = f"on, {cal.payload} frames, calibration {cal.identity or 'none'}"
+                d = cfg.decode
+                decode = (f"on, {cal.payload} frames, calibration {cal.identity or 'none'}, "
+                          f"inverted {d.inverted}, sync channel {d.sync_channel}")
             from .capture import device_absent
             absent = device_absent(c.device)
             head = (f'config ok, but capture device "{c.device}" is absent now ({absent}); '

@@ -1,6 +1,7 @@
 """The daemon's configuration: one TOML file, every key with a default, validated at start.
 
-Each key is declared once below (table, name, default, check, what is allowed);
+Each key is declared once below: its dataclass field carries the default, the check and
+what is allowed (`_key`);
 `load_config` refuses an unknown key or a bad value with one line naming the
 key, the value and what is allowed. docs/RECORDERD.md and
 systemd/recorderd.toml describe the same keys; a test keeps the three in step.
@@ -9,7 +10,7 @@ from __future__ import annotations
 
 import os
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Callable
 
 from .errors import ConfigError
@@ -19,64 +20,124 @@ DEFAULT_PATH = "/etc/recorderd/recorderd.toml"
 RATES_HZ = (44100, 48000, 88200, 96000)
 
 
+def _int_in(lo: int, hi: int) -> tuple[Callable[[Any], bool], str]:
+    return (lambda v: type(v) is int and lo <= v <= hi), f"an integer in {lo}..{hi}"
+
+
+def _num_in(lo: float, hi: float) -> tuple[Callable[[Any], bool], str]:
+    return ((lambda v: type(v) in (int, float) and lo <= v <= hi),
+            f"a number in {lo:g}..{hi:g}")
+
+
+def _one_of(*values) -> tuple[Callable[[Any], bool], str]:
+    shown = ", ".join(map(str, values))
+    return (lambda v: type(v) in {type(x) for x in values} and v in values), f"one of {shown}"
+
+
+def is_host_port(v: Any) -> bool:
+    """`host:port` with a port in 1..65535 (an IPv6 host in brackets: `[::1]:9000`)."""
+    try:
+        host, port = split_host_port(v)
+    except ValueError:
+        return False
+    return bool(host) and 1 <= port <= 65535
+
+
+def split_host_port(text: str) -> tuple[str, int]:
+    """`"host:port"` -> (host, port); brackets around an IPv6 host are removed. ValueError if
+    it is not of that form. (sinks and `mocap receive` parse destinations with it.)"""
+    if not isinstance(text, str) or ":" not in text:
+        raise ValueError(f"{text!r}: expected HOST:PORT")
+    host, _, port = text.rpartition(":")
+    if not port.isdigit():
+        raise ValueError(f"{text!r}: expected HOST:PORT")
+    return host.strip("[]"), int(port)
+
+
+_STR = (lambda v: isinstance(v, str), "a string")
+_NONEMPTY = (lambda v: isinstance(v, str) and v != "", "a non-empty string")
+_BOOL = (lambda v: isinstance(v, bool), "true or false")
+
+
+def _key(default, check: tuple[Callable[[Any], bool], str]):
+    """A config key: its default and its check (predicate, what is allowed), declared together."""
+    ok, allowed = check
+    return field(default=default, metadata={"ok": ok, "allowed": allowed})
+
+
 @dataclass(frozen=True)
 class CaptureConfig:
-    device: str = "default"  # ALSA PCM name, e.g. "hw:1,0" or "plughw:CARD=Device"
-    rate_hz: int = 48000
-    channels: int = 2  # line-in: left = multiplexer, right = sync
-    format: str = "S16_LE"  # S16_LE, S24_3LE, S32_LE or FLOAT_LE
-    period_frames: int = 4096  # frames per read; the main loop's tick (85 ms at 48 kHz)
-    periods: int = 4  # ALSA buffer = periods x period_frames
-    reopen_max_s: float = 10.0  # longest wait between attempts to reopen a vanished device
+    device: str = _key("default", _NONEMPTY)  # ALSA PCM name, e.g. "hw:1,0" or "plughw:CARD=Device"
+    rate_hz: int = _key(48000, (lambda v: v in RATES_HZ and type(v) is int,
+                                "one of " + ", ".join(map(str, RATES_HZ))))
+    channels: int = _key(2, (lambda v: v == 2 and type(v) is int,
+                             "2 (left = multiplexer, right = sync)"))
+    format: str = _key("S16_LE", (lambda v: v in FORMATS, "one of " + ", ".join(FORMATS)))
+    period_frames: int = _key(4096, _int_in(32, 65536))  # frames per read; the main loop's tick
+    periods: int = _key(4, _int_in(2, 64))  # ALSA buffer = periods x period_frames
+    reopen_max_s: float = _key(10.0, _num_in(0.1, 600))  # longest wait between reopen attempts
 
 
 @dataclass(frozen=True)
 class SegmentConfig:
-    dir: str = "/var/lib/recorderd/segments"
-    prefix: str = "take"
-    max_duration_s: float = 600.0
-    max_bytes: int = 2_000_000_000  # below the 4 GiB a RIFF header can describe
-    sync_interval_s: float = 2.0  # fdatasync + header patch: at most this much lost on power loss
-    min_free_mb: float = 200.0  # stop writing (never delete a take) below this much free space
-    purge_offloaded: bool = False  # instead, delete oldest segments marked NAME.offloaded
+    dir: str = _key("/var/lib/recorderd/segments", _NONEMPTY)
+    prefix: str = _key("take", (lambda v: isinstance(v, str) and v != ""
+                                and v.replace("-", "").replace("_", "").isalnum(),
+                                "letters, digits, '-' and '_'"))
+    max_duration_s: float = _key(600.0, _num_in(0.001, 86400))
+    max_bytes: int = _key(2_000_000_000, _int_in(4096, 4_000_000_000))  # a RIFF header: < 4 GiB
+    sync_interval_s: float = _key(2.0, _num_in(0.01, 60))  # fdatasync + header patch: power loss
+    min_free_mb: float = _key(200.0, _num_in(0, 1e7))  # stop writing (never delete) below this
+    purge_offloaded: bool = _key(False, _BOOL)  # instead, delete oldest segments marked offloaded
 
 
 @dataclass(frozen=True)
 class DecodeConfig:
-    enabled: bool = False
-    range_calibration: str = ""  # board calibration TOML (`mocap calibrate-range`); "" = none
-    pose_calibration: str = ""  # session calibration TOML ("" = STATE_DIR/pose.toml when present)
-    hello_interval_s: float = 1.0
-    sensor_names: tuple[str, ...] = ("s1", "s2", "s3", "s4", "s5")  # told to receivers
-    auto_pose_calibration: bool = False  # look for poses A then B at every start
-    batch_s: float = 0.0  # decoder gathers this much audio per run (0: every period, lowest latency)
-    send_late_frames: bool = False  # also send frames later than a period (or batch) + a cycle
+    enabled: bool = _key(False, _BOOL)
+    range_calibration: str = _key("", _STR)  # board calibration TOML; "" = none
+    pose_calibration: str = _key("", _STR)  # session TOML ("" = STATE_DIR/pose.toml when present)
+    hello_interval_s: float = _key(1.0, _num_in(0.1, 60))
+    sensor_names: tuple[str, ...] = _key(("s1", "s2", "s3", "s4", "s5"), (
+        lambda v: isinstance(v, (list, tuple)) and len(v) == 5
+        and all(isinstance(x, str) and x for x in v), "a list of 5 non-empty strings"))
+    auto_pose_calibration: bool = _key(False, _BOOL)  # look for poses A then B at every start
+    batch_s: float = _key(0.0, _num_in(0, 5))  # audio per decoder run (0: every period)
+    send_late_frames: bool = _key(False, _BOOL)  # also frames later than a period (batch) + a cycle
+    inverted: str = _key("auto", _one_of("auto", "yes", "no"))  # does the recorder invert its input
+    sync_channel: str = _key("auto", _one_of("auto", "left", "right"))  # which channel holds sync
+
+    def decoder_polarity(self) -> dict:
+        """The decoder's settings for these keys: `inverted`, `sync_channel` (None = find it)."""
+        return {"inverted": {"auto": None, "yes": True, "no": False}[self.inverted],
+                "sync_channel": {"auto": None, "left": 0, "right": 1}[self.sync_channel]}
 
 
 @dataclass(frozen=True)
 class OutputConfig:
-    serial: str = ""  # pyserial URL or device path ("" = off)
-    baud: int = 115200
-    udp: tuple[str, ...] = ()  # "host:port" destinations, one datagram per message
+    serial: str = _key("", _STR)  # pyserial URL or device path ("" = off)
+    baud: int = _key(115200, _int_in(1200, 4_000_000))
+    udp: tuple[str, ...] = _key((), (lambda v: isinstance(v, (list, tuple))
+                                     and all(is_host_port(x) for x in v),
+                                     'a list of "host:port" strings'))  # one datagram per message
 
 
 @dataclass(frozen=True)
 class ControlConfig:
-    bind: str = "127.0.0.1"
-    port: int = 0  # UDP control port (0 = off)
+    bind: str = _key("127.0.0.1", _NONEMPTY)
+    port: int = _key(0, _int_in(0, 65535))  # UDP control port (0 = off)
 
 
 @dataclass(frozen=True)
 class DaemonConfig:
-    state_dir: str = "/var/lib/recorderd"
-    status_file: str = ""  # JSON status written here every second ("" = off)
-    log_level: str = "info"
+    state_dir: str = _key("/var/lib/recorderd", _NONEMPTY)
+    status_file: str = _key("", _STR)  # JSON status written here every second ("" = off)
+    log_level: str = _key("info", _one_of("debug", "info", "warning", "error"))
 
 
 @dataclass(frozen=True)
 class LedConfig:
-    name: str = ""  # status LED under sysfs_dir, e.g. "ACT" on a Raspberry Pi ("" = none)
-    sysfs_dir: str = "/sys/class/leds"
+    name: str = _key("", _STR)  # status LED under sysfs_dir, e.g. "ACT" on a Pi ("" = none)
+    sysfs_dir: str = _key("/sys/class/leds", _NONEMPTY)
 
 
 @dataclass(frozen=True)
@@ -96,73 +157,9 @@ _TABLES = {"capture": CaptureConfig, "segments": SegmentConfig, "decode": Decode
            "led": LedConfig}
 
 
-def _int_in(lo: int, hi: int) -> tuple[Callable[[Any], bool], str]:
-    return (lambda v: type(v) is int and lo <= v <= hi), f"an integer in {lo}..{hi}"
-
-
-def _num_in(lo: float, hi: float) -> tuple[Callable[[Any], bool], str]:
-    return ((lambda v: type(v) in (int, float) and lo <= v <= hi),
-            f"a number in {lo:g}..{hi:g}")
-
-
-def _host_port(v: Any) -> bool:
-    if not isinstance(v, str) or ":" not in v:
-        return False
-    host, _, port = v.rpartition(":")
-    return bool(host) and port.isdigit() and 1 <= int(port) <= 65535
-
-
-_STR = (lambda v: isinstance(v, str), "a string")
-_NONEMPTY = (lambda v: isinstance(v, str) and v != "", "a non-empty string")
-_BOOL = (lambda v: isinstance(v, bool), "true or false")
-
-# (table, key) -> (check, allowed)
-_CHECKS: dict[tuple[str, str], tuple[Callable[[Any], bool], str]] = {
-    ("capture", "device"): _NONEMPTY,
-    ("capture", "rate_hz"): (lambda v: v in RATES_HZ and type(v) is int,
-                             "one of " + ", ".join(map(str, RATES_HZ))),
-    ("capture", "channels"): (lambda v: v == 2 and type(v) is int,
-                              "2 (left = multiplexer, right = sync)"),
-    ("capture", "format"): (lambda v: v in FORMATS, "one of " + ", ".join(FORMATS)),
-    ("capture", "period_frames"): _int_in(32, 65536),
-    ("capture", "periods"): _int_in(2, 64),
-    ("capture", "reopen_max_s"): _num_in(0.1, 600),
-    ("segments", "dir"): _NONEMPTY,
-    ("segments", "prefix"): (lambda v: isinstance(v, str) and v != "" and v.replace("-", "").replace("_", "").isalnum(),
-                             "letters, digits, '-' and '_'"),
-    ("segments", "max_duration_s"): _num_in(0.001, 86400),
-    ("segments", "max_bytes"): _int_in(4096, 4_000_000_000),
-    ("segments", "sync_interval_s"): _num_in(0.01, 60),
-    ("segments", "min_free_mb"): _num_in(0, 1e7),
-    ("segments", "purge_offloaded"): _BOOL,
-    ("decode", "enabled"): _BOOL,
-    ("decode", "range_calibration"): _STR,
-    ("decode", "pose_calibration"): _STR,
-    ("decode", "hello_interval_s"): _num_in(0.1, 60),
-    ("decode", "auto_pose_calibration"): _BOOL,
-    ("decode", "batch_s"): _num_in(0, 5),
-    ("decode", "send_late_frames"): _BOOL,
-    ("decode", "sensor_names"): (lambda v: isinstance(v, list) and len(v) == 5
-                                 and all(isinstance(x, str) and x for x in v),
-                                 "a list of 5 non-empty strings"),
-    ("output", "serial"): _STR,
-    ("output", "baud"): (lambda v: type(v) is int and 1200 <= v <= 4_000_000, "an integer in 1200..4000000"),
-    ("output", "udp"): (lambda v: isinstance(v, list) and all(_host_port(x) for x in v),
-                        'a list of "host:port" strings'),
-    ("control", "bind"): _NONEMPTY,
-    ("control", "port"): _int_in(0, 65535),
-    ("daemon", "state_dir"): _NONEMPTY,
-    ("daemon", "status_file"): _STR,
-    ("daemon", "log_level"): (lambda v: v in ("debug", "info", "warning", "error"),
-                              "one of debug, info, warning, error"),
-    ("led", "name"): _STR,
-    ("led", "sysfs_dir"): _NONEMPTY,
-}
-
-
 def keys() -> list[str]:
     """Every config key as `table.key` (for the docs test)."""
-    return [f"{t}.{k}" for t, k in _CHECKS]
+    return [f"{t}.{f.name}" for t, cls in _TABLES.items() for f in fields(cls)]
 
 
 def parse_config(doc: dict, path: str = "<config>") -> Config:
@@ -177,13 +174,12 @@ def parse_config(doc: dict, path: str = "<config>") -> Config:
     tables = {}
     for t, cls in _TABLES.items():
         given = doc.get(t, {})
-        known = [k for tt, k in _CHECKS if tt == t]
+        known = {f.name: f.metadata for f in fields(cls)}
         for k, v in given.items():
             if k not in known:
                 raise ConfigError(f"{where}unknown key {t}.{k}; [{t}] takes " + ", ".join(known))
-            check, allowed = _CHECKS[(t, k)]
-            if not check(v):
-                raise ConfigError(f"{where}{t}.{k} = {_show(v)}: expected {allowed}")
+            if not known[k]["ok"](v):
+                raise ConfigError(f"{where}{t}.{k} = {_show(v)}: expected {known[k]['allowed']}")
         vals = {k: (tuple(v) if isinstance(v, list) else v) for k, v in given.items()}
         tables[t] = cls(**vals)
     cfg = Config(**tables, path=path)

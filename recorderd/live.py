@@ -160,7 +160,8 @@ class LiveDecoder(threading.Thread):
         self._skipped_frames = 0  # audio frames not decoded, not yet reported to the decoder
         self.periods_skipped = 0
         self.decoder = StreamDecoder(DecoderSettings(sample_rate_hz=granted.rate_hz,
-                                                     batch_s=cfg.decode.batch_s))
+                                                     batch_s=cfg.decode.batch_s,
+                                                     **cfg.decode.decoder_polarity()))
         self.enc = FrameEncoder(granted.rate_hz)
         self.outputs = outputs if outputs is not None else Outputs(cfg.output)
         self._on_sent = on_sent  # tests/benchmarks: called with (wire, t_sent) per message

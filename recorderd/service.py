@@ -35,6 +35,9 @@ HEALTH_CHECK_S = 0.1  # how often a change of health is looked for between statu
 WRITE_BATCH_S = 0.1
 STOP_BUDGET_S = 1.8  # SIGTERM: the current segment closed and everything stopped within 2 s
 LIVE_DRAIN_BOUNDED_S = 120.0  # with max_frames: wait this long for the decoder to catch up
+# decode keys the running decoder was built with: a reload keeps them (a new decoder would
+# restart seq and acquisition)
+DECODE_AT_START = ("enabled", "batch_s", "inverted", "sync_channel")
 REOPEN_FIRST_S = 0.25  # first wait before reopening a failed device; doubles up to reopen_max_s
 
 
@@ -225,12 +228,11 @@ class Service:
                 return
             if (new.capture, new.segments) != (self.cfg.capture, self.cfg.segments):
                 log.warning("reload: [capture] and [segments] changes take effect at restart")
-            if (new.decode.enabled, new.decode.batch_s) != (self.cfg.decode.enabled,
-                                                            self.cfg.decode.batch_s):
-                log.warning("reload: decode.enabled and decode.batch_s take effect at restart")
-            self.cfg = replace(self.cfg, decode=replace(new.decode, enabled=self.cfg.decode.enabled,
-                                                        batch_s=self.cfg.decode.batch_s),
-                               output=new.output)
+            fixed = {k: getattr(self.cfg.decode, k) for k in DECODE_AT_START}
+            if {k: getattr(new.decode, k) for k in DECODE_AT_START} != fixed:
+                log.warning("reload: %s take effect at restart",
+                            ", ".join(f"decode.{k}" for k in DECODE_AT_START))
+            self.cfg = replace(self.cfg, decode=replace(new.decode, **fixed), output=new.output)
         if self.live:
             self.live.cfg = self.cfg
             self.live.reload()

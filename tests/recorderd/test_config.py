@@ -17,6 +17,9 @@ from recorderd_helpers import REPO
 
 
 @pytest.mark.parametrize("doc,msg", [
+    ({"decode": {"inverted": "maybe"}}, 'decode.inverted = "maybe": expected one of auto, yes, no'),
+    ({"decode": {"inverted": True}}, "decode.inverted = true: expected one of auto, yes, no"),
+    ({"decode": {"sync_channel": 1}}, "decode.sync_channel = 1: expected one of auto, left, right"),
     ({"capture": {"rate_hz": 12345}},
      "capture.rate_hz = 12345: expected one of 44100, 48000, 88200, 96000"),
     ({"capture": {"format": "S8"}},
@@ -135,3 +138,19 @@ def test_check_config_says_when_the_card_is_absent(tmp_path, capsys, monkeypatch
     monkeypatch.setattr("recorderd.capture._has_capture_pcm", lambda c, d: True)
     assert main(["--check-config", "--config", str(p)]) == 0
     assert capsys.readouterr().out.startswith(f"{p}: ok: hw:0,0 48000 Hz")
+
+
+def test_polarity_keys_reach_the_decoder(make_config):
+    d = make_config(decode={"inverted": "yes", "sync_channel": "right"}).decode
+    assert d.decoder_polarity() == {"inverted": True, "sync_channel": 1}
+    assert make_config().decode.decoder_polarity() == {"inverted": None, "sync_channel": None}
+    assert make_config(decode={"inverted": "no", "sync_channel": "left"}).decode.decoder_polarity() \
+        == {"inverted": False, "sync_channel": 0}
+
+
+def test_check_config_names_a_bad_polarity_key(tmp_path, capsys):
+    p = tmp_path / "c.toml"
+    p.write_text('[decode]\ninverted = "inverse"\n')
+    assert main(["--check-config", "--config", str(p)]) == 2
+    assert capsys.readouterr().err == (f'recorderd: error: {p}: decode.inverted = "inverse": '
+                                       "expected one of auto, yes, no\n")
