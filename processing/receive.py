@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .core.address import split_host_port
 from .core.frames import Frames
 from .core.wire import CLIPPED, LOCKED, SUSPECT, Frame, FrameDecoder, Hello, is_good
 from .directions import Directions
@@ -105,10 +106,10 @@ class Receiver:
 
 
 def parse_host_port(text: str) -> tuple[str, int]:
-    host, _, port = text.rpartition(":")
-    if not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise InputError(f"--udp {text!r}: expected HOST:PORT, e.g. 0.0.0.0:9000")
-    return host.strip("[]"), int(port)
+    try:
+        return split_host_port(text)
+    except ValueError:
+        raise InputError(f"--udp {text!r}: expected HOST:PORT, e.g. 0.0.0.0:9000") from None
 
 
 def open_udp(text: str) -> socket.socket:

@@ -13,6 +13,8 @@ import tomllib
 from dataclasses import dataclass, field, fields
 from typing import Any, Callable
 
+from processing.core.address import split_host_port
+
 from .errors import ConfigError
 from .formats import FORMATS
 
@@ -35,23 +37,11 @@ def _one_of(*values) -> tuple[Callable[[Any], bool], str]:
 
 
 def is_host_port(v: Any) -> bool:
-    """`host:port` with a port in 1..65535 (an IPv6 host in brackets: `[::1]:9000`)."""
     try:
-        host, port = split_host_port(v)
+        split_host_port(v)
     except ValueError:
         return False
-    return bool(host) and 1 <= port <= 65535
-
-
-def split_host_port(text: str) -> tuple[str, int]:
-    """`"host:port"` -> (host, port); brackets around an IPv6 host are removed. ValueError if
-    it is not of that form. (sinks and `mocap receive` parse destinations with it.)"""
-    if not isinstance(text, str) or ":" not in text:
-        raise ValueError(f"{text!r}: expected HOST:PORT")
-    host, _, port = text.rpartition(":")
-    if not port.isdigit():
-        raise ValueError(f"{text!r}: expected HOST:PORT")
-    return host.strip("[]"), int(port)
+    return True
 
 
 _STR = (lambda v: isinstance(v, str), "a string")

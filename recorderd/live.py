@@ -40,7 +40,8 @@ from processing.core.frames import Frames
 from processing.core.layout import CYCLE_HZ_RANGE
 from processing.core.orientation import limb_force, tilt
 from processing.core.poses import PoseError, calibrate_poses, find_poses
-from processing.core.wire import CLIPPED, LOCKED, SUSPECT, UNCALIBRATED, FrameEncoder, Hello
+from processing.core.wire import (CLIPPED, LOCKED, POLARITY_UNCERTAIN, SUSPECT, UNCALIBRATED,
+                                  FrameEncoder, Hello)
 
 # The calibration files' format (read_range, read_session, write_session; errors as
 # CalFileError). Its one import: it moves into processing.core with the files' format.
@@ -53,6 +54,7 @@ from .config import Config
 from .errors import ConfigError
 from .formats import FORMATS
 from .sinks import Outputs
+from .writer_state import DecodeState
 
 log = logging.getLogger("recorderd.live")
 
@@ -133,11 +135,25 @@ def to_float(raw: bytes, fmt_name: str, channels: int) -> np.ndarray:
     return a.reshape(-1, channels)
 
 
-def frame_payload(fr: Frames, cal: Calibration, rate_hz: int, method: str = "pitch-roll") -> dict:
+def polarity_uncertain(fr: Frames, certain_now: bool) -> np.ndarray:
+    """Per frame: decoded before the decoder was sure of the polarity. The decoder says it per
+    frame (`Frames.polarity_uncertain`); a decoder that does not yet is asked for its current
+    decision, which then holds for the whole batch."""
+    per_frame = getattr(fr, "polarity_uncertain", None)
+    if per_frame is not None:
+        return np.asarray(per_frame, bool)
+    return np.full(len(fr), not certain_now)
+
+
+def frame_payload(fr: Frames, cal: Calibration, rate_hz: int, method: str = "pitch-roll",
+                  uncertain: np.ndarray | None = None) -> dict:
     """Decoded frames -> the arrays of their protocol frames (processing.core.wire.pack_frames):
-    directions with a session calibration, raw values without."""
+    directions with a session calibration, raw values without. `uncertain` (per frame): the
+    polarity was not yet decided (flag POLARITY_UNCERTAIN)."""
     flags = (np.where(fr.locked, LOCKED, 0) | np.where(fr.clipped, CLIPPED, 0)
              | np.where(fr.suspect, SUSPECT, 0))
+    if uncertain is not None:
+        flags = flags | np.where(uncertain, POLARITY_UNCERTAIN, 0)
     head = {"seq": fr.seq, "sample_index": np.floor(fr.time_s * rate_hz).astype(np.int64),
             "time_s": fr.time_s}
     if cal.payload == "raw":
@@ -150,7 +166,7 @@ def frame_payload(fr: Frames, cal: Calibration, rate_hz: int, method: str = "pit
 
 class LiveDecoder(threading.Thread):
     def __init__(self, cfg: Config, granted: Granted, *, stream: str = "", outputs=None,
-                 on_sent=None):
+                 on_sent=None, on_state=None):
         super().__init__(name="live-decoder", daemon=True)
         self.cfg, self.g = cfg, granted
         self.stream = stream
@@ -165,9 +181,14 @@ class LiveDecoder(threading.Thread):
         self.enc = FrameEncoder(granted.rate_hz)
         self.outputs = outputs if outputs is not None else Outputs(cfg.output)
         self._on_sent = on_sent  # tests/benchmarks: called with (wire, t_sent) per message
+        # called (from this thread) with a DecodeState when the calibration or the polarity
+        # decision changes: the segment writer notes it in the sidecars
+        self._on_state = on_state
+        self._inbox: queue.SimpleQueue = queue.SimpleQueue()  # messages from other threads
         self.cal = load_calibration(cfg)
         self._session: str | None = None  # a session calibrated on the device, once there is one
-        self._reload = False
+        self._polarity: dict | None = None  # the decision last announced (hello, sidecar)
+        self.polarity_reversals = 0  # decisions reversed after frames were sent
         self._pose: dict | None = None  # buffered good frames while a pose calibration runs
         self.pose_result = ""  # outcome of the last pose calibration, for the control port
         self.frames_sent = 0
@@ -181,6 +202,7 @@ class LiveDecoder(threading.Thread):
         self._abandon_at: float | None = None
         log.info("decoding on the device: %s frames, calibration %s", self.cal.payload,
                  self.cal.identity or "none")
+        self._tell_state()
         if cfg.decode.auto_pose_calibration:  # every take starts with the two poses
             self.request_pose_calibration()
 
@@ -195,17 +217,17 @@ class LiveDecoder(threading.Thread):
     def gap(self, frames: int) -> None:
         self._skipped_frames += frames
 
-    def reload(self) -> None:
-        self._reload = True
+    def reload(self, cfg: Config) -> None:
+        """SIGHUP (from the main thread): outputs and calibration from `cfg`, applied by this
+        thread before the next period."""
+        self._inbox.put(("reload", cfg))
 
     def request_pose_calibration(self) -> str:
-        """Start looking for pose A then pose B in the frames from now on."""
+        """Start looking for pose A then pose B in the frames from now on (any thread)."""
         if self.cal.range is None:
             return "no range calibration: set decode.range_calibration"
-        self._pose = {"since": None, "last_try": -1e9, "parts": []}  # times on the audio clock
-        self.pose_result = "waiting for pose A then pose B"
-        log.info("pose calibration: hold pose A, then pose B")
-        return self.pose_result
+        self._inbox.put(("calibrate", None))
+        return "waiting for pose A then pose B"
 
     def close(self, timeout: float = 1.0) -> None:
         """Decode what is queued, flush, send, stop; give up after `timeout` (the daemon must
@@ -242,8 +264,7 @@ class LiveDecoder(threading.Thread):
                 log.warning("stopping with %d periods not decoded", self._q.qsize())
                 self.outputs.close()
                 return
-            if self._reload:
-                self._do_reload()
+            self._read_inbox()
             frames = []
             if self._skipped_frames:  # a recorder gap or skipped periods: the decoder counts through
                 n, self._skipped_frames = self._skipped_frames, 0
@@ -257,6 +278,7 @@ class LiveDecoder(threading.Thread):
             elif kind == "stop":
                 frames.append(self.decoder.flush())
             fr = Frames.concat(frames)
+            self._follow_polarity()
             self._emit(fr)
             if self._pose is not None:
                 self._pose_step(fr)
@@ -295,6 +317,7 @@ class LiveDecoder(threading.Thread):
         self._pose = None
         self._session = path
         self.cal = load_calibration(self.cfg, path)
+        self._tell_state()
         self._hello(time.monotonic())  # receivers learn of the new payload before its frames
         worst = max(r["residual_deg"] for r in rows)
         self.pose_result = f"done: poses A {a[0]:.1f}-{a[1]:.1f} s, B {b[0]:.1f}-{b[1]:.1f} s, " \
@@ -304,9 +327,12 @@ class LiveDecoder(threading.Thread):
     def _hello(self, now: float) -> None:
         st = self.decoder.status()
         names = tuple(self.cfg.decode.sensor_names)
+        pol = self._polarity or {}
         self._send(Hello(stream=self.stream, sensors=names, sample_rate_hz=self.g.rate_hz,
                          cycle_hz=st.cycle_hz or 0.0, payload=self.cal.payload,
-                         calibration=self.cal.identity, daemon_version=__version__))
+                         calibration=self.cal.identity, daemon_version=__version__,
+                         inverted=pol.get("inverted"), polarity_certain=bool(pol.get("certain")),
+                         polarity_reversals=self.polarity_reversals))
         self._last_hello = now
 
     def _emit(self, fr: Frames) -> None:
@@ -316,7 +342,9 @@ class LiveDecoder(threading.Thread):
         if len(fr) and not self.cfg.decode.send_late_frames:
             fr = self._live_only(fr)
         if len(fr):
-            wires = self.enc.encode_frames(**frame_payload(fr, self.cal, self.g.rate_hz))
+            certain = bool(self._polarity and self._polarity["certain"])
+            wires = self.enc.encode_frames(**frame_payload(
+                fr, self.cal, self.g.rate_hz, uncertain=polarity_uncertain(fr, certain)))
             self._send_wires(wires)
             self.frames_sent += len(wires)
             self._times.extend([now] * len(wires))
@@ -349,8 +377,54 @@ class LiveDecoder(threading.Thread):
             for w in wires:
                 self._on_sent(w, t)
 
-    def _do_reload(self) -> None:
-        self._reload = False
+    def _read_inbox(self) -> None:
+        while True:
+            try:
+                what, arg = self._inbox.get_nowait()
+            except queue.Empty:
+                return
+            if what == "reload":
+                self._do_reload(arg)
+            elif what == "calibrate":
+                self._pose = {"since": None, "last_try": -1e9, "parts": []}  # audio-clock times
+                self.pose_result = "waiting for pose A then pose B"
+                log.info("pose calibration: hold pose A, then pose B")
+
+    def _tell_state(self) -> None:
+        if self._on_state is not None:
+            self._on_state(DecodeState({"identity": self.cal.identity, "payload": self.cal.payload},
+                                       self._polarity))
+
+    def _follow_polarity(self) -> None:
+        """The decoder's polarity decision, announced when it changes: a log line, a hello at
+        once, a note in the sidecar. A decision that reverses one already announced is
+        counted and logged as a warning: frames before it were decoded the other way."""
+        st = self.decoder.status()
+        if st.inverted is None:
+            return  # still acquiring: no decision yet
+        reversals = getattr(st, "polarity_reversals", None)  # the decoder's own count, if kept
+        now = {"inverted": bool(st.inverted), "certain": bool(st.polarity_certain)}
+        last = self._polarity
+        if last is not None and {k: last[k] for k in now} == now and \
+                (reversals is None or reversals == last["reversals"]):
+            return
+        if last is not None and last["inverted"] != now["inverted"]:
+            self.polarity_reversals += 1
+            log.warning("polarity reversed at %.1f s of audio: now %s (%s); frames before were "
+                        "decoded %s", self._fed / self.g.rate_hz, _inv(now["inverted"]),
+                        "certain" if now["certain"] else "uncertain", _inv(last["inverted"]))
+        else:
+            log.info("polarity: %s (%s)%s", _inv(now["inverted"]),
+                     "certain" if now["certain"] else "uncertain: frames flagged",
+                     "" if now["certain"] else "; set decode.inverted if it stays so")
+        if reversals is not None:
+            self.polarity_reversals = max(self.polarity_reversals, reversals)
+        self._polarity = {"stream_frame": self._fed, **now, "reversals": self.polarity_reversals}
+        self._tell_state()
+        self._last_hello = -1e9  # a hello with the new decision before the next frames
+
+    def _do_reload(self, cfg: Config) -> None:
+        self.cfg = cfg
         try:
             self.cal = load_calibration(self.cfg, self._session)
         except Exception as e:  # a bad file keeps the old calibration, loudly
@@ -358,4 +432,9 @@ class LiveDecoder(threading.Thread):
         self.outputs.close()
         self.outputs = Outputs(self.cfg.output)
         self._last_hello = -1e9  # tell receivers at once
+        self._tell_state()
         log.info("reloaded: %s frames, calibration %s", self.cal.payload, self.cal.identity or "none")
+
+
+def _inv(inverted: bool) -> str:
+    return "inverted" if inverted else "not inverted"

@@ -36,6 +36,7 @@ from .config import SegmentConfig
 from .formats import FORMATS, SampleFormat
 from .sidecar import SIDECAR_VERSION, read_sidecar, sidecar_path, write_sidecar
 from .wavfile import HEADER_BYTES, parse_header, wav_header
+from .writer_state import Audio, DecodeState, Gap, Rotate, Stop, WriterFailure
 
 log = logging.getLogger("recorderd.segments")
 
@@ -76,7 +77,9 @@ class SegmentWriter(threading.Thread):
     def __init__(self, cfg: SegmentConfig, granted: Granted, *, calibration: dict | None = None,
                  free: Callable[[str], int] = free_bytes, clock: Callable[[], float] = time.monotonic):
         super().__init__(name="segment-writer", daemon=True)
-        self.cfg, self.granted, self.calibration = cfg, granted, calibration
+        self.cfg, self.granted = cfg, granted
+        self._calibration = calibration  # for the next segment's sidecar
+        self._polarity: dict | None = None  # the decoder's latest decision
         self.fmt: SampleFormat = FORMATS[granted.format]
         self.fb = granted.channels * self.fmt.bytes
         self.limit = max(1, min(round(cfg.max_duration_s * granted.rate_hz),
@@ -91,34 +94,33 @@ class SegmentWriter(threading.Thread):
         self._stream_frame = 0
         self._written = self._dropped = self._overruns = self._overrun_frames = 0
         self._done = 0
-        self._disk_full = False
         self._free_mb = free(cfg.dir) / 1e6
-        self._error = ""
-        self._retried = False  # a segment was started while failing, since the last sync
-        self._hold = False  # ... and failed too: no new segment before the next sync
-        self._errors = 0  # I/O errors so far (not full-disk ones)
-        self._logged: set = set()  # (what, errno) already logged since writing last worked
+        self._fail = WriterFailure()  # I/O errors and a full disk: writer_state.py
         self._last_sync = clock()
 
     # --- called from the capture thread -------------------------------------------------
     def put(self, data: bytes, t_mono: float, t_wall: float) -> None:
-        self._q.put(("data", data, t_mono, t_wall))
+        self._q.put(Audio(data, t_mono, t_wall))
 
     def gap(self, frames: int, t_mono: float, t_wall: float) -> None:
-        self._q.put(("gap", frames, t_mono, t_wall))
+        self._q.put(Gap(frames, t_mono, t_wall))
 
     def rotate(self) -> None:
-        self._q.put(("rotate",))
+        self._q.put(Rotate())
+
+    def decode_state(self, state: DecodeState) -> None:
+        """From the decoder's thread: the sidecars follow the calibration and the polarity."""
+        self._q.put(state)
 
     def close(self, timeout: float = 2.0) -> None:
-        self._q.put(("stop",))
+        self._q.put(Stop())
         self.join(timeout)
 
     def status(self) -> WriterStatus:
         cur = self._cur
         return WriterStatus(os.path.basename(cur.final) if cur else "", self._done, self._written,
-                            self._dropped, self._overruns, self._overrun_frames, self._disk_full,
-                            self._free_mb, self._error)
+                            self._dropped, self._overruns, self._overrun_frames,
+                            self._fail.disk_full, self._free_mb, self._fail.error)
 
     # --- the thread ---------------------------------------------------------------------
     def run(self) -> None:
@@ -128,20 +130,20 @@ class SegmentWriter(threading.Thread):
                 item = self._q.get(timeout=wait)
             except queue.Empty:
                 item = None
-            if item is not None and item[0] == "stop":
+            if isinstance(item, Stop):
                 self._guarded(self._finish)
                 return
             self._guarded(self._handle, item)
 
-    def _handle(self, item: tuple | None) -> None:
-        if item is None:
-            pass
-        elif item[0] == "data":
-            self._write(item[1], item[2], item[3], silence=False)
-        elif item[0] == "gap":
-            self._gap(*item[1:])
-        elif item[0] == "rotate":
+    def _handle(self, item) -> None:
+        if isinstance(item, Audio):
+            self._write(item.data, item.t_mono, item.t_wall, silence=False)
+        elif isinstance(item, Gap):
+            self._gap(item.frames, item.t_mono, item.t_wall)
+        elif isinstance(item, Rotate):
             self._finish()
+        elif isinstance(item, DecodeState):
+            self._follow_decoder(item)
         if self._clock() - self._last_sync >= self.cfg.sync_interval_s:
             self._sync()
 
@@ -151,9 +153,8 @@ class SegmentWriter(threading.Thread):
         try:
             fn(*args)
         except Exception as e:
-            self._failing(f"segment writer: {type(e).__name__}: {e}")
-            if ("bug", repr(e)) not in self._logged:
-                self._logged.add(("bug", repr(e)))
+            self._fail.io_error(f"segment writer: {type(e).__name__}: {e}")
+            if self._fail.first_report(("bug", repr(e))):
                 log.exception("segment writer: unexpected error, carrying on")
             if self._cur is not None:
                 self._cur.failed = True
@@ -215,31 +216,31 @@ class SegmentWriter(threading.Thread):
         self._stream_frame += frames
 
     def _io_error(self, what: str, path: str, e: OSError) -> None:
-        """Note an I/O error: full disk -> the disk-full state; anything else -> `_error` (and
-        if it is a second one since the last sync, no new segment before the next). Logged once
-        per kind until writing works again."""
+        """Note an I/O error: full disk -> the disk-full state; anything else -> failing (see
+        writer_state.py). Logged once per kind until writing works again."""
         if e.errno in _FULL:
-            if not self._disk_full:
+            if self._fail.full():
                 log.error("DISK FULL: %s failed: %s: %s; recording resumes when space returns",
                           what, path, e.strerror)
-            self._disk_full = True
             return
-        self._failing(f"{path}: {e.strerror or e}")
-        if (what, e.errno) not in self._logged:
-            self._logged.add((what, e.errno))
-            log.error("%s failed: %s", what, self._error)
-
-    def _failing(self, error: str) -> None:
-        self._error = error
-        self._errors += 1
-        if self._retried:  # the new segment failed too: wait for the next sync
-            self._hold = True
+        self._fail.io_error(f"{path}: {e.strerror or e}")
+        if self._fail.first_report((what, e.errno)):
+            log.error("%s failed: %s", what, self._fail.error)
 
     def _resumed(self, cur: _Segment) -> None:
         log.warning("recording resumed: %s written and synced (after: %s)",
-                    os.path.basename(cur.final), self._error)
-        self._error = ""
-        self._logged.clear()
+                    os.path.basename(cur.final), self._fail.error)
+        self._fail.resumed()
+
+    def _follow_decoder(self, st: DecodeState) -> None:
+        """The next segment's sidecar names the calibration; a new polarity decision is noted
+        in the current one at once (written at the next sync), never silently."""
+        self._calibration = st.calibration
+        if st.polarity is not None and st.polarity != self._polarity:
+            self._polarity = st.polarity
+            if self._cur is not None:
+                self._cur.doc["polarity"].append(st.polarity)
+                self._cur.dirty = True
 
     def _os_write(self, cur: _Segment, buf: bytes) -> int:
         """Write whole frames; on an error return how many made it (a partial frame is cut off)."""
@@ -259,7 +260,7 @@ class SegmentWriter(threading.Thread):
 
     def _may_write(self) -> bool:
         need = self.cfg.min_free_mb * 1e6
-        if self._disk_full:  # after ENOSPC, resume only with room for a second of audio
+        if self._fail.disk_full:  # after ENOSPC, resume only with room for a second of audio
             need = max(need, _RESUME_MIN_S * self.granted.rate_hz * self.fb)
         try:
             free = self._free(self.cfg.dir)
@@ -272,22 +273,19 @@ class SegmentWriter(threading.Thread):
             return False
         self._free_mb = free / 1e6
         if free < need:
-            if not self._disk_full:
+            if self._fail.full():
                 log.error("DISK FULL: %.1f MB free in %s, below segments.min_free_mb = %g; "
                           "not writing (nothing deleted), still decoding and streaming",
                           free / 1e6, self.cfg.dir, self.cfg.min_free_mb)
-            self._disk_full = True
             return False
-        if self._disk_full:
+        if self._fail.space_back():
             log.warning("disk space back (%.1f MB free): recording resumes", free / 1e6)
-        self._disk_full = False
         return True
 
     def _open(self, t_mono: float, t_wall: float) -> bool:
-        if self._disk_full or self._hold:
+        if not self._fail.may_start_segment:
             return False  # _sync re-checks the disk once per interval, not per period
-        if self._error:
-            self._retried = True
+        self._fail.segment_started()
         if not self._may_write():
             return False
         self._index += 1
@@ -300,7 +298,8 @@ class SegmentWriter(threading.Thread):
                + f".{int(t_wall % 1 * 1e6):06d}Z",
                "rate_hz": g.rate_hz, "channels": g.channels, "format": g.format, "device": g.device,
                "period_frames": g.period_frames, "buffer_frames": g.buffer_frames,
-               "overruns": [], "daemon_version": __version__, "calibration": self.calibration,
+               "overruns": [], "daemon_version": __version__, "calibration": self._calibration,
+               "polarity": [self._polarity] if self._polarity else [],
                "frames": None, "complete": False}
         fd = None
         try:
@@ -327,7 +326,7 @@ class SegmentWriter(threading.Thread):
 
     def _sync(self) -> None:
         self._last_sync = self._clock()
-        self._hold = self._retried = False  # while failing: one new segment per interval
+        self._fail.synced()  # while failing: one new segment per interval
         cur = self._cur
         if cur is not None:
             try:
@@ -347,7 +346,7 @@ class SegmentWriter(threading.Thread):
                 except OSError as e:  # the audio is fine; tried again at the next sync
                     self._io_error("sidecar", cur.sidecar, e)
                     ok = False
-            if ok and self._error and not cur.failed:
+            if ok and self._fail.failing and not cur.failed:
                 self._resumed(cur)
         if not self._may_write() and self._cur is not None:
             self._finish()  # below the threshold during a segment: close it cleanly
@@ -358,7 +357,7 @@ class SegmentWriter(threading.Thread):
         cur, self._cur = self._cur, None
         if cur is None:
             return
-        ok, errors = True, self._errors
+        ok, errors = True, self._fail.errors
         try:
             self._patch(cur)
             os.fdatasync(cur.fd)
@@ -388,7 +387,7 @@ class SegmentWriter(threading.Thread):
         self._done += 1
         if ok:
             log.info("segment %s closed: %d frames", os.path.basename(name), cur.frames)
-            if self._error and not cur.failed and self._errors == errors:
+            if self._fail.failing and not cur.failed and self._fail.errors == errors:
                 self._resumed(cur)
         else:
             log.warning("segment %s closed after an I/O error: %d frames written",

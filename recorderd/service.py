@@ -18,6 +18,7 @@ import time
 from dataclasses import replace
 from typing import Callable
 
+from .backoff import Backoff
 from .capture import Capture
 from .config import Config, load_config
 from .errors import CaptureError, ConfigError
@@ -38,7 +39,6 @@ LIVE_DRAIN_BOUNDED_S = 120.0  # with max_frames: wait this long for the decoder 
 # decode keys the running decoder was built with: a reload keeps them (a new decoder would
 # restart seq and acquisition)
 DECODE_AT_START = ("enabled", "batch_s", "inverted", "sync_channel")
-REOPEN_FIRST_S = 0.25  # first wait before reopening a failed device; doubles up to reopen_max_s
 
 
 class Service:
@@ -87,31 +87,25 @@ class Service:
     def run(self) -> int:
         for line in repair_dir(self.cfg.segments.dir):
             log.warning("repaired at start-up: %s", line)
-        backoff = REOPEN_FIRST_S
-        while not self._stop and not self.capture.is_open:  # the first open
-            if self._try_open():
-                break
+        reopen = Backoff(self.cfg.capture.reopen_max_s)  # waits between attempts to (re)open
+        while not self._stop and not self._try_open(reopen):  # the first open
             self._tick(time.monotonic())
-            self._wake.wait(backoff)
-            backoff = min(backoff * 2, self.cfg.capture.reopen_max_s)
+            self._wake.wait(reopen.wait_s)
         if self._stop:
             return self._shutdown()
         g = self.capture.granted
         self._batch_limit = max(1, round(WRITE_BATCH_S * g.rate_hz))
         self.writer = SegmentWriter(self.cfg.segments, g, calibration=None, free=self._free)
-        self._start_live()
-        self._follow_calibration()  # the sidecars name the calibration the frames use
+        self._start_live()  # tells the writer the calibration before its first sidecar
         self.writer.start()
         self._start_control()
-        backoff = REOPEN_FIRST_S
         total = 0
         while not self._stop:
             if not self.capture.is_open:
                 self._tick(time.monotonic())
-                self._wake.wait(backoff)
-                backoff = min(backoff * 2, self.cfg.capture.reopen_max_s)
-                if not self._stop and self._try_open():
-                    backoff = REOPEN_FIRST_S
+                self._wake.wait(reopen.wait_s)
+                if not self._stop:
+                    self._try_open(reopen)
                 continue
             try:
                 data, lost = self.capture.read()
@@ -160,12 +154,14 @@ class Service:
             self.writer.put(b"".join(self._batch), self._batch_t, _wall(self._batch_t))
             self._batch, self._batch_frames = [], 0
 
-    def _try_open(self) -> bool:
+    def _try_open(self, reopen: Backoff) -> bool:
         try:
             g = self.capture.open()
         except CaptureError as e:
             self._fail(str(e))
+            reopen.failed()
             return False
+        reopen.succeeded()
         log.info("capturing %s: %d Hz, %d ch, %s, period %d, buffer %d frames",
                  g.device, g.rate_hz, g.channels, g.format, g.period_frames, g.buffer_frames)
         return True
@@ -176,6 +172,14 @@ class Service:
         self._error = msg
 
     def _tick(self, now: float) -> None:
+        """Between reads: requests from the signal handlers, then what systemd and the status
+        listeners are owed."""
+        self._handle_requests()
+        self._notify_ready()
+        self._ping_watchdog(now)
+        self._update_status(now)
+
+    def _handle_requests(self) -> None:
         if self._rotate:
             self._rotate = False
             if self.writer:
@@ -187,21 +191,30 @@ class Service:
             self.notifier.send("RELOADING=1", f"MONOTONIC_USEC={int(time.monotonic() * 1e6)}")
             self._reload_config()
             self.notifier.send("READY=1")
+
+    def _notify_ready(self) -> None:
+        """READY=1 once the first period is durable, or audio arrives on a disk that is full
+        or failing from the start (up and streaming; STATUS says why)."""
         w = self.writer
         if not self._ready_sent and w is not None and self._last_audio is not None and \
                 (w.ready.is_set() or w.status().disk_full or w.status().error):
-            # a disk that is full or failing from the start: up and streaming, STATUS says why
             self._ready_sent = True
             self.notifier.send("READY=1", f"STATUS={self._make_status().line()}")
-        wd = self.notifier.watchdog_interval_s
+
+    def _ping_watchdog(self, now: float) -> None:
+        """WATCHDOG=1 only while fresh audio arrives and the writer lives (else systemd restarts us)."""
+        wd, w = self.notifier.watchdog_interval_s, self.writer
         if wd is not None and self._ready_sent and now - self._last_ping >= wd \
                 and self._last_audio is not None and now - self._last_audio < wd \
-                and (w is None or w.is_alive()):  # a dead writer: let systemd restart us
+                and (w is None or w.is_alive()):
             self.notifier.send("WATCHDOG=1")
             self._last_ping = now
+
+    def _update_status(self, now: float) -> None:
+        """Every STATUS_INTERVAL_S, and as soon as the health changes (looked for every
+        HEALTH_CHECK_S)."""
         st = None
         if now - self._last_status >= STATUS_INTERVAL_S:
-            self._follow_calibration()
             st = self._make_status()
         elif now - self._last_health_check >= HEALTH_CHECK_S:
             self._last_health_check = now
@@ -209,14 +222,6 @@ class Service:
                 st = self._make_status()
         if st is not None:
             self._publish(st, now)
-
-    def _follow_calibration(self) -> None:
-        """A reload or a pose calibration on the device changed it: the next segment's
-        sidecar names the new one (checked once a second, not per period)."""
-        if self.live and self.writer:
-            cal = {"identity": self.live.cal.identity, "payload": self.live.cal.payload}
-            if cal != self.writer.calibration:
-                self.writer.calibration = cal
 
     def _reload_config(self) -> None:
         """SIGHUP: re-read the file; outputs and calibration change, capture and segments do not."""
@@ -233,9 +238,8 @@ class Service:
                 log.warning("reload: %s take effect at restart",
                             ", ".join(f"decode.{k}" for k in DECODE_AT_START))
             self.cfg = replace(self.cfg, decode=replace(new.decode, **fixed), output=new.output)
-        if self.live:
-            self.live.cfg = self.cfg
-            self.live.reload()
+        if self.live:  # a message: the decoder's thread applies it between periods
+            self.live.reload(self.cfg)
         log.info("reloaded outputs and calibration (SIGHUP)")
 
     def _current_health(self) -> Health:
@@ -252,12 +256,15 @@ class Service:
     def _make_status(self) -> Status:
         w = self.writer.status() if self.writer else None
         ls = self.live.status() if self.live else None
-        return Status(self._current_health(), w.segment if w else "",
-                      w.free_mb if w else self._free_before_start() / 1e6,
-                      w.overruns if w else 0, w.overrun_frames if w else 0,
-                      w.frames_written if w else 0, w.frames_dropped if w else 0,
-                      ls.decoded_hz if ls else None, ls.locked if ls else None,
-                      self._error or (w.error if w else ""), time.monotonic() - self._t0)
+        return Status(health=self._current_health(), segment=w.segment if w else "",
+                      free_mb=w.free_mb if w else self._free_before_start() / 1e6,
+                      overruns=w.overruns if w else 0,
+                      overrun_frames=w.overrun_frames if w else 0,
+                      frames_written=w.frames_written if w else 0,
+                      frames_dropped=w.frames_dropped if w else 0,
+                      decoded_hz=ls.decoded_hz if ls else None, locked=ls.locked if ls else None,
+                      error=self._error or (w.error if w else ""),
+                      uptime_s=time.monotonic() - self._t0)
 
     def _free_before_start(self) -> float:
         """Free space where the segments will go; before the writer has made the directory,
@@ -294,7 +301,8 @@ class Service:
                 log.warning("output.* set but decode.enabled = false: no frames are sent")
             return
         from .live import LiveDecoder  # the only path to processing.core
-        self.live = LiveDecoder(self.cfg, self.capture.granted, stream=self.writer.stream)
+        self.live = LiveDecoder(self.cfg, self.capture.granted, stream=self.writer.stream,
+                                on_state=self.writer.decode_state)
         self.live.start()
 
     def _start_control(self) -> None:

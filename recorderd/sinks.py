@@ -12,12 +12,15 @@ import socket
 import time
 from dataclasses import dataclass
 
+from processing.core.address import split_host_port
+
+from .backoff import Backoff
 from .config import OutputConfig
 
 log = logging.getLogger("recorderd.sinks")
 
 SERIAL_BACKLOG_BYTES = 4096  # queued beyond what the OS took; more than this drops messages
-REOPEN_FIRST_S, REOPEN_MAX_S = 0.5, 10.0
+REOPEN_MAX_S = 10.0  # longest wait between attempts to reopen a port or resolve a name
 
 
 @dataclass(frozen=True)
@@ -28,36 +31,12 @@ class SinkStats:
     bytes: int
 
 
-class _Retry:
-    """When to try again after a failure: REOPEN_FIRST_S, doubling up to REOPEN_MAX_S."""
-
-    def __init__(self, clock):
-        self._clock, self._next, self._wait = clock, 0.0, REOPEN_FIRST_S
-
-    def due(self) -> bool:
-        return self._clock() >= self._next
-
-    def failed(self) -> bool:
-        """Wait longer before the next try; True on the first failure of a run (log it)."""
-        first = self._wait == REOPEN_FIRST_S
-        self.pause()
-        self._wait = min(self._wait * 2, REOPEN_MAX_S)
-        return first
-
-    def pause(self) -> None:
-        """No try before the current wait is over."""
-        self._next = self._clock() + self._wait
-
-    def succeeded(self) -> None:
-        self._wait = REOPEN_FIRST_S
-
-
 class SerialSink:
     def __init__(self, url: str, baud: int, *, clock=time.monotonic):
         self.url, self.baud = url, baud
         self._port = None
         self._pending = bytearray()
-        self._retry = _Retry(clock)
+        self._retry = Backoff(REOPEN_MAX_S, clock)
         self.sent = self.dropped = self.errors = self.bytes = 0
         self._open()
 
@@ -121,11 +100,6 @@ class SerialSink:
         return SinkStats(self.sent, self.dropped, self.errors, self.bytes)
 
 
-def parse_host_port(s: str) -> tuple[str, int]:
-    host, _, port = s.rpartition(":")
-    return host.strip("[]"), int(port)
-
-
 class UdpSink:
     """One datagram per message to each destination. A name that does not resolve (the
     network is not up yet at boot, a typo in DNS) is retried with backoff, never raised:
@@ -161,9 +135,9 @@ class UdpSink:
 class _UdpDestination:
     def __init__(self, spec: str, clock):
         self.spec = spec
-        self.host, self.port = parse_host_port(spec)
+        self.host, self.port = split_host_port(spec)  # checked when the config was read
         self.sock, self.addr = None, None
-        self._retry = _Retry(clock)
+        self._retry = Backoff(REOPEN_MAX_S, clock)
 
     def resolve(self) -> bool:
         if not self._retry.due():

@@ -58,6 +58,10 @@ class Hello:
     calibration: str  # identity of the range + pose calibration in use ("" = none)
     daemon_version: str
     schema: int = SCHEMA_VERSION
+    # the decoder's polarity decision (hello keys added in schema 1: absent from older senders)
+    inverted: bool | None = None  # None: not decided yet
+    polarity_certain: bool = False  # False: frames carry POLARITY_UNCERTAIN
+    polarity_reversals: int = 0  # decisions reversed since the stream began
 
 
 @dataclass(frozen=True)
@@ -170,7 +174,8 @@ def pack_message(msg: Hello | Frame, rate_hz: int | None = None) -> bytes:
             "schema": msg.schema, "stream": msg.stream, "sensors": list(msg.sensors),
             "rate": msg.sample_rate_hz, "cycle_hz": round(float(msg.cycle_hz), 4),
             "payload": msg.payload, "cal": msg.calibration, "version": msg.daemon_version,
-            "scale": [UNIT_SCALE, DYN_SCALE, RAW_SCALE]}])
+            "scale": [UNIT_SCALE, DYN_SCALE, RAW_SCALE], "inverted": msg.inverted,
+            "polarity_certain": msg.polarity_certain, "reversals": msg.polarity_reversals}])
     if msg.kind == RAW:
         payload = {"values": [msg.values]}
     else:
@@ -197,7 +202,10 @@ def unpack_message(body: bytes, rate_hz: int | None = None) -> Hello | Frame:
             return Hello(stream=str(h["stream"]), sensors=tuple(h["sensors"]),
                          sample_rate_hz=int(h["rate"]), cycle_hz=float(h["cycle_hz"]),
                          payload=str(h["payload"]), calibration=str(h["cal"]),
-                         daemon_version=str(h["version"]), schema=int(h["schema"]))
+                         daemon_version=str(h["version"]), schema=int(h["schema"]),
+                         inverted=None if h.get("inverted") is None else bool(h["inverted"]),
+                         polarity_certain=bool(h.get("polarity_certain", False)),
+                         polarity_reversals=int(h.get("reversals", 0)))
         except (KeyError, TypeError, ValueError) as e:
             raise ProtocolError(f"bad hello ({e})") from None
     if m[0] not in (DIRECTIONS, RAW) or len(m) != 6 or not isinstance(m[5], bytes) \

@@ -18,6 +18,7 @@ from recorderd.capture import Granted
 from recorderd.config import SegmentConfig
 from recorderd.segments import SegmentWriter, repair_dir
 from recorderd.service import Service
+from recorderd.writer_state import Stop
 from recorderd.status import Health, health_of
 from pcm_doubles import FakeClock, fake_factory  # the PCM double
 from processing.wav import read_info
@@ -320,7 +321,7 @@ def test_dead_writer_is_not_recording_and_stops_the_watchdog(notify_socket, make
     when = {}
 
     def kill():  # the thread ends (as a bug past every handler would end it)
-        svc.writer._q.put(("stop",))
+        svc.writer._q.put(Stop())
         svc.writer.join(1.0)
         assert not svc.writer.is_alive()
         when["dead"] = time.monotonic()
