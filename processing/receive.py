@@ -13,13 +13,14 @@ from __future__ import annotations
 import math
 import socket
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from .core.address import split_host_port
 from .core.frames import Frames
-from .core.wire import CLIPPED, LOCKED, SUSPECT, Frame, FrameDecoder, Hello, is_good
+from .core.wire import (CLIPPED, LOCKED, POLARITY_UNCERTAIN, SUSPECT, Frame, FrameDecoder, Hello,
+                        is_good)
 from .directions import Directions
 from .errors import InputError
 
@@ -98,11 +99,17 @@ class Receiver:
         fr = [f for f in self.frames if f.values is not None]
         n = len(fr)
         flags = np.array([f.flags for f in fr], int)
-        return Frames(seq=np.array([f.seq for f in fr], np.int64),
-                      time_s=np.array([f.time_s for f in fr], float),
-                      values=np.array([f.values for f in fr], float).reshape(n, 15),
-                      locked=(flags & LOCKED) != 0, clipped=(flags & CLIPPED) != 0,
-                      suspect=(flags & SUSPECT) != 0)
+        uncertain = (flags & POLARITY_UNCERTAIN) != 0
+        cols = dict(seq=np.array([f.seq for f in fr], np.int64),
+                    time_s=np.array([f.time_s for f in fr], float),
+                    values=np.array([f.values for f in fr], float).reshape(n, 15),
+                    locked=(flags & LOCKED) != 0, clipped=(flags & CLIPPED) != 0,
+                    suspect=(flags & SUSPECT) != 0)
+        if "polarity_uncertain" in {f.name for f in fields(Frames)}:
+            cols["polarity_uncertain"] = uncertain
+        else:  # Frames without the column: such a frame must not pass as good either
+            cols["suspect"] = cols["suspect"] | uncertain
+        return Frames(**cols)
 
 
 def parse_host_port(text: str) -> tuple[str, int]:

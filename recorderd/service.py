@@ -35,6 +35,7 @@ HEALTH_CHECK_S = 0.1  # how often a change of health is looked for between statu
 # bounds what power loss can cost, and is unchanged).
 WRITE_BATCH_S = 0.1
 STOP_BUDGET_S = 1.8  # SIGTERM: the current segment closed and everything stopped within 2 s
+LIVE_STOP_S = 0.6  # SIGTERM: the decoder's share of the budget (the writer needs milliseconds)
 LIVE_DRAIN_BOUNDED_S = 120.0  # with max_frames: wait this long for the decoder to catch up
 # decode keys the running decoder was built with: a reload keeps them (a new decoder would
 # restart seq and acquisition)
@@ -318,13 +319,13 @@ class Service:
     def _shutdown(self) -> int:
         self.notifier.send("STOPPING=1")
         deadline = time.monotonic() + STOP_BUDGET_S
+        if self.live:  # frames still queued get a share of the budget (a bounded run: tests,
+            # benchmarks, decodes them all); first, so that what the decoder decides while it
+            # drains (the polarity) still reaches the last sidecar
+            self.live.close(timeout=LIVE_STOP_S if self.max_frames is None else LIVE_DRAIN_BOUNDED_S)
         if self.writer:  # the segment is finished whatever it takes: never leave a take open
             self._hand_over()
-            self.writer.close(timeout=STOP_BUDGET_S)
-        if self.live:  # frames still queued get what is left of the budget; a bounded run
-            # (tests, benchmarks) decodes them all
-            left = max(0.1, deadline - time.monotonic())
-            self.live.close(timeout=left if self.max_frames is None else LIVE_DRAIN_BOUNDED_S)
+            self.writer.close(timeout=max(STOP_BUDGET_S / 2, deadline - time.monotonic()))
         if self.control:
             self.control.close()
         self.capture.close()
