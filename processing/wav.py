@@ -13,9 +13,10 @@ from typing import Iterator
 
 import numpy as np
 
+from .core.samples import to_float32
+from .core.wavheader import EXTENSIBLE, IEEE_FLOAT, PCM, wav_header  # noqa: F401 (PCM: re-exported)
 from .errors import InputError, open_input
 
-PCM, IEEE_FLOAT, EXTENSIBLE = 0x0001, 0x0003, 0xFFFE
 
 
 @dataclass(frozen=True)
@@ -100,18 +101,7 @@ def read_info(path: str | os.PathLike, *, allow_truncated: bool = False) -> WavI
 def _to_float32(raw: bytes, info: WavInfo, native: bool = False) -> np.ndarray:
     if native and not info.is_float and info.bits in (16, 32):
         return np.frombuffer(raw, f"<i{info.bits // 8}").reshape(-1, info.channels)
-    if info.is_float:
-        a = np.frombuffer(raw, "<f4" if info.bits == 32 else "<f8").astype(np.float32, copy=False)
-    elif info.bits == 16:
-        a = np.frombuffer(raw, "<i2").astype(np.float32)
-        a *= np.float32(1 / 32768)
-    elif info.bits == 24:
-        b = np.frombuffer(raw, np.uint8).reshape(-1, 3).astype(np.int32)
-        a = ((b[:, 0] | (b[:, 1] << 8) | (b[:, 2] << 16)) << 8 >> 8).astype(np.float32)
-        a *= np.float32(1 / 8388608)
-    else:
-        a = np.frombuffer(raw, "<i4").astype(np.float32) * np.float32(1 / 2147483648)
-    return a.reshape(-1, info.channels)
+    return to_float32(raw, info.bits, info.is_float, info.channels)
 
 
 def iter_blocks(info: WavInfo, block_frames: int = 1 << 16, native: bool = False) -> Iterator[np.ndarray]:
@@ -148,15 +138,6 @@ def _encode(data: np.ndarray, fmt: str) -> tuple[bytes, int, int]:
         v = np.clip(np.round(x * 8388608), -8388608, 8388607).astype("<i4")
         return v.view(np.uint8).reshape(-1, 4)[:, :3].tobytes(), PCM, 24
     raise ValueError(f"fmt must be 'int16', 'int24' or 'float32', not {fmt!r}")
-
-
-def wav_header(rate: int, channels: int, bits: int, tag: int, n_frames: int) -> bytes:
-    """A 44-byte canonical header (the recorder patches n_frames as it goes)."""
-    block = channels * bits // 8
-    data_bytes = n_frames * block
-    return (b"RIFF" + struct.pack("<I", 36 + data_bytes) + b"WAVE"
-            + b"fmt " + struct.pack("<IHHIIHH", 16, tag, channels, rate, rate * block, block, bits)
-            + b"data" + struct.pack("<I", data_bytes))
 
 
 def write_wav(path: str | os.PathLike, rate: int, data: np.ndarray, fmt: str = "int16") -> None:

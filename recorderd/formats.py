@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-WAVE_PCM, WAVE_FLOAT = 0x0001, 0x0003
+from processing.core.wavheader import IEEE_FLOAT as WAVE_FLOAT, PCM as WAVE_PCM
 
 
 @dataclass(frozen=True)
@@ -16,13 +16,11 @@ class SampleFormat:
     bytes: int  # per sample (one channel)
     wav_tag: int
     bits: int
-    numpy: str  # dtype for on-device decoding ("i3" = packed 24-bit, converted by hand)
-    full_scale: float  # the integer that is 1.0 (1.0 for float)
 
 
 FORMATS = {f.name: f for f in (
-    SampleFormat("S16_LE", 2, WAVE_PCM, 16, "<i2", 32768.0),
-    SampleFormat("S24_3LE", 3, WAVE_PCM, 24, "i3", 8388608.0),
-    SampleFormat("S32_LE", 4, WAVE_PCM, 32, "<i4", 2147483648.0),
-    SampleFormat("FLOAT_LE", 4, WAVE_FLOAT, 32, "<f4", 1.0),
+    SampleFormat("S16_LE", 2, WAVE_PCM, 16),
+    SampleFormat("S24_3LE", 3, WAVE_PCM, 24),
+    SampleFormat("S32_LE", 4, WAVE_PCM, 32),
+    SampleFormat("FLOAT_LE", 4, WAVE_FLOAT, 32),
 )}

@@ -39,6 +39,7 @@ from processing.core.decoder import DecoderSettings, StreamDecoder
 from processing.core.frames import Frames
 from processing.core.layout import CYCLE_HZ_RANGE
 from processing.core.orientation import limb_force, tilt
+from processing.core.samples import to_float32
 from processing.core.poses import PoseError, calibrate_poses, find_poses
 from processing.core.wire import (CLIPPED, LOCKED, POLARITY_UNCERTAIN, SUSPECT, UNCALIBRATED,
                                   FrameEncoder, Hello)
@@ -52,7 +53,7 @@ from . import __version__
 from .capture import Granted
 from .config import Config
 from .errors import ConfigError
-from .formats import FORMATS
+from .formats import FORMATS, WAVE_FLOAT
 from .sinks import Outputs
 from .writer_state import DecodeState
 
@@ -125,14 +126,7 @@ def load_calibration(cfg: Config, session: str | None = None) -> Calibration:
 def to_float(raw: bytes, fmt_name: str, channels: int) -> np.ndarray:
     """Captured bytes -> float32 (n, channels), full scale +-1."""
     fmt = FORMATS[fmt_name]
-    if fmt.numpy == "i3":
-        b = np.frombuffer(raw, np.uint8).reshape(-1, 3).astype(np.int32)
-        a = ((b[:, 0] | (b[:, 1] << 8) | (b[:, 2] << 16)) << 8 >> 8).astype(np.float32)
-    else:
-        a = np.frombuffer(raw, fmt.numpy).astype(np.float32)
-    if fmt.full_scale != 1.0:
-        a *= np.float32(1.0 / fmt.full_scale)
-    return a.reshape(-1, channels)
+    return to_float32(raw, fmt.bits, fmt.wav_tag == WAVE_FLOAT, channels)
 
 
 def polarity_uncertain(fr: Frames, certain_now: bool) -> np.ndarray:

@@ -30,12 +30,13 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+from processing.core.wavheader import HEADER_BYTES, parse_header, wav_header
+
 from . import __version__
 from .capture import Granted
 from .config import SegmentConfig
 from .formats import FORMATS, SampleFormat
 from .sidecar import SIDECAR_VERSION, read_sidecar, sidecar_path, write_sidecar
-from .wavfile import HEADER_BYTES, parse_header, wav_header
 from .writer_state import Audio, DecodeState, Gap, Rotate, Stop, WriterFailure
 
 log = logging.getLogger("recorderd.segments")
@@ -304,7 +305,7 @@ class SegmentWriter(threading.Thread):
         fd = None
         try:
             fd = os.open(part, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-            os.write(fd, wav_header(g.rate_hz, g.channels, self.fmt, 0))
+            os.write(fd, self._header(0))
             cur = _Segment(part, fd, doc)
             write_sidecar(cur.sidecar, doc)
         except OSError as e:
@@ -320,9 +321,12 @@ class SegmentWriter(threading.Thread):
         log.info("segment %s started at stream frame %d", doc["segment"], self._stream_frame)
         return True
 
-    def _patch(self, cur: _Segment) -> None:
+    def _header(self, n_frames: int) -> bytes:
         g = self.granted
-        os.pwrite(cur.fd, wav_header(g.rate_hz, g.channels, self.fmt, cur.frames), 0)
+        return wav_header(g.rate_hz, g.channels, self.fmt.bits, self.fmt.wav_tag, n_frames)
+
+    def _patch(self, cur: _Segment) -> None:
+        os.pwrite(cur.fd, self._header(cur.frames), 0)
 
     def _sync(self) -> None:
         self._last_sync = self._clock()
@@ -489,7 +493,7 @@ def _repair_one(d: str, p: str) -> str | None:
             f.truncate(0)
         f.truncate(HEADER_BYTES + frames * fb)
         f.seek(0)
-        f.write(wav_header(rate, channels, fmt, frames))
+        f.write(wav_header(rate, channels, fmt.bits, fmt.wav_tag, frames))
         f.flush()
         os.fdatasync(f.fileno())
     if doc is not None:

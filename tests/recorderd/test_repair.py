@@ -8,7 +8,7 @@ from processing.wav import read_info
 from recorderd.formats import FORMATS
 from recorderd.segments import repair_dir
 from recorderd.sidecar import write_sidecar
-from recorderd.wavfile import wav_header
+from processing.core.wavheader import wav_header
 from recorderd_helpers import frame_index, ramp
 
 S16 = FORMATS["S16_LE"]
@@ -16,7 +16,7 @@ S16 = FORMATS["S16_LE"]
 
 def _seg(d, name, claimed, frames, extra=b"", side=True):
     p = d / name
-    p.write_bytes(wav_header(48000, 2, S16, claimed) + ramp(frames) + extra)
+    p.write_bytes(wav_header(48000, 2, S16.bits, S16.wav_tag, claimed) + ramp(frames) + extra)
     if side:
         write_sidecar(str(d / (name.split(".wav")[0] + ".json")),
                       {"format": "S16_LE", "rate_hz": 48000, "channels": 2, "first_frame": 0,
