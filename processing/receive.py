@@ -35,10 +35,18 @@ class ReceiveStats:
     lost: int  # frames missing from seq
     corrupt: int  # messages thrown away (CRC, framing, schema)
     payload: str  # "directions", "raw" or "" (no hello yet)
+    polarity_uncertain: int = 0  # frames the device decoded before it was sure of the polarity
+    polarity_reversals: int = 0  # from the last hello: decisions the device reversed
 
     def line(self) -> str:
-        return (f"{self.frames} frames ({self.payload or 'no hello'}), {self.lost} lost, "
-                f"{self.corrupt} corrupt, {self.hellos} hellos")
+        out = (f"{self.frames} frames ({self.payload or 'no hello'}), {self.lost} lost, "
+               f"{self.corrupt} corrupt, {self.hellos} hellos")
+        if self.polarity_uncertain:
+            out += (f"; {self.polarity_uncertain} frames of uncertain polarity, not used "
+                    "(set decode.inverted on the device)")
+        if self.polarity_reversals:
+            out += f"; the device reversed its polarity decision {self.polarity_reversals} time(s)"
+        return out
 
 
 class Receiver:
@@ -70,8 +78,11 @@ class Receiver:
         return new
 
     def stats(self) -> ReceiveStats:
+        h = self.hello
         return ReceiveStats(self._dec.messages, len(self.frames), self.hellos, self.lost,
-                            self._dec.corrupt, self.hello.payload if self.hello else "")
+                            self._dec.corrupt, h.payload if h else "",
+                            sum(1 for f in self.frames if f.flags & POLARITY_UNCERTAIN),
+                            h.polarity_reversals if h else 0)
 
     def _good(self, kind: str) -> list[Frame]:
         out = []

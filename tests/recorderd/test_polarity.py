@@ -69,7 +69,7 @@ def test_inverted_yes_decodes_right_where_auto_is_unsure(inverted_recording, als
     assert keep.sum() > 300
     assert np.abs(vals[ia][keep] - truth.values[ib][keep]).max() < 2e-3  # full scale
     fr = rx.raw_frames()
-    assert fr.good.sum() == len(frames)
+    assert fr.good.sum() == len(frames) and "uncertain" not in rx.stats().line()
     assert side[0]["polarity"][0] | {"stream_frame": 0} == {
         "stream_frame": 0, "inverted": True, "certain": True, "reversals": 0}
 
@@ -83,5 +83,45 @@ def test_auto_flags_every_frame_while_unsure(inverted_recording, alsa_file_pcm, 
     assert len(frames) > 300 and all(f.flags & POLARITY_UNCERTAIN for f in frames)
     fr = rx.raw_frames()  # as `mocap receive` writes them: none of them good
     assert len(fr) == len(frames) and not fr.good.any()
+    assert f"; {len(frames)} frames of uncertain polarity, not used (set decode.inverted " \
+        "on the device)" in rx.stats().line()
     notes = [p for d in side for p in d["polarity"]]
     assert notes and all(not p["certain"] for p in notes)
+
+
+def test_a_reversal_is_announced_never_silent(make_config, caplog):
+    """The decoder changes its mind: a hello at once with the new decision and the count,
+    a warning, and a DecodeState for the sidecar."""
+    from dataclasses import replace
+
+    from processing.core.frames import Frames
+    from processing.core.wire import FrameDecoder, Hello
+    from recorderd.capture import Granted
+    from recorderd.live import LiveDecoder
+
+    class Sink:
+        def __init__(self):
+            self.wires = []
+
+        def send_many(self, wires):
+            self.wires += wires
+
+        def close(self):
+            pass
+    states, sink = [], Sink()
+    lv = LiveDecoder(make_config(decode={"enabled": True}), Granted("x", RATE, 2, "S16_LE", 1024, 4096),
+                     outputs=sink, on_state=states.append)
+    base = lv.decoder.status()
+    seen = iter([replace(base, inverted=False, polarity_certain=False),
+                 replace(base, inverted=True, polarity_certain=True)])
+    for _ in range(2):
+        st = next(seen)
+        lv.decoder.status = lambda st=st: st
+        lv._follow_polarity()
+        lv._emit(Frames.empty())
+    hellos = [m for w in sink.wires for m in FrameDecoder().feed_datagram(w) if isinstance(m, Hello)]
+    assert [(h.inverted, h.polarity_certain, h.polarity_reversals) for h in hellos[-2:]] == \
+        [(False, False, 0), (True, True, 1)]
+    assert [s.polarity and (s.polarity["inverted"], s.polarity["reversals"]) for s in states] == \
+        [None, (False, 0), (True, 1)]
+    assert "polarity reversed" in caplog.text

@@ -74,3 +74,25 @@ def test_rotate_on_request_keeps_every_frame(make_config, tmp_path):
     for a, b in zip(docs, docs[1:]):
         dt = (b["first_frame"] - a["first_frame"]) / 48000
         assert abs((b["monotonic_s"] - a["monotonic_s"]) - dt) <= 480 / 48000
+
+
+def test_sidecars_follow_the_decoders_state(make_config, tmp_path):
+    """Calibration from the next segment on; each polarity decision in the segment it came in."""
+    from recorderd.capture import Granted
+    from recorderd.segments import SegmentWriter
+    from recorderd.writer_state import DecodeState
+    cfg = make_config(segments={"max_duration_s": 0.1})
+    w = SegmentWriter(cfg.segments, Granted("x", 48000, 2, "S16_LE", 1000, 4000))
+    w.start()
+    cal = {"identity": "board.toml:0123456789ab", "payload": "raw"}
+    first = {"stream_frame": 2000, "inverted": False, "certain": False, "reversals": 0}
+    then = {"stream_frame": 3000, "inverted": True, "certain": True, "reversals": 1}
+    w.put(ramp(2000), 0.0, 0.0)
+    w.decode_state(DecodeState(cal, first))
+    w.put(ramp(1000, 2000), 0.0, 0.0)
+    w.decode_state(DecodeState(cal, then))
+    w.put(ramp(4000, 3000), 0.0, 0.0)
+    w.close()
+    docs = sidecars(tmp_path / "segments")
+    assert [d["calibration"] for d in docs] == [None, cal]
+    assert [d["polarity"] for d in docs] == [[first, then], [then]]
