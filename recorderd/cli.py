@@ -51,10 +51,10 @@ def main(argv: list[str] | None = None) -> int:
                           f"inverted {d.inverted}, sync channel {d.sync_channel}")
             from .capture import device_absent
             absent = device_absent(c.device)
-            head = (f'config ok, but capture device "{c.device}" is absent now ({absent}); '
-                    f"recorderd starts and waits for it:" if absent else f"ok: {c.device}")
-            print(f"{cfg.path}: {head} {c.rate_hz} Hz {c.format}, segments of "
-                  f"{s.max_duration_s:g} s in {s.dir}, decode {decode}")
+            note = (f'; but capture device "{c.device}" is absent now ({absent}): recorderd '
+                    "starts and waits for it" if absent else "")
+            print(f"{cfg.path}: ok: {c.device} {c.rate_hz} Hz {c.format}, segments of "
+                  f"{s.max_duration_s:g} s in {s.dir}, decode {decode}{note}")
             return 0
         logging.basicConfig(stream=sys.stderr, level=cfg.daemon.log_level.upper(),
                             format="%(levelname)s %(name)s: %(message)s")

@@ -132,12 +132,14 @@ def test_check_config_says_when_the_card_is_absent(tmp_path, capsys, monkeypatch
     p.write_text('[capture]\ndevice = "hw:3,0"\n')
     assert main(["--check-config", "--config", str(p)]) == 0  # valid: the daemon waits for it
     out = capsys.readouterr().out
-    assert f'{p}: config ok, but capture device "hw:3,0" is absent now (no sound card 3 ' \
-           "(cards present: 0 PCH)); recorderd starts and waits for it:" in out
+    assert out.startswith(f"{p}: ok: hw:3,0 48000 Hz") and out.endswith(
+        '; but capture device "hw:3,0" is absent now (no sound card 3 (cards present: 0 PCH)): '
+        "recorderd starts and waits for it\n")
     p.write_text('[capture]\ndevice = "hw:0,0"\n')
     monkeypatch.setattr("recorderd.capture._has_capture_pcm", lambda c, d: True)
     assert main(["--check-config", "--config", str(p)]) == 0
-    assert capsys.readouterr().out.startswith(f"{p}: ok: hw:0,0 48000 Hz")
+    out = capsys.readouterr().out
+    assert out.startswith(f"{p}: ok: hw:0,0 48000 Hz") and "absent" not in out
 
 
 def test_polarity_keys_reach_the_decoder(make_config):
