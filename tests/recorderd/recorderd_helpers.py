@@ -97,3 +97,23 @@ def feed_fifo(fd, start, seconds, *, period, rate, stop=None):
         if lag > 0:
             time.sleep(lag)
     return k * period
+
+
+def collecting_decoder(monkeypatch, got, wrap_feed=None):
+    """LiveDecoder whose frames go to the list `got` (wire bytes); `wrap_feed(live, feed)`
+    may replace its decoder's feed."""
+    import recorderd.live as live
+
+    class Sink:
+        def send_many(self, wires):
+            got.extend(wires)
+
+        def close(self):
+            pass
+    orig = live.LiveDecoder.__init__
+
+    def init(self, *a, **kw):
+        orig(self, *a, **kw, outputs=Sink())
+        if wrap_feed:
+            self.decoder.feed = wrap_feed(self, self.decoder.feed)
+    monkeypatch.setattr(live.LiveDecoder, "__init__", init)

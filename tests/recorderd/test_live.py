@@ -21,7 +21,7 @@ from processing.directions import read_directions
 from processing.wav import read_info
 from processing.core.wire import UNIT_SCALE
 from recorderd.service import Service
-from recorderd_helpers import SHARED, segments
+from recorderd_helpers import SHARED, collecting_decoder, segments
 
 TAKE = SHARED / "takes" / "board7_take_raise_slow.wav"
 RANGE = SHARED / "takes" / "board7_range.wav"
@@ -167,26 +167,6 @@ print(cal.payload, n, heavy)
     assert payload == "directions" and int(n) > 600 and heavy.strip() == "[]", out.stdout
 
 
-def _collecting_decoder(monkeypatch, got, wrap_feed=None):
-    """LiveDecoder whose frames go to the list `got` (wire bytes); `wrap_feed(live, feed)`
-    may replace its decoder's feed."""
-    import recorderd.live as live
-
-    class Sink:
-        def send_many(self, wires):
-            got.extend(wires)
-
-        def close(self):
-            pass
-    orig = live.LiveDecoder.__init__
-
-    def init(self, *a, **kw):
-        orig(self, *a, **kw, outputs=Sink())
-        if wrap_feed:
-            self.decoder.feed = wrap_feed(self, self.decoder.feed)
-    monkeypatch.setattr(live.LiveDecoder, "__init__", init)
-
-
 def _take(n=None):
     info = read_info(TAKE)
     n = n or info.n_frames  # 12.8 s
@@ -228,7 +208,7 @@ def test_raw_frames_without_a_session(alsa_file_pcm, make_config, monkeypatch):
     dev = alsa_file_pcm(raw + bytes(8192 * 4), "take")
     got = []
     cfg = make_config(capture={"device": dev}, decode={"enabled": True, "send_late_frames": True})
-    _collecting_decoder(monkeypatch, got)
+    collecting_decoder(monkeypatch, got)
     svc = Service(cfg, max_frames=n)
     svc.run()
     rxr = Receiver(datagrams=True)
@@ -264,7 +244,7 @@ def test_live_outputs_skip_the_start_up_backlog_and_a_stall(alsa_file_pcm, make_
             return feed(block)
         return slow
     got = []
-    _collecting_decoder(monkeypatch, got, stall_once)
+    collecting_decoder(monkeypatch, got, stall_once)
     cfg = make_config(capture={"device": dev}, decode={"enabled": True})
     assert cfg.capture.period_frames == period
 
@@ -420,7 +400,7 @@ def test_auto_pose_calibration_at_the_start_of_a_take(calibrated, alsa_file_pcm,
     n, raw = _take()
     dev = alsa_file_pcm(raw + bytes(8192 * 4), "take")
     got = []
-    _collecting_decoder(monkeypatch, got)
+    collecting_decoder(monkeypatch, got)
     cfg = make_config(capture={"device": dev},
                       decode={"enabled": True, "auto_pose_calibration": True, "send_late_frames": True,
                               "range_calibration": str(calibrated / "board.toml")})

@@ -14,7 +14,7 @@ import pytest
 from processing.core.wire import LOCKED, POLARITY_UNCERTAIN, UNCALIBRATED
 from processing.receive import Receiver
 from recorderd.service import Service
-from recorderd_helpers import segments
+from recorderd_helpers import collecting_decoder, segments
 
 RATE = 48000
 
@@ -37,12 +37,11 @@ def inverted_recording():
 
 def _run(inverted, recording, alsa_file_pcm, make_config, monkeypatch, tmp_path):
     import recorderd.live as live
-    from test_live import _collecting_decoder
     raw, n, _ = recording
     monkeypatch.setattr(live, "QUEUE_S", 60.0)  # the file PCM runs faster than real time
     dev = alsa_file_pcm(raw + bytes(8192 * 4), f"inv_{inverted}")
     got = []
-    _collecting_decoder(monkeypatch, got)
+    collecting_decoder(monkeypatch, got)
     cfg = make_config(capture={"device": dev, "period_frames": 1024},
                       decode={"enabled": True, "send_late_frames": True, "inverted": inverted})
     svc = Service(cfg, max_frames=n)
