@@ -39,15 +39,15 @@ from processing.core.decoder import DecoderSettings, StreamDecoder
 from processing.core.frames import Frames
 from processing.core.layout import CYCLE_HZ_RANGE
 from processing.core.orientation import limb_force, tilt
-from processing.core.samples import to_float32
 from processing.core.poses import PoseError, calibrate_poses, find_poses
+from processing.core.samples import to_float32
 from processing.core.wire import (CLIPPED, LOCKED, POLARITY_UNCERTAIN, SUSPECT, UNCALIBRATED,
                                   FrameEncoder, Hello)
 
 # The calibration files' format (read_range, read_session, write_session; errors as
 # CalFileError). Its one import: it moves into processing.core with the files' format.
-from processing import calibfile as calfile  # noqa: E402
-from processing.errors import InputError as CalFileError  # noqa: E402
+from processing import calibfile as calfile
+from processing.errors import InputError as CalFileError
 
 from . import __version__
 from .capture import Granted
