@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from processing.core.decoder import DecoderSettings, StreamDecoder
+from processing.core.decoder import DecoderSettings, DecoderStatus, StreamDecoder
 from processing.core.frames import Frames
 from processing.core.layout import CYCLE_HZ_RANGE
 from processing.core.orientation import limb_force, tilt
@@ -272,8 +272,9 @@ class LiveDecoder(threading.Thread):
             elif kind == "stop":
                 frames.append(self.decoder.flush())
             fr = Frames.concat(frames)
-            self._follow_polarity()
-            self._emit(fr)
+            st = self.decoder.status()  # once per run: it is not free (about 0.15 ms)
+            self._follow_polarity(st)
+            self._emit(fr, st)
             if self._pose is not None:
                 self._pose_step(fr)
             if kind == "stop":
@@ -312,14 +313,13 @@ class LiveDecoder(threading.Thread):
         self._session = path
         self.cal = load_calibration(self.cfg, path)
         self._tell_state()
-        self._hello(time.monotonic())  # receivers learn of the new payload before its frames
+        self._hello(time.monotonic(), self.decoder.status())  # the new payload before its frames
         worst = max(r["residual_deg"] for r in rows)
         self.pose_result = f"done: poses A {a[0]:.1f}-{a[1]:.1f} s, B {b[0]:.1f}-{b[1]:.1f} s, " \
                            f"worst residual {worst:.2f} deg; {path}"
         log.info("pose calibration %s", self.pose_result)
 
-    def _hello(self, now: float) -> None:
-        st = self.decoder.status()
+    def _hello(self, now: float, st: DecoderStatus) -> None:
         names = tuple(self.cfg.decode.sensor_names)
         pol = self._polarity or {}
         self._send(Hello(stream=self.stream, sensors=names, sample_rate_hz=self.g.rate_hz,
@@ -329,12 +329,12 @@ class LiveDecoder(threading.Thread):
                          polarity_reversals=self.polarity_reversals))
         self._last_hello = now
 
-    def _emit(self, fr: Frames) -> None:
+    def _emit(self, fr: Frames, st: DecoderStatus) -> None:
         now = time.monotonic()
         if now - self._last_hello >= self.cfg.decode.hello_interval_s:
-            self._hello(now)
+            self._hello(now, st)
         if len(fr) and not self.cfg.decode.send_late_frames:
-            fr = self._live_only(fr)
+            fr = self._live_only(fr, st)
         if len(fr):
             certain = bool(self._polarity and self._polarity["certain"])
             wires = self.enc.encode_frames(**frame_payload(
@@ -345,11 +345,11 @@ class LiveDecoder(threading.Thread):
         if len(self._times) > 1000:
             self._times = [t for t in self._times if now - t < RATE_WINDOW_S]
 
-    def _live_only(self, fr: Frames) -> Frames:
+    def _live_only(self, fr: Frames, st: DecoderStatus) -> Frames:
         """The frames that can still leave within a period (or batch) plus a cycle of their
         cycle's end; counts the others."""
         rate = self.g.rate_hz
-        cycle_s = 1.0 / (self.decoder.status().cycle_hz or CYCLE_HZ_RANGE[0])
+        cycle_s = 1.0 / (st.cycle_hz or CYCLE_HZ_RANGE[0])
         bound_s = max(self.g.period_frames / rate, self._batch_s) + cycle_s
         # age of each cycle's end: audio decoded since, and the time since that audio came
         age_s = (self._fed - fr.time_s * rate) / rate - cycle_s + (time.monotonic() - self._arrived)
@@ -389,11 +389,10 @@ class LiveDecoder(threading.Thread):
             self._on_state(DecodeState({"identity": self.cal.identity, "payload": self.cal.payload},
                                        self._polarity))
 
-    def _follow_polarity(self) -> None:
+    def _follow_polarity(self, st: DecoderStatus) -> None:
         """The decoder's polarity decision, announced when it changes: a log line, a hello at
         once, a note in the sidecar. A decision that reverses one already announced is
         counted and logged as a warning: frames before it were decoded the other way."""
-        st = self.decoder.status()
         if st.inverted is None:
             return  # still acquiring: no decision yet
         reversals = getattr(st, "polarity_reversals", None)  # the decoder's own count, if kept

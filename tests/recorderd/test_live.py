@@ -361,8 +361,8 @@ def test_reload_moves_the_frames_to_new_outputs_and_survives_a_bad_name(alsa_fil
     steps = []
     orig_emit = live.LiveDecoder._emit
 
-    def emit(self, fr):  # on the decoder's thread: once frames flow, change the file
-        orig_emit(self, fr)
+    def emit(self, fr, st):  # on the decoder's thread: once frames flow, change the file
+        orig_emit(self, fr, st)
         for at, udp in ((600, '["no-such-host.invalid:9"]'),
                         (660, f'["127.0.0.1:{rx[1].getsockname()[1]}"]')):
             if self.frames_sent >= at and at not in steps:

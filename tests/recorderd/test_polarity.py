@@ -115,9 +115,8 @@ def test_a_reversal_is_announced_never_silent(make_config, caplog):
                  replace(base, inverted=True, polarity_certain=True)])
     for _ in range(2):
         st = next(seen)
-        lv.decoder.status = lambda st=st: st
-        lv._follow_polarity()
-        lv._emit(Frames.empty())
+        lv._follow_polarity(st)
+        lv._emit(Frames.empty(), st)
     hellos = [m for w in sink.wires for m in FrameDecoder().feed_datagram(w) if isinstance(m, Hello)]
     assert [(h.inverted, h.polarity_certain, h.polarity_reversals) for h in hellos[-2:]] == \
         [(False, False, 0), (True, True, 1)]
