@@ -272,8 +272,11 @@ class LiveDecoder(threading.Thread):
             elif kind == "stop":
                 frames.append(self.decoder.flush())
             fr = Frames.concat(frames)
-            st = self.decoder.status()  # once per run: it is not free (about 0.15 ms)
-            self._follow_polarity(st)
+            # the decoder's status costs about 0.15 ms: read once, and only when there is
+            # news (frames, or the end); the polarity is decided as the first frames come
+            st = self.decoder.status() if len(fr) or kind != "data" else None
+            if st is not None:
+                self._follow_polarity(st)
             self._emit(fr, st)
             if self._pose is not None:
                 self._pose_step(fr)
@@ -329,10 +332,10 @@ class LiveDecoder(threading.Thread):
                          polarity_reversals=self.polarity_reversals))
         self._last_hello = now
 
-    def _emit(self, fr: Frames, st: DecoderStatus) -> None:
+    def _emit(self, fr: Frames, st: DecoderStatus | None) -> None:
         now = time.monotonic()
         if now - self._last_hello >= self.cfg.decode.hello_interval_s:
-            self._hello(now, st)
+            self._hello(now, st or self.decoder.status())
         if len(fr) and not self.cfg.decode.send_late_frames:
             fr = self._live_only(fr, st)
         if len(fr):
