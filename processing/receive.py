@@ -17,13 +17,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from recorderd.frames import CLIPPED, LOCKED, SUSPECT, UNCALIBRATED, Frame, FrameDecoder, Hello
-
+from .core.address import split_host_port
 from .core.frames import Frames
+from .core.wire import (CLIPPED, LOCKED, POLARITY_UNCERTAIN, SUSPECT, Frame, FrameDecoder, Hello,
+                        is_good)
 from .directions import Directions
 from .errors import InputError
 
-GOOD_MASK = LOCKED | CLIPPED | SUSPECT | UNCALIBRATED  # a good frame has exactly LOCKED of these
 RCVBUF_BYTES = 4 << 20
 
 
@@ -35,10 +35,18 @@ class ReceiveStats:
     lost: int  # frames missing from seq
     corrupt: int  # messages thrown away (CRC, framing, schema)
     payload: str  # "directions", "raw" or "" (no hello yet)
+    polarity_uncertain: int = 0  # frames the device decoded before it was sure of the polarity
+    polarity_reversals: int = 0  # from the last hello: decisions the device reversed
 
     def line(self) -> str:
-        return (f"{self.frames} frames ({self.payload or 'no hello'}), {self.lost} lost, "
-                f"{self.corrupt} corrupt, {self.hellos} hellos")
+        out = (f"{self.frames} frames ({self.payload or 'no hello'}), {self.lost} lost, "
+               f"{self.corrupt} corrupt, {self.hellos} hellos")
+        if self.polarity_uncertain:
+            out += (f"; {self.polarity_uncertain} frames of uncertain polarity, not used "
+                    "(set decode.inverted on the device)")
+        if self.polarity_reversals:
+            out += f"; the device reversed its polarity decision {self.polarity_reversals} time(s)"
+        return out
 
 
 class Receiver:
@@ -55,10 +63,9 @@ class Receiver:
         return self._dec.hello
 
     def feed(self, data: bytes) -> list[Frame]:
-        if self._datagrams:  # one message per datagram: each starts clean
-            self._dec._synced = True
         new = []
-        for m in self._dec.feed(data):
+        msgs = self._dec.feed_datagram(data) if self._datagrams else self._dec.feed(data)
+        for m in msgs:
             if isinstance(m, Hello):
                 self.hellos += 1
                 continue
@@ -71,13 +78,16 @@ class Receiver:
         return new
 
     def stats(self) -> ReceiveStats:
+        h = self.hello
         return ReceiveStats(self._dec.messages, len(self.frames), self.hellos, self.lost,
-                            self._dec.corrupt, self.hello.payload if self.hello else "")
+                            self._dec.corrupt, h.payload if h else "",
+                            sum(1 for f in self.frames if f.flags & POLARITY_UNCERTAIN),
+                            h.polarity_reversals if h else 0)
 
     def _good(self, kind: str) -> list[Frame]:
         out = []
         for f in self.frames:
-            if (f.flags & GOOD_MASK) == LOCKED and (f.direction if kind == "directions" else f.values):
+            if is_good(f.flags) and (f.direction if kind == "directions" else f.values):
                 out.append(f)
         return out
 
@@ -100,18 +110,21 @@ class Receiver:
         fr = [f for f in self.frames if f.values is not None]
         n = len(fr)
         flags = np.array([f.flags for f in fr], int)
-        return Frames(seq=np.array([f.seq for f in fr], np.int64),
-                      time_s=np.array([f.time_s for f in fr], float),
-                      values=np.array([f.values for f in fr], float).reshape(n, 15),
-                      locked=(flags & LOCKED) != 0, clipped=(flags & CLIPPED) != 0,
-                      suspect=(flags & SUSPECT) != 0)
+        uncertain = (flags & POLARITY_UNCERTAIN) != 0
+        cols = dict(seq=np.array([f.seq for f in fr], np.int64),
+                    time_s=np.array([f.time_s for f in fr], float),
+                    values=np.array([f.values for f in fr], float).reshape(n, 15),
+                    locked=(flags & LOCKED) != 0, clipped=(flags & CLIPPED) != 0,
+                    # a live frame of undecided polarity may be half a cycle off: not good
+                    suspect=((flags & SUSPECT) != 0) | uncertain, polarity_uncertain=uncertain)
+        return Frames(**cols)
 
 
 def parse_host_port(text: str) -> tuple[str, int]:
-    host, _, port = text.rpartition(":")
-    if not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise InputError(f"--udp {text!r}: expected HOST:PORT, e.g. 0.0.0.0:9000")
-    return host.strip("[]"), int(port)
+    try:
+        return split_host_port(text)
+    except ValueError:
+        raise InputError(f"--udp {text!r}: expected HOST:PORT, e.g. 0.0.0.0:9000") from None
 
 
 def open_udp(text: str) -> socket.socket:
@@ -179,7 +192,7 @@ class LiveView:
 
     def update(self, frames) -> None:
         for f in frames:
-            if f.direction is not None and (f.flags & GOOD_MASK) == LOCKED:
+            if f.direction is not None and is_good(f.flags):
                 self.t.append(f.time_s)
                 self.el.append([math.degrees(math.asin(max(-1.0, min(1.0, d[2])))) for d in f.direction])
         now = time.monotonic()

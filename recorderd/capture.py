@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import errno
 import logging
+import os
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -40,6 +41,62 @@ class Granted:
     format: str
     period_frames: int
     buffer_frames: int
+
+
+def _interrupted(e: Exception) -> bool:
+    """pyalsaaudio reports snd_pcm_readi's -EINTR as ALSAAudioError("Interrupted system call
+    [device]"), the strerror text and no errno; no frames were read then (cli.py says which
+    signals may interrupt a read)."""
+    return getattr(e, "errno", None) == errno.EINTR or str(e).startswith(os.strerror(errno.EINTR))
+
+
+def device_absent(device: str, cards: dict[int, str] | None = None,
+                  has_pcm: Callable[[int, int], bool | None] | None = None) -> str | None:
+    """Why `device` cannot be there now (`--check-config`), or None if it may be.
+
+    Only what a name says about hardware is checked, without opening anything (the daemon
+    may hold the device): a card named by index or id (`hw:1,0`, `plughw:CARD=Device,DEV=0`,
+    `sysdefault:1`), its capture PCM, and `default` with no card at all. A PCM the ALSA
+    configuration defines (a `file` or `dsnoop` PCM by its own name) is not checked.
+    `cards` (index -> id) and `has_pcm(card, dev)` default to this machine's."""
+    if cards is None:
+        cards = _cards()
+        if cards is None:
+            return None  # no ALSA here to ask
+    if has_pcm is None:
+        has_pcm = _has_capture_pcm
+    name, _, args = device.partition(":")
+    have = ", ".join(f"{i} {cid}" for i, cid in sorted(cards.items())) or "none"
+    if not args:
+        if name in ("default", "sysdefault") and not cards:
+            return "no sound card is present"
+        return None
+    parts = dict(enumerate(args.split(",")))
+    card = parts.get(0, "")
+    card = card[len("CARD="):] if card.startswith("CARD=") else card
+    dev = parts.get(1, "0")
+    dev = dev[len("DEV="):] if dev.startswith("DEV=") else dev
+    index = int(card) if card.isdigit() else next((i for i, c in cards.items() if c == card), None)
+    if index is None or index not in cards:
+        return f"no sound card {card} (cards present: {have})"
+    if dev.isdigit() and has_pcm(index, int(dev)) is False:
+        return f"card {index} ({cards[index]}) has no capture device {dev}"
+    return None
+
+
+def _cards() -> dict[int, str] | None:
+    try:
+        import alsaaudio
+    except ImportError:
+        return None
+    return {i: alsaaudio.card_name(i)[0] for i in alsaaudio.card_indexes()}
+
+
+def _has_capture_pcm(card: int, dev: int) -> bool | None:
+    """From /proc/asound (None where it is not mounted: cannot tell)."""
+    if not os.path.isdir("/proc/asound"):
+        return None
+    return os.path.isdir(f"/proc/asound/card{card}/pcm{dev}c")
 
 
 def _alsa_pcm(cfg: CaptureConfig):
@@ -80,6 +137,7 @@ class Capture:
         self.delivered = 0  # frames handed out, silence included
         self._anchor: tuple[float, int] | None = None  # (time, delivered) when data ended "now"
         self._lost_pending = False
+        self.interrupted = 0  # reads a signal interrupted (retried: nothing lost)
 
     @property
     def is_open(self) -> bool:
@@ -106,7 +164,8 @@ class Capture:
                 self._pcm = None
 
     def read(self) -> tuple[bytes, int]:
-        """One period: `(data, lost_frames_before_it)`; `(b"", 0)` if nothing came.
+        """One period: `(data, lost_frames_before_it)`; `(b"", 0)` if nothing came (or a
+        signal interrupted the read before any frame arrived).
 
         Raises CaptureError when the device failed (vanished, I/O error); the
         stream's clock is kept, so after `open()` again the next read reports
@@ -118,6 +177,11 @@ class Capture:
         try:
             n, data = self._pcm.read()
         except Exception as e:  # alsaaudio.ALSAAudioError: device gone, I/O error
+            if _interrupted(e):  # nothing was transferred; the caller reads again (or stops)
+                self.interrupted += 1
+                log.info("read on %s interrupted by a signal (%d so far): no audio lost, "
+                         "reading again", self.cfg.device, self.interrupted)
+                return b"", 0
             self.close()
             raise CaptureError(f'capture device "{self.cfg.device}": read failed ({e})') from None
         t1 = self._clock()

@@ -1,7 +1,7 @@
 """On-device decoding: captured periods -> frames on the configured outputs.
 
-The only way into `processing` from the daemon, and imported only when
-`decode.enabled` is true (a test proves recording alone loads none of it).
+The daemon's only way into `processing.core`, and imported only when `decode.enabled`
+is true (a test proves recording alone loads none of it).
 
 Per frame, causally, as `mocap orient --session S --dynamic none` computes it:
 range calibration -> sensor-frame force f (g) -> limb frame with the session's
@@ -35,18 +35,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from processing.core.decoder import DecoderSettings, StreamDecoder
+from processing.core.decoder import DecoderSettings, DecoderStatus, StreamDecoder
 from processing.core.frames import Frames
 from processing.core.layout import CYCLE_HZ_RANGE
 from processing.core.orientation import limb_force, tilt
+from processing.core.poses import PoseError, calibrate_poses, find_poses
+from processing.core.samples import to_float32
+from processing.core.wire import (CLIPPED, LOCKED, POLARITY_UNCERTAIN, SUSPECT, UNCALIBRATED,
+                                  FrameEncoder, Hello)
+
+from processing.core import calibfile as calfile
+from processing.core.calibfile import CalibrationFileError
 
 from . import __version__
 from .capture import Granted
 from .config import Config
 from .errors import ConfigError
-from .formats import FORMATS
-from .frames import CLIPPED, LOCKED, SUSPECT, UNCALIBRATED, FrameEncoder, Hello
+from .formats import FORMATS, WAVE_FLOAT
 from .sinks import Outputs
+from .writer_state import DecodeState
 
 log = logging.getLogger("recorderd.live")
 
@@ -82,31 +89,39 @@ def device_session_path(cfg: Config) -> str:
     return os.path.join(cfg.daemon.state_dir, "pose.toml")
 
 
+def _read_calibration_file(path: str) -> dict:
+    """A calibration file's document (the format is processing.core.calibfile's)."""
+    try:
+        with open(path, "rb") as f:
+            raw = f.read()
+    except OSError as e:
+        raise CalibrationFileError(f"{path}: cannot open ({e.strerror})") from None
+    return calfile.loads(path, raw)
+
+
 def load_calibration(cfg: Config, session: str | None = None) -> Calibration:
     """Session file (range + mountings) if present, else the board file (range only).
 
     A configured file that cannot be read is a ConfigError naming the key. The session a
     pose calibration on the device left in the state directory is not configured: if it
     is unreadable, that is logged and the board file is used instead."""
-    from processing import calibfile
-    from processing.errors import InputError
-
     d = cfg.decode
     own = device_session_path(cfg)
     session = session or d.pose_calibration or own
     files, cal, mount = [], None, None
     if os.path.isfile(session):
         try:
-            cal, mount, _ = calibfile.read_session(session)
+            cal, mount, _ = calfile.parse_session(session, _read_calibration_file(session))
             files.append(session)
-        except InputError as e:
+        except CalibrationFileError as e:
             if session != own:
                 raise ConfigError(f"decode.pose_calibration: {e}") from None
             log.error("ignoring the device's own pose calibration: %s", e)
     if not files and d.range_calibration:
         try:
-            cal, _ = calibfile.read_range(d.range_calibration)
-        except InputError as e:
+            cal, _ = calfile.parse_board_or_session_range(d.range_calibration,
+                                                          _read_calibration_file(d.range_calibration))
+        except CalibrationFileError as e:
             raise ConfigError(f"decode.range_calibration: {e}") from None
         files.append(d.range_calibration)
     h = hashlib.sha256()
@@ -120,21 +135,18 @@ def load_calibration(cfg: Config, session: str | None = None) -> Calibration:
 def to_float(raw: bytes, fmt_name: str, channels: int) -> np.ndarray:
     """Captured bytes -> float32 (n, channels), full scale +-1."""
     fmt = FORMATS[fmt_name]
-    if fmt.numpy == "i3":
-        b = np.frombuffer(raw, np.uint8).reshape(-1, 3).astype(np.int32)
-        a = ((b[:, 0] | (b[:, 1] << 8) | (b[:, 2] << 16)) << 8 >> 8).astype(np.float32)
-    else:
-        a = np.frombuffer(raw, fmt.numpy).astype(np.float32)
-    if fmt.full_scale != 1.0:
-        a *= np.float32(1.0 / fmt.full_scale)
-    return a.reshape(-1, channels)
+    return to_float32(raw, fmt.bits, fmt.wav_tag == WAVE_FLOAT, channels)
 
 
-def frame_payload(fr: Frames, cal: Calibration, rate_hz: int, method: str = "pitch-roll") -> dict:
-    """Decoded frames -> the arrays of their protocol frames (recorderd.frames.pack_frames):
-    directions with a session calibration, raw values without."""
+def frame_payload(fr: Frames, cal: Calibration, rate_hz: int, method: str = "pitch-roll",
+                  uncertain: np.ndarray | None = None) -> dict:
+    """Decoded frames -> the arrays of their protocol frames (processing.core.wire.pack_frames):
+    directions with a session calibration, raw values without. `uncertain` (per frame): the
+    polarity was not yet decided (flag POLARITY_UNCERTAIN)."""
     flags = (np.where(fr.locked, LOCKED, 0) | np.where(fr.clipped, CLIPPED, 0)
              | np.where(fr.suspect, SUSPECT, 0))
+    if uncertain is not None:
+        flags = flags | np.where(uncertain, POLARITY_UNCERTAIN, 0)
     head = {"seq": fr.seq, "sample_index": np.floor(fr.time_s * rate_hz).astype(np.int64),
             "time_s": fr.time_s}
     if cal.payload == "raw":
@@ -147,7 +159,7 @@ def frame_payload(fr: Frames, cal: Calibration, rate_hz: int, method: str = "pit
 
 class LiveDecoder(threading.Thread):
     def __init__(self, cfg: Config, granted: Granted, *, stream: str = "", outputs=None,
-                 on_sent=None):
+                 on_sent=None, on_state=None):
         super().__init__(name="live-decoder", daemon=True)
         self.cfg, self.g = cfg, granted
         self.stream = stream
@@ -157,13 +169,19 @@ class LiveDecoder(threading.Thread):
         self._skipped_frames = 0  # audio frames not decoded, not yet reported to the decoder
         self.periods_skipped = 0
         self.decoder = StreamDecoder(DecoderSettings(sample_rate_hz=granted.rate_hz,
-                                                     batch_s=cfg.decode.batch_s))
+                                                     batch_s=cfg.decode.batch_s,
+                                                     **cfg.decode.decoder_polarity()))
         self.enc = FrameEncoder(granted.rate_hz)
         self.outputs = outputs if outputs is not None else Outputs(cfg.output)
         self._on_sent = on_sent  # tests/benchmarks: called with (wire, t_sent) per message
+        # called (from this thread) with a DecodeState when the calibration or the polarity
+        # decision changes: the segment writer notes it in the sidecars
+        self._on_state = on_state
+        self._inbox: queue.SimpleQueue = queue.SimpleQueue()  # messages from other threads
         self.cal = load_calibration(cfg)
         self._session: str | None = None  # a session calibrated on the device, once there is one
-        self._reload = False
+        self._polarity: dict | None = None  # the decision last announced (hello, sidecar)
+        self.polarity_reversals = 0  # decisions reversed after frames were sent
         self._pose: dict | None = None  # buffered good frames while a pose calibration runs
         self.pose_result = ""  # outcome of the last pose calibration, for the control port
         self.frames_sent = 0
@@ -177,6 +195,7 @@ class LiveDecoder(threading.Thread):
         self._abandon_at: float | None = None
         log.info("decoding on the device: %s frames, calibration %s", self.cal.payload,
                  self.cal.identity or "none")
+        self._tell_state()
         if cfg.decode.auto_pose_calibration:  # every take starts with the two poses
             self.request_pose_calibration()
 
@@ -191,17 +210,17 @@ class LiveDecoder(threading.Thread):
     def gap(self, frames: int) -> None:
         self._skipped_frames += frames
 
-    def reload(self) -> None:
-        self._reload = True
+    def reload(self, cfg: Config) -> None:
+        """SIGHUP (from the main thread): outputs and calibration from `cfg`, applied by this
+        thread before the next period."""
+        self._inbox.put(("reload", cfg))
 
     def request_pose_calibration(self) -> str:
-        """Start looking for pose A then pose B in the frames from now on."""
+        """Start looking for pose A then pose B in the frames from now on (any thread)."""
         if self.cal.range is None:
             return "no range calibration: set decode.range_calibration"
-        self._pose = {"since": None, "last_try": -1e9, "parts": []}  # times on the audio clock
-        self.pose_result = "waiting for pose A then pose B"
-        log.info("pose calibration: hold pose A, then pose B")
-        return self.pose_result
+        self._inbox.put(("calibrate", None))
+        return "waiting for pose A then pose B"
 
     def close(self, timeout: float = 1.0) -> None:
         """Decode what is queued, flush, send, stop; give up after `timeout` (the daemon must
@@ -238,8 +257,7 @@ class LiveDecoder(threading.Thread):
                 log.warning("stopping with %d periods not decoded", self._q.qsize())
                 self.outputs.close()
                 return
-            if self._reload:
-                self._do_reload()
+            self._read_inbox()
             frames = []
             if self._skipped_frames:  # a recorder gap or skipped periods: the decoder counts through
                 n, self._skipped_frames = self._skipped_frames, 0
@@ -253,17 +271,18 @@ class LiveDecoder(threading.Thread):
             elif kind == "stop":
                 frames.append(self.decoder.flush())
             fr = Frames.concat(frames)
-            self._emit(fr)
+            # the decoder's status costs about 0.15 ms: read once, and only when there is
+            # news (frames, or the end); the polarity is decided as the first frames come
+            st = self.decoder.status() if len(fr) or kind != "data" else None
+            if st is not None:
+                self._follow_polarity(st)
+            self._emit(fr, st)
             if self._pose is not None:
                 self._pose_step(fr)
             if kind == "stop":
                 return
 
     def _pose_step(self, fr: Frames) -> None:
-        from processing import calibfile
-        from processing.errors import InputError
-        from processing.orient import calibrate_poses, find_poses
-
         p = self._pose
         p["parts"].append(fr[fr.good])
         if not len(fr):
@@ -280,7 +299,7 @@ class LiveDecoder(threading.Thread):
             f = self.cal.range.apply(buf.values)
             a, b = find_poses(buf.time_s, buf.seq, f)
             mount, rows = calibrate_poses(buf.time_s, f, a, b)
-        except InputError as e:
+        except PoseError as e:
             if now - p["since"] > POSE_WINDOW_S:
                 self._pose = None
                 self.pose_result = f"failed: {e}"
@@ -290,44 +309,50 @@ class LiveDecoder(threading.Thread):
         os.makedirs(os.path.dirname(path), exist_ok=True)
         pose = {"method": "wahba", "pose_a_s": list(a), "pose_b_s": list(b), "sensor": rows,
                 "source": f"recorderd {self.stream}"}
-        calibfile.write_session(path + ".tmp", self.cal.range, self.cal.identity, pose)
+        created = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        with open(path + ".tmp", "wb") as f:
+            f.write(calfile.dumps(calfile.session_doc(self.cal.range, self.cal.identity, pose, created)))
         os.replace(path + ".tmp", path)
         self._pose = None
         self._session = path
         self.cal = load_calibration(self.cfg, path)
-        self._hello(time.monotonic())  # receivers learn of the new payload before its frames
+        self._tell_state()
+        self._hello(time.monotonic(), self.decoder.status())  # the new payload before its frames
         worst = max(r["residual_deg"] for r in rows)
         self.pose_result = f"done: poses A {a[0]:.1f}-{a[1]:.1f} s, B {b[0]:.1f}-{b[1]:.1f} s, " \
                            f"worst residual {worst:.2f} deg; {path}"
         log.info("pose calibration %s", self.pose_result)
 
-    def _hello(self, now: float) -> None:
-        st = self.decoder.status()
+    def _hello(self, now: float, st: DecoderStatus) -> None:
         names = tuple(self.cfg.decode.sensor_names)
+        pol = self._polarity or {}
         self._send(Hello(stream=self.stream, sensors=names, sample_rate_hz=self.g.rate_hz,
                          cycle_hz=st.cycle_hz or 0.0, payload=self.cal.payload,
-                         calibration=self.cal.identity, daemon_version=__version__))
+                         calibration=self.cal.identity, daemon_version=__version__,
+                         inverted=pol.get("inverted"), polarity_certain=bool(pol.get("certain")),
+                         polarity_reversals=self.polarity_reversals))
         self._last_hello = now
 
-    def _emit(self, fr: Frames) -> None:
+    def _emit(self, fr: Frames, st: DecoderStatus | None) -> None:
         now = time.monotonic()
         if now - self._last_hello >= self.cfg.decode.hello_interval_s:
-            self._hello(now)
+            self._hello(now, st or self.decoder.status())
         if len(fr) and not self.cfg.decode.send_late_frames:
-            fr = self._live_only(fr)
+            fr = self._live_only(fr, st)
         if len(fr):
-            wires = self.enc.encode_frames(**frame_payload(fr, self.cal, self.g.rate_hz))
+            wires = self.enc.encode_frames(**frame_payload(
+                fr, self.cal, self.g.rate_hz, uncertain=np.asarray(fr.polarity_uncertain, bool)))
             self._send_wires(wires)
             self.frames_sent += len(wires)
             self._times.extend([now] * len(wires))
         if len(self._times) > 1000:
             self._times = [t for t in self._times if now - t < RATE_WINDOW_S]
 
-    def _live_only(self, fr: Frames) -> Frames:
+    def _live_only(self, fr: Frames, st: DecoderStatus) -> Frames:
         """The frames that can still leave within a period (or batch) plus a cycle of their
         cycle's end; counts the others."""
         rate = self.g.rate_hz
-        cycle_s = 1.0 / (self.decoder.status().cycle_hz or CYCLE_HZ_RANGE[0])
+        cycle_s = 1.0 / (st.cycle_hz or CYCLE_HZ_RANGE[0])
         bound_s = max(self.g.period_frames / rate, self._batch_s) + cycle_s
         # age of each cycle's end: audio decoded since, and the time since that audio came
         age_s = (self._fed - fr.time_s * rate) / rate - cycle_s + (time.monotonic() - self._arrived)
@@ -349,8 +374,52 @@ class LiveDecoder(threading.Thread):
             for w in wires:
                 self._on_sent(w, t)
 
-    def _do_reload(self) -> None:
-        self._reload = False
+    def _read_inbox(self) -> None:
+        while True:
+            try:
+                what, arg = self._inbox.get_nowait()
+            except queue.Empty:
+                return
+            if what == "reload":
+                self._do_reload(arg)
+            elif what == "calibrate":
+                self._pose = {"since": None, "last_try": -1e9, "parts": []}  # audio-clock times
+                self.pose_result = "waiting for pose A then pose B"
+                log.info("pose calibration: hold pose A, then pose B")
+
+    def _tell_state(self) -> None:
+        if self._on_state is not None:
+            self._on_state(DecodeState({"identity": self.cal.identity, "payload": self.cal.payload},
+                                       self._polarity))
+
+    def _follow_polarity(self, st: DecoderStatus) -> None:
+        """The decoder's polarity decision, announced when it changes: a log line, a hello at
+        once, a note in the sidecar. A decision that reverses one already announced is
+        counted and logged as a warning: frames before it were decoded the other way."""
+        if st.inverted is None:
+            return  # still acquiring: no decision yet
+        reversals = st.polarity_reversals
+        now = {"inverted": bool(st.inverted), "certain": bool(st.polarity_certain)}
+        last = self._polarity
+        if last is not None and {k: last[k] for k in now} == now and \
+                reversals == last["reversals"]:
+            return
+        if last is not None and last["inverted"] != now["inverted"]:
+            self.polarity_reversals += 1
+            log.warning("polarity reversed at %.1f s of audio: now %s (%s); frames before were "
+                        "decoded %s", self._fed / self.g.rate_hz, _inv(now["inverted"]),
+                        "certain" if now["certain"] else "uncertain", _inv(last["inverted"]))
+        else:
+            log.info("polarity: %s (%s)%s", _inv(now["inverted"]),
+                     "certain" if now["certain"] else "uncertain: frames flagged",
+                     "" if now["certain"] else "; set decode.inverted if it stays so")
+        self.polarity_reversals = max(self.polarity_reversals, reversals)
+        self._polarity = {"stream_frame": self._fed, **now, "reversals": self.polarity_reversals}
+        self._tell_state()
+        self._last_hello = -1e9  # a hello with the new decision before the next frames
+
+    def _do_reload(self, cfg: Config) -> None:
+        self.cfg = cfg
         try:
             self.cal = load_calibration(self.cfg, self._session)
         except Exception as e:  # a bad file keeps the old calibration, loudly
@@ -358,4 +427,9 @@ class LiveDecoder(threading.Thread):
         self.outputs.close()
         self.outputs = Outputs(self.cfg.output)
         self._last_hello = -1e9  # tell receivers at once
+        self._tell_state()
         log.info("reloaded: %s frames, calibration %s", self.cal.payload, self.cal.identity or "none")
+
+
+def _inv(inverted: bool) -> str:
+    return "inverted" if inverted else "not inverted"

@@ -9,6 +9,7 @@ import tomllib
 
 import pytest
 
+from recorderd.capture import device_absent
 from recorderd.cli import main
 from recorderd.config import Config, keys, load_config, parse_config
 from recorderd.errors import ConfigError
@@ -16,6 +17,9 @@ from recorderd_helpers import REPO
 
 
 @pytest.mark.parametrize("doc,msg", [
+    ({"decode": {"inverted": "maybe"}}, 'decode.inverted = "maybe": expected one of auto, yes, no'),
+    ({"decode": {"inverted": True}}, "decode.inverted = true: expected one of auto, yes, no"),
+    ({"decode": {"sync_channel": 1}}, "decode.sync_channel = 1: expected one of auto, left, right"),
     ({"capture": {"rate_hz": 12345}},
      "capture.rate_hz = 12345: expected one of 44100, 48000, 88200, 96000"),
     ({"capture": {"format": "S8"}},
@@ -94,8 +98,61 @@ def test_docs_describe_every_key():
 
 
 def test_importing_the_daemon_is_light():
+    """Recording alone loads none of the heavy modules (the wire format's module is light too)."""
     code = ("import sys, recorderd.cli, recorderd.service, recorderd.config, recorderd.sinks, "
-            "recorderd.frames; heavy = [m for m in ('matplotlib', 'scipy.interpolate', "
-            "'processing.core', 'processing', 'numpy', 'alsaaudio') if m in sys.modules]; print(heavy)")
+            "recorderd.capture, recorderd.segments, recorderd.control, recorderd.led, "
+            "processing.core.wire; "
+            "heavy = [m for m in ('numpy', 'scipy', 'matplotlib', 'alsaaudio', 'serial') "
+            "if m in sys.modules]; print(heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("device, why", [
+    ("hw:1,0", None), ("hw:1", None), ("plughw:CARD=Device,DEV=0", None), ("sysdefault:1", None),
+    ("default", None), ("fifo", None), ("dsnoop:CARD=PCH", None),
+    ("hw:5,0", "no sound card 5 (cards present: 0 PCH, 1 Device)"),
+    ("plughw:CARD=Other,DEV=0", "no sound card Other (cards present: 0 PCH, 1 Device)"),
+    ("hw:1,2", "card 1 (Device) has no capture device 2"),
+    ("plughw:CARD=Device,DEV=3", "card 1 (Device) has no capture device 3"),
+])
+def test_absent_device_is_named(device, why):
+    cards = {0: "PCH", 1: "Device"}
+    assert device_absent(device, cards, lambda card, dev: dev == 0) == why
+
+
+def test_no_card_at_all_for_default():
+    assert device_absent("default", {}, lambda c, d: None) == "no sound card is present"
+    assert device_absent("fifo", {}, lambda c, d: None) is None  # a PCM the ALSA config defines
+
+
+def test_check_config_says_when_the_card_is_absent(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("recorderd.capture._cards", lambda: {0: "PCH"})
+    p = tmp_path / "c.toml"
+    p.write_text('[capture]\ndevice = "hw:3,0"\n')
+    assert main(["--check-config", "--config", str(p)]) == 0  # valid: the daemon waits for it
+    out = capsys.readouterr().out
+    assert out.startswith(f"{p}: ok: hw:3,0 48000 Hz") and out.endswith(
+        '; but capture device "hw:3,0" is absent now (no sound card 3 (cards present: 0 PCH)): '
+        "recorderd starts and waits for it\n")
+    p.write_text('[capture]\ndevice = "hw:0,0"\n')
+    monkeypatch.setattr("recorderd.capture._has_capture_pcm", lambda c, d: True)
+    assert main(["--check-config", "--config", str(p)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"{p}: ok: hw:0,0 48000 Hz") and "absent" not in out
+
+
+def test_polarity_keys_reach_the_decoder(make_config):
+    d = make_config(decode={"inverted": "yes", "sync_channel": "right"}).decode
+    assert d.decoder_polarity() == {"inverted": True, "sync_channel": 1}
+    assert make_config().decode.decoder_polarity() == {"inverted": None, "sync_channel": None}
+    assert make_config(decode={"inverted": "no", "sync_channel": "left"}).decode.decoder_polarity() \
+        == {"inverted": False, "sync_channel": 0}
+
+
+def test_check_config_names_a_bad_polarity_key(tmp_path, capsys):
+    p = tmp_path / "c.toml"
+    p.write_text('[decode]\ninverted = "inverse"\n')
+    assert main(["--check-config", "--config", str(p)]) == 2
+    assert capsys.readouterr().err == (f'recorderd: error: {p}: decode.inverted = "inverse": '
+                                       "expected one of auto, yes, no\n")

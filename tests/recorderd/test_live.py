@@ -19,9 +19,9 @@ from processing.cli import main as mocap
 from processing.decode import decode_files
 from processing.directions import read_directions
 from processing.wav import read_info
-from recorderd.frames import UNIT_SCALE
+from processing.core.wire import UNIT_SCALE
 from recorderd.service import Service
-from recorderd_helpers import SHARED, segments
+from recorderd_helpers import SHARED, collecting_decoder, segments
 
 TAKE = SHARED / "takes" / "board7_take_raise_slow.wav"
 RANGE = SHARED / "takes" / "board7_range.wav"
@@ -140,7 +140,7 @@ import sys
 import numpy as np
 from recorderd.config import parse_config
 from recorderd.live import load_calibration, frame_payload, to_float
-from recorderd.frames import FrameEncoder
+from processing.core.wire import FrameEncoder
 from processing.core.decoder import DecoderSettings, StreamDecoder
 cfg = parse_config({{"decode": {{"enabled": True, "pose_calibration": {str(calibrated / "session.toml")!r}}}}})
 cal = load_calibration(cfg)
@@ -153,7 +153,7 @@ for i in range(0, len(raw) - 16384, 16384):
         parts.append(fr[fr.good])
 # and a pose calibration on the device, as LiveDecoder._pose_step does it
 from processing.core.frames import Frames
-from processing.orient import calibrate_poses, find_poses
+from processing.core.poses import calibrate_poses, find_poses
 buf = Frames.concat(parts)
 f = cal.range.apply(buf.values)
 a, b = find_poses(buf.time_s, buf.seq, f)
@@ -165,26 +165,6 @@ print(cal.payload, n, heavy)
     assert out.returncode == 0, out.stderr
     payload, n, heavy = out.stdout.split(" ", 2)
     assert payload == "directions" and int(n) > 600 and heavy.strip() == "[]", out.stdout
-
-
-def _collecting_decoder(monkeypatch, got, wrap_feed=None):
-    """LiveDecoder whose frames go to the list `got` (wire bytes); `wrap_feed(live, feed)`
-    may replace its decoder's feed."""
-    import recorderd.live as live
-
-    class Sink:
-        def send_many(self, wires):
-            got.extend(wires)
-
-        def close(self):
-            pass
-    orig = live.LiveDecoder.__init__
-
-    def init(self, *a, **kw):
-        orig(self, *a, **kw, outputs=Sink())
-        if wrap_feed:
-            self.decoder.feed = wrap_feed(self, self.decoder.feed)
-    monkeypatch.setattr(live.LiveDecoder, "__init__", init)
 
 
 def _take(n=None):
@@ -228,7 +208,7 @@ def test_raw_frames_without_a_session(alsa_file_pcm, make_config, monkeypatch):
     dev = alsa_file_pcm(raw + bytes(8192 * 4), "take")
     got = []
     cfg = make_config(capture={"device": dev}, decode={"enabled": True, "send_late_frames": True})
-    _collecting_decoder(monkeypatch, got)
+    collecting_decoder(monkeypatch, got)
     svc = Service(cfg, max_frames=n)
     svc.run()
     rxr = Receiver(datagrams=True)
@@ -265,7 +245,7 @@ def test_live_outputs_skip_the_start_up_backlog_and_a_stall(alsa_file_pcm, make_
             return feed(block)
         return slow
     got = []
-    _collecting_decoder(monkeypatch, got, stall_once)
+    collecting_decoder(monkeypatch, got, stall_once)
     cfg = make_config(capture={"device": dev}, decode={"enabled": True})
     assert cfg.capture.period_frames == period
 
@@ -359,7 +339,7 @@ def test_reload_moves_the_frames_to_new_outputs_and_survives_a_bad_name(alsa_fil
 
     import recorderd.live as live
     from recorderd.config import load_config
-    from recorderd.frames import FrameDecoder
+    from processing.core.wire import FrameDecoder
     if not TAKE.is_file():
         pytest.skip("../shared/data/takes not present")
     n, raw = _take()
@@ -382,8 +362,8 @@ def test_reload_moves_the_frames_to_new_outputs_and_survives_a_bad_name(alsa_fil
     steps = []
     orig_emit = live.LiveDecoder._emit
 
-    def emit(self, fr):  # on the decoder's thread: once frames flow, change the file
-        orig_emit(self, fr)
+    def emit(self, fr, st):  # on the decoder's thread: once frames flow, change the file
+        orig_emit(self, fr, st)
         for at, udp in ((600, '["no-such-host.invalid:9"]'),
                         (660, f'["127.0.0.1:{rx[1].getsockname()[1]}"]')):
             if self.frames_sent >= at and at not in steps:
@@ -421,7 +401,7 @@ def test_auto_pose_calibration_at_the_start_of_a_take(calibrated, alsa_file_pcm,
     n, raw = _take()
     dev = alsa_file_pcm(raw + bytes(8192 * 4), "take")
     got = []
-    _collecting_decoder(monkeypatch, got)
+    collecting_decoder(monkeypatch, got)
     cfg = make_config(capture={"device": dev},
                       decode={"enabled": True, "auto_pose_calibration": True, "send_late_frames": True,
                               "range_calibration": str(calibrated / "board.toml")})
