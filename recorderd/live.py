@@ -45,7 +45,7 @@ from processing.core.wire import (CLIPPED, LOCKED, POLARITY_UNCERTAIN, SUSPECT, 
                                   FrameEncoder, Hello)
 
 from processing.core import calibfile as calfile
-from processing.core.calibfile import CalibrationFileError
+from processing.core.calibfile import CalibrationFileError, DecodeTable
 
 from . import __version__
 from .capture import Granted
@@ -78,6 +78,7 @@ class Calibration:
     range: object | None  # processing.core.calibration.RangeCalibration
     mountings: np.ndarray | None  # (5, 3, 3), limb -> sensor
     identity: str  # short hash of the files, "" if none
+    decode: DecodeTable = DecodeTable()  # the last file's [decode] table: settings, what it showed
 
     @property
     def payload(self) -> str:
@@ -108,10 +109,12 @@ def load_calibration(cfg: Config, session: str | None = None) -> Calibration:
     d = cfg.decode
     own = device_session_path(cfg)
     session = session or d.pose_calibration or own
-    files, cal, mount = [], None, None
+    files, cal, mount, decode = [], None, None, DecodeTable()
     if os.path.isfile(session):
         try:
-            cal, mount, _ = calfile.parse_session(session, _read_calibration_file(session))
+            doc = _read_calibration_file(session)
+            cal, mount, _ = calfile.parse_session(session, doc)
+            decode = calfile.decode_of(session, doc)
             files.append(session)
         except CalibrationFileError as e:
             if session != own:
@@ -119,8 +122,9 @@ def load_calibration(cfg: Config, session: str | None = None) -> Calibration:
             log.error("ignoring the device's own pose calibration: %s", e)
     if not files and d.range_calibration:
         try:
-            cal, _ = calfile.parse_board_or_session_range(d.range_calibration,
-                                                          _read_calibration_file(d.range_calibration))
+            doc = _read_calibration_file(d.range_calibration)
+            cal, _ = calfile.parse_board_or_session_range(d.range_calibration, doc)
+            decode = calfile.decode_of(d.range_calibration, doc)
         except CalibrationFileError as e:
             raise ConfigError(f"decode.range_calibration: {e}") from None
         files.append(d.range_calibration)
@@ -129,7 +133,21 @@ def load_calibration(cfg: Config, session: str | None = None) -> Calibration:
         with open(p, "rb") as f:
             h.update(f.read())
     ident = f"{os.path.basename(files[-1])}:{h.hexdigest()[:12]}" if files else ""
-    return Calibration(cal, mount, ident)
+    return Calibration(cal, mount, ident, decode)
+
+
+def decoder_settings(cfg: Config, rate_hz: float, cal: Calibration) -> DecoderSettings:
+    """The decoder's settings: decode.inverted / sync_channel when set, else the calibration
+    file's own [decode] settings; its range calibration as polarity evidence (|f| = 1 g at
+    rest only the right way round), and what its recording showed as the prior where nothing
+    tells (a board that keeps still at the start)."""
+    pol = cfg.decode.decoder_polarity()
+    if pol["inverted"] is None:
+        pol["inverted"] = cal.decode.inverted
+    if pol["sync_channel"] is None:
+        pol["sync_channel"] = cal.decode.sync_channel
+    return DecoderSettings(sample_rate_hz=rate_hz, batch_s=cfg.decode.batch_s, calibration=cal.range,
+                           prior_inverted=bool(cal.decode.recorded_inverted), **pol)
 
 
 def to_float(raw: bytes, fmt_name: str, channels: int) -> np.ndarray:
@@ -168,9 +186,8 @@ class LiveDecoder(threading.Thread):
             maxsize=max(4, int(QUEUE_S * granted.rate_hz / granted.period_frames)))
         self._skipped_frames = 0  # audio frames not decoded, not yet reported to the decoder
         self.periods_skipped = 0
-        self.decoder = StreamDecoder(DecoderSettings(sample_rate_hz=granted.rate_hz,
-                                                     batch_s=cfg.decode.batch_s,
-                                                     **cfg.decode.decoder_polarity()))
+        self.cal = load_calibration(cfg)
+        self.decoder = StreamDecoder(decoder_settings(cfg, granted.rate_hz, self.cal))
         self.enc = FrameEncoder(granted.rate_hz)
         self.outputs = outputs if outputs is not None else Outputs(cfg.output)
         self._on_sent = on_sent  # tests/benchmarks: called with (wire, t_sent) per message
@@ -178,7 +195,6 @@ class LiveDecoder(threading.Thread):
         # decision changes: the segment writer notes it in the sidecars
         self._on_state = on_state
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()  # messages from other threads
-        self.cal = load_calibration(cfg)
         self._session: str | None = None  # a session calibrated on the device, once there is one
         self._polarity: dict | None = None  # the decision last announced (hello, sidecar)
         self.polarity_reversals = 0  # decisions reversed after frames were sent
