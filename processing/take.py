@@ -45,6 +45,9 @@ class TakeResult:
     directions: Directions | None = None
     pose: Pose | None = None
     outputs: dict[str, Path] = field(default_factory=dict)
+    calibration: object = None  # the board's range calibration (RangeCalibration)
+    mountings: np.ndarray | None = None  # (5, 3, 3) the pose calibration: each sensor in its limb frame
+    pose_table: dict = field(default_factory=dict)  # the pose calibration's record (pose_a_s, pose_b_s, ...)
 
 
 # ------------------------------------------------------------------ cache
@@ -273,6 +276,7 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
 
     mountings, pose_table = stage(2, "calibrate", k_cal, do_calibrate,
                                   lambda a: (a["mountings"], json.loads(str(a["pose"]))))
+    res.calibration, res.mountings, res.pose_table = cal, mountings, pose_table
 
     # 3. orient (with smoothing)
     k_orient = _key("orient", k_cal, cfg.method, cfg.dynamic, cfg.smooth)

@@ -1,0 +1,78 @@
+"""A take's calibrated limb-frame readings on a uniform time grid, for two-pass retiming.
+
+Every axis is sampled in its own slot of the multiplexer cycle (SIGNAL.md: input i
+in slot i of 16), so each channel is resampled from its own sample times, not the
+cycle's start: a slow take's slot offset shrinks by its slowdown on the way to the
+natural take, which would otherwise leave a lag of up to ~0.7 frame between the
+channels of the predicted and the measured readings.
+
+Saturated readings (the sensor's +-2 g range, or a lost/clipped cycle) are marked
+invalid per channel; the values there are bridged linearly for the DTW, and the
+refinement leaves them out.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.layout import N_SENSORS
+from ..core.orientation import limb_force
+
+N_SLOTS = 16
+SLOT_MIDDLE = 0.625  # a slot's value is its level after the switching transient (first 25 %)
+SATURATED_G = 1.8  # a calibrated axis beyond this is taken as clipped (+-2 g range, gains +-10 %)
+GAP_CYCLES = 1.6  # a grid point further than this many cycles from a good frame is invalid
+
+
+@dataclass(frozen=True)
+class Readings:
+    rate_hz: float
+    t0_s: float  # time of the first grid point, seconds in the recording
+    f_g: np.ndarray  # (n, 5, 3) calibrated specific force, limb frame, g (bridged where invalid)
+    valid: np.ndarray  # (n, 5, 3) bool: a measured, unsaturated reading
+
+    @property
+    def time_s(self) -> np.ndarray:
+        return self.t0_s + np.arange(len(self.f_g)) / self.rate_hz
+
+    def cut(self, t0: float, t1: float) -> "Readings":
+        a = max(0, int(np.ceil((t0 - self.t0_s) * self.rate_hz - 1e-9)))
+        b = min(len(self.f_g), int(np.floor((t1 - self.t0_s) * self.rate_hz + 1e-9)) + 1)
+        return Readings(self.rate_hz, self.t0_s + a / self.rate_hz, self.f_g[a:b], self.valid[a:b])
+
+
+def channel_times(time_s: np.ndarray) -> np.ndarray:
+    """(n, 15) each axis's sample time: its slot's middle within the cycle."""
+    period = float(np.median(np.diff(time_s))) if len(time_s) > 1 else 1 / 60
+    slots = (np.arange(N_SENSORS * 3) + SLOT_MIDDLE) / N_SLOTS
+    return time_s[:, None] + period * slots[None, :]
+
+
+def from_frames(frames, calibration, mountings: np.ndarray, rate_hz: float = 60.0) -> Readings:
+    """The good frames' calibrated readings turned into each limb's frame, on a grid."""
+    fr = frames[frames.good]
+    t = fr.time_s
+    keep = np.r_[True, np.diff(t) > 0]
+    fr, t = fr[keep], t[keep]
+    f = limb_force(calibration.apply(fr.values), mountings)  # (n, 5, 3)
+    # Saturation is a property of the sensor's axes, not the limb's: flag on the sensor frame.
+    sat = np.abs(calibration.apply(fr.values)) > SATURATED_G  # (n, 5, 3) sensor axes
+    sat_sensor = sat.any(axis=2)  # a clipped sensor axis spoils all three limb axes
+    grid = np.arange(t[0], t[-1], 1 / rate_hz)
+    tc = channel_times(t).reshape(len(t), N_SENSORS, 3)
+    period = float(np.median(np.diff(t)))
+    out = np.empty((len(grid), N_SENSORS, 3))
+    valid = np.empty((len(grid), N_SENSORS, 3), bool)
+    for s in range(N_SENSORS):
+        ok = ~sat_sensor[:, s]
+        for a in range(3):
+            ts = tc[:, s, a]
+            out[:, s, a] = np.interp(grid, ts[ok], f[ok, s, a]) if ok.any() else 0.0
+            # valid: both neighbouring good samples close by
+            k = np.searchsorted(ts[ok], grid)
+            left = ts[ok][np.clip(k - 1, 0, max(ok.sum() - 1, 0))] if ok.any() else grid - 1e9
+            right = ts[ok][np.clip(k, 0, max(ok.sum() - 1, 0))] if ok.any() else grid + 1e9
+            valid[:, s, a] = (grid - left < GAP_CYCLES * period) & (right - grid < GAP_CYCLES * period) \
+                & (right >= grid) & (left <= grid)
+    return Readings(rate_hz, float(grid[0]), out, valid)

@@ -1,0 +1,99 @@
+"""A processed take as two-pass retiming needs it: readings, limb rotations and sensor
+positions on one uniform grid, and its acted part.
+
+The take is processed through its cache (`mocap process`), so an unprocessed take is
+processed first. Rotations are the orient stage's tilts (heading zero); positions
+come from the exported skeleton: the sensor sits SENSOR_FRACTION along its bone.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..core.layout import N_SENSORS
+from ..errors import InputError
+from .acted import acted_start
+from .readings import Readings, from_frames
+
+RATE_HZ = 60.0
+SENSOR_FRACTION = 0.55  # where along its bone a sensor sits (worn mid-limb; unknown per actor)
+
+
+@dataclass(frozen=True)
+class TakeSignals:
+    name: str
+    readings: Readings  # the whole take
+    rot: np.ndarray  # (n, 5, 3, 3) limb -> world on the readings' grid
+    pos_m: np.ndarray  # (n, 5, 3) sensor positions, world, m
+    acted_s: tuple[float, float]
+    sensors: tuple[str, ...]  # the rig's sensors
+    rig_name: str
+    result: object  # the TakeResult (for the skeleton of the slow take)
+
+
+def _on_grid(t_src, values, grid):
+    flat = values.reshape(len(values), -1)
+    return np.stack([np.interp(grid, t_src, c) for c in flat.T], axis=1).reshape(len(grid), *values.shape[1:])
+
+
+def sensor_positions(pose, sensors=None) -> np.ndarray:
+    """(n, 5, 3) each sensor's world position on the posed skeleton (NaN for sensors without a bone)."""
+    from ..skeleton import bone_starts
+
+    joints = pose.joint_positions()
+    starts = bone_starts(pose.rig, joints)
+    out = np.full((len(joints), N_SENSORS, 3), np.nan)
+    for b, bone in enumerate(pose.rig.bones):
+        if bone.sensor:
+            k = int(bone.sensor[1:]) - 1
+            out[:, k] = starts[:, b] + SENSOR_FRACTION * (joints[:, 1 + b] - starts[:, b])
+    return out
+
+
+def from_result(res, name: str) -> TakeSignals:
+    rd = from_frames(res.frames, res.calibration, res.mountings, RATE_HZ)
+    d = res.directions
+    grid = rd.time_s
+    q = d.quat[..., [1, 2, 3, 0]]  # scalar first -> last
+    ok = np.isfinite(q).all(axis=(1, 2))
+    if ok.sum() < 2:
+        raise InputError(f"take {name}: no oriented frames")
+    qg = _on_grid(d.time_s[ok], q[ok], grid)
+    rot = Rotation.from_quat(qg.reshape(-1, 4)).as_matrix().reshape(len(grid), N_SENSORS, 3, 3)
+    pos = sensor_positions(res.pose)
+    pos = _on_grid(res.pose.times_s, np.nan_to_num(pos), grid)
+    pb = res.pose_table.get("pose_b_s") if isinstance(res.pose_table, dict) else None
+    pose_b_end = float(pb[1]) if pb else float(grid[0])
+    acted = (acted_start(grid, pose_b_end, RATE_HZ), float(grid[-1]))
+    return TakeSignals(name, rd, rot, pos, acted, tuple(res.pose.rig.sensors), res.pose.rig.name, res)
+
+
+def load(path, progress=None) -> TakeSignals:
+    from ..take import process_take
+
+    res = process_take(path, progress=progress)
+    return from_result(res, str(path))
+
+
+def _acted_slice(sig: TakeSignals) -> slice:
+    t = sig.readings.time_s
+    a, b = np.searchsorted(t, sig.acted_s[0]), np.searchsorted(t, sig.acted_s[1], side="right")
+    return slice(int(a), int(b))
+
+
+def slow_side(sig: TakeSignals):
+    """The slow take's acted part as a prediction model (predict.py)."""
+    from .predict import slow_model
+
+    k = _acted_slice(sig)
+    rd = sig.readings
+    return slow_model(rd.rate_hz, float(rd.time_s[k][0]), rd.f_g[k], sig.rot[k], sig.pos_m[k])
+
+
+def natural_side(sig: TakeSignals):
+    """(time (m,), readings (m, 5, 3), valid (m, 5, 3)) of the natural take's acted part."""
+    k = _acted_slice(sig)
+    rd = sig.readings
+    return rd.time_s[k], rd.f_g[k], rd.valid[k]

@@ -1,0 +1,158 @@
+"""Two-pass retiming: a slow take (or keyed animation) onto a natural-speed take, every
+sensor like with like (docs/RETIMING.md, "Two passes").
+
+1. Cut the natural take's idle time (acted.py).
+2. Multi-channel DTW: the readings predicted from the slow side at the overall pace
+   (predict.py; 5 sensors x 3 axes) against the natural take's measured ones, with a
+   slope limit that allows local slowdowns from 1x to 8x (dtw.py).
+3. The same again with the dynamics predicted at the local pace of the first map,
+   in a corridor around its path.
+4. Sub-frame: a smooth monotone map fitted by least squares (refine.py).
+
+The map is returned both ways: u(t) on the natural take's grid, and as a TimeMap from
+slow time to natural time (timemap.py), with a per-second confidence.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.signal import savgol_filter
+
+from ..errors import MocapError
+from .acted import idle_cut
+from .dtw import DtwSettings, align, corridor_from_path, dtw_in_band
+from .predict import SlowModel
+from .readings import SATURATED_G
+from .refine import Fit, RefineSettings, refine
+from .timemap import TimeMap, strictly_increasing
+
+MAX_SLOWDOWN = 8.0  # the slow pass is at most this much slower locally (and at least 1x) ...
+MIN_SLOWDOWN = 1.0
+DTW_PENALTY = 0.002  # per non-diagonal step, g^2: keeps the pace where the readings say nothing
+CORRIDOR = 12  # samples either side of the first path for the second DTW pass
+PACE_SMOOTH_S = 0.5  # the first map's local pace, smoothed over this (natural seconds)
+SEGMENT_S = 1.0  # confidence segments, natural seconds
+LOW_CONFIDENCE_R2 = 0.5  # below this share of the readings' variance explained, the match is doubtful
+MIN_SAMPLES = 16
+DTW_LOWPASS = 0.0  # samples (Gaussian sigma): impacts and the unmodelled pelvis are fast, the pose is not
+
+
+@dataclass(frozen=True)
+class TwoPassSettings:
+    rate_hz: float = 60.0
+    refine: RefineSettings = field(default_factory=RefineSettings)
+    open_s: float = 0.5  # the match may start/end this far inside the natural take's acted part
+    band: float = 0.3
+    second_pass: bool = True
+    channels: str = "xyz"  # "xyz": the three limb axes; "roll-free": along the bone and the rest's size
+
+
+@dataclass(frozen=True)
+class TwoPassResult:
+    time_map: TimeMap  # slow time -> natural time
+    fit: Fit  # u(t) on the natural grid, predicted readings
+    t_nat: np.ndarray  # natural grid
+    measured: np.ndarray  # (m, 5, 3)
+    valid: np.ndarray
+    before: np.ndarray  # (m, 5, 3) predicted at the overall pace, linear map (for the plot)
+    confidence: float  # r^2 of the fit
+    low_confidence: bool
+    dtw_u: np.ndarray  # u(t) after the DTW passes
+
+
+def _features(f: np.ndarray, channels: str) -> np.ndarray:
+    f = np.clip(f, -SATURATED_G, SATURATED_G)
+    if DTW_LOWPASS > 0:
+        f = gaussian_filter1d(f, DTW_LOWPASS, axis=0, mode="nearest")
+    if channels == "roll-free":
+        f = np.stack([f[..., 0], np.hypot(f[..., 1], f[..., 2])], axis=-1)
+    return f.reshape(len(f), -1)
+
+
+def _slope_limit(pace: float) -> int:
+    """K such that local slowdowns MIN..MAX fit within [pace/K, pace*K]."""
+    return max(2, int(np.ceil(max(MAX_SLOWDOWN / pace, pace / MIN_SLOWDOWN))))
+
+
+def _path_to_u(path, u_of_i, n_nat):
+    """Mean slow time per natural sample along a DTW path (x: slow, y: natural)."""
+    i, j = path[:, 0], path[:, 1]
+    cnt = np.bincount(j, minlength=n_nat)
+    s = np.bincount(j, weights=u_of_i[i], minlength=n_nat)
+    have = cnt > 0
+    out = np.interp(np.arange(n_nat), np.flatnonzero(have), s[have] / cnt[have])
+    return out
+
+
+def _local_pace(u: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    w = int(round(PACE_SMOOTH_S * rate_hz)) | 1
+    if len(u) > w >= 5:
+        ud = savgol_filter(u, w, 2, deriv=1, delta=1 / rate_hz, mode="interp")
+        udd = savgol_filter(u, w, 2, deriv=2, delta=1 / rate_hz, mode="interp")
+    else:
+        ud, udd = np.gradient(u, 1 / rate_hz), np.zeros_like(u)
+    return np.maximum(ud, 0.0), udd
+
+
+def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.ndarray,
+                  settings: TwoPassSettings = TwoPassSettings()) -> TwoPassResult:
+    """The map from the slow model's span onto natural samples (t_nat (m,), readings y (m, 5, 3))."""
+    r = settings.rate_hz
+    if len(t_nat) < MIN_SAMPLES or model.n < MIN_SAMPLES:
+        raise MocapError(f"too little to align: {len(t_nat)} natural and {model.n} slow samples")
+    keep = idle_cut(y, r)
+    jn = np.flatnonzero(keep)  # natural samples the DTW sees
+    m = len(jn)
+    u0, u1 = model.span
+    pace = (u1 - u0) * r / max(m - 1, 1)  # overall slowdown over the non-idle natural time
+    K = _slope_limit(pace)
+    # slow side resampled to the natural rate at the overall pace ("prescaled")
+    u_i = np.linspace(u0, u1, m)
+    ones = np.full(m, pace)
+    x = _features(model.predict(u_i, ones, np.zeros(m)), settings.channels)
+    yk = _features(y[jn], settings.channels)
+    dtw = DtwSettings(band=settings.band, max_slope=K, penalty=DTW_PENALTY,
+                      open_ends=int(round(settings.open_s * r)))
+    path, _ = align(x, yk, dtw)
+    u_k = _path_to_u(path, u_i, m)
+    if settings.second_pass:
+        ud, udd = _local_pace(u_k, r)
+        # the slow side again, each sample's dynamics at the local pace of the first map
+        pace_i = np.interp(u_i, u_k, ud)
+        acc_i = np.interp(u_i, u_k, udd)
+        x2 = _features(model.predict(u_i, pace_i, acc_i), settings.channels)
+        lo, hi = corridor_from_path(path, 1, m, m, CORRIDOR)
+        o = int(round(settings.open_s * r))
+        lo[0], hi[0] = 0, max(hi[0], o)
+        lo[-1] = min(lo[-1], m - 1 - o)
+        lo = np.minimum.accumulate(lo[::-1])[::-1]
+        hi = np.maximum.accumulate(hi)
+        path, _ = dtw_in_band(x2, yk, lo, hi, K, o, o, normalise=False, penalty=DTW_PENALTY)
+        u_k = _path_to_u(path, u_i, m)
+    # back on the whole natural grid: idle holds the slow time
+    u_all = np.interp(np.arange(len(t_nat)), jn, u_k)
+    u_dtw = u_all.copy()
+    fit = refine(model, t_nat, y, valid, u_all, settings.refine)
+    before = model.predict(np.interp(t_nat, [t_nat[0], t_nat[-1]], [u0, u1]), np.full(len(t_nat), pace),
+                           np.zeros(len(t_nat)))
+    tm = _time_map(fit, model, valid, y, r)
+    return TwoPassResult(tm, fit, t_nat, y, valid, before, fit.r2, fit.r2 < LOW_CONFIDENCE_R2, u_dtw)
+
+
+def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz) -> TimeMap:
+    """Slow time -> natural time from u(t), with a confidence per natural second (r^2 of the
+    fit there)."""
+    u0, u1 = model.span
+    u = np.clip(fit.u_s, u0, u1)
+    src = strictly_increasing(u, 1e-6)
+    dst = fit.t_s
+    seg = np.floor((dst - dst[0]) / SEGMENT_S).astype(int)
+    res = ((fit.predicted - y) ** 2 * valid).reshape(len(y), -1).sum(1)
+    yc = y - (y * valid).sum(0) / np.maximum(valid.sum(0), 1)
+    tot = ((yc ** 2) * valid).reshape(len(y), -1).sum(1)
+    k = seg.max() + 1
+    rs, ts = np.bincount(seg, res, k), np.bincount(seg, tot, k)
+    conf = np.clip(1.0 - rs / np.maximum(ts, 1e-9), 0.0, 1.0)[seg]
+    return TimeMap(src, dst, conf)
