@@ -19,13 +19,18 @@ from pathlib import Path
 def add_parser(sub):
     p = sub.add_parser("retime", help="retime keyframes to the actor's performance (sensor acceleration)",
                        description=__doc__, formatter_class=_raw())
-    p.add_argument("keys", help="the keyed animation: a key file (.json) or a BVH")
-    p.add_argument("--object", required=True, help="the keyed object (JSON) or joint (BVH) the sensor rode on")
+    p.add_argument("keys", help="the keyed animation: a key file (.json) or a BVH; or a slow take folder "
+                   "(two passes: every sensor)")
+    p.add_argument("--object", help="the keyed object (JSON) or joint (BVH) the sensor rode on "
+                   "(without it a BVH or a take is matched on every sensor)")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--take", help="the performance: a take folder")
     src.add_argument("--capture", help="the performance: a capture (.csv/.npz) with --calibration")
     p.add_argument("--calibration", help="board or session calibration for --capture")
-    p.add_argument("--sensor", required=True, help="s1..s5, or the rig bone it drives (take)")
+    p.add_argument("--sensor", help="s1..s5, or the rig bone it drives (take); one-sensor path")
+    p.add_argument("--fps", type=int, help="two passes: output frame rate (default: the natural take's)")
+    p.add_argument("--bones", help="keyed BVH, every sensor: a TOML table rig bone = \"BVH joint\" "
+                   "(or \"Joint->Child\"); default: the rig's bone names")
     p.add_argument("--span", type=_span, metavar="T0:T1",
                    help="the acted part of the performance, seconds (a take starts with its calibration poses)")
     p.add_argument("-o", "--output", required=True, help="retimed animation (.json for keys, .bvh for a BVH)")
@@ -41,7 +46,8 @@ def add_parser(sub):
     p.add_argument("--max-slope", type=int, default=2, help="dtw slope limit K: speed ratio within [1/K, K]")
     p.add_argument("--open", type=float, default=0.5, help="dtw: the action may start/end this many s "
                    "into the performance's start/end")
-    p.add_argument("--unit-m", type=float, default=0.01, help="BVH: metres per file unit (default 0.01, cm)")
+    p.add_argument("--unit-m", type=float, help="BVH: metres per file unit (default 0.01, cm; "
+                   "every sensor: guessed from the figure's height)")
     p.add_argument("--up", choices=("x", "y", "z"), default="y", help="BVH: the up axis (default y)")
     p.add_argument("--map", help="time map CSV (default OUT.timemap.csv)")
     p.add_argument("--plot", help="write a PNG of both curves, peaks, pairs and the time map")
@@ -75,6 +81,14 @@ def run(args) -> int:
     from ..retime.pipeline import (RetimeSettings, detect_peaks, make_curves, object_curve_for, retime,
                                    sensor_smooth_s)
 
+    from ._retime_twopass import run as run_twopass, wants_twopass
+
+    if wants_twopass(args):
+        return run_twopass(args)
+    if args.object is None or args.sensor is None:
+        raise InputError("a key file retimes on one sensor: give --object NAME and --sensor s1..s5")
+    if args.unit_m is None:
+        args.unit_m = 0.01
     src, out = Path(args.keys), Path(args.output)
     is_bvh = src.suffix.lower() == ".bvh"
     if is_bvh != (out.suffix.lower() == ".bvh"):

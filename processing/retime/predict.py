@@ -50,6 +50,10 @@ class SlowModel:
         w = (x - i).reshape(-1, *([1] * (arr.ndim - 1)))
         return arr[i] * (1 - w) + arr[i + 1] * w
 
+    def rotation_t(self, u) -> np.ndarray:
+        """(m, 5, 3, 3) R(u)ᵀ."""
+        return self._at(self.rt, u)
+
     def dynamic(self, u, udot, uddot) -> np.ndarray:
         """(m, 5, 3) Rᵀ((u̇² − 1) p'' + ü p') / g: the change of the reading at the mapped speed."""
         acc = ((np.asarray(udot) ** 2 - 1.0)[:, None, None] * self._at(self.ddp, u)

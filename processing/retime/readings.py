@@ -21,7 +21,8 @@ from ..core.orientation import limb_force
 
 N_SLOTS = 16
 SLOT_MIDDLE = 0.625  # a slot's value is its level after the switching transient (first 25 %)
-SATURATED_G = 1.8  # a calibrated axis beyond this is taken as clipped (+-2 g range, gains +-10 %)
+SATURATED_G = 1.8  # predictions are clipped here for the DTW (the sensors' +-2 g range, gains +-10 %)
+CLIPPED_SENSOR_G = 1.5  # in a cycle flagged clipped, a sensor reading this much on an axis is the clipped one
 GAP_CYCLES = 1.6  # a grid point further than this many cycles from a good frame is invalid
 
 
@@ -50,15 +51,18 @@ def channel_times(time_s: np.ndarray) -> np.ndarray:
 
 
 def from_frames(frames, calibration, mountings: np.ndarray, rate_hz: float = 60.0) -> Readings:
-    """The good frames' calibrated readings turned into each limb's frame, on a grid."""
-    fr = frames[frames.good]
+    """The locked frames' calibrated readings turned into each limb's frame, on a grid.
+
+    A cycle flagged clipped has one slot at full scale, not fifteen: there only the
+    sensors reading beyond CLIPPED_SENSOR_G are left out (a clipped axis spoils all
+    three limb axes of its sensor), the others are used."""
+    fr = frames[frames.locked & ~frames.suspect]
     t = fr.time_s
     keep = np.r_[True, np.diff(t) > 0]
     fr, t = fr[keep], t[keep]
-    f = limb_force(calibration.apply(fr.values), mountings)  # (n, 5, 3)
-    # Saturation is a property of the sensor's axes, not the limb's: flag on the sensor frame.
-    sat = np.abs(calibration.apply(fr.values)) > SATURATED_G  # (n, 5, 3) sensor axes
-    sat_sensor = sat.any(axis=2)  # a clipped sensor axis spoils all three limb axes
+    fs = calibration.apply(fr.values)  # (n, 5, 3) sensor frame
+    f = limb_force(fs, mountings)
+    sat_sensor = fr.clipped[:, None] & (np.abs(fs).max(axis=2) > CLIPPED_SENSOR_G)
     grid = np.arange(t[0], t[-1], 1 / rate_hz)
     tc = channel_times(t).reshape(len(t), N_SENSORS, 3)
     period = float(np.median(np.diff(t)))

@@ -32,6 +32,7 @@ class RefineSettings:
     loss: str = "soft_l1"  # unmodelled dynamics (the pelvis, impacts) are outliers, not signal
     f_scale_g: float = 0.08  # residual where the loss turns from quadratic to linear
     max_nfev: int = 40
+    common: str = "full"  # take out the acceleration common to all sensors: none, vertical, full
     lowpass_s: float = 0.0  # Gaussian sigma on both readings: impacts and the unmodelled pelvis are fast
 
 
@@ -98,11 +99,31 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
     lo, hi = model.span
     sigma = settings.lowpass_s * model.rate_hz
 
+    ws = valid.all(axis=2).astype(float)  # (m, 5) sensors with all three axes
+    nvalid = np.maximum(ws.sum(1), 1.0)[:, None, None]
+    frame = {}  # R(u)ᵀ at the current parameters, for the common acceleration
+
+    def common_out(e):
+        """e minus the acceleration common to all sensors (the body's, which a skeleton with
+        a fixed root lacks): 'vertical' along gravity only (heading-free), 'full' in 3-D."""
+        if settings.common == "none":
+            return e
+        e3 = e.reshape(m, -1, 3) * ws[:, :, None]
+        rt = frame["rt"]
+        if settings.common == "vertical":
+            g = rt[..., 2]  # Rᵀ e_z: gravity's direction in each limb frame
+            a = np.einsum("msi,msi->m", g, e3)[:, None, None] / nvalid
+            out = e3 - a * g
+        else:
+            a = np.einsum("msji,msi->mj", rt, e3)[:, None, :] / nvalid  # mean of R e: world frame
+            out = e3 - np.einsum("msij,mj->msi", rt, a[:, 0])
+        return (out * ws[:, :, None]).reshape(m, -1)
+
     def band(e):  # (m, ch) -> low-passed, invalid readings left out (a linear, self-adjoint step)
         e = e * w
         if sigma > 0:
             e = gaussian_filter1d(e, sigma, axis=0, mode="constant")
-        return e * w
+        return common_out(e * w)
 
     def curves(theta):
         cc = sp.coefs(theta)
@@ -110,30 +131,32 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
 
     def fun(theta):
         u, ud, udd = curves(theta)
+        frame["rt"] = model.rotation_t(u)
         r = band(model.predict(u, ud, udd).reshape(m, -1) - y).ravel()
         return np.r_[r, lam * np.diff(theta[1:], 2)]
 
     smooth_rows = max(nk - 3, 0)
+    rep = np.repeat(np.arange(m), ch)
     D2 = sparse.diags([np.ones(nk), -2 * np.ones(nk), np.ones(nk)], [0, 1, 2], shape=(smooth_rows, nk - 1)) * lam
 
     def jac(theta):
         u, ud, udd = curves(theta)
+        frame["rt"] = model.rotation_t(u)
         du, dv, da = (a.reshape(m, -1) for a in model.jacobian_parts(u, ud, udd))
-        Bs = (B0, B1, B2)
-        BT = tuple(b.T.tocsr() for b in Bs)
-        parts = (du, dv, da)
+        # rows (sample, channel): each part's value times its basis row
+        Jc = sum(sparse.diags(p.ravel()) @ b[rep] for p, b in zip((du, dv, da), (B0, B1, B2))).tocsr()
+        Jt = Jc.T.tocsr()
         nr = m * ch
 
         def mv(v):
             v = np.ravel(v)
             cvec = v[0] + np.r_[0.0, np.cumsum(v[1:])]
-            e = sum(p * (b @ cvec)[:, None] for p, b in zip(parts, Bs))
-            return np.r_[band(e).ravel(), D2 @ v[1:]]
+            return np.r_[band((Jc @ cvec).reshape(m, ch)).ravel(), D2 @ v[1:]]
 
         def rmv(r):
             r = np.ravel(r)
             e = band(r[:nr].reshape(m, ch))
-            g = sum(bt @ (p * e).sum(1) for p, bt in zip(parts, BT))
+            g = Jt @ e.ravel()
             out = np.empty(nk)
             out[0] = g.sum()
             out[1:] = np.cumsum(g[::-1])[::-1][1:] + (D2.T @ r[nr:])
@@ -148,8 +171,20 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
                         loss=settings.loss, f_scale=settings.f_scale_g, max_nfev=settings.max_nfev)
     u, ud, udd = curves(sol.x)
     pred = model.predict(u, ud, udd)
+    frame["rt"] = model.rotation_t(u)
+    # the prediction plus the common acceleration the fit attributed to the body
+    pred = np.where(valid, y_g + common_out((pred.reshape(m, -1) - y) * w).reshape(y_g.shape), pred)
     rows = w.ravel() > 0
     res = (pred.reshape(m, -1) - y).ravel()[rows]
     yv = y.ravel()[rows]
     r2 = 1.0 - float(np.sum(res ** 2)) / max(float(np.sum((yv - yv.mean()) ** 2)), 1e-12)
     return Fit(t_s, u, ud, pred, float(np.sqrt(np.mean(res ** 2))), r2)
+
+
+def evaluate(model: SlowModel, t_s, y_g, valid, u, udot, uddot) -> Fit:
+    """A given map's predicted readings and fit figures (no fitting)."""
+    pred = model.predict(u, udot, uddot)
+    res = (pred - y_g)[valid]
+    yv = y_g[valid]
+    r2 = 1.0 - float(np.sum(res ** 2)) / max(float(np.sum((yv - yv.mean()) ** 2)), 1e-12)
+    return Fit(t_s, u, udot, pred, float(np.sqrt(np.mean(res ** 2))), r2)

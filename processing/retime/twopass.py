@@ -25,7 +25,7 @@ from .acted import idle_cut
 from .dtw import DtwSettings, align, corridor_from_path, dtw_in_band
 from .predict import SlowModel
 from .readings import SATURATED_G
-from .refine import Fit, RefineSettings, refine
+from .refine import Fit, RefineSettings, evaluate, refine
 from .timemap import TimeMap, strictly_increasing
 
 MAX_SLOWDOWN = 8.0  # the slow pass is at most this much slower locally (and at least 1x) ...
@@ -46,7 +46,8 @@ class TwoPassSettings:
     open_s: float = 0.5  # the match may start/end this far inside the natural take's acted part
     band: float = 0.3
     second_pass: bool = True
-    channels: str = "xyz"  # "xyz": the three limb axes; "roll-free": along the bone and the rest's size
+    channels: str = "xyz"
+    stages: tuple = ((0.6, 0.1), (0.3, 0.05), (0.15, 0.0))  # refinement (knot spacing, low-pass sigma), s  # "xyz": the three limb axes; "roll-free": along the bone and the rest's size
 
 
 @dataclass(frozen=True)
@@ -62,8 +63,8 @@ class TwoPassResult:
     dtw_u: np.ndarray  # u(t) after the DTW passes
 
 
-def _features(f: np.ndarray, channels: str) -> np.ndarray:
-    f = np.clip(f, -SATURATED_G, SATURATED_G)
+def _features(f: np.ndarray, channels: str, sensors) -> np.ndarray:
+    f = np.clip(f[:, sensors], -SATURATED_G, SATURATED_G)
     if DTW_LOWPASS > 0:
         f = gaussian_filter1d(f, DTW_LOWPASS, axis=0, mode="nearest")
     if channels == "roll-free":
@@ -97,12 +98,14 @@ def _local_pace(u: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.ndarray,
-                  settings: TwoPassSettings = TwoPassSettings()) -> TwoPassResult:
-    """The map from the slow model's span onto natural samples (t_nat (m,), readings y (m, 5, 3))."""
+                  settings: TwoPassSettings = TwoPassSettings(), sensors=None) -> TwoPassResult:
+    """The map from the slow model's span onto natural samples (t_nat (m,), readings y (m, 5, 3)).
+    `sensors`: the sensor indices to match (default all; `valid` should be False for the others)."""
+    sensors = list(range(y.shape[1])) if sensors is None else list(sensors)
     r = settings.rate_hz
     if len(t_nat) < MIN_SAMPLES or model.n < MIN_SAMPLES:
         raise MocapError(f"too little to align: {len(t_nat)} natural and {model.n} slow samples")
-    keep = idle_cut(y, r)
+    keep = idle_cut(y[:, sensors], r)
     jn = np.flatnonzero(keep)  # natural samples the DTW sees
     m = len(jn)
     u0, u1 = model.span
@@ -111,8 +114,8 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     # slow side resampled to the natural rate at the overall pace ("prescaled")
     u_i = np.linspace(u0, u1, m)
     ones = np.full(m, pace)
-    x = _features(model.predict(u_i, ones, np.zeros(m)), settings.channels)
-    yk = _features(y[jn], settings.channels)
+    x = _features(model.predict(u_i, ones, np.zeros(m)), settings.channels, sensors)
+    yk = _features(y[jn], settings.channels, sensors)
     dtw = DtwSettings(band=settings.band, max_slope=K, penalty=DTW_PENALTY,
                       open_ends=int(round(settings.open_s * r)))
     path, _ = align(x, yk, dtw)
@@ -122,7 +125,7 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
         # the slow side again, each sample's dynamics at the local pace of the first map
         pace_i = np.interp(u_i, u_k, ud)
         acc_i = np.interp(u_i, u_k, udd)
-        x2 = _features(model.predict(u_i, pace_i, acc_i), settings.channels)
+        x2 = _features(model.predict(u_i, pace_i, acc_i), settings.channels, sensors)
         lo, hi = corridor_from_path(path, 1, m, m, CORRIDOR)
         o = int(round(settings.open_s * r))
         lo[0], hi[0] = 0, max(hi[0], o)
@@ -134,7 +137,11 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     # back on the whole natural grid: idle holds the slow time
     u_all = np.interp(np.arange(len(t_nat)), jn, u_k)
     u_dtw = u_all.copy()
-    fit = refine(model, t_nat, y, valid, u_all, settings.refine)
+    ud0, udd0 = _local_pace(u_all, r)
+    fit = evaluate(model, t_nat, y, valid, u_all, ud0, udd0)
+    for knot_s, lowpass_s in settings.stages:  # coarse to fine: a wide basin first, then detail
+        rs = RefineSettings(**{**settings.refine.__dict__, "knot_s": knot_s, "lowpass_s": lowpass_s})
+        fit = refine(model, t_nat, y, valid, fit.u_s, rs)
     before = model.predict(np.interp(t_nat, [t_nat[0], t_nat[-1]], [u0, u1]), np.full(len(t_nat), pace),
                            np.zeros(len(t_nat)))
     tm = _time_map(fit, model, valid, y, r)

@@ -1,0 +1,86 @@
+"""`mocap retime SLOW_TAKE --take NATURAL_TAKE -o retimed.bvh` and `mocap retime anim.bvh
+--take NATURAL_TAKE -o out.bvh`: every sensor matched (docs/RETIMING.md, "Two passes")."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def write_map(path: Path, match) -> None:
+    """The time map CSV; a doubtful match is marked on its first line (a comment)."""
+    from ..retime import timemap
+
+    timemap.write_csv(path, match.time_map)
+    if match.low_confidence:
+        text = path.read_text()
+        path.write_text(f"# LOW CONFIDENCE: the slow side explains {100 * match.confidence:.0f} % of the "
+                        f"natural take's readings; check the plot\n" + text)
+
+
+def _report(out, map_path, match, first_s, extra="") -> None:
+    conf = f"fit r2 {match.confidence:.2f}"
+    print(f"retime (two passes, every sensor): -> {out}; time map {map_path}; first frame at "
+          f"{first_s:.3f} s of the natural take; {conf}{extra}")
+    if match.low_confidence:
+        print(f"retime: LOW CONFIDENCE (r2 {match.confidence:.2f}): the slow side does not explain the natural "
+              "take's readings; is it the same motion? The result is written and marked.")
+
+
+def run_takes(args) -> int:
+    from ..export import EXPORT_FPS, export_bvh
+    from ..retime.takes import retime_takes
+
+    out = Path(args.output)
+    if out.suffix.lower() != ".bvh":
+        raise InputError(f"{out}: two takes retime to a .bvh output")
+    if args.fps is not None and args.fps not in EXPORT_FPS:
+        raise InputError(f"--fps must be one of {', '.join(map(str, EXPORT_FPS))}, got {args.fps:g}")
+    res = retime_takes(args.keys, args.take, fps=args.fps)
+    export_bvh(out, res.pose, res.fps)
+    map_path = Path(args.map) if args.map else out.with_suffix(".timemap.csv")
+    write_map(map_path, res.match)
+    if args.plot:
+        from ..plot.twopass import plot_twopass
+        plot_twopass(args.plot, res.match, title=f"{args.keys} -> {args.take}")
+    extra = f"; sensors left out (no signal): {', '.join(res.left_out)}" if res.left_out else ""
+    _report(out, map_path, res.match, float(res.pose.times_s[0]), extra)
+    return 0
+
+
+def run_bvh(args) -> int:
+    from ..bvh import read_bvh, write_bvh
+    from ..retime.apply import retime_bvh
+    from ..retime.keyed import retime_keyed_bvh
+
+    src, out = Path(args.keys), Path(args.output)
+    if out.suffix.lower() != ".bvh":
+        raise InputError(f"{out}: a BVH retimes to a .bvh output")
+    motion = read_bvh(src)
+    match, used = retime_keyed_bvh(motion, args.take, bones_table=args.bones, unit_m=args.unit_m)
+    new, start = retime_bvh(motion, match.time_map, (float(match.t_nat[0]), float(match.t_nat[-1])))
+    write_bvh(out, new)
+    map_path = Path(args.map) if args.map else out.with_suffix(".timemap.csv")
+    write_map(map_path, match)
+    if args.plot:
+        from ..plot.twopass import plot_twopass
+        plot_twopass(args.plot, match, sensors=used, title=f"{args.keys} -> {args.take}")
+    _report(out, map_path, match, start, f"; {new.n_frames} frames at {motion.fps:g} fps, "
+            f"sensors {', '.join(f's{k + 1}' for k in used)}")
+    return 0
+
+
+def wants_twopass(args) -> bool:
+    """A take folder as the animation, or a BVH without --object: every sensor."""
+    src = Path(args.keys)
+    return src.is_dir() or (src.suffix.lower() == ".bvh" and args.object is None)
+
+
+def run(args) -> int:
+    if not args.take:
+        raise InputError("retiming onto every sensor needs the natural take: --take NATURAL_TAKE "
+                         "(or give --object and --sensor for the one-sensor path)")
+    if Path(args.keys).is_dir():
+        return run_takes(args)
+    return run_bvh(args)
+

@@ -1,0 +1,118 @@
+"""A keyed full-body BVH as the slow side of two-pass retiming: the animator's keys retimed
+from the actor's take on every sensor the take's rig maps onto the BVH's joints.
+
+Each sensed rig bone names a BVH bone: by the rig's own bone names, or through a table
+(`--bones FILE`, TOML: `forearm_r = "RightForeArm"` or `"RightForeArm->RightHand"`;
+keys may also be sensors, `s2 = ...`). The BVH plays the part of the slow take: its
+limbs' orientations and sensor positions give the readings at its own timing and the
+dynamics at any other (predict.py). The BVH's limb frames agree with the take's (x along
+the bone) up to a roll about the bone, which pose A fixes for the take but nothing fixes
+for a BVH: the first alignment uses readings that do not depend on roll (along the bone,
+and the size of the rest), then each sensor's roll is fitted and all three axes refine.
+"""
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from ..errors import InputError, MocapError
+from . import take_signals
+from .predict import G_M_S2, POSITION_SMOOTH_S, SlowModel, slow_model
+from .twopass import TwoPassSettings, align_twopass
+
+
+def bone_table(path) -> dict[str, str]:
+    if path is None:
+        return {}
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such bone-name table") from None
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"{path}: not valid TOML ({e})") from None
+    bad = [k for k, v in data.items() if not isinstance(v, str)]
+    if bad:
+        raise InputError(f"{path}: {bad[0]!r} must name a BVH joint as a string (\"RightForeArm\" or \"A->B\")")
+    return data
+
+
+def sensor_bones(motion, rig, table: dict[str, str]) -> dict[int, str]:
+    """Sensor index -> BVH bone spec, for every sensed rig bone the BVH has."""
+    from ..simulate.scenes import resolve_bone
+
+    known = {b.name for b in rig.bones} | set(rig.sensors)
+    extra = sorted(set(table) - known)
+    if extra:
+        raise InputError(f"bone table: {extra[0]!r} is not a sensed bone or sensor of rig {rig.name!r} "
+                         f"(bones: {', '.join(b.name for b in rig.bones if b.sensor)})")
+    out = {}
+    for b in rig.bones:
+        if not b.sensor:
+            continue
+        spec = table.get(b.name, table.get(b.sensor, b.name))
+        try:
+            resolve_bone(motion, spec)
+        except MocapError:
+            continue
+        out[int(b.sensor[1:]) - 1] = spec
+    if not out:
+        raise InputError(f"the BVH has none of rig {rig.name!r}'s sensed bones "
+                         f"({', '.join(b.name for b in rig.bones if b.sensor)}): give a bone-name table with --bones")
+    return out
+
+
+def keyed_model(motion, specs: dict[int, str], unit_m: float | None = None) -> SlowModel:
+    """The BVH's limbs as a prediction model (sensors not mapped are copies of a mapped one
+    and are left out of the match)."""
+    from scipy.spatial.transform import Rotation
+
+    from ..simulate.scenes import guess_unit_m, motion_limbs
+
+    unit_m = guess_unit_m(motion) if unit_m is None else unit_m
+    order = sorted(specs)
+    full = [specs[order[0]]] * 5
+    for k in order:
+        full[k] = specs[k]
+    joint, bone, limb, _ = motion_limbs(motion, full, unit_m, take_signals.SENSOR_FRACTION)
+    pos = joint + take_signals.SENSOR_FRACTION * bone
+    rate = motion.fps
+    rot = Rotation.from_quat(limb.reshape(-1, 4)).as_matrix().reshape(*limb.shape[:2], 3, 3)
+    w = max(5, int(round(POSITION_SMOOTH_S * rate)) | 1)
+    w = min(w, len(pos) if len(pos) % 2 else len(pos) - 1)
+    acc = savgol_filter(pos, w, 3, deriv=2, delta=1 / rate, axis=0, mode="interp") / G_M_S2
+    f = np.einsum("nsji,nsj->nsi", rot, acc + np.array([0.0, 0.0, 1.0]))  # Rᵀ(e_z + a/g)
+    return slow_model(rate, float(motion.times[0]), f, rot, pos)
+
+
+def _roll_fit(model: SlowModel, u, ud, udd, y, valid, sensors) -> SlowModel:
+    """Each sensor's roll about its bone that best turns the predicted yz readings into the
+    measured ones (closed form, 2-D Procrustes)."""
+    p = model.predict(u, ud, udd)
+    q = np.tile(np.eye(3), (5, 1, 1))
+    for k in sensors:
+        ok = valid[:, k].all(axis=1)
+        a, b = p[ok, k, 1:], y[ok, k, 1:]
+        phi = np.arctan2(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]), np.sum(a * b))
+        c, s = np.cos(phi), np.sin(phi)
+        q[k, 1:, 1:] = [[c, -s], [s, c]]
+    turn = lambda v: np.einsum("sij,nsj->nsi", q, v)  # noqa: E731
+    rt = np.einsum("sij,nsjk->nsik", q, model.rt)
+    return SlowModel(model.rate_hz, model.u0_s, turn(model.f_g), turn(model.df_g), rt, model.dp, model.ddp)
+
+
+def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings: TwoPassSettings = TwoPassSettings()):
+    """(TwoPassResult, sensor indices used) for a keyed BVH against a natural take."""
+    nat = take_signals.load(take_path)
+    specs = sensor_bones(motion, nat.result.pose.rig, bone_table(bones_table))
+    used = sorted(specs)
+    model = keyed_model(motion, specs, unit_m)
+    t, y, v = take_signals.natural_side(nat)
+    v = v.copy()
+    v[:, [k for k in range(5) if k not in used]] = False
+    rough = TwoPassSettings(**{**settings.__dict__, "channels": "roll-free", "stages": ()})
+    first = align_twopass(model, t, y, v, rough, sensors=used)  # DTW only: the roll is not known yet
+    model = _roll_fit(model, first.fit.u_s, first.fit.udot, np.gradient(first.fit.udot, t), y, v, used)
+    return align_twopass(model, t, y, v, settings, sensors=used), used
