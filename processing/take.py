@@ -48,6 +48,8 @@ class TakeResult:
     calibration: object = None  # the board's range calibration (RangeCalibration)
     mountings: np.ndarray | None = None  # (5, 3, 3) the pose calibration: each sensor in its limb frame
     pose_table: dict = field(default_factory=dict)  # the pose calibration's record (pose_a_s, pose_b_s, ...)
+    retimed_pose: Pose | None = None  # [retime] slow: the slow take's limbs at this take's timing
+    retimed_directions: Directions | None = None
 
 
 # ------------------------------------------------------------------ cache
@@ -316,6 +318,9 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     res.pose = stage(4, "export", k_export, do_export,
                      lambda a: Pose(rig, a["times_s"], a["rotations"], a["root_m"]))
     res.outputs = outputs
+    if cfg.retime_slow is not None:  # 5. the slow pass on this take's timing (retime/take_stage.py)
+        from .retime.take_stage import retime_stage
+        retime_stage(cfg, res, cache, _key, say, k_export)
     say(f"{cfg.root}: {len(directions.time_s)} frames, {directions.time_s[-1] - directions.time_s[0]:.1f} s; "
         f"ran {', '.join(res.ran) or 'nothing (all cached)'} in {time.perf_counter() - t_all:.2f} s; "
         f"BVH: {outputs['bvh']}")
@@ -325,6 +330,11 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
 def plot_take(path: str | os.PathLike, out_dir: str | os.PathLike) -> list[Path]:
     """Process the take (from the cache where possible) and write its PNGs: raw signal around
     a few cycles with slot boundaries, per-sensor elevation with dynamic shading, stick figures."""
+    from dataclasses import replace
+
     from .plot.take import plot_all
 
-    return plot_all(process_take(path, progress=None), out_dir)
+    res = process_take(path, progress=None)
+    if res.retimed_pose is not None:  # a natural take with its slow pass: plot the retimed animation
+        res = replace(res, pose=res.retimed_pose, directions=res.retimed_directions)
+    return plot_all(res, out_dir)

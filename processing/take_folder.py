@@ -12,9 +12,10 @@ from .errors import InputError
 
 TAKE_FILE = "take.toml"
 EDITS_FILE = "edits.toml"
-_TAKE_KEYS = {"segments", "range", "session", "pose_a", "pose_b", "pose_method", "rig", "orient", "export"}
+_TAKE_KEYS = {"segments", "range", "session", "pose_a", "pose_b", "pose_method", "rig", "orient", "export", "retime"}
 _ORIENT_KEYS = {"method", "dynamic", "smooth"}
 _EXPORT_KEYS = {"fps"}
+_RETIME_KEYS = {"slow"}
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,7 @@ class TakeConfig:
     dynamic: str
     smooth: tuple[int, int] | None
     fps: int
+    retime_slow: Path | None = None  # [retime] slow: this take's slow pass, retimed onto it
 
     @property
     def edits_path(self) -> Path:
@@ -52,8 +54,9 @@ def load_take(path: str | os.PathLike) -> TakeConfig:
     extra = sorted(set(spec) - _TAKE_KEYS)
     if extra:
         raise InputError(f"{where}: unknown key {extra[0]!r} (expected {', '.join(sorted(_TAKE_KEYS))})")
-    orient, export = spec.get("orient", {}), spec.get("export", {})
-    for table, keys, name in ((orient, _ORIENT_KEYS, "[orient]"), (export, _EXPORT_KEYS, "[export]")):
+    orient, export, retime = spec.get("orient", {}), spec.get("export", {}), spec.get("retime", {})
+    for table, keys, name in ((orient, _ORIENT_KEYS, "[orient]"), (export, _EXPORT_KEYS, "[export]"),
+                              (retime, _RETIME_KEYS, "[retime]")):
         bad = sorted(set(table) - keys)
         if bad:
             raise InputError(f"{where}: {name}: unknown key {bad[0]!r} (expected {', '.join(sorted(keys))})")
@@ -106,13 +109,21 @@ def load_take(path: str | os.PathLike) -> TakeConfig:
     from .export import EXPORT_FPS
     if fps not in EXPORT_FPS:
         raise InputError(f"{where}: [export] fps must be one of {', '.join(map(str, EXPORT_FPS))}, got {fps!r}")
+    slow = retime.get("slow")
+    if slow is not None:
+        if not isinstance(slow, str) or not (root / slow).is_dir():
+            raise InputError(f"{where}: [retime] slow must name the slow take's folder, got {slow!r}"
+                             f"{' (no such folder)' if isinstance(slow, str) else ''}")
+        slow = (root / slow)
+        if slow.resolve() == root.resolve():
+            raise InputError(f"{where}: [retime] slow names this take itself")
     rig = spec.get("rig", "full_body")
     rig_path = root / rig
     return TakeConfig(root=root, segments=segments, range=rng, session=session, pose_a=pose_a, pose_b=pose_b,
                       pose_method=spec.get("pose_method", "wahba"),
                       rig=str(rig_path) if rig_path.exists() else rig,
                       method=orient.get("method", "pitch-roll"), dynamic=orient.get("dynamic", "compensate"),
-                      smooth=smooth, fps=fps)
+                      smooth=smooth, fps=fps, retime_slow=slow)
 
 
 def check_segments(segments, root: Path) -> None:

@@ -21,7 +21,8 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 G_M_S2 = 9.80665
-POSITION_SMOOTH_S = 0.35  # slow-time Savitzky-Golay window for p', p'' (orientation noise x16 at 4x)
+POSITION_SMOOTH_S = 0.35  # slow-time Savitzky-Golay window for p', p'' at least (orientation noise)
+DYNAMIC_SMOOTH_NATURAL_S = 0.18  # ... and at least this in natural time: the noise grows with the slowdown squared
 READING_SMOOTH_S = 0.12  # slow-time smoothing of the slow readings (noise; the slow take moves little in it)
 
 
@@ -74,9 +75,11 @@ class SlowModel:
         return du, dv, da
 
 
-def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, pos_m: np.ndarray) -> SlowModel:
+def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, pos_m: np.ndarray,
+               pace: float = 1.0) -> SlowModel:
     """From the slow take on its grid: readings (n, 5, 3), limb-to-world rotation matrices
-    (n, 5, 3, 3) and the sensors' world positions (n, 5, 3)."""
+    (n, 5, 3, 3) and the sensors' world positions (n, 5, 3); `pace`: its overall slowdown
+    against the natural take (sets the smoothing of the dynamics)."""
     dt = 1.0 / rate_hz
 
     largest = len(f_g) if len(f_g) % 2 else len(f_g) - 1
@@ -84,7 +87,7 @@ def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, po
     def window(seconds):
         return max(5, min(int(round(seconds * rate_hz)) | 1, largest))
 
-    wf, wp = window(READING_SMOOTH_S), window(POSITION_SMOOTH_S)
+    wf, wp = window(READING_SMOOTH_S), window(max(POSITION_SMOOTH_S, DYNAMIC_SMOOTH_NATURAL_S * pace))
     f = savgol_filter(f_g, wf, 3, axis=0, mode="interp")
     df = savgol_filter(f_g, wf, 3, deriv=1, delta=dt, axis=0, mode="interp")
     dp = savgol_filter(pos_m, wp, 3, deriv=1, delta=dt, axis=0, mode="interp")

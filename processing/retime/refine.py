@@ -32,7 +32,7 @@ class RefineSettings:
     loss: str = "soft_l1"  # unmodelled dynamics (the pelvis, impacts) are outliers, not signal
     f_scale_g: float = 0.08  # residual where the loss turns from quadratic to linear
     max_nfev: int = 40
-    common: str = "full"  # take out the acceleration common to all sensors: none, vertical, full
+    common: str = "vertical"  # take out the acceleration common to all sensors: none, vertical, full
     lowpass_s: float = 0.0  # Gaussian sigma on both readings: impacts and the unmodelled pelvis are fast
 
 

@@ -83,13 +83,23 @@ def _acted_slice(sig: TakeSignals) -> slice:
     return slice(int(a), int(b))
 
 
-def slow_side(sig: TakeSignals):
-    """The slow take's acted part as a prediction model (predict.py)."""
+def slow_side(sig: TakeSignals, pace: float = 1.0):
+    """The slow take's acted part as a prediction model (predict.py); `pace`: its overall
+    slowdown against the natural take."""
     from .predict import slow_model
 
     k = _acted_slice(sig)
     rd = sig.readings
-    return slow_model(rd.rate_hz, float(rd.time_s[k][0]), rd.f_g[k], sig.rot[k], sig.pos_m[k])
+    return slow_model(rd.rate_hz, float(rd.time_s[k][0]), rd.f_g[k], sig.rot[k], sig.pos_m[k], pace)
+
+
+def overall_pace(slow: TakeSignals, natural: TakeSignals) -> float:
+    """Slow acted time over natural acted time without its idle stretches."""
+    from .acted import idle_cut
+
+    _, f, _ = natural_side(natural)
+    active = max(int(idle_cut(f, natural.readings.rate_hz).sum()), 2) / natural.readings.rate_hz
+    return (slow.acted_s[1] - slow.acted_s[0]) / active
 
 
 def natural_side(sig: TakeSignals):

@@ -14,7 +14,7 @@ from ..skeleton import Pose
 from . import take_signals
 from .twopass import TwoPassResult, TwoPassSettings, align_twopass
 
-DEAD_SENSOR_G = 0.005  # a sensor whose readings vary less than this over the acted part is not there
+GRAVITY_BAND_G = (0.6, 1.4)  # a working sensor's median |f|: gravity, give or take the body's acceleration
 
 
 @dataclass(frozen=True)
@@ -44,11 +44,13 @@ def check_pair(slow: take_signals.TakeSignals, nat: take_signals.TakeSignals) ->
 
 
 def _dead(sig: take_signals.TakeSignals) -> set[int]:
+    """Sensors that do not read gravity over the acted part (unplugged, broken)."""
     t, f, v = take_signals.natural_side(sig)
     out = set()
     for k in range(f.shape[1]):
         ok = v[:, k].all(axis=1)
-        if ok.sum() < 2 or np.max(np.std(f[ok, k], axis=0)) < DEAD_SENSOR_G:
+        g = np.median(np.linalg.norm(f[ok, k], axis=1)) if ok.sum() >= 2 else 0.0
+        if not GRAVITY_BAND_G[0] < g < GRAVITY_BAND_G[1]:
             out.add(k)
     return out
 
@@ -65,14 +67,18 @@ def pose_on_map(pose: Pose, t_nat: np.ndarray, u_of_t: np.ndarray, fps: int) -> 
 
 def retime_takes(slow_path, natural_path, fps: int | None = None,
                  settings: TwoPassSettings = TwoPassSettings(), progress=None) -> TakesResult:
-    slow = take_signals.load(slow_path, progress)
-    nat = take_signals.load(natural_path, progress)
+    return retime_signals(take_signals.load(slow_path, progress), take_signals.load(natural_path, progress),
+                          fps, settings)
+
+
+def retime_signals(slow: take_signals.TakeSignals, nat: take_signals.TakeSignals, fps: int | None = None,
+                   settings: TwoPassSettings = TwoPassSettings()) -> TakesResult:
     check_pair(slow, nat)
     dead = _dead(slow) | _dead(nat)
     used = [k for k in range(5) if f"s{k + 1}" in slow.sensors and k not in dead]
     if not used:
         raise InputError(f"no sensor of the rig reads anything in both takes ({slow.name}, {nat.name})")
-    model = take_signals.slow_side(slow)
+    model = take_signals.slow_side(slow, take_signals.overall_pace(slow, nat))
     t, y, v = take_signals.natural_side(nat)
     v = v.copy()
     v[:, [k for k in range(5) if k not in used]] = False
@@ -80,3 +86,22 @@ def retime_takes(slow_path, natural_path, fps: int | None = None,
     fps = fps or nat.result.config.fps
     pose = pose_on_map(slow.result.pose, match.fit.t_s, match.fit.u_s, fps)
     return TakesResult(match, pose, fps, slow, nat, tuple(f"s{k + 1}" for k in sorted(dead)))
+
+
+def directions_on_map(d, t_nat: np.ndarray, u_of_t: np.ndarray):
+    """The slow take's directions and tilts (processing.directions.Directions) at natural
+    times t: each limb as it was at slow time u(t)."""
+    from ..directions import Directions
+
+    u = np.clip(u_of_t, d.time_s[0], d.time_s[-1])
+    n, k = len(t_nat), d.direction.shape[1]
+    direction = np.stack([np.stack([np.interp(u, d.time_s, d.direction[:, s, a]) for a in range(3)], axis=1)
+                          for s in range(k)], axis=1)
+    direction /= np.linalg.norm(direction, axis=2, keepdims=True)
+    quat = np.empty((n, k, 4))
+    for s in range(k):
+        q = d.quat[:, s][:, [1, 2, 3, 0]]
+        quat[:, s] = Slerp(d.time_s, Rotation.from_quat(q))(u).as_quat()[:, [3, 0, 1, 2]]
+    dyn = np.stack([np.interp(u, d.time_s, d.dyn[:, s]) for s in range(k)], axis=1)
+    meta = {**(d.meta if isinstance(d.meta, dict) else {}), "retimed": "slow take on the natural take's timing"}
+    return Directions(np.arange(n, dtype=np.int64), np.asarray(t_nat, float), direction, dyn, quat, meta)

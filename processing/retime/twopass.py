@@ -149,17 +149,24 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
 
 
 def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz) -> TimeMap:
-    """Slow time -> natural time from u(t), with a confidence per natural second (r^2 of the
-    fit there)."""
+    """Slow time -> natural time, one row per slow sample the natural take reaches: each at
+    the FIRST natural time the map reaches it (where the natural take idles, the slow pose
+    waits, and the idle belongs after the motion it follows), with a confidence per natural
+    second (the share of the readings' variance the fit explains there)."""
     u0, u1 = model.span
-    u = np.clip(fit.u_s, u0, u1)
-    src = strictly_increasing(u, 1e-6)
-    dst = fit.t_s
-    seg = np.floor((dst - dst[0]) / SEGMENT_S).astype(int)
+    ucm = np.maximum.accumulate(np.clip(fit.u_s, u0, u1))
+    t = fit.t_s
+    seg_nat = np.floor((t - t[0]) / SEGMENT_S).astype(int)
     res = ((fit.predicted - y) ** 2 * valid).reshape(len(y), -1).sum(1)
     yc = y - (y * valid).sum(0) / np.maximum(valid.sum(0), 1)
     tot = ((yc ** 2) * valid).reshape(len(y), -1).sum(1)
-    k = seg.max() + 1
-    rs, ts = np.bincount(seg, res, k), np.bincount(seg, tot, k)
-    conf = np.clip(1.0 - rs / np.maximum(ts, 1e-9), 0.0, 1.0)[seg]
-    return TimeMap(src, dst, conf)
+    k = seg_nat.max() + 1
+    rs, ts = np.bincount(seg_nat, res, k), np.bincount(seg_nat, tot, k)
+    conf_nat = np.clip(1.0 - rs / np.maximum(ts, 1e-9), 0.0, 1.0)[seg_nat]
+    keys = np.arange(ucm[0], ucm[-1] + 1e-9, 1.0 / rate_hz)
+    i = np.clip(np.searchsorted(ucm, keys, side="left"), 1, len(t) - 1)
+    du = ucm[i] - ucm[i - 1]
+    w = np.where(du > 0, (keys - ucm[i - 1]) / np.where(du > 0, du, 1.0), 1.0)
+    dst = t[i - 1] + np.clip(w, 0.0, 1.0) * (t[i] - t[i - 1])
+    dst[keys <= ucm[0]] = t[0]
+    return TimeMap(strictly_increasing(keys, 1e-9), strictly_increasing(dst, 1e-6), conf_nat[i])

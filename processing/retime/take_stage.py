@@ -1,0 +1,80 @@
+"""The take workflow's retime stage: a natural take naming its slow pass in take.toml
+(`[retime] slow = "../walk_slow"`) gets `out/retimed.bvh`, the slow take's limbs at this
+take's timing, with this take's heading and warp edits applied (docs/TAKE.md).
+
+Cached like the other stages: its key covers this take's export key and the slow take's
+orient and export results (their cache names are their keys).
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ..errors import InputError
+
+OUT_BVH = "retimed.bvh"
+OUT_MAP = "retimed.timemap.csv"
+
+
+def _slow_keys(slow_root) -> list[str]:
+    return sorted(p.name for p in (slow_root / ".cache").glob("*.npz"))
+
+
+def retime_stage(cfg, res, cache, key_of, say, export_key: str) -> None:
+    """Run (or load) the retime stage for take result `res`; sets res.retimed_pose,
+    res.retimed_directions and res.outputs['retimed']."""
+    import time
+
+    from ..directions import Directions
+    from ..edits import load_edits
+    from ..export import export_bvh
+    from ..rig import load_rig
+    from ..take import pose_from_directions, process_take
+    from . import take_signals
+    from .takes import directions_on_map, retime_signals
+
+    t0 = time.perf_counter()
+    slow_cfg_root = cfg.retime_slow
+    from ..take_folder import load_take
+    if load_take(slow_cfg_root).retime_slow is not None:
+        raise InputError(f"{slow_cfg_root}: the slow take names a slow pass of its own ([retime]); "
+                         "retime onto one natural take at a time")
+    slow_res = process_take(slow_cfg_root, progress=None)
+    key = key_of("retime", export_key, _slow_keys(slow_cfg_root))
+    out = cfg.root / "out"
+    paths = {"retimed": out / OUT_BVH, "retimed_map": out / OUT_MAP}
+    hit = cache.load("retime", key)
+    if hit is not None and all(p.exists() for p in paths.values()):
+        try:
+            d = Directions(hit["seq"], hit["time_s"], hit["direction"], hit["dyn"], hit["quat"],
+                           json.loads(str(hit["meta"])))
+            res.cached.append("retime")
+            say("[5/5] retime: cached")
+        except KeyError:
+            hit = None
+    if "retime" not in res.cached:
+        say(f"[5/5] retime onto this take's timing from {slow_cfg_root} ...")
+        match = retime_signals(take_signals.from_result(slow_res, str(slow_cfg_root)),
+                               take_signals.from_result(res, str(cfg.root)), cfg.fps)
+        fit = match.match.fit
+        t = np.arange(fit.t_s[0], fit.t_s[-1] + 1e-9, 1.0 / cfg.fps)
+        d = directions_on_map(slow_res.directions, t, np.interp(t, fit.t_s, fit.u_s))
+        out.mkdir(exist_ok=True)
+        from ..commands._retime_twopass import write_map
+        write_map(paths["retimed_map"], match.match)
+        tm = match.match.time_map
+        cache.save("retime", key, {"seq": d.seq, "time_s": d.time_s, "direction": d.direction, "dyn": d.dyn,
+                                   "quat": d.quat, "meta": np.array(json.dumps(d.meta)),
+                                   "map_src": tm.src_s, "map_dst": tm.dst_s, "map_conf": tm.confidence})
+        res.ran.append("retime")
+        if match.match.low_confidence:
+            say(f"  LOW CONFIDENCE (fit r2 {match.match.confidence:.2f}): is {slow_cfg_root} the same motion?")
+    rig = load_rig(cfg.rig)
+    pose, _ = pose_from_directions(d, rig, load_edits(cfg.edits_path), say)
+    if "retime" in res.ran or not paths["retimed"].exists():
+        export_bvh(paths["retimed"], pose, cfg.fps)
+    res.retimed_pose, res.retimed_directions = pose, d
+    res.outputs.update(paths)
+    if "retime" in res.ran:
+        say(f"[5/5] retime: done in {time.perf_counter() - t0:.2f} s ({paths['retimed']})")
