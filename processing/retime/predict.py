@@ -61,18 +61,26 @@ class SlowModel:
                + np.asarray(uddot)[:, None, None] * self._at(self.dp, u))
         return np.einsum("msij,msj->msi", self._at(self.rt, u), acc) / G_M_S2
 
-    def predict(self, u, udot, uddot) -> np.ndarray:
-        """(m, 5, 3) the natural take's limb-frame readings at map values u, u̇, ü."""
-        return self._at(self.f_g, u) + self.dynamic(u, udot, uddot)
+    def predict(self, u, udot, uddot, scale=None) -> np.ndarray:
+        """(m, 5, 3) the natural take's limb-frame readings at map values u, u̇, ü; `scale`:
+        a factor per sensor on its dynamics (where on the limb it sits is not known exactly)."""
+        dyn = self.dynamic(u, udot, uddot)
+        if scale is not None:
+            dyn = dyn * np.asarray(scale)[None, :, None]
+        return self._at(self.f_g, u) + dyn
 
-    def jacobian_parts(self, u, udot, uddot):
-        """∂f/∂u, ∂f/∂u̇, ∂f/∂ü, each (m, 5, 3): the three ways a map parameter acts."""
+    def jacobian_parts(self, u, udot, uddot, scale=None):
+        """∂f/∂u, ∂f/∂u̇, ∂f/∂ü, each (m, 5, 3): the three ways a map parameter acts; and the
+        unscaled dynamics (∂f/∂scale)."""
         h = 1.0 / self.rate_hz
-        du = self._at(self.df_g, u) + (self.dynamic(u + h, udot, uddot) - self.dynamic(u - h, udot, uddot)) / (2 * h)
+        k = np.ones(self.f_g.shape[1]) if scale is None else np.asarray(scale)
+        k = k[None, :, None]
+        dyn = self.dynamic(u, udot, uddot)
+        du = self._at(self.df_g, u) + k * (self.dynamic(u + h, udot, uddot) - self.dynamic(u - h, udot, uddot)) / (2 * h)
         rt = self._at(self.rt, u)
-        dv = np.einsum("msij,msj->msi", rt, 2 * np.asarray(udot)[:, None, None] * self._at(self.ddp, u)) / G_M_S2
-        da = np.einsum("msij,msj->msi", rt, self._at(self.dp, u)) / G_M_S2
-        return du, dv, da
+        dv = k * np.einsum("msij,msj->msi", rt, 2 * np.asarray(udot)[:, None, None] * self._at(self.ddp, u)) / G_M_S2
+        da = k * np.einsum("msij,msj->msi", rt, self._at(self.dp, u)) / G_M_S2
+        return du, dv, da, dyn
 
 
 def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, pos_m: np.ndarray,

@@ -23,6 +23,7 @@ from scipy.sparse.linalg import LinearOperator
 from .predict import SlowModel
 
 DEGREE = 3
+SCALE_RANGE = (0.0, 2.0)  # per-sensor dynamics factor: the sensor sits somewhere between joint and twice as far
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,7 @@ class RefineSettings:
     loss: str = "soft_l1"  # unmodelled dynamics (the pelvis, impacts) are outliers, not signal
     f_scale_g: float = 0.08  # residual where the loss turns from quadratic to linear
     max_nfev: int = 40
+    fit_dynamic_scale: bool = True  # a factor per sensor on its predicted dynamics, fitted too
     common: str = "vertical"  # take out the acceleration common to all sensors: none, vertical, full
     lowpass_s: float = 0.0  # Gaussian sigma on both readings: impacts and the unmodelled pelvis are fast
 
@@ -89,7 +91,9 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
     # initial coefficients: least squares fit of u_init, then made non-decreasing
     c = sparse.linalg.lsqr(B0, u_init, atol=1e-10, btol=1e-10)[0]
     c = np.maximum.accumulate(c)
-    theta0 = np.r_[c[0], np.maximum(np.diff(c), 0.0)]
+    ns = y_g.shape[1]
+    scales = settings.fit_dynamic_scale
+    theta0 = np.r_[c[0], np.maximum(np.diff(c), 0.0), np.ones(ns if scales else 0)]
     m = len(t_s)
     w = valid.reshape(m, -1).astype(float)
     y = y_g.reshape(m, -1)
@@ -125,15 +129,18 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
             e = gaussian_filter1d(e, sigma, axis=0, mode="constant")
         return common_out(e * w)
 
+    def scale(theta):
+        return theta[nk:] if scales else None
+
     def curves(theta):
-        cc = sp.coefs(theta)
+        cc = sp.coefs(theta[:nk])
         return B0 @ cc, B1 @ cc, B2 @ cc
 
     def fun(theta):
         u, ud, udd = curves(theta)
         frame["rt"] = model.rotation_t(u)
-        r = band(model.predict(u, ud, udd).reshape(m, -1) - y).ravel()
-        return np.r_[r, lam * np.diff(theta[1:], 2)]
+        r = band(model.predict(u, ud, udd, scale(theta)).reshape(m, -1) - y).ravel()
+        return np.r_[r, lam * np.diff(theta[1:nk], 2)]
 
     smooth_rows = max(nk - 3, 0)
     rep = np.repeat(np.arange(m), ch)
@@ -142,7 +149,11 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
     def jac(theta):
         u, ud, udd = curves(theta)
         frame["rt"] = model.rotation_t(u)
-        du, dv, da = (a.reshape(m, -1) for a in model.jacobian_parts(u, ud, udd))
+        du, dv, da, dyn = (a.reshape(m, -1) for a in model.jacobian_parts(u, ud, udd, scale(theta)))
+        # ∂f/∂scale_s: sensor s's own dynamics, on its three channels
+        cols = np.repeat(np.arange(ns), 3)[None, :].repeat(m, 0).ravel()
+        Ja = sparse.csr_matrix((dyn.ravel(), (np.arange(m * ch), cols)), shape=(m * ch, ns)) if scales else None
+        nt = nk + (ns if scales else 0)
         # rows (sample, channel): each part's value times its basis row
         Jc = sum(sparse.diags(p.ravel()) @ b[rep] for p, b in zip((du, dv, da), (B0, B1, B2))).tocsr()
         Jt = Jc.T.tocsr()
@@ -150,27 +161,30 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
 
         def mv(v):
             v = np.ravel(v)
-            cvec = v[0] + np.r_[0.0, np.cumsum(v[1:])]
-            return np.r_[band((Jc @ cvec).reshape(m, ch)).ravel(), D2 @ v[1:]]
+            cvec = v[0] + np.r_[0.0, np.cumsum(v[1:nk])]
+            e = Jc @ cvec + (Ja @ v[nk:] if scales else 0.0)
+            return np.r_[band(e.reshape(m, ch)).ravel(), D2 @ v[1:nk]]
 
         def rmv(r):
             r = np.ravel(r)
             e = band(r[:nr].reshape(m, ch))
             g = Jt @ e.ravel()
-            out = np.empty(nk)
+            out = np.empty(nt)
             out[0] = g.sum()
-            out[1:] = np.cumsum(g[::-1])[::-1][1:] + (D2.T @ r[nr:])
+            out[1:nk] = np.cumsum(g[::-1])[::-1][1:] + (D2.T @ r[nr:])
+            if scales:
+                out[nk:] = Ja.T @ e.ravel()
             return out
 
-        return LinearOperator((nr + smooth_rows, nk), matvec=mv, rmatvec=rmv, dtype=float)
+        return LinearOperator((nr + smooth_rows, nt), matvec=mv, rmatvec=rmv, dtype=float)
 
-    lower = np.r_[lo - 10.0, np.zeros(nk - 1)]
-    upper = np.r_[hi + 10.0, np.full(nk - 1, np.inf)]
+    lower = np.r_[lo - 10.0, np.zeros(nk - 1), np.full(ns if scales else 0, SCALE_RANGE[0])]
+    upper = np.r_[hi + 10.0, np.full(nk - 1, np.inf), np.full(ns if scales else 0, SCALE_RANGE[1])]
     theta0 = np.clip(theta0, lower, upper)
     sol = least_squares(fun, theta0, jac=jac, bounds=(lower, upper), method="trf", tr_solver="lsmr",
                         loss=settings.loss, f_scale=settings.f_scale_g, max_nfev=settings.max_nfev)
     u, ud, udd = curves(sol.x)
-    pred = model.predict(u, ud, udd)
+    pred = model.predict(u, ud, udd, scale(sol.x))
     frame["rt"] = model.rotation_t(u)
     # the prediction plus the common acceleration the fit attributed to the body
     pred = np.where(valid, y_g + common_out((pred.reshape(m, -1) - y) * w).reshape(y_g.shape), pred)

@@ -46,8 +46,11 @@ class TwoPassSettings:
     open_s: float = 0.5  # the match may start/end this far inside the natural take's acted part
     band: float = 0.3
     second_pass: bool = True
+    dtw_dynamics: bool = True  # the DTW's prediction includes the dynamics at the (overall, then local) pace
+    dtw_lowpass: float = DTW_LOWPASS  # Gaussian sigma, samples, on both sides of the DTW
     channels: str = "xyz"
-    stages: tuple = ((0.6, 0.1), (0.3, 0.05), (0.15, 0.0))  # refinement (knot spacing, low-pass sigma), s  # "xyz": the three limb axes; "roll-free": along the bone and the rest's size
+    # refinement stages: (knot spacing s, low-pass sigma s, fit each sensor's dynamics factor)
+    stages: tuple = ((0.6, 0.1, False), (0.3, 0.05, False), (0.15, 0.0, True))  # "xyz": the three limb axes; "roll-free": along the bone and the rest's size
 
 
 @dataclass(frozen=True)
@@ -63,10 +66,10 @@ class TwoPassResult:
     dtw_u: np.ndarray  # u(t) after the DTW passes
 
 
-def _features(f: np.ndarray, channels: str, sensors) -> np.ndarray:
+def _features(f: np.ndarray, channels: str, sensors, lowpass: float = 0.0) -> np.ndarray:
     f = np.clip(f[:, sensors], -SATURATED_G, SATURATED_G)
-    if DTW_LOWPASS > 0:
-        f = gaussian_filter1d(f, DTW_LOWPASS, axis=0, mode="nearest")
+    if lowpass > 0:
+        f = gaussian_filter1d(f, lowpass, axis=0, mode="nearest")
     if channels == "roll-free":
         f = np.stack([f[..., 0], np.hypot(f[..., 1], f[..., 2])], axis=-1)
     return f.reshape(len(f), -1)
@@ -113,9 +116,9 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     K = _slope_limit(pace)
     # slow side resampled to the natural rate at the overall pace ("prescaled")
     u_i = np.linspace(u0, u1, m)
-    ones = np.full(m, pace)
-    x = _features(model.predict(u_i, ones, np.zeros(m)), settings.channels, sensors)
-    yk = _features(y[jn], settings.channels, sensors)
+    ones = np.full(m, pace if settings.dtw_dynamics else 1.0)
+    x = _features(model.predict(u_i, ones, np.zeros(m)), settings.channels, sensors, settings.dtw_lowpass)
+    yk = _features(y[jn], settings.channels, sensors, settings.dtw_lowpass)
     dtw = DtwSettings(band=settings.band, max_slope=K, penalty=DTW_PENALTY,
                       open_ends=int(round(settings.open_s * r)))
     path, _ = align(x, yk, dtw)
@@ -123,9 +126,9 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     if settings.second_pass:
         ud, udd = _local_pace(u_k, r)
         # the slow side again, each sample's dynamics at the local pace of the first map
-        pace_i = np.interp(u_i, u_k, ud)
-        acc_i = np.interp(u_i, u_k, udd)
-        x2 = _features(model.predict(u_i, pace_i, acc_i), settings.channels, sensors)
+        pace_i = np.interp(u_i, u_k, ud) if settings.dtw_dynamics else np.ones(m)
+        acc_i = np.interp(u_i, u_k, udd) if settings.dtw_dynamics else np.zeros(m)
+        x2 = _features(model.predict(u_i, pace_i, acc_i), settings.channels, sensors, settings.dtw_lowpass)
         lo, hi = corridor_from_path(path, 1, m, m, CORRIDOR)
         o = int(round(settings.open_s * r))
         lo[0], hi[0] = 0, max(hi[0], o)
@@ -139,8 +142,9 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     u_dtw = u_all.copy()
     ud0, udd0 = _local_pace(u_all, r)
     fit = evaluate(model, t_nat, y, valid, u_all, ud0, udd0)
-    for knot_s, lowpass_s in settings.stages:  # coarse to fine: a wide basin first, then detail
-        rs = RefineSettings(**{**settings.refine.__dict__, "knot_s": knot_s, "lowpass_s": lowpass_s})
+    for knot_s, lowpass_s, scales in settings.stages:  # coarse to fine: a wide basin first, then detail
+        rs = RefineSettings(**{**settings.refine.__dict__, "knot_s": knot_s, "lowpass_s": lowpass_s,
+                               "fit_dynamic_scale": scales and settings.refine.fit_dynamic_scale})
         fit = refine(model, t_nat, y, valid, fit.u_s, rs)
     before = model.predict(np.interp(t_nat, [t_nat[0], t_nat[-1]], [u0, u1]), np.full(len(t_nat), pace),
                            np.zeros(len(t_nat)))

@@ -1,0 +1,307 @@
+#!/usr/bin/env python3
+"""Two-pass retiming benchmark (docs/BENCHMARKS.md, "Two-pass retiming").
+
+    tools/bench_twopass.py [--work DIR] [--only shared,sim,keyed,speed] [--quick]
+
+- shared: the two shared pairs (../shared/data/takes, README "Two-pass pairs");
+- sim: simulator pairs of other motions: slowdown wandering 2x-8x with a pause, idle time
+  in the natural take, one pair whose natural take comes from an inverting 44.1 kHz recorder;
+- keyed: a keyed BVH retimed from a take rendered from the same BVH under a known smooth
+  warp, against the one-sensor path (`--object --sensor s2`);
+- speed: a 10-minute natural take against a 40-minute slow one, readings synthesised from
+  the simulator's kinematics (the decoder's speed is bench_decode's), wall time and peak RSS.
+
+Time map error: `../shared/tools/score_timemap.py` (frames at 60 fps). Elevations: rms per
+sensed bone over the natural take's motion, against its truth, mean over the five bones, for
+the retimed animation, the slow capture on the TRUE map, and the natural take captured directly.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+SHARED = REPO.parent / "shared"
+SCORE = SHARED / "tools" / "score_timemap.py"
+
+
+def elevation(v):
+    return np.degrees(np.arcsin(np.clip(v[..., 2] / np.linalg.norm(v, axis=-1), -1, 1)))
+
+
+def true_u(slow_truth, nat_truth, t):
+    """Slow-take time showing what the natural take shows at t."""
+    src = (np.asarray(t) - nat_truth["motion_start_s"]) * nat_truth.get("speed", 1.0)
+    if "tmap_out_s" in slow_truth:
+        k = np.interp(src, slow_truth["tmap_src_s"], slow_truth["tmap_out_s"])
+    else:
+        k = src / slow_truth["speed"]
+    return slow_truth["motion_start_s"] + k
+
+
+def bone_elevations(pose, times):
+    """(n, 5) elevation of the bone each sensor drives, at `times` (pose slerped there)."""
+    from scipy.spatial.transform import Rotation, Slerp
+    out = np.full((len(times), 5), np.nan)
+    t = np.clip(times, pose.times_s[0], pose.times_s[-1])
+    for b, bone in enumerate(pose.rig.bones):
+        if bone.sensor:
+            r = Slerp(pose.times_s, Rotation.from_quat(pose.rotations[:, b]))(t)
+            out[:, int(bone.sensor[1:]) - 1] = elevation(r.apply(bone.rest))
+    return out
+
+
+def score_map(slow_truth_path, nat_truth_path, map_path):
+    r = subprocess.run([sys.executable, str(SCORE), str(slow_truth_path), str(nat_truth_path), str(map_path)],
+                       capture_output=True, text=True)
+    return json.loads(r.stdout) if r.returncode == 0 else {"error": r.stderr.strip()}
+
+
+def evaluate_pair(name, slow_dir, nat_dir, slow_truth_path, nat_truth_path, work: Path) -> dict:
+    from processing.commands._retime_twopass import write_map
+    from processing.retime import take_signals
+    from processing.retime.takes import retime_signals
+
+    st, nt = (json.loads(Path(p).read_text()) for p in (slow_truth_path, nat_truth_path))
+    t0 = time.perf_counter()
+    slow = take_signals.load(slow_dir)
+    nat = take_signals.load(nat_dir)
+    t1 = time.perf_counter()
+    res = retime_signals(slow, nat)
+    t2 = time.perf_counter()
+    map_path = work / f"{name}.timemap.csv"
+    write_map(map_path, res.match)
+    sc = score_map(slow_truth_path, nat_truth_path, map_path)
+    # elevations over the natural take's motion, at the retimed frames' times
+    tt, td = np.array(nt["time_s"]), np.array(nt["direction"], float)
+    end = nt.get("motion_end_s", tt[-1])
+    times = res.pose.times_s
+    times = times[(times >= nt["motion_start_s"]) & (times <= end)]
+    truth = np.stack([np.interp(times, tt, elevation(td[:, k])) for k in range(5)], axis=1)
+
+    def rms(e):
+        return np.sqrt(np.nanmean((e - truth) ** 2, axis=0))
+
+    retimed = rms(bone_elevations(res.pose, times))
+    on_truth = rms(bone_elevations(slow.result.pose, true_u(st, nt, times)))
+    direct = rms(bone_elevations(nat.result.pose, times))
+    return {"case": name, "map": sc, "retimed_deg": retimed.round(2).tolist(), "true_map_deg": on_truth.round(2).tolist(),
+            "direct_deg": direct.round(2).tolist(), "retimed_mean": round(float(retimed.mean()), 2),
+            "true_map_mean": round(float(on_truth.mean()), 2), "direct_mean": round(float(direct.mean()), 2),
+            "beats_direct_every_bone": bool(np.all(retimed < direct)),
+            "r2": round(res.match.confidence, 3), "retime_s": round(t2 - t1, 2), "load_s": round(t1 - t0, 2)}
+
+
+def shared_cases(work: Path):
+    from processing.cli import main as mocap
+    takes = SHARED / "data" / "takes"
+    board = work / "board7.toml"
+    if not board.exists():
+        mocap(["calibrate-range", str(takes / "board7_range.wav"), "-o", str(board)])
+    for slow, nat in (("raise_slow", "raise_natural"), ("walk_slowwarp", "walk_natural")):
+        for t in (slow, nat):
+            d = work / t
+            d.mkdir(exist_ok=True)
+            (d / "take.toml").write_text(f'segments = ["{takes / f"board7_take_{t}.wav"}"]\nrange = "../board7.toml"\n'
+                                         'rig = "full_body"\n')
+        yield (f"shared {slow}->{nat}", work / slow, work / nat, takes / f"board7_take_{slow}.truth.json",
+               takes / f"board7_take_{nat}.truth.json")
+
+
+BONES = {  # as tools/bench_orient.py: two arm segments, the other arm, thigh, shank
+    "bandai2": ["UpperArm_R->LowerArm_R", "LowerArm_R->Hand_R", "UpperArm_L->LowerArm_L",
+                "UpperLeg_R->LowerLeg_R", "LowerLeg_R->Foot_R"],
+    "cmu": ["RightShoulder->RightElbow", "RightElbow->RightWrist", "LeftShoulder->LeftElbow",
+            "RightHip->RightKnee", "RightKnee->RightAnkle"],
+    "cmuiclone": ["CC_Base_R_Upperarm->CC_Base_R_Forearm", "CC_Base_R_Forearm->CC_Base_R_Hand",
+                  "CC_Base_L_Upperarm->CC_Base_L_Forearm", "CC_Base_R_Thigh->CC_Base_R_Calf",
+                  "CC_Base_R_Calf->CC_Base_R_Foot"],
+}
+
+
+def crop(motion, start_s, dur_s):
+    from processing.bvh import Motion
+    a = int(round(start_s * motion.fps))
+    b = min(motion.n_frames, a + int(round(dur_s * motion.fps)) + 1)
+    return Motion(motion.joints, motion.frame_time, motion.frames[a:b], motion.root_position)
+
+
+def sim_cases(work: Path, quick: bool):
+    from processing.bvh import read_bvh
+    from processing.motions import builtin
+    from processing.simulate.pairs import PairSpec, write_pair
+    bvh = SHARED / "data" / "bvh"
+    cases = [("cmuiclone_007_01_walk", 1.0, 6.0, PairSpec(), 21),
+             ("bandai2_raise-up-both-hands_normal_002", 0.0, 6.0, PairSpec(slow_min=2.0, slow_max=6.0), 22),
+             ("cmuiclone_006_05_basketball_forward_dribble", 1.0, 5.0, PairSpec(), 23),
+             ("builtin arm_wave", 0.0, 8.0, PairSpec(natural_invert=True, natural_fs=44100, idle_before_s=3.0), 24)]
+    for name, start, dur, spec, seed in cases[:2] if quick else cases:
+        if name.startswith("builtin"):
+            motion, bones = builtin(name.split()[1]), None
+        else:
+            motion = crop(read_bvh(bvh / f"{name}.bvh"), start, dur)
+            bones = BONES[name.split("_")[0]]
+        d = work / f"sim_{seed}"
+        if not (d / "natural" / "natural.truth.json").exists():
+            write_pair(d, motion, bones, spec, seed=seed, board_seed=seed, source=name)
+        label = f"sim {name.split('_')[0] if not name.startswith('builtin') else name} " \
+                f"{spec.slow_min:g}-{spec.slow_max:g}x pause{' inverted 44.1k' if spec.natural_invert else ''}"
+        yield label, d / "slow", d / "natural", d / "slow" / "slow.truth.json", d / "natural" / "natural.truth.json"
+
+
+def keyed_cases(work: Path, quick: bool):
+    """A shared BVH, a smooth hidden warp, the take rendered through the simulator."""
+    from processing.bvh import read_bvh, write_bvh
+    from processing.simulate.pairs import played
+    from processing.simulate.render import render_range, render_take
+    from processing.simulate.settings import LineInSettings
+    from processing.cli import main as mocap
+    bvh = SHARED / "data" / "bvh"
+    out = []
+    for i, (name, start, dur) in enumerate([("bandai2_raise-up-both-hands_normal_001", 0.0, 6.0),
+                                            ("cmuiclone_007_01_walk", 1.0, 6.0),
+                                            ("cmu_131_02_start_walk_stop", 0.0, 8.0)][:2 if quick else 3]):
+        seed = 31 + i
+        d = work / f"keyed_{seed}"
+        d.mkdir(exist_ok=True)
+        motion = crop(read_bvh(bvh / f"{name}.bvh"), start, dur)
+        keys_path = d / "anim.bvh"
+        write_bvh(keys_path, motion)
+        # hidden warp: the actor's local speed 0.7x-1.4x of the keys', smooth
+        rng = np.random.default_rng(seed)
+        s = np.linspace(0, motion.duration_s, 200)
+        rate = np.exp(np.interp(s, np.linspace(0, motion.duration_s, 6), rng.uniform(np.log(0.7), np.log(1.4), 6)))
+        out_s = np.r_[0.0, np.cumsum(np.diff(s) / rate[1:])]
+        board = d / "board.toml"
+        if not board.exists():
+            render_range(seed, LineInSettings(seed=seed)).write(d, "range")
+            mocap(["calibrate-range", str(d / "range.wav"), "-o", str(board)])
+        take = d / "natural"
+        if not (take / "natural.truth.json").exists():
+            take.mkdir(exist_ok=True)
+            tk = render_take(played(motion, out_s, s), BONES[name.split("_")[0]], 1.0, seed,
+                             LineInSettings(seed=seed + 1), source=name)
+            tk.write(take, "natural")
+            (take / "take.toml").write_text('segments = ["natural.wav"]\nrange = "../board.toml"\nrig = "full_body"\n')
+        truth = {"keys_t0": float(motion.times[0]), "out_s": out_s.tolist(), "src_s": s.tolist(), "motion_start_s": 6.0}
+        out.append((name, keys_path, take, truth, BONES[name.split("_")[0]][1].split("->")[0]))
+    return out
+
+
+def evaluate_keyed(name, keys_path, take, truth, joint, work: Path) -> dict:
+    from processing.bvh import read_bvh
+    from processing.retime.keyed import retime_keyed_bvh
+    from processing.retime.timemap import read_csv
+    motion = read_bvh(keys_path)
+    t0 = time.perf_counter()
+    match, used = retime_keyed_bvh(motion, take)
+    el = time.perf_counter() - t0
+    tm = match.time_map
+
+    def err(tmap):
+        k = np.clip(tmap.src_s, truth["src_s"][0], truth["src_s"][-1])
+        true = truth["motion_start_s"] + np.interp(k - truth["keys_t0"], truth["src_s"], truth["out_s"])
+        return np.abs(tmap.dst_s - true) * 60.0
+
+    e = err(tm)
+    # the one-sensor path, as docs/RETIMING.md shows it, on the forearm sensor (s2)
+    from processing.cli import main as mocap
+    one = work / f"{Path(take).parent.name}_one.bvh"
+    span = f"{truth['motion_start_s'] - 0.3:.2f}:{truth['motion_start_s'] + truth['out_s'][-1] + 0.3:.2f}"
+    rc = mocap(["retime", str(keys_path), "--object", joint, "--take", str(take), "--sensor", "s2",
+                "--span", span, "-o", str(one), "--unit-m", str(_unit(motion))])
+    e1 = err(read_csv(one.with_suffix(".timemap.csv"))) if rc == 0 else np.array([np.nan])
+    return {"case": f"keyed {name}", "median": round(float(np.median(e)), 2), "p95": round(float(np.percentile(e, 95)), 2),
+            "one_sensor_median": round(float(np.median(e1)), 2), "one_sensor_p95": round(float(np.percentile(e1, 95)), 2),
+            "sensors": [f"s{k + 1}" for k in used], "r2": round(match.confidence, 3), "retime_s": round(el, 2)}
+
+
+def _unit(motion):
+    from processing.simulate.scenes import guess_unit_m
+    return guess_unit_m(motion)
+
+
+def speed_case(natural_min=10.0, slow_min=40.0) -> dict:
+    """Synthesised readings: a repeated built-in walk, slowed 2x-8x (wandering), 5 sensors."""
+    from scipy.spatial.transform import Rotation
+
+    from processing.motions import walk
+    from processing.retime.predict import slow_model
+    from processing.retime.twopass import align_twopass
+    from processing.simulate.pairs import PairSpec, played, slowdown_map
+    from processing.simulate.scenes import motion_limbs
+    from processing.motions import DEFAULT_BONES
+    rate = 60.0
+    base = walk(natural_min * 60.0)
+    rng = np.random.default_rng(5)
+    spec = PairSpec(slow_min=2.0, slow_max=6.0, pauses=3)
+    out_s, src_s = slowdown_map(base.duration_s, spec, rng)
+    out_s *= (slow_min * 60.0) / out_s[-1]  # overall 4x
+    tick = time.perf_counter()
+
+    def readings(motion):
+        joint, bone, limb, _ = motion_limbs(motion, list(DEFAULT_BONES), 0.01, 0.55)
+        pos = joint + 0.55 * bone
+        rot = Rotation.from_quat(limb.reshape(-1, 4)).as_matrix().reshape(*limb.shape[:2], 3, 3)
+        step = max(1, int(round(motion.fps / rate)))
+        pos, rot = pos[::step], rot[::step]
+        acc = np.gradient(np.gradient(pos, 1 / rate, axis=0), 1 / rate, axis=0) / 9.80665
+        f = np.einsum("nsji,nsj->nsi", rot, acc + [0, 0, 1.0])
+        return f, rot, pos
+
+    slow_m = played(base, out_s, src_s)
+    fs, rs, ps = readings(slow_m)
+    fn, _, _ = readings(base)
+    fn = fn + np.random.default_rng(1).normal(0, 0.005, fn.shape)
+    prep = time.perf_counter() - tick
+    model = slow_model(rate, 0.0, fs, rs, ps, pace=slow_min / natural_min)
+    t = np.arange(len(fn)) / rate
+    t0 = time.perf_counter()
+    res = align_twopass(model, t, fn, np.ones(fn.shape, bool))
+    wall = time.perf_counter() - t0
+    true = np.interp(np.interp(t, np.r_[src_s], out_s), [0, out_s[-1]], [0, out_s[-1]])
+    err = np.abs(np.interp(res.time_map.src_s, true, t) - res.time_map.dst_s) * 60
+    return {"case": f"speed {natural_min:g} min natural vs {slow_min:g} min slow", "retime_s": round(wall, 1),
+            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 0),
+            "median": round(float(np.median(err)), 2), "p95": round(float(np.percentile(err, 95)), 2),
+            "synth_s": round(prep, 1)}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--work", default="/tmp/bench_twopass")
+    ap.add_argument("--only", default="shared,sim,keyed,speed")
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args(argv)
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    only = set(args.only.split(","))
+    rows = []
+    if "shared" in only:
+        for case in shared_cases(work):
+            rows.append(evaluate_pair(*case, work))
+            print(json.dumps(rows[-1]), flush=True)
+    if "sim" in only:
+        for case in sim_cases(work, args.quick):
+            rows.append(evaluate_pair(*case, work))
+            print(json.dumps(rows[-1]), flush=True)
+    if "keyed" in only:
+        for case in keyed_cases(work, args.quick):
+            rows.append(evaluate_keyed(*case, work))
+            print(json.dumps(rows[-1]), flush=True)
+    if "speed" in only:
+        rows.append(speed_case(2.5, 10.0) if args.quick else speed_case())
+        print(json.dumps(rows[-1]), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
