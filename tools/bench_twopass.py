@@ -139,10 +139,11 @@ def sim_cases(work: Path, quick: bool):
     from processing.motions import builtin
     from processing.simulate.pairs import PairSpec, write_pair
     bvh = SHARED / "data" / "bvh"
-    cases = [("cmuiclone_007_01_walk", 1.0, 6.0, PairSpec(), 21),
-             ("bandai2_raise-up-both-hands_normal_002", 0.0, 6.0, PairSpec(slow_min=2.0, slow_max=6.0), 22),
-             ("cmuiclone_006_05_basketball_forward_dribble", 1.0, 5.0, PairSpec(), 23),
-             ("builtin arm_wave", 0.0, 8.0, PairSpec(natural_invert=True, natural_fs=44100, idle_before_s=3.0), 24)]
+    cases = [("bandai2_raise-up-both-hands_normal_002", 0.0, 2.0, PairSpec(wander_s=0.6, pause_s=0.8), 22),
+             ("cmu_131_02_start_walk_stop", 5.0, 5.0, PairSpec(wander_s=1.5), 25),
+             ("builtin arm-wave", 0.0, 8.0, PairSpec(natural_invert=True, natural_fs=44100, idle_before_s=3.0), 24),
+             ("cmuiclone_006_05_basketball_forward_dribble", 0.0, 3.2, PairSpec(wander_s=0.8, pause_s=0.8), 23),
+             ("cmuiclone_007_01_walk", 0.0, 2.6, PairSpec(wander_s=0.8, pause_s=0.8), 21)]
     for name, start, dur, spec, seed in cases[:2] if quick else cases:
         if name.startswith("builtin"):
             motion, bones = builtin(name.split()[1]), None
@@ -191,7 +192,9 @@ def keyed_cases(work: Path, quick: bool):
                              LineInSettings(seed=seed + 1), source=name)
             tk.write(take, "natural")
             (take / "take.toml").write_text('segments = ["natural.wav"]\nrange = "../board.toml"\nrig = "full_body"\n')
-        truth = {"keys_t0": float(motion.times[0]), "out_s": out_s.tolist(), "src_s": s.tolist(), "motion_start_s": 6.0}
+        table = d / "bones.toml"  # the rig's sensors onto this BVH's joints
+        table.write_text("".join(f's{k + 1} = "{spec}"\n' for k, spec in enumerate(BONES[name.split("_")[0]])))
+        truth = {"table": str(table), "keys_t0": float(motion.times[0]), "out_s": out_s.tolist(), "src_s": s.tolist(), "motion_start_s": 6.0}
         out.append((name, keys_path, take, truth, BONES[name.split("_")[0]][1].split("->")[0]))
     return out
 
@@ -202,7 +205,7 @@ def evaluate_keyed(name, keys_path, take, truth, joint, work: Path) -> dict:
     from processing.retime.timemap import read_csv
     motion = read_bvh(keys_path)
     t0 = time.perf_counter()
-    match, used = retime_keyed_bvh(motion, take)
+    match, used, _ = retime_keyed_bvh(motion, take, bones_table=truth["table"])
     el = time.perf_counter() - t0
     tm = match.time_map
 

@@ -215,6 +215,34 @@ def warp(demo: Demo):
     demo.files["warp_example"] = demo.out / "warp-example"
 
 
+@step
+def two_passes(demo: Demo):
+    """The two-pass workflow: the built-in reach acted slowly (2x-4x, with a pause) and at
+    natural speed (idle before and after, an inverting recorder), the slow pass retimed onto
+    the natural one on every sensor (docs/RETIMING.md, "Two passes")."""
+    import json
+
+    import numpy as np
+    from processing.motions import builtin
+    from processing.retime.timemap import read_csv
+    from processing.simulate.pairs import PairSpec, write_pair
+    d = demo.out / "two-pass"
+    pair = write_pair(d, builtin(DEMO_MOTION), spec=PairSpec(slow_min=2.0, slow_max=4.0, pause_s=1.0,
+                                                              natural_invert=True),
+                      seed=4, board_seed=DEMO_BOARD, range_toml=demo.files.get("board"), source=DEMO_MOTION)
+    out = d / "retimed.bvh"
+    demo.mocap("retime", pair["slow"], "--take", pair["natural"], "-o", out, "--plot", d / "two-pass.png")
+    st, nt = (json.loads((pair[k] / f"{k}.truth.json").read_text()) for k in ("slow", "natural"))
+    tm = read_csv(d / "retimed.timemap.csv")
+    inside = (tm.src_s >= st["motion_start_s"]) & (tm.src_s <= st["motion_start_s"] + st["tmap_out_s"][-1])
+    true = nt["motion_start_s"] + np.interp(tm.src_s[inside] - st["motion_start_s"], st["tmap_out_s"], st["tmap_src_s"])
+    err = np.abs(tm.dst_s[inside] - true) * 60
+    demo.files["two_pass_bvh"] = out
+    demo.files["two_pass_plot"] = d / "two-pass.png"
+    demo.notes.append(f"two passes: slow take retimed onto the natural one, time map error median "
+                      f"{np.median(err):.2f} frames, p95 {np.percentile(err, 95):.2f} (60 fps)")
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default="out/demo", help="output directory (default out/demo)")

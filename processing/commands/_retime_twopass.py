@@ -57,8 +57,8 @@ def run_bvh(args) -> int:
     if out.suffix.lower() != ".bvh":
         raise InputError(f"{out}: a BVH retimes to a .bvh output")
     motion = read_bvh(src)
-    match, used = retime_keyed_bvh(motion, args.take, bones_table=args.bones, unit_m=args.unit_m)
-    new, start = retime_bvh(motion, match.time_map, (float(match.t_nat[0]), float(match.t_nat[-1])))
+    match, used, span = retime_keyed_bvh(motion, args.take, bones_table=args.bones, unit_m=args.unit_m)
+    new, start = retime_bvh(motion, match.time_map, span)
     write_bvh(out, new)
     map_path = Path(args.map) if args.map else out.with_suffix(".timemap.csv")
     write_map(map_path, match)

@@ -104,7 +104,8 @@ def _roll_fit(model: SlowModel, u, ud, udd, y, valid, sensors) -> SlowModel:
 
 
 def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings: TwoPassSettings = TwoPassSettings()):
-    """(TwoPassResult, sensor indices used) for a keyed BVH against a natural take."""
+    """(TwoPassResult, sensor indices used, the natural recording's span) for a keyed BVH
+    against a natural take."""
     nat = take_signals.load(take_path)
     specs = sensor_bones(motion, nat.result.pose.rig, bone_table(bones_table))
     used = sorted(specs)
@@ -115,4 +116,5 @@ def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings:
     rough = TwoPassSettings(**{**settings.__dict__, "channels": "roll-free", "stages": ()})
     first = align_twopass(model, t, y, v, rough, sensors=used)  # DTW only: the roll is not known yet
     model = _roll_fit(model, first.fit.u_s, first.fit.udot, np.gradient(first.fit.udot, t), y, v, used)
-    return align_twopass(model, t, y, v, settings, sensors=used), used
+    t_all = nat.readings.time_s
+    return align_twopass(model, t, y, v, settings, sensors=used), used, (float(t_all[0]), float(t_all[-1]))

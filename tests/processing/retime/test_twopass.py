@@ -1,0 +1,209 @@
+"""Two-pass retiming: a slow take onto a natural one on every sensor (processing/retime/twopass.py
+and friends, `mocap retime SLOW --take NATURAL`, `[retime] slow` in take.toml)."""
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from processing.cli import main
+from processing.motions import builtin
+
+SLOW_RANGE = (2.0, 4.0)  # small renders: the suite stays fast
+
+
+def _true_perf(slow_truth, nat_truth, key_s):
+    src = np.interp(np.asarray(key_s) - slow_truth["motion_start_s"], slow_truth["tmap_out_s"], slow_truth["tmap_src_s"])
+    return nat_truth["motion_start_s"] + src
+
+
+def _map_errors(pair, map_csv):
+    """Frames at 60 fps over the rows inside the slow take's motion (as score_timemap.py counts)."""
+    from processing.retime.timemap import read_csv
+    st_, nt = (json.loads((pair[k] / f"{k}.truth.json").read_text()) for k in ("slow", "natural"))
+    tm = read_csv(map_csv)
+    inside = (tm.src_s >= st_["motion_start_s"]) & (tm.src_s <= st_["motion_start_s"] + st_["tmap_out_s"][-1])
+    return np.abs(tm.dst_s[inside] - _true_perf(st_, nt, tm.src_s[inside])) * 60.0, tm.src_s[inside]
+
+
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory):
+    """arm_wave acted slowly (2x-4x, a pause) and naturally (idle before and after), the natural
+    take from an inverting 44.1 kHz recorder."""
+    from processing.simulate.pairs import PairSpec, write_pair
+    d = tmp_path_factory.mktemp("pair")
+    spec = PairSpec(slow_min=SLOW_RANGE[0], slow_max=SLOW_RANGE[1], pause_s=0.8, idle_before_s=1.5,
+                    idle_after_s=1.0, natural_invert=True, natural_fs=44100)
+    return write_pair(d, builtin("arm-wave"), spec=spec, seed=5, board_seed=9, source="arm-wave")
+
+
+def _copy_take(src, dst):
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns(".cache", "out"))
+    return dst
+
+
+def test_two_takes_retime_to_a_fraction_of_a_frame(pair, tmp_path, capsys):
+    out = tmp_path / "retimed.bvh"
+    rc = main(["retime", str(pair["slow"]), "--take", str(pair["natural"]), "-o", str(out),
+               "--plot", str(tmp_path / "retime.png")])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "first frame at" in printed and "LOW CONFIDENCE" not in printed
+    assert out.exists() and (tmp_path / "retime.png").stat().st_size > 10_000
+    err, _ = _map_errors(pair, tmp_path / "retimed.timemap.csv")
+    assert err.size > 100
+    # measured 0.54 / 3.7 frames (docs/BENCHMARKS.md); the one-sensor path is several frames off
+    assert np.median(err) <= 1.0 and np.percentile(err, 95) <= 5.0, (np.median(err), np.percentile(err, 95))
+    from processing.bvh import read_bvh
+    m = read_bvh(out)
+    assert m.fps == pytest.approx(30.0)  # the natural take's [export] fps (default 30)
+
+
+def test_retimed_elevations_beat_the_natural_capture_on_every_bone(pair):
+    from scipy.spatial.transform import Rotation, Slerp
+
+    from processing.retime.takes import retime_takes
+    res = retime_takes(pair["slow"], pair["natural"])
+    nt = json.loads((pair["natural"] / "natural.truth.json").read_text())
+    tt, td = np.array(nt["time_s"]), np.array(nt["direction"], float)
+    t = res.pose.times_s
+    t = t[(t > nt["motion_start_s"]) & (t < nt["motion_end_s"])]
+
+    def elev(pose):
+        out = []
+        for b, bone in enumerate(pose.rig.bones):
+            if bone.sensor in ("s1", "s2", "s3"):  # the legs stand still in arm_wave
+                r = Slerp(pose.times_s, Rotation.from_quat(pose.rotations[:, b]))(np.clip(t, *pose.times_s[[0, -1]]))
+                v = r.apply(bone.rest)
+                k = int(bone.sensor[1:]) - 1
+                truth = np.interp(t, tt, td[:, k, 2])
+                out.append(np.sqrt(np.mean((np.degrees(np.arcsin(np.clip(v[:, 2], -1, 1)))
+                                            - np.degrees(np.arcsin(np.clip(truth, -1, 1)))) ** 2)))
+        return np.array(out)
+
+    retimed, direct = elev(res.pose), elev(res.natural.result.pose)
+    assert np.all(retimed < direct), (retimed, direct)
+
+
+def test_take_toml_names_its_slow_pass_and_process_writes_retimed_bvh(pair, tmp_path):
+    slow = _copy_take(pair["slow"], tmp_path / "walk_slow")
+    nat = _copy_take(pair["natural"], tmp_path / "walk")
+    shutil.copy(pair["range"], tmp_path / pair["range"].name)
+    with open(nat / "take.toml", "a") as f:
+        f.write('\n[retime]\nslow = "../walk_slow"\n')
+    from processing.take import process_take
+    first = process_take(nat, progress=None)
+    assert "retime" in first.ran and (nat / "out" / "retimed.bvh").exists()
+    again = process_take(nat, progress=None)
+    assert "retime" in again.cached and "retime" not in again.ran
+    err, _ = _map_errors(pair, nat / "out" / "retimed.timemap.csv")
+    assert np.median(err) <= 1.0
+    assert slow.exists()
+
+
+def test_takes_with_different_rigs_are_refused_in_one_line(pair, tmp_path, capsys):
+    nat = _copy_take(pair["natural"], tmp_path / "nat")
+    shutil.copy(pair["range"], tmp_path / pair["range"].name)
+    (nat / "take.toml").write_text((nat / "take.toml").read_text().replace('rig = "full_body"', 'rig = "arm"'))
+    rc = main(["retime", str(pair["slow"]), "--take", str(nat), "-o", str(tmp_path / "x.bvh")])
+    err = capsys.readouterr().err
+    assert rc != 0 and "different" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x.bvh").exists()
+
+
+def test_a_folder_that_is_not_a_take_is_refused_in_one_line(pair, tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    rc = main(["retime", str(tmp_path / "empty"), "--take", str(pair["natural"]), "-o", str(tmp_path / "x.bvh")])
+    err = capsys.readouterr().err
+    assert rc != 0 and "take" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_slow_take_of_another_motion_is_written_and_marked_low_confidence(pair, tmp_path, capsys):
+    from processing.simulate.pairs import played
+    from processing.simulate.render import render_take
+    from processing.simulate.settings import LineInSettings
+    other = builtin("reach")
+    d = tmp_path / "other"
+    d.mkdir()
+    render_take(played(other, other.times * 3.0, other.times), board_seed=9,
+                settings=LineInSettings(seed=8)).write(d, "other")
+    shutil.copy(pair["range"], tmp_path / "board.toml")
+    (d / "take.toml").write_text('segments = ["other.wav"]\nrange = "../board.toml"\nrig = "full_body"\n')
+    out = tmp_path / "r.bvh"
+    rc = main(["retime", str(d), "--take", str(pair["natural"]), "-o", str(out)])
+    printed = capsys.readouterr().out
+    assert rc == 0 and out.exists()
+    assert "LOW CONFIDENCE" in printed
+    assert (tmp_path / "r.timemap.csv").read_text().startswith("# LOW CONFIDENCE")
+
+
+def test_a_sensor_without_gravity_is_left_out_and_the_rest_still_match(pair, tmp_path):
+    from processing.retime import take_signals
+    from processing.retime.takes import retime_signals
+    slow, nat = take_signals.load(pair["slow"]), take_signals.load(pair["natural"])
+    f = nat.readings.f_g.copy()
+    f[:, 2] = 0.0  # s3 (the still left arm) unplugged: reads nothing at all
+    nat = replace(nat, readings=replace(nat.readings, f_g=f))
+    res = retime_signals(slow, nat)
+    assert res.left_out == ("s3",)
+    from processing.commands._retime_twopass import write_map
+    write_map(tmp_path / "m.csv", res.match)
+    err, _ = _map_errors(pair, tmp_path / "m.csv")
+    assert np.median(err) <= 1.0
+
+
+def test_a_keyed_bvh_is_retimed_on_every_mapped_sensor(pair, tmp_path, capsys):
+    from processing.bvh import write_bvh
+    from processing.motions import DEFAULT_BONES
+    keys = tmp_path / "anim.bvh"
+    motion = builtin("arm-wave")
+    write_bvh(keys, motion)
+    table = tmp_path / "bones.toml"
+    table.write_text("".join(f'{b} = "{spec}"\n' for b, spec in zip(
+        ("upper_arm_r", "forearm_r", "upper_arm_l", "thigh_r", "shin_r"), DEFAULT_BONES)))
+    out = tmp_path / "out.bvh"
+    rc = main(["retime", str(keys), "--take", str(pair["natural"]), "--bones", str(table), "-o", str(out)])
+    assert rc == 0 and out.exists()
+    from processing.retime.timemap import read_csv
+    tm = read_csv(tmp_path / "out.timemap.csv")
+    nt = json.loads((pair["natural"] / "natural.truth.json").read_text())
+    err = np.abs(tm.dst_s - (nt["motion_start_s"] + tm.src_s)) * 60
+    moving = (tm.src_s > 0.3) & (tm.src_s < motion.duration_s - 0.3)
+    assert np.median(err[moving]) <= 1.0, np.median(err[moving])
+
+
+def test_a_keyed_bvh_without_the_rigs_bones_asks_for_a_table(pair, tmp_path, capsys):
+    from processing.bvh import write_bvh
+    keys = tmp_path / "anim.bvh"
+    write_bvh(keys, builtin("arm-wave"))
+    rc = main(["retime", str(keys), "--take", str(pair["natural"]), "-o", str(tmp_path / "o.bvh")])
+    err = capsys.readouterr().err
+    assert rc != 0 and "--bones" in err and "Traceback" not in err
+
+
+# ------------------------------------------------------------------ the refinement's spline
+def test_spline_derivative_matrices_match_scipy():
+    from scipy.interpolate import BSpline
+
+    from processing.retime.refine import _Spline
+    t = np.linspace(0, 3, 181)
+    sp = _Spline(t, 0.3)
+    c = np.random.default_rng(1).normal(size=sp.n)
+    b = BSpline(sp.knots, c, 3)
+    for d in range(3):
+        assert np.allclose(sp.B[d] @ c, b.derivative(d)(t) if d else b(t), atol=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.floats(0, 5), min_size=12, max_size=12), st.floats(-10, 10))
+def test_non_negative_increments_give_a_non_decreasing_map(increments, start):
+    from processing.retime.refine import _Spline
+    t = np.linspace(0, 2, 121)
+    sp = _Spline(t, 0.2)
+    theta = np.r_[start, (increments * 3)[:sp.n - 1]]
+    u = sp.B[0] @ sp.coefs(theta)
+    assert np.all(np.diff(u) >= -1e-9)
