@@ -267,13 +267,20 @@ def speed_case(natural_min=10.0, slow_min=40.0) -> dict:
     prep = time.perf_counter() - tick
     model = slow_model(rate, 0.0, fs, rs, ps, pace=slow_min / natural_min)
     t = np.arange(len(fn)) / rate
+    import tracemalloc
+    del slow_m, fs, rs, ps
+    tracemalloc.start()
     t0 = time.perf_counter()
     res = align_twopass(model, t, fn, np.ones(fn.shape, bool))
     wall = time.perf_counter() - t0
+    peak_mb = tracemalloc.get_traced_memory()[1] / 2**20
+    tracemalloc.stop()
     true = np.interp(np.interp(t, np.r_[src_s], out_s), [0, out_s[-1]], [0, out_s[-1]])
     err = np.abs(np.interp(res.time_map.src_s, true, t) - res.time_map.dst_s) * 60
     return {"case": f"speed {natural_min:g} min natural vs {slow_min:g} min slow", "retime_s": round(wall, 1),
-            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 0),
+            "retime_peak_alloc_mb": round(peak_mb), "model_mb": round(sum(a.nbytes for a in (
+                model.f_g, model.df_g, model.rt, model.dp, model.ddp)) / 2**20),
+            "process_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 0),
             "median": round(float(np.median(err)), 2), "p95": round(float(np.percentile(err, 95)), 2),
             "synth_s": round(prep, 1)}
 
