@@ -116,15 +116,13 @@ def shared_cases(work: Path):
                takes / f"board7_take_{nat}.truth.json")
 
 
-BONES = {  # as tools/bench_orient.py: two arm segments, the other arm, thigh, shank
-    "bandai2": ["UpperArm_R->LowerArm_R", "LowerArm_R->Hand_R", "UpperArm_L->LowerArm_L",
-                "UpperLeg_R->LowerLeg_R", "LowerLeg_R->Foot_R"],
-    "cmu": ["RightShoulder->RightElbow", "RightElbow->RightWrist", "LeftShoulder->LeftElbow",
-            "RightHip->RightKnee", "RightKnee->RightAnkle"],
-    "cmuiclone": ["CC_Base_R_Upperarm->CC_Base_R_Forearm", "CC_Base_R_Forearm->CC_Base_R_Hand",
-                  "CC_Base_L_Upperarm->CC_Base_L_Forearm", "CC_Base_R_Thigh->CC_Base_R_Calf",
-                  "CC_Base_R_Calf->CC_Base_R_Foot"],
-}
+sys.path.insert(0, str(REPO / "tools"))
+from bench_orient import BONES as ORIENT_BONES  # noqa: E402
+
+# The orientation benchmark's bones, but the CMU skeleton's third sensor on the left upper
+# arm, as the full_body rig has it (the shared walk wears it on the right hand).
+BONES = {**ORIENT_BONES, "cmu": ["RightShoulder->RightElbow", "RightElbow->RightWrist", "LeftShoulder->LeftElbow",
+                                 "RightHip->RightKnee", "RightKnee->RightAnkle"]}
 
 
 def crop(motion, start_s, dur_s):
