@@ -47,6 +47,8 @@ class TwoPassSettings:
     band: float = 0.3
     second_pass: bool = True
     dtw_dynamics: bool = True  # the DTW's prediction includes the dynamics at the (overall, then local) pace
+    first_pass_dynamics: bool = True  # ... in the first pass too (False: gravity only, the pace is not known yet)
+    corridor: int = CORRIDOR
     dtw_lowpass: float = DTW_LOWPASS  # Gaussian sigma, samples, on both sides of the DTW
     channels: str = "xyz"
     # refinement stages: (knot spacing s, low-pass sigma s, fit each sensor's dynamics factor)
@@ -116,7 +118,7 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     K = _slope_limit(pace)
     # slow side resampled to the natural rate at the overall pace ("prescaled")
     u_i = np.linspace(u0, u1, m)
-    ones = np.full(m, pace if settings.dtw_dynamics else 1.0)
+    ones = np.full(m, pace if settings.dtw_dynamics and settings.first_pass_dynamics else 1.0)
     x = _features(model.predict(u_i, ones, np.zeros(m)), settings.channels, sensors, settings.dtw_lowpass)
     yk = _features(y[jn], settings.channels, sensors, settings.dtw_lowpass)
     dtw = DtwSettings(band=settings.band, max_slope=K, penalty=DTW_PENALTY,
@@ -129,7 +131,7 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
         pace_i = np.interp(u_i, u_k, ud) if settings.dtw_dynamics else np.ones(m)
         acc_i = np.interp(u_i, u_k, udd) if settings.dtw_dynamics else np.zeros(m)
         x2 = _features(model.predict(u_i, pace_i, acc_i), settings.channels, sensors, settings.dtw_lowpass)
-        lo, hi = corridor_from_path(path, 1, m, m, CORRIDOR)
+        lo, hi = corridor_from_path(path, 1, m, m, settings.corridor)
         o = int(round(settings.open_s * r))
         lo[0], hi[0] = 0, max(hi[0], o)
         lo[-1] = min(lo[-1], m - 1 - o)
