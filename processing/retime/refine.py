@@ -33,6 +33,7 @@ class RefineSettings:
     loss: str = "soft_l1"  # unmodelled dynamics (the pelvis, impacts) are outliers, not signal
     f_scale_g: float = 0.08  # residual where the loss turns from quadratic to linear
     max_nfev: int = 40
+    lsmr_maxiter: int | None = None  # cap on the inner solver's iterations per step (None: scipy's)
     fit_dynamic_scale: bool = True  # a factor per sensor on its predicted dynamics, fitted too
     common: str = "vertical"  # take out the acceleration common to all sensors: none, vertical, full
     lowpass_s: float = 0.0  # Gaussian sigma on both readings: impacts and the unmodelled pelvis are fast
@@ -182,6 +183,7 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
     upper = np.r_[hi + 10.0, np.full(nk - 1, np.inf), np.full(ns if scales else 0, SCALE_RANGE[1])]
     theta0 = np.clip(theta0, lower, upper)
     sol = least_squares(fun, theta0, jac=jac, bounds=(lower, upper), method="trf", tr_solver="lsmr",
+                        tr_options={"maxiter": settings.lsmr_maxiter},
                         loss=settings.loss, f_scale=settings.f_scale_g, max_nfev=settings.max_nfev)
     u, ud, udd = curves(sol.x)
     pred = model.predict(u, ud, udd, scale(sol.x))
