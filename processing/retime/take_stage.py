@@ -28,9 +28,9 @@ def retime_stage(cfg, res, cache, key_of, say, export_key: str) -> None:
 
     from ..directions import Directions
     from ..edits import load_edits
-    from ..export import export_bvh
+    from ..export import write_pose_bvh
     from ..rig import load_rig
-    from ..take import pose_from_directions, process_take
+    from ..take import export_poses, process_take
     from . import take_signals
     from .takes import directions_on_map, retime_signals
 
@@ -71,9 +71,10 @@ def retime_stage(cfg, res, cache, key_of, say, export_key: str) -> None:
         if match.match.low_confidence:
             say(f"  LOW CONFIDENCE (fit r2 {match.match.confidence:.2f}): is {slow_cfg_root} the same motion?")
     rig = load_rig(cfg.rig)
-    pose, _ = pose_from_directions(d, rig, load_edits(cfg.edits_path), say)
+    # warp constraints are met at the BVH's own frames, as in the export stage
+    pose, uniform, _ = export_poses(d, rig, load_edits(cfg.edits_path), cfg.fps, say)
     if "retime" in res.ran or not paths["retimed"].exists():
-        export_bvh(paths["retimed"], pose, cfg.fps)
+        write_pose_bvh(paths["retimed"], uniform, cfg.fps)
     res.retimed_pose, res.retimed_directions = pose, d
     res.outputs.update(paths)
     if "retime" in res.ran:
