@@ -71,9 +71,10 @@ def run_bvh(args) -> int:
 
 
 def wants_twopass(args) -> bool:
-    """A take folder as the animation, or a BVH without --object: every sensor."""
+    """A take folder as the animation, or a BVH, without --object: every sensor. With --object
+    it is the one-sensor path, whatever the path turns out to be (its reader says what is wrong)."""
     src = Path(args.keys)
-    return src.is_dir() or (src.suffix.lower() == ".bvh" and args.object is None)
+    return args.object is None and (src.is_dir() or src.suffix.lower() == ".bvh")
 
 
 def run(args) -> int:
