@@ -54,8 +54,10 @@ class RetimeSettings:
     prescale: bool = True  # dtw: remove the overall pace difference first (see retime)
     check_span: bool = True  # peaks: refuse a map that moves keys outside the performance
     sensor_smooth_keys: float = 2.0  # sensor vector smoothing window, in key spacings (make_curves)
-    key_hold_s: float = 0.5  # dtw on dense keys: the keyed curve is extended by the held end poses (hold_s),
-    # never by more than open_s (the stillness the performance may have beyond the action)
+    key_hold_s: float = 0.0  # dtw on dense keys: the keyed curve is extended by the held end poses (hold_s),
+    # never by more than open_s (the stillness the performance may have beyond the action). Off by
+    # default: where keys end on the performance's own end (keys from the same take, the span's end
+    # the recording's) the held samples squeeze the last keys early (docs/RETIMING.md)
     saturation: str = "cap"  # saturated sensor samples (make_curves' sensor_saturated): "cap" both
     # curves at the rail, "weight" trust them less in the DTW, both, or "ignore"
 
@@ -118,14 +120,6 @@ def make_curves(position: np.ndarray, key_t0_s: float, unit_m: float, up: np.nda
         position = np.concatenate([np.repeat(position[:1], hold, 0), position, np.repeat(position[-1:], hold, 0)])
         key_t0_s = key_t0_s - hold * dt
     grid, f = accel.resample_uniform(sensor_t_s, sensor_acc_g, rate_hz)
-    if hold > 0:
-        # The held ends assume the actor holds still past the keys' ends as well; where the
-        # span ends on the keys' own ends (keys cut from this very take, or a span drawn tight)
-        # the performance has no such stillness left to match them, and the held keyed
-        # samples would squeeze the last keys early (measured: 15 frames at a take's end). The
-        # performance is held at its ends by as much; the open ends let the DTW use either.
-        f = np.concatenate([np.repeat(f[:1], hold, 0), f, np.repeat(f[-1:], hold, 0)])
-        grid = np.concatenate([grid[0] - dt * np.arange(hold, 0, -1), grid, grid[-1] + dt * np.arange(1, hold + 1)])
     win = int(round(sensor_smooth_s * rate_hz)) | 1
     if win > 3 and win < len(f):
         f = savgol_filter(f, win, 2, axis=0, mode="interp")
@@ -138,7 +132,6 @@ def make_curves(position: np.ndarray, key_t0_s: float, unit_m: float, up: np.nda
             signed, key_signed = np.minimum(signed, rail), np.minimum(key_signed, rail)
         if "weight" in saturation:
             _, sat = accel.resample_uniform(sensor_t_s, np.asarray(sensor_saturated, float), rate_hz)
-            sat = np.pad(sat, (hold, hold), mode="edge") if hold > 0 else sat
             # frames the decoder dropped (clipped recording, gaps) leave holes the resampling
             # bridges by a straight line: not a measurement either
             cycle = float(np.median(np.diff(sensor_t_s)))
