@@ -58,7 +58,12 @@ def run_bvh(args) -> int:
         raise InputError(f"{out}: a BVH retimes to a .bvh output")
     motion = read_bvh(src)
     match, used, span = retime_keyed_bvh(motion, args.take, bones_table=args.bones, unit_m=args.unit_m)
-    new, start = retime_bvh(motion, match.time_map, span)
+    ends = match.time_map(motion.times[[0, -1]])
+    new, start = retime_bvh(motion, match.time_map, span, crop=True)
+    cut = max(span[0] - ends[0], 0.0) + max(ends[1] - span[1], 0.0)
+    if cut > 0.01:
+        print(f"{out}: {cut:.2f} s of the animation maps outside the natural take "
+              f"({span[0]:.2f}-{span[1]:.2f} s) and is left out")
     write_bvh(out, new)
     map_path = Path(args.map) if args.map else out.with_suffix(".timemap.csv")
     write_map(map_path, match)

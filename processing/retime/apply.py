@@ -79,9 +79,16 @@ def motion_columns(motion: Motion) -> list[dict[str, int]]:
 
 
 def retime_bvh(motion: Motion, tm: TimeMap, perf_span: tuple[float, float],
-               tol_s: float = 0.01) -> tuple[Motion, float]:
-    """Returns (resampled motion, performance time of its first frame)."""
-    ends = check_inside(tm, motion.times[[0, -1]], perf_span, tol_s)
+               tol_s: float = 0.01, crop: bool = False) -> tuple[Motion, float]:
+    """Returns (resampled motion, performance time of its first frame). With `crop`, frames the
+    map puts outside the performance are left out instead of refused (a whole take's animation
+    whose map runs past the recording's ends)."""
+    if crop:
+        ends = np.clip(tm(motion.times[[0, -1]]), *perf_span)
+        if not ends[1] > ends[0]:
+            check_inside(tm, motion.times[[0, -1]], perf_span, tol_s)  # says where they went
+    else:
+        ends = check_inside(tm, motion.times[[0, -1]], perf_span, tol_s)
     n_out = int(np.floor((ends[1] - ends[0]) * motion.fps + 1e-6)) + 1
     t_out = ends[0] + np.arange(n_out) / motion.fps
     return resample_motion(motion, tm.inverse(t_out)), float(ends[0])

@@ -146,9 +146,6 @@ def _multi_sensor_cli() -> bool:
 
 
 @pytest.mark.skipif(not _multi_sensor_cli(), reason="mocap retime has no multi-sensor BVH path yet (issue 12 item 4)")
-@pytest.mark.xfail(reason="known defect (issue 12): the multi-sensor keyed-BVH map runs 0.6 s late at the end "
-                   "of a whole take's armature, so `mocap retime` refuses a key outside the performance",
-                   strict=False)
 def test_whole_armature_to_every_sensor(scene, take, tmp_path):
     """The imported take's own armature, keyed every 6th frame, retimed to the same take."""
     info = _info(take, tmp_path)
