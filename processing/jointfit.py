@@ -163,7 +163,7 @@ class _Window:
         return np.concatenate([r_read, r_smooth, r_delta, r_v, r_lever])
 
     def sparsity(self):
-        n, m, K, Kr = self.n, self.m, self.K, self.Kr
+        n, m, K = self.n, self.m, self.K
         # Frame i depends on the knots whose support reaches frames i-2 .. i+2 (second differences).
         a = (abs(self.A) > 0).astype(np.int8).tocsr()
         wide = a.copy()

@@ -66,43 +66,52 @@ def _fail(op, e: Exception):
     return {"CANCELLED"}
 
 
-class LINEIN_OT_import_take(bpy.types.Operator):
+class _OneLineOperator:
+    """An operator whose `run` returns its report line; any failure is one line (`_fail`)."""
+
+    def execute(self, context):
+        try:
+            said = self.run(context)
+        except Exception as e:  # noqa: BLE001  one line in the report, never a traceback
+            return _fail(self, e)
+        self.report({"INFO"}, said)
+        return {"FINISHED"}
+
+
+def _refresh_constraints(context, obj) -> None:
+    context.scene.linein.constraints = "\n".join(
+        _describe(c) for c in warp.list_constraints(mocap_path(context), obj, None))
+
+
+class LINEIN_OT_import_take(_OneLineOperator, bpy.types.Operator):
     """A take folder as an armature with its animation, sensor curves and markers"""
     bl_idname = "linein.import_take"
     bl_label = "Import take"
     bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
+    def run(self, context):
         s = context.scene.linein
-        try:
-            arm, _, info = take_import.import_take(context, mocap_path(context), bpy.path.abspath(s.take_dir), s)
-        except Exception as e:  # noqa: BLE001  one line in the report, never a traceback
-            return _fail(self, e)
+        arm, _, info = take_import.import_take(context, mocap_path(context), bpy.path.abspath(s.take_dir), s)
         s.constraints = "\n".join(_describe(c) for c in info["warp"])
-        self.report({"INFO"}, f"imported {arm.name}: {info['frames']} frames at {info['fps']} fps")
-        return {"FINISHED"}
+        return f"imported {arm.name}: {info['frames']} frames at {info['fps']} fps"
 
 
-class LINEIN_OT_retime(bpy.types.Operator):
+class LINEIN_OT_retime(_OneLineOperator, bpy.types.Operator):
     """The active object's action (or one bone's channels) retimed to the take's sensor, as a new action"""
     bl_idname = "linein.retime"
     bl_label = "Retime to take"
     bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
+    def run(self, context):
         s = context.scene.linein
         obj = context.active_object
         if obj is None:
-            return _fail(self, runner.MocapFailed("no active object to retime"))
-        try:
-            if s.whole_armature and obj.type == "ARMATURE":
-                new = retime.retime_armature(context, mocap_path(context), obj, s, s)
-            else:
-                new = retime.retime_to_sensor(context, mocap_path(context), obj, s, s)
-        except Exception as e:  # noqa: BLE001  one line in the report, never a traceback
-            return _fail(self, e)
-        self.report({"INFO"}, f"{obj.name}: new action {new.name!r}")
-        return {"FINISHED"}
+            raise runner.MocapFailed("no active object to retime")
+        if s.whole_armature and obj.type == "ARMATURE":
+            new = retime.retime_armature(context, mocap_path(context), obj, s, s)
+        else:
+            new = retime.retime_to_sensor(context, mocap_path(context), obj, s, s)
+        return f"{obj.name}: new action {new.name!r}"
 
 
 def _describe(c: dict) -> str:
@@ -116,62 +125,50 @@ def _active_bone(context, obj) -> str:
     return pb.name if pb is not None else context.scene.linein.bone
 
 
-class LINEIN_OT_warp_add(bpy.types.Operator):
+class LINEIN_OT_warp_add(_OneLineOperator, bpy.types.Operator):
     """The active bone's pose at this frame as a warp constraint in the take's edits.toml"""
     bl_idname = "linein.warp_add"
     bl_label = "Add warp constraint"
     bl_options = {"REGISTER"}
 
-    def execute(self, context):
+    def run(self, context):
         s, obj = context.scene.linein, context.active_object
-        try:
-            bone = _active_bone(context, obj)
-            if not bone:
-                raise warp.WarpError("choose the bone to constrain (pose mode: the active bone)")
-            said = warp.add_constraint(context, mocap_path(context), obj, bone, s, s)
-            s.constraints = "\n".join(_describe(c) for c in warp.list_constraints(mocap_path(context), obj, None))
-        except Exception as e:  # noqa: BLE001  one line in the report, never a traceback
-            return _fail(self, e)
-        self.report({"INFO"}, said)
-        return {"FINISHED"}
+        bone = _active_bone(context, obj)
+        if not bone:
+            raise warp.WarpError("choose the bone to constrain (pose mode: the active bone)")
+        said = warp.add_constraint(context, mocap_path(context), obj, bone, s, s)
+        _refresh_constraints(context, obj)
+        return said
 
 
-class LINEIN_OT_warp_remove(bpy.types.Operator):
+class LINEIN_OT_warp_remove(_OneLineOperator, bpy.types.Operator):
     """Remove one warp constraint (its number in the list), or every one"""
     bl_idname = "linein.warp_remove"
     bl_label = "Remove warp constraint"
     bl_options = {"REGISTER"}
     every: BoolProperty(name="Every constraint", default=False)
 
-    def execute(self, context):
+    def run(self, context):
         s, obj = context.scene.linein, context.active_object
-        try:
-            if self.every:
-                said = f"removed {warp.clear_constraints(mocap_path(context), obj, s)} constraint(s)"
-            else:
-                said = warp.remove_constraint(mocap_path(context), obj, s.warp_number, s)
-            s.constraints = "\n".join(_describe(c) for c in warp.list_constraints(mocap_path(context), obj, None))
-        except Exception as e:  # noqa: BLE001  one line in the report, never a traceback
-            return _fail(self, e)
-        self.report({"INFO"}, said)
-        return {"FINISHED"}
+        if self.every:
+            said = f"removed {warp.clear_constraints(mocap_path(context), obj, s)} constraint(s)"
+        else:
+            said = warp.remove_constraint(mocap_path(context), obj, s.warp_number, s)
+        _refresh_constraints(context, obj)
+        return said
 
 
-class LINEIN_OT_warp_apply(bpy.types.Operator):
+class LINEIN_OT_warp_apply(_OneLineOperator, bpy.types.Operator):
     """Re-process the take with its constraints and bring the result in as a new action"""
     bl_idname = "linein.warp_apply"
     bl_label = "Apply warp"
     bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
+    def run(self, context):
         s, obj = context.scene.linein, context.active_object
-        try:
-            warp.take_of(obj)
-            action, n = warp.apply_warp(context, mocap_path(context), obj, s)
-        except Exception as e:  # noqa: BLE001  one line in the report, never a traceback
-            return _fail(self, e)
-        self.report({"INFO"}, f"{obj.name}: new action {action.name!r} ({n} constraint(s))")
-        return {"FINISHED"}
+        warp.take_of(obj)
+        action, n = warp.apply_warp(context, mocap_path(context), obj, s)
+        return f"{obj.name}: new action {action.name!r} ({n} constraint(s))"
 
 
 class LINEIN_PT_panel(bpy.types.Panel):
