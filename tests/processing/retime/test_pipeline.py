@@ -150,7 +150,7 @@ def test_held_ends_time_the_first_and_last_dense_keys(seed, a, scale):
     perf = Performance(c.sensor_t, c.sensor_f, "s3")
     ends = {}
     for hold in (0.0, 0.5):
-        s = RetimeSettings(key_hold_s=hold)
+        s = RetimeSettings(key_hold_s=hold, hold="always")
         curves = curves_for(path, perf, s)
         assert len(curves.key_sensor) == len(path.position) + 2 * int(round(60 * hold))
         err = (retime(curves, s).time_map(c.key_s) - c.true_s) * 60
