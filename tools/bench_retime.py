@@ -391,6 +391,9 @@ HIDDEN = [  # file, joint, root_position, speed, set; clipped frames: see the be
     ("cmuiclone_007_01_walk.bvh", "CC_Base_L_Hand", "replace", 0.7, "test"),
 ]
 HIDDEN_FPS = 120.0
+HIDDEN_ENDS = ("rest", "moving", "keys-short")  # bench_hidden's `ends`
+MOVING_END_S = 0.02  # "moving", "keys-short": the performance is cut this soon after the motion's end
+SHORT_KEYS_S = 0.3  # "keys-short": the keys stop this much (performance time) before the motion does
 HIDDEN_SEEDS = {"tune": 101, "test": 202}  # warps of the test set are drawn from another seed
 CACHE = Path("/tmp/bench_retime_cache")
 
@@ -447,10 +450,11 @@ def hidden_performance(name: str, joint: str, rp: str, speed: float, board_seed:
 
 
 def bench_hidden(warps: int = 3, which: str = "test", settings: RetimeSettings = RetimeSettings(),
-                 verbose: bool = True, only: str | None = None):
+                 verbose: bool = True, only: str | None = None, ends: str = "rest"):
     """Issue 14 point 8's kind of case, through the command's own steps (keys from the BVH
     by forward kinematics, the performance from decoded frames and the board calibration).
-    Errors in frames at the BVH's 120 fps; the last key's error in ms."""
+    Errors in frames at the BVH's 120 fps; the last key's error in ms. `ends` (HIDDEN_ENDS):
+    what follows the keys' last frame in the performance."""
     from processing.retime import performance
     from processing.retime.apply import resample_motion
     from processing.retime.keys import object_path_from_bvh
@@ -463,11 +467,14 @@ def bench_hidden(warps: int = 3, which: str = "test", settings: RetimeSettings =
             continue
         frames, start, m = hidden_performance(name, joint, rp, speed)
         T = m.duration_s / speed  # the action's length in the performance
-        perf = performance.from_frames(frames, cal, "s1").cut(start - LEAD_S, start + T + LEAD_S)
+        lead_out = LEAD_S if ends == "rest" else MOVING_END_S
+        perf = performance.from_frames(frames, cal, "s1").cut(start - LEAD_S, start + T + lead_out)
         clip = float(np.mean(performance.saturated(perf.acc_g).any(axis=1)))
         for wk in range(warps):
             t_w, w = smooth_warp(T, rng)
             s_k = np.arange(0.0, w[-1], 1 / HIDDEN_FPS)  # the animator's frames
+            if ends == "keys-short":
+                s_k = s_k[np.interp(s_k, w, t_w) <= T - SHORT_KEYS_S]
             true = start + np.interp(s_k, w, t_w)  # their true performance times
             keys = resample_motion(m, speed * (true - start), 1 / HIDDEN_FPS)
             t0 = time.perf_counter()
@@ -597,13 +604,18 @@ def main(argv=None) -> int:
     ap.add_argument("--only", help="--hidden: only cases whose file:joint contains this")
     ap.add_argument("--hold", type=float, default=RetimeSettings().key_hold_s,
                     help="--hidden: RetimeSettings.key_hold_s (0: the keyed curve ends at the keys)")
+    ap.add_argument("--hold-mode", default=RetimeSettings().hold, choices=("still", "always", "never"),
+                    help="--hidden: RetimeSettings.hold (how much of --hold each end of the keys gets)")
+    ap.add_argument("--ends", default="rest", choices=HIDDEN_ENDS,
+                    help="--hidden: rest: the performance rests 0.4 s past the keys; moving: it ends with "
+                         "them, mid-motion; keys-short: the keys end 0.3 s before the motion does")
     ap.add_argument("--saturation", default="cap", choices=("cap+weight", "cap", "weight", "ignore"),
                     help="--hidden: how saturated sensor samples are handled (RetimeSettings.saturation)")
     ap.add_argument("--ablation", action="store_true", help="the DTW method with one choice changed at a time")
     args = ap.parse_args(argv)
     if args.hidden:
-        settings = RetimeSettings(saturation=args.saturation, key_hold_s=args.hold)
-        print(json.dumps(bench_hidden(args.warps, args.hidden, settings, only=args.only), indent=1))
+        settings = RetimeSettings(saturation=args.saturation, key_hold_s=args.hold, hold=args.hold_mode)
+        print(json.dumps(bench_hidden(args.warps, args.hidden, settings, only=args.only, ends=args.ends), indent=1))
         return 0
     if args.long_bvh:
         print(json.dumps(profile_long_bvh(Path(args.long_bvh)), indent=1))

@@ -19,10 +19,10 @@ import numpy as np
 from scipy.ndimage import maximum_filter1d
 from scipy.signal import savgol_filter
 
-from ..core.still import moving_mean
 from ..errors import MocapError
 from . import accel
 from .dtw import DtwSettings, align
+from .ends import held_ends
 from .features import FeatureSettings, features
 from .pairing import pair, peaks_map
 from .peaks import PeakSettings, find_peaks
@@ -36,12 +36,6 @@ HOLD_KEY_SPACING_S = 1 / 24  # keys this dense (every frame of an animation) get
 GAP_CYCLES = 1.6  # a hole between good frames longer than this many cycles is no measurement
 SATURATION_REACH_S = 0.15  # a saturated sample spoils the features this far (their smoothing window)
 OBJECT_CURVES = ("sensor", "eq19")
-HOLDS = ("still", "always", "never")
-STILL_G = 0.05  # | |f| - 1 g | below this (5x a sensor's noise) is at rest
-STILL_WINDOW_S = 0.1  # ... on average over this window (a single noisy sample does not end a rest)
-REST_SPEED_MPS = STILL_G * accel.G_MPS2 * STILL_WINDOW_S  # a stop from this speed within the window is a
-# jolt of STILL_G: keys slower than this at an end are at rest there
-REST_RATIO = 1.5  # the performance's rest at an end counts as longer than the keys' beyond this ratio
 
 
 @dataclass(frozen=True)
@@ -63,8 +57,8 @@ class RetimeSettings:
     sensor_smooth_keys: float = 2.0  # sensor vector smoothing window, in key spacings (make_curves)
     key_hold_s: float = 0.5  # dtw on dense keys: the keyed curve may be extended by its held end poses
     # by at most this much (hold_s; never more than open_s)
-    hold: str = "still"  # how much of key_hold_s each end gets (held_ends): "still" only the stillness the
-    # performance has there beyond the keys' own; "always" all of it at both ends
+    hold: str = "still"  # how much of that each end gets (ends.held_ends): "still" the rest the performance
+    # has there beyond the keys' own; "always" all of it; "never"
     saturation: str = "cap"  # saturated sensor samples (make_curves' sensor_saturated): "cap" both
     # curves at the rail, "weight" trust them less in the DTW, both, or "ignore"
 
@@ -106,7 +100,7 @@ class Result:
 def make_curves(position: np.ndarray, key_t0_s: float, unit_m: float, up: np.ndarray,
                 sensor_t_s: np.ndarray, sensor_acc_g: np.ndarray, rate_hz: float,
                 sensor_smooth_s: float = 0.0, sensor_saturated: np.ndarray | None = None,
-                saturation: str = "cap", key_hold_s: float = 0.0, hold: str = "always") -> Curves:
+                saturation: str = "cap", key_hold_s: float = 0.0, hold: str = "still") -> Curves:
     """`position`: (n, 3) the object's world position sampled at rate_hz from key_t0_s;
     `sensor_acc_g`: (m, 3) calibrated accelerations at times sensor_t_s.
     `sensor_smooth_s`: Savitzky-Golay window applied to the acceleration VECTOR before
@@ -163,45 +157,12 @@ def curves_for(path, perf, settings: RetimeSettings) -> Curves:
                        hold_s(path.key_times, settings), settings.hold)
 
 
-def rest_s(signed: np.ndarray, rate_hz: float) -> tuple[float, float]:
-    """How long a curve |f| - 1 g (signed, in g) stays at rest from its start and up to its
-    end: |f| within STILL_G of 1 g, on average over STILL_WINDOW_S."""
-    w = max(1, int(round(STILL_WINDOW_S * rate_hz)))
-    moving = moving_mean(np.abs(np.asarray(signed, float))[:, None], w)[:, 0] > STILL_G
-    if not moving.any():
-        return (len(signed) / rate_hz,) * 2
-    return float(np.argmax(moving)) / rate_hz, float(np.argmax(moving[::-1])) / rate_hz
-
-
-def held_ends(position: np.ndarray, unit_m: float, key_signed: np.ndarray, perf_signed: np.ndarray,
-              rate_hz: float, hold_s: float, how: str = "still") -> tuple[int, int]:
-    """Samples of held pose to put before the first key and after the last (at most hold_s).
-    "always": hold_s at both ends. "still": at each end, the rest the performance has there
-    beyond the keys' own. Keys still moving at an end (faster than REST_SPEED_MPS) have no
-    rest there: held, their stop is a jolt the sensor saw if the actor stopped too, and the
-    hold is as long as the performance's rest (none where it ends moving). Keys that end at
-    rest already hold the stop; they get the performance's extra rest only where it is
-    clearly longer (REST_RATIO), since pace differences make the two rests differ anyway."""
-    if how not in HOLDS:
-        raise MocapError(f"held ends {how!r}: expected one of {', '.join(HOLDS)}")
-    cap = int(round(hold_s * rate_hz))
-    if cap <= 0 or how == "never" or len(position) < 2:
-        return 0, 0
-    if how == "always":
-        return cap, cap
-    pace = (len(perf_signed) - 1) / max(len(key_signed) - 1, 1)
-    speed = np.linalg.norm(position[[1, -1]] - position[[0, -2]], axis=1) * unit_m * rate_hz
-    keys = [0.0 if v >= REST_SPEED_MPS else k * pace for v, k in zip(speed, rest_s(key_signed, rate_hz))]
-    perf = rest_s(perf_signed, rate_hz)
-    return tuple(int(np.clip(round((p - k) * rate_hz), 0, cap)) if p > REST_RATIO * k else 0
-                 for k, p in zip(keys, perf))
-
-
 def hold_s(key_times_s: np.ndarray, settings: RetimeSettings) -> float:
-    """How far the keyed curve is extended by its held end poses: key_hold_s (at most open_s)
-    for DTW on dense keys (a BVH: every frame a key). Measured (docs/BENCHMARKS.md): on
-    120 fps BVHs it takes the last key's median error from 78 to 5 ms; on keys every 0.1 s
-    it raised the p95 (6.2 to 8.2 frames, walking hands), so sparse keys are not extended."""
+    """The most the keyed curve may be extended by its held end poses: key_hold_s (at most
+    open_s) for DTW on dense keys (a BVH: every frame a key); held_ends decides how much of it
+    each end gets. Sparse keys are never extended: on keys every 0.1 s held ends broke a
+    walking hand cut mid-stride (p95 8.6 to 35 frames, whether held always or by the data's
+    rest; docs/BENCHMARKS.md)."""
     d = np.diff(np.unique(np.asarray(key_times_s, float)))
     if settings.method != "dtw" or not d.size or np.median(d) > HOLD_KEY_SPACING_S:
         return 0.0

@@ -162,3 +162,59 @@ def test_held_ends_time_the_first_and_last_dense_keys(seed, a, scale):
     sparse = make_case(seed=seed, a=a, scale=scale)
     sp = object_path_from_keys(sparse.anim, "hand", 60.0)
     assert len(curves_for(sp, perf, RetimeSettings()).key_sensor) == len(sp.position)
+
+
+def _resting_keys(c, rest_s: float):
+    """The case's keys followed by `rest_s` of keys holding the last pose (every 1/30 s), and
+    their true times (the rest runs at the performance's pace)."""
+    from processing.retime.keys import Channel, KeyedAnimation
+
+    k = np.arange(1, int(round(rest_s * 30)) + 1) / 30
+    times = np.r_[c.key_s, c.key_s[-1] + k]
+    chans = {name: Channel(times, np.r_[ch.values, np.repeat(ch.values[-1], k.size)], "cubic")
+             for name, ch in c.anim.objects["hand"].items()}
+    return KeyedAnimation({"hand": chans}, unit_m=1.0, up="z"), times, np.r_[c.true_s, c.true_s[-1] + k]
+
+
+def test_the_last_dense_key_lands_on_time_whatever_follows_it():
+    """Issue 14 point 8: the end of the map. Dense keys (every 1/30 s) ending in motion, the
+    performance resting 0.3 s past them: the last key's end is held (by the rest measured) and
+    lands within 3 frames, where without a held end it comes about 4 frames early. Where the
+    performance ends with the keys, moving, or where the keys already rest to the
+    performance's end (a take's own animation), no pose is held at the end: a held pose there
+    squeezed the last keys 19-31 frames early."""
+    from processing.retime.performance import Performance
+    from processing.retime.pipeline import curves_for
+
+    c = make_case(seed=3, a=(0.25, -0.1, 0.0), scale=1.15, key_step=1 / 30)
+    path = object_path_from_keys(c.anim, "hand", 60.0)
+    perf = Performance(c.sensor_t, c.sensor_f, "s3")
+    anim, rest_keys, rest_true = _resting_keys(c, 0.3)
+    rest_path = object_path_from_keys(anim, "hand", 60.0)
+    cases = {"rest after": (path, perf, c.key_s, c.true_s),
+             "ends moving": (path, perf.cut(perf.span[0], c.true_s[-1] + 0.02), c.key_s, c.true_s),
+             "keys rest to the end": (rest_path, perf, rest_keys, rest_true)}
+    for name, (p, pf, keys, true) in cases.items():
+        last = {}
+        for how in ("still", "never", "always"):
+            s = RetimeSettings(hold=how)
+            curves = curves_for(p, pf, s)
+            held_after = len(curves.key_sensor) - len(p.position) - int(round((p.t0_s - curves.key_t0_s) * 60))
+            if how == "still":
+                assert (held_after > 0) == (name == "rest after"), (name, held_after)
+            err = (retime(curves, s).time_map(keys) - true) * 60
+            last[how] = abs(err[-1])
+            assert np.median(np.abs(err)) < 1.5, (name, how)
+        assert last["still"] < 3.0, (name, last)
+        if name == "rest after":
+            assert last["still"] < 0.75 * last["never"], last
+        else:
+            assert last["always"] > 10.0, (name, last)  # why an end is not held there
+
+
+def test_held_ends_must_be_known():
+    c = make_case(key_step=1 / 30)
+    path = object_path_from_keys(c.anim, "hand", 60.0)
+    with pytest.raises(MocapError, match="held ends 'sometimes': expected one of still, always, never"):
+        make_curves(path.position, path.t0_s, 1.0, path.up, c.sensor_t, c.sensor_f, 60.0,
+                    key_hold_s=0.5, hold="sometimes")
