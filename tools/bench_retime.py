@@ -393,6 +393,7 @@ HIDDEN = [  # file, joint, root_position, speed, set; clipped frames: see the be
 HIDDEN_FPS = 120.0
 HIDDEN_ENDS = ("rest", "moving", "keys-short")  # bench_hidden's `ends`
 MOVING_END_S = 0.02  # "moving", "keys-short": the performance is cut this soon after the motion's end
+# (the first jolt of the actor's stop is inside it)
 SHORT_KEYS_S = 0.3  # "keys-short": the keys stop this much (performance time) before the motion does
 HIDDEN_SEEDS = {"tune": 101, "test": 202}  # warps of the test set are drawn from another seed
 CACHE = Path("/tmp/bench_retime_cache")
