@@ -46,40 +46,93 @@ class SlowModel:
 
     def _at(self, arr: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Linear interpolation along the slow grid, vectorised over trailing axes."""
-        x = np.clip((np.asarray(u, float) - self.u0_s) * self.rate_hz, 0, self.n - 1)
-        i = np.minimum(x.astype(np.int64), self.n - 2)
-        w = (x - i).reshape(-1, *([1] * (arr.ndim - 1)))
-        return arr[i] * (1 - w) + arr[i + 1] * w
+        return _Lerp(self, u)(arr)[0]
 
     def rotation_t(self, u) -> np.ndarray:
         """(m, 5, 3, 3) R(u)ᵀ."""
         return self._at(self.rt, u)
 
+    def sample(self, u) -> "Sampled":
+        """Everything the prediction needs at slow times u, with its slopes in u."""
+        at = _Lerp(self, u)
+        (f, _), (df, _), (rt, drt), (ddp, dddp), (dp, ddp_du) = (at(a) for a in (
+            self.f_g, self.df_g, self.rt, self.ddp, self.dp))
+        return Sampled(f, df, rt, drt, ddp, dddp, dp, ddp_du)
+
     def dynamic(self, u, udot, uddot) -> np.ndarray:
         """(m, 5, 3) Rᵀ((u̇² − 1) p'' + ü p') / g: the change of the reading at the mapped speed."""
-        acc = ((np.asarray(udot) ** 2 - 1.0)[:, None, None] * self._at(self.ddp, u)
-               + np.asarray(uddot)[:, None, None] * self._at(self.dp, u))
-        return np.einsum("msij,msj->msi", self._at(self.rt, u), acc) / G_M_S2
+        return self.sample(u).dynamic(udot, uddot)
 
     def predict(self, u, udot, uddot, scale=None) -> np.ndarray:
         """(m, 5, 3) the natural take's limb-frame readings at map values u, u̇, ü; `scale`:
         a factor per sensor on its dynamics (where on the limb it sits is not known exactly)."""
-        dyn = self.dynamic(u, udot, uddot)
-        if scale is not None:
-            dyn = dyn * np.asarray(scale)[None, :, None]
-        return self._at(self.f_g, u) + dyn
+        return self.sample(u).predict(udot, uddot, scale)
 
     def jacobian_parts(self, u, udot, uddot, scale=None):
+        return self.sample(u).jacobian_parts(udot, uddot, scale)
+
+
+class _Lerp:
+    """Linear interpolation at fixed slow times, shared by every array of the model: each
+    array gives its value and its slope per slow second (zero outside the slow span)."""
+
+    def __init__(self, model: SlowModel, u):
+        x = (np.asarray(u, float) - model.u0_s) * model.rate_hz
+        inside = (x >= 0) & (x <= model.n - 1)
+        x = np.clip(x, 0, model.n - 1)
+        self.i = np.minimum(x.astype(np.int64), model.n - 2)
+        self.w = x - self.i
+        self.k = np.where(inside, model.rate_hz, 0.0)
+
+    def __call__(self, arr: np.ndarray):
+        shape = (-1, *([1] * (arr.ndim - 1)))
+        a0 = np.take(arr, self.i, axis=0)
+        d = np.take(arr, self.i + 1, axis=0)
+        d -= a0
+        a0 += d * self.w.reshape(shape)
+        d *= self.k.reshape(shape)
+        return a0, d
+
+
+def _rotate(rt: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(m, 5, 3): Rᵀ v per sample and sensor (explicit sums: faster than einsum here)."""
+    return rt[..., 0] * v[:, :, None, 0] + rt[..., 1] * v[:, :, None, 1] + rt[..., 2] * v[:, :, None, 2]
+
+
+@dataclass(frozen=True)
+class Sampled:
+    """The slow model at given slow times u: values and slopes d/du (per slow second)."""
+    f: np.ndarray
+    df: np.ndarray  # the readings' own (smoothed) derivative
+    rt: np.ndarray
+    drt: np.ndarray
+    ddp: np.ndarray
+    dddp: np.ndarray
+    dp: np.ndarray
+    ddp_du: np.ndarray
+
+    def dynamic(self, udot, uddot) -> np.ndarray:
+        a = (np.asarray(udot) ** 2 - 1.0)[:, None, None] * self.ddp + np.asarray(uddot)[:, None, None] * self.dp
+        return _rotate(self.rt, a) / G_M_S2
+
+    def predict(self, udot, uddot, scale=None) -> np.ndarray:
+        dyn = self.dynamic(udot, uddot)
+        if scale is not None:
+            dyn = dyn * np.asarray(scale)[None, :, None]
+        return self.f + dyn
+
+    def jacobian_parts(self, udot, uddot, scale=None):
         """∂f/∂u, ∂f/∂u̇, ∂f/∂ü, each (m, 5, 3): the three ways a map parameter acts; and the
         unscaled dynamics (∂f/∂scale)."""
-        h = 1.0 / self.rate_hz
-        k = np.ones(self.f_g.shape[1]) if scale is None else np.asarray(scale)
-        k = k[None, :, None]
-        dyn = self.dynamic(u, udot, uddot)
-        du = self._at(self.df_g, u) + k * (self.dynamic(u + h, udot, uddot) - self.dynamic(u - h, udot, uddot)) / (2 * h)
-        rt = self._at(self.rt, u)
-        dv = k * np.einsum("msij,msj->msi", rt, 2 * np.asarray(udot)[:, None, None] * self._at(self.ddp, u)) / G_M_S2
-        da = k * np.einsum("msij,msj->msi", rt, self._at(self.dp, u)) / G_M_S2
+        k = (np.ones(self.f.shape[1]) if scale is None else np.asarray(scale))[None, :, None]
+        v2 = (np.asarray(udot) ** 2 - 1.0)[:, None, None]
+        a2 = np.asarray(uddot)[:, None, None]
+        r_ddp, r_dp = _rotate(self.rt, self.ddp) / G_M_S2, _rotate(self.rt, self.dp) / G_M_S2
+        dyn = v2 * r_ddp + a2 * r_dp
+        ddyn = (_rotate(self.drt, v2 * self.ddp + a2 * self.dp) + _rotate(self.rt, v2 * self.dddp + a2 * self.ddp_du)) / G_M_S2
+        du = self.df + k * ddyn
+        dv = k * 2 * np.asarray(udot)[:, None, None] * r_ddp
+        da = k * r_dp
         return du, dv, da, dyn
 
 

@@ -1,13 +1,20 @@
 """Sub-frame refinement of a time map: a smooth monotone map u(t) (natural time t to slow
-time u) fitted by least squares on predicted against measured readings.
+time u) fitted by robust least squares on predicted against measured readings.
 
-u is a cubic B-spline in t whose coefficients never decrease (then neither does u),
-parametrised as a first coefficient plus non-negative increments (bounds, not a
-penalty): a pause in the natural take is an increment of zero. The readings
-predicted at (u, u̇, ü) (predict.py) depend on the coefficients only through the
-spline's value and its two derivatives, so the Jacobian is the three basis matrices
-weighted by ∂f/∂u, ∂f/∂u̇ and ∂f/∂ü, then summed up the increments (a linear operator:
-the increments' Jacobian itself is dense).
+u is a cubic B-spline in t whose coefficients never decrease (then neither does u): a
+pause in the natural take is a run of equal coefficients. The readings predicted at
+(u, u̇, ü) (predict.py) depend on the coefficients only through the spline's value and
+its two derivatives, so a coefficient reaches only the few seconds its basis function
+covers (widened by the residual's low-pass): the Jacobian is banded in time and so are
+the normal equations. The fit is Gauss-Newton with Levenberg's damping on those banded
+equations (`scipy.linalg.solveh_banded`), the robust loss by reweighting, the
+monotonicity by clamping increments that would turn negative (an active set) and
+projecting the coefficients onto the non-decreasing ones (isotonic regression). Time
+and memory are linear in the take's length.
+
+The banded normal matrix is built from a handful of products of the Jacobian with sums
+of coefficients far enough apart that their rows never overlap (Curtis, Powell and
+Reid's compression): each product is one vectorised pass over the take.
 """
 from __future__ import annotations
 
@@ -16,24 +23,30 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import sparse
 from scipy.interpolate import BSpline
+from scipy.linalg import solve, solveh_banded
 from scipy.ndimage import gaussian_filter1d
-from scipy.optimize import least_squares
-from scipy.sparse.linalg import LinearOperator
+from scipy.optimize import isotonic_regression
 
 from .predict import SlowModel
 
 DEGREE = 3
 SCALE_RANGE = (0.0, 2.0)  # per-sensor dynamics factor: the sensor sits somewhere between joint and twice as far
+FILTER_TRUNCATE = 4.0  # gaussian_filter1d's default: the low-pass reaches 4 sigma
+DAMPING0 = 1e-3  # Levenberg's first damping, relative to the normal matrix's diagonal
+DAMPING_UP, DAMPING_DOWN = 4.0, 3.0  # on a rejected / accepted step
+CLAMP_WEIGHT = 1e6  # an increment clamped at zero (relative to the mean diagonal): a hard tie
+RIDGE = 1e-9  # relative: a coefficient no reading reaches still has a defined step
+STOP_STEP_S = 1e-5  # the fit has converged when the map moved less than this (slow seconds) anywhere
 
 
 @dataclass(frozen=True)
 class RefineSettings:
     knot_s: float = 0.15  # knot spacing in natural time: local tempo changes faster than this are not followed
     smooth: float = 0.02  # weight of the increments' second difference (tempo changes where the readings say nothing)
-    loss: str = "soft_l1"  # unmodelled dynamics (the pelvis, impacts) are outliers, not signal
-    f_scale_g: float = 0.08  # residual where the loss turns from quadratic to linear
-    max_nfev: int = 40
-    lsmr_maxiter: int | None = None  # cap on the inner solver's iterations per step (None: scipy's)
+    loss: str = "soft_l1"  # unmodelled dynamics (the pelvis, impacts) are outliers, not signal ("linear": none)
+    f_scale_g: float = 0.15  # residual where the loss turns from quadratic to linear (0.08: p95 less stable, measured)
+    max_iter: int = 40  # Gauss-Newton steps (accepted or not)
+    tol: float = 1e-4  # ... or when a step lowers the cost by less than this share
     fit_dynamic_scale: bool = True  # a factor per sensor on its predicted dynamics, fitted too
     common: str = "vertical"  # take out the acceleration common to all sensors: none, vertical, full
     lowpass_s: float = 0.0  # Gaussian sigma on both readings: impacts and the unmodelled pelvis are fast
@@ -62,7 +75,18 @@ class _Spline:
         self.B += [_derivative_design(x, self.knots, d, self.n) for d in (1, 2)]
 
     def coefs(self, theta):
+        """Coefficients from a first one and increments (non-negative increments: non-decreasing)."""
         return theta[0] + np.r_[0.0, np.cumsum(theta[1:])]
+
+    def support(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each coefficient's first and last sample (value or derivatives non-zero)."""
+        s = (abs(self.B[0]) + abs(self.B[1]) + abs(self.B[2])).tocsc()
+        s.eliminate_zeros()
+        s.sort_indices()
+        have = np.diff(s.indptr) > 0
+        first = np.where(have, s.indices[np.minimum(s.indptr[:-1], s.nnz - 1)], 0)
+        last = np.where(have, s.indices[np.maximum(s.indptr[1:] - 1, 0)], -1)
+        return first, last
 
 
 def _derivative_design(x, knots, d, n):
@@ -83,113 +107,227 @@ def _derivative_design(x, knots, d, n):
     return (BSpline.design_matrix(x, kn, p - d).tocsr() @ D).tocsr()
 
 
+class _Groups:
+    """Coefficients j = q (mod L) touch disjoint samples, so one product of the Jacobian with
+    their sum gives each one's column; `owner[k, q]` is the coefficient of group q sample k
+    belongs to (-1: none)."""
+
+    def __init__(self, sp: _Spline, m: int, reach: int):
+        first, last = sp.support()
+        first, last = first - reach, last + reach
+        n = sp.n
+        # smallest L with coefficient j's samples ending before coefficient j + L's begin
+        L = 1
+        while L < n and np.any(last[:-L] >= first[L:]):
+            L += 1
+        self.L, self.n = L, n
+        k = np.arange(m)
+        self.owner = np.full((m, L), -1, np.int64)
+        self.indicator = np.zeros((L, n))
+        for q in range(L):
+            cols = np.arange(q, n, L)
+            self.indicator[q, cols] = 1.0
+            i = np.searchsorted(first[cols], k, side="right") - 1
+            ok = (i >= 0) & (k <= last[cols[np.maximum(i, 0)]])
+            self.owner[ok, q] = cols[i[ok]]
+        self.bw = L - 1  # the normal matrix's upper bandwidth
+        self.column = np.where(self.owner >= 0, self.owner, n)
+        self._pairs = {}
+
+    def pairs(self, bw: int) -> dict:
+        """(q, q2) -> each sample's index into the flattened upper band (bw + 1, n) of the
+        normal matrix for the product of groups q and q2 there; (bw + 1) * n: none."""
+        if bw not in self._pairs:
+            out = {}
+            for q in range(self.L):
+                for q2 in range(q, self.L):
+                    i, j = self.owner[:, q], self.owner[:, q2]
+                    both = (i >= 0) & (j >= 0)
+                    lo, hi = np.minimum(i, j), np.maximum(i, j)
+                    out[(q, q2)] = np.where(both, (bw + lo - hi) * self.n + hi, (bw + 1) * self.n)
+            self._pairs[bw] = out
+        return self._pairs[bw]
+
+
+def _smooth_penalty(n: int, lam: float) -> np.ndarray:
+    """Upper banded form (4, n) of lam² D3ᵀD3: the increments' second difference."""
+    D3 = sparse.diags([-1.0, 3.0, -3.0, 1.0], [0, 1, 2, 3], shape=(max(n - 3, 0), n))
+    return (lam ** 2) * (D3.T @ D3).toarray() if n < 8 else (lam ** 2) * (D3.T @ D3)
+
+
+def _to_banded(A, bw: int, n: int) -> np.ndarray:
+    """A symmetric sparse (or dense) matrix's upper band in solveh_banded's layout."""
+    A = sparse.csr_matrix(A)
+    ab = np.zeros((bw + 1, n))
+    for o in range(min(bw, n - 1) + 1):
+        ab[bw - o, o:] = A.diagonal(o)
+    return ab
+
+
 def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray, u_init: np.ndarray,
            settings: RefineSettings = RefineSettings()) -> Fit:
     """u(t) on the natural grid t_s (m,), from a first guess u_init (m,), fitted to the
     measured readings y_g (m, 5, 3) where `valid`."""
     sp = _Spline(t_s, settings.knot_s)
     B0, B1, B2 = sp.B
-    # initial coefficients: least squares fit of u_init, then made non-decreasing
-    c = sparse.linalg.lsqr(B0, u_init, atol=1e-10, btol=1e-10)[0]
-    c = np.maximum.accumulate(c)
-    ns = y_g.shape[1]
-    scales = settings.fit_dynamic_scale
-    theta0 = np.r_[c[0], np.maximum(np.diff(c), 0.0), np.ones(ns if scales else 0)]
+    nk = sp.n
     m = len(t_s)
+    ns = y_g.shape[1]
     w = valid.reshape(m, -1).astype(float)
     y = y_g.reshape(m, -1)
     ch = y.shape[1]
-    lam = settings.smooth
-    nk = sp.n
-    lo, hi = model.span
     sigma = settings.lowpass_s * model.rate_hz
-
+    reach = int(FILTER_TRUNCATE * sigma + 0.5) if sigma > 0 else 0
+    groups = _Groups(sp, m, reach)
+    bw = max(groups.bw, 3)
+    smooth_ab = _to_banded(_smooth_penalty(nk, settings.smooth), bw, nk)
+    scales = settings.fit_dynamic_scale
     ws = valid.all(axis=2).astype(float)  # (m, 5) sensors with all three axes
     nvalid = np.maximum(ws.sum(1), 1.0)[:, None, None]
-    frame = {}  # R(u)ᵀ at the current parameters, for the common acceleration
+    f2 = settings.f_scale_g ** 2
 
-    def common_out(e):
+    def frame(rt):
+        """What common_out needs of R(u)ᵀ (linear in it): gravity's direction in each limb
+        frame for 'vertical', the whole rotation for 'full'."""
+        return np.ascontiguousarray(rt[..., 2]) if settings.common == "vertical" else rt
+
+    def common_out(e, fr):
         """e minus the acceleration common to all sensors (the body's, which a skeleton with
-        a fixed root lacks): 'vertical' along gravity only (heading-free), 'full' in 3-D."""
+        a fixed root lacks): 'vertical' along gravity only (heading-free), 'full' in 3-D;
+        `fr`: frame(R(u)ᵀ)."""
         if settings.common == "none":
             return e
         e3 = e.reshape(m, -1, 3) * ws[:, :, None]
-        rt = frame["rt"]
         if settings.common == "vertical":
-            g = rt[..., 2]  # Rᵀ e_z: gravity's direction in each limb frame
+            g = fr
             a = np.einsum("msi,msi->m", g, e3)[:, None, None] / nvalid
             out = e3 - a * g
         else:
-            a = np.einsum("msji,msi->mj", rt, e3)[:, None, :] / nvalid  # mean of R e: world frame
-            out = e3 - np.einsum("msij,mj->msi", rt, a[:, 0])
+            a = np.einsum("msji,msi->mj", fr, e3)[:, None, :] / nvalid  # mean of R e: world frame
+            out = e3 - np.einsum("msij,mj->msi", fr, a[:, 0])
         return (out * ws[:, :, None]).reshape(m, -1)
 
-    def band(e):  # (m, ch) -> low-passed, invalid readings left out (a linear, self-adjoint step)
+    def band(e, fr):  # (m, ch) -> low-passed, invalid readings left out (linear in e)
         e = e * w
         if sigma > 0:
-            e = gaussian_filter1d(e, sigma, axis=0, mode="constant")
-        return common_out(e * w)
+            e = gaussian_filter1d(e, sigma, axis=0, mode="constant", truncate=FILTER_TRUNCATE)
+        return common_out(e * w, fr)
 
-    def scale(theta):
-        return theta[nk:] if scales else None
+    def curves(c):
+        return B0 @ c, B1 @ c, B2 @ c
 
-    def curves(theta):
-        cc = sp.coefs(theta[:nk])
-        return B0 @ cc, B1 @ cc, B2 @ cc
+    def weights(r):
+        if settings.loss == "linear":
+            return np.ones_like(r)
+        return 1.0 / np.sqrt(1.0 + r * r / f2)  # soft_l1: rho'(z), z = (r / f)²
 
-    def fun(theta):
-        u, ud, udd = curves(theta)
-        frame["rt"] = model.rotation_t(u)
-        r = band(model.predict(u, ud, udd, scale(theta)).reshape(m, -1) - y).ravel()
-        return np.r_[r, lam * np.diff(theta[1:nk], 2)]
+    def data_cost(r):
+        if settings.loss == "linear":
+            return 0.5 * float(np.sum(r * r))
+        return f2 * float(np.sum(np.sqrt(1.0 + r * r / f2) - 1.0))
 
-    smooth_rows = max(nk - 3, 0)
-    rep = np.repeat(np.arange(m), ch)
-    D2 = sparse.diags([np.ones(nk), -2 * np.ones(nk), np.ones(nk)], [0, 1, 2], shape=(smooth_rows, nk - 1)) * lam
+    def smooth_cost(c):
+        d3 = np.diff(c, 3)
+        return 0.5 * settings.smooth ** 2 * float(d3 @ d3)
 
-    def jac(theta):
-        u, ud, udd = curves(theta)
-        frame["rt"] = model.rotation_t(u)
-        du, dv, da, dyn = (a.reshape(m, -1) for a in model.jacobian_parts(u, ud, udd, scale(theta)))
-        # ∂f/∂scale_s: sensor s's own dynamics, on its three channels
-        cols = np.repeat(np.arange(ns), 3)[None, :].repeat(m, 0).ravel()
-        Ja = sparse.csr_matrix((dyn.ravel(), (np.arange(m * ch), cols)), shape=(m * ch, ns)) if scales else None
-        nt = nk + (ns if scales else 0)
-        # rows (sample, channel): each part's value times its basis row
-        Jc = sum(sparse.diags(p.ravel()) @ b[rep] for p, b in zip((du, dv, da), (B0, B1, B2))).tocsr()
-        Jt = Jc.T.tocsr()
-        nr = m * ch
+    def state(c, k):
+        """The map, the model sampled on it, the residual before and after the common
+        acceleration is taken out, and the cost."""
+        u, ud, udd = curves(c)
+        at = model.sample(u)
+        e = (at.predict(ud, udd, k).reshape(m, -1) - y) * w
+        if sigma > 0:
+            e = gaussian_filter1d(e, sigma, axis=0, mode="constant", truncate=FILTER_TRUNCATE)
+        e *= w
+        r = common_out(e, frame(at.rt))
+        return u, ud, udd, at, e, r, data_cost(r) + smooth_cost(c)
 
-        def mv(v):
-            v = np.ravel(v)
-            cvec = v[0] + np.r_[0.0, np.cumsum(v[1:nk])]
-            e = Jc @ cvec + (Ja @ v[nk:] if scales else 0.0)
-            return np.r_[band(e.reshape(m, ch)).ravel(), D2 @ v[1:nk]]
-
-        def rmv(r):
-            r = np.ravel(r)
-            e = band(r[:nr].reshape(m, ch))
-            g = Jt @ e.ravel()
-            out = np.empty(nt)
-            out[0] = g.sum()
-            out[1:nk] = np.cumsum(g[::-1])[::-1][1:] + (D2.T @ r[nr:])
-            if scales:
-                out[nk:] = Ja.T @ e.ravel()
-            return out
-
-        return LinearOperator((nr + smooth_rows, nt), matvec=mv, rmatvec=rmv, dtype=float)
-
-    lower = np.r_[lo - 10.0, np.zeros(nk - 1), np.full(ns if scales else 0, SCALE_RANGE[0])]
-    upper = np.r_[hi + 10.0, np.full(nk - 1, np.inf), np.full(ns if scales else 0, SCALE_RANGE[1])]
-    theta0 = np.clip(theta0, lower, upper)
-    sol = least_squares(fun, theta0, jac=jac, bounds=(lower, upper), method="trf", tr_solver="lsmr",
-                        tr_options={"maxiter": settings.lsmr_maxiter},
-                        loss=settings.loss, f_scale=settings.f_scale_g, max_nfev=settings.max_nfev)
-    u, ud, udd = curves(sol.x)
-    pred = model.predict(u, ud, udd, scale(sol.x))
-    frame["rt"] = model.rotation_t(u)
+    # initial coefficients: least squares fit of u_init, then made non-decreasing
+    c = sparse.linalg.lsqr(B0, u_init, atol=1e-10, btol=1e-10)[0]
+    c = isotonic_regression(c).x
+    k = np.ones(ns) if scales else None
+    u, ud, udd, at, e_in, r, cost = state(c, k)
+    mu = None
+    it = -1
+    for it in range(settings.max_iter):
+        du, dv, da, dyn = (a.reshape(m, ch) for a in at.jacobian_parts(ud, udd, k))
+        fr, dfr = frame(at.rt), frame(at.drt)
+        om = weights(r) * w
+        # the common acceleration is taken out along gravity's direction at u, which moves
+        # with u too (central difference: exact, the step is quadratic in the rotation)
+        dco = (common_out(e_in, fr + dfr) - common_out(e_in, fr - dfr)) / 2
+        # compressed Jacobian: one (m, ch) column block per group
+        A = [band(du * (B0 @ v)[:, None] + dv * (B1 @ v)[:, None] + da * (B2 @ v)[:, None], fr)
+             + dco * (B0 @ v)[:, None] for v in groups.indicator]
+        OA = [om * a for a in A]
+        ab = smooth_ab.copy()
+        g = np.zeros(nk)
+        sm = np.diff(c, 3) * settings.smooth ** 2
+        g[:-3] -= sm
+        g[1:-2] += 3 * sm
+        g[2:-1] -= 3 * sm
+        g[3:] += sm
+        own = groups.column  # (m, L), nk where a group reaches no column
+        for q in range(groups.L):
+            g += np.bincount(own[:, q], np.einsum("mc,mc->m", OA[q], r), nk + 1)[:nk]
+        flat = np.zeros((bw + 1) * nk + 1)
+        for (q, q2), idx in groups.pairs(bw).items():
+            flat += np.bincount(idx, np.einsum("mc,mc->m", OA[q], A[q2]), len(flat))
+        ab += flat[:-1].reshape(bw + 1, nk)
+        if scales:
+            # the sensors' dynamics factors: a few dense columns, eliminated (Schur complement)
+            S = np.stack([band(dyn * np.repeat(np.arange(ns) == s, 3)[None, :], fr) for s in range(ns)])
+            Ncs = np.zeros((nk, ns))
+            for q in range(groups.L):
+                for s in range(ns):
+                    Ncs[:, s] += np.bincount(own[:, q], np.einsum("mc,mc->m", OA[q], S[s]), nk + 1)[:nk]
+            Nss = np.einsum("amc,bmc->ab", S * om[None], S)
+            gs = np.einsum("smc,mc->s", S, om * r)
+        diag0 = ab[bw].copy()
+        mean_diag = max(float(np.mean(diag0)), 1e-12)
+        if mu is None:
+            mu = DAMPING0
+        # increments that are zero and would turn negative are tied (active set)
+        accepted = False
+        for _try in range(8):
+            clamp = np.zeros(nk - 1, bool)
+            for _pass in range(2):
+                abd = ab.copy()
+                abd[bw] += mu * diag0 + RIDGE * mean_diag
+                wc = CLAMP_WEIGHT * mean_diag * clamp
+                abd[bw, :-1] += wc
+                abd[bw, 1:] += wc
+                abd[bw - 1, 1:] -= wc
+                if scales:
+                    sol = solveh_banded(abd, np.c_[-g, Ncs], check_finite=False)
+                    x_g, x_s = sol[:, 0], sol[:, 1:]
+                    schur = Nss - Ncs.T @ x_s + mu * np.diag(np.diag(Nss)) + RIDGE * np.eye(ns)
+                    dk = solve(schur, -gs - Ncs.T @ x_g, assume_a="sym")
+                    dc = x_g - x_s @ dk
+                else:
+                    dc, dk = solveh_banded(abd, -g, check_finite=False), None
+                inc = np.diff(c + dc)
+                new_clamp = clamp | ((inc < 0) & (np.diff(c) <= 1e-9))
+                if np.array_equal(new_clamp, clamp):
+                    break
+                clamp = new_clamp
+            c_new = isotonic_regression(c + dc).x
+            k_new = np.clip(k + dk, *SCALE_RANGE) if scales else None
+            st = state(c_new, k_new)
+            if st[-1] < cost:
+                accepted = True
+                step = float(np.max(np.abs(st[0] - u)))
+                rel = (cost - st[-1]) / max(cost, 1e-300)
+                c, k = c_new, k_new
+                u, ud, udd, at, e_in, r, cost = st
+                mu /= DAMPING_DOWN
+                break
+            mu *= DAMPING_UP
+        if not accepted or rel < settings.tol or step < STOP_STEP_S:
+            break
+    pred = at.predict(ud, udd, k)
     # the prediction plus the common acceleration the fit attributed to the body
-    pred = np.where(valid, y_g + common_out((pred.reshape(m, -1) - y) * w).reshape(y_g.shape), pred)
+    pred = np.where(valid, y_g + common_out((pred.reshape(m, -1) - y) * w, frame(at.rt)).reshape(y_g.shape), pred)
     rows = w.ravel() > 0
     res = (pred.reshape(m, -1) - y).ravel()[rows]
     yv = y.ravel()[rows]

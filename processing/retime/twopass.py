@@ -14,7 +14,7 @@ slow time to natural time (timemap.py), with a per-second confidence.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
@@ -22,7 +22,7 @@ from scipy.signal import savgol_filter
 
 from ..errors import MocapError
 from .acted import idle_cut
-from .dtw import DtwSettings, align, corridor_from_path, dtw_in_band
+from .dtw import DtwSettings, align, corridor_from_path, decimate_features, dtw_in_band
 from .predict import SlowModel
 from .readings import SATURATED_G
 from .refine import Fit, RefineSettings, evaluate, refine
@@ -77,6 +77,12 @@ def _features(f: np.ndarray, channels: str, sensors, lowpass: float = 0.0) -> np
     return f.reshape(len(f), -1)
 
 
+def _coarse(dtw: DtwSettings, m: int) -> bool:
+    """Whether align() would go coarse to fine on m x m samples (its own rule)."""
+    half = max(dtw.band_min, int(np.ceil(dtw.band * m)), 2)
+    return m * (2 * half + 1) > dtw.coarse_above and m >= 8 * dtw.coarse_factor
+
+
 def _slope_limit(pace: float) -> int:
     """K such that local slowdowns MIN..MAX fit within [pace/K, pace*K]."""
     return max(2, int(np.ceil(max(MAX_SLOWDOWN / pace, pace / MIN_SLOWDOWN))))
@@ -123,16 +129,28 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     yk = _features(y[jn], settings.channels, sensors, settings.dtw_lowpass)
     dtw = DtwSettings(band=settings.band, max_slope=K, penalty=DTW_PENALTY,
                       open_ends=int(round(settings.open_s * r)))
-    path, _ = align(x, yk, dtw)
-    u_k = _path_to_u(path, u_i, m)
+    o = int(round(settings.open_s * r))
+    if settings.second_pass and _coarse(dtw, m):
+        # a long take: the first pass on the decimated copy only; the second (corridor) pass
+        # is the full-rate one (align's own corridor pass would be a third)
+        f = dtw.coarse_factor
+        coarse = replace(dtw, band_min=max(2, dtw.band_min // f), open_ends=-(-o // f),
+                         coarse_above=np.iinfo(np.int64).max)
+        cpath, _ = align(decimate_features(x, f), decimate_features(yk, f), coarse)
+        mc = -(-m // f)
+        u_k = np.interp(np.arange(m), np.arange(mc) * f + (f - 1) / 2,
+                        _path_to_u(cpath, decimate_features(u_i[:, None], f)[:, 0], mc))
+        lo, hi = corridor_from_path(cpath, f, m, m, max(settings.corridor, dtw.corridor))
+    else:
+        path, _ = align(x, yk, dtw)
+        u_k = _path_to_u(path, u_i, m)
+        lo, hi = corridor_from_path(path, 1, m, m, settings.corridor)
     if settings.second_pass:
         ud, udd = _local_pace(u_k, r)
         # the slow side again, each sample's dynamics at the local pace of the first map
         pace_i = np.interp(u_i, u_k, ud) if settings.dtw_dynamics else np.ones(m)
         acc_i = np.interp(u_i, u_k, udd) if settings.dtw_dynamics else np.zeros(m)
         x2 = _features(model.predict(u_i, pace_i, acc_i), settings.channels, sensors, settings.dtw_lowpass)
-        lo, hi = corridor_from_path(path, 1, m, m, settings.corridor)
-        o = int(round(settings.open_s * r))
         lo[0], hi[0] = 0, max(hi[0], o)
         lo[-1] = min(lo[-1], m - 1 - o)
         lo = np.minimum.accumulate(lo[::-1])[::-1]
