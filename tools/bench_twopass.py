@@ -230,57 +230,76 @@ def _unit(motion):
     return guess_unit_m(motion)
 
 
-def speed_case(natural_min=10.0, slow_min=40.0) -> dict:
-    """Synthesised readings: a repeated built-in walk, slowed 2x-8x (wandering), 5 sensors."""
+def speed_case(natural_min=10.0, slow_min=40.0, work: Path = Path("/tmp/bench_twopass")) -> dict:
+    """Synthesised readings: a repeated built-in walk, slowed 2x-6x (wandering, 3 pauses),
+    5 sensors. Synthesised here and saved; the retime runs in a fresh process (`--speed-run`)
+    so that its peak RSS is the retime's own, not the synthesis's."""
     from scipy.spatial.transform import Rotation
 
-    from processing.motions import walk
-    from processing.retime.predict import slow_model
-    from processing.retime.twopass import align_twopass
+    from processing.motions import DEFAULT_BONES, walk
     from processing.simulate.pairs import PairSpec, played, slowdown_map
     from processing.simulate.scenes import motion_limbs
-    from processing.motions import DEFAULT_BONES
     rate = 60.0
-    base = walk(natural_min * 60.0)
-    rng = np.random.default_rng(5)
-    spec = PairSpec(slow_min=2.0, slow_max=6.0, pauses=3)
-    out_s, src_s = slowdown_map(base.duration_s, spec, rng)
-    out_s *= (slow_min * 60.0) / out_s[-1]  # overall 4x
+    path = work / f"speed_{natural_min:g}_{slow_min:g}.npz"
     tick = time.perf_counter()
+    if not path.exists():
+        base = walk(natural_min * 60.0)
+        rng = np.random.default_rng(5)
+        spec = PairSpec(slow_min=2.0, slow_max=6.0, pauses=3)
+        out_s, src_s = slowdown_map(base.duration_s, spec, rng)
+        out_s *= (slow_min * 60.0) / out_s[-1]  # overall 4x
 
-    def readings(motion):
-        joint, bone, limb, _ = motion_limbs(motion, list(DEFAULT_BONES), 0.01, 0.55)
-        pos = joint + 0.55 * bone
-        rot = Rotation.from_quat(limb.reshape(-1, 4)).as_matrix().reshape(*limb.shape[:2], 3, 3)
-        step = max(1, int(round(motion.fps / rate)))
-        pos, rot = pos[::step], rot[::step]
-        acc = np.gradient(np.gradient(pos, 1 / rate, axis=0), 1 / rate, axis=0) / 9.80665
-        f = np.einsum("nsji,nsj->nsi", rot, acc + [0, 0, 1.0])
-        return f, rot, pos
+        def readings(motion):
+            joint, bone, limb, _ = motion_limbs(motion, list(DEFAULT_BONES), 0.01, 0.55)
+            pos = joint + 0.55 * bone
+            rot = Rotation.from_quat(limb.reshape(-1, 4)).as_matrix().reshape(*limb.shape[:2], 3, 3)
+            step = max(1, int(round(motion.fps / rate)))
+            pos, rot = pos[::step], rot[::step]
+            acc = np.gradient(np.gradient(pos, 1 / rate, axis=0), 1 / rate, axis=0) / 9.80665
+            f = np.einsum("nsji,nsj->nsi", rot, acc + [0, 0, 1.0])
+            return f, rot, pos
 
-    slow_m = played(base, out_s, src_s)
-    fs, rs, ps = readings(slow_m)
-    fn, _, _ = readings(base)
-    fn = fn + np.random.default_rng(1).normal(0, 0.005, fn.shape)
+        fs, rs, ps = readings(played(base, out_s, src_s))
+        fn, _, _ = readings(base)
+        fn = fn + np.random.default_rng(1).normal(0, 0.005, fn.shape)
+        np.savez(path, fs=fs, rs=rs, ps=ps, fn=fn, out_s=out_s, src_s=src_s, pace=slow_min / natural_min)
     prep = time.perf_counter() - tick
-    model = slow_model(rate, 0.0, fs, rs, ps, pace=slow_min / natural_min)
-    t = np.arange(len(fn)) / rate
-    import tracemalloc
-    del slow_m, fs, rs, ps
-    tracemalloc.start()
+    r = subprocess.run([sys.executable, __file__, "--speed-run", str(path)], capture_output=True, text=True)
+    if r.returncode:
+        return {"case": f"speed {natural_min:g} min natural vs {slow_min:g} min slow", "error": r.stderr.strip()[-400:]}
+    return {"case": f"speed {natural_min:g} min natural vs {slow_min:g} min slow", **json.loads(r.stdout),
+            "synth_s": round(prep, 1)}
+
+
+def _peak_rss_mb() -> float:
+    """This process's peak resident memory (VmHWM: unlike ru_maxrss, not inherited across exec)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def speed_run(path) -> dict:
+    """The retime of a saved speed case: the slow model and the two-pass alignment, timed."""
+    from processing.retime.predict import slow_model
+    from processing.retime.twopass import align_twopass
+    d = np.load(path)
+    fs, rs, ps, fn, out_s, src_s = (d[k] for k in ("fs", "rs", "ps", "fn", "out_s", "src_s"))
+    rate = 60.0
+    rss0 = _peak_rss_mb()
     t0 = time.perf_counter()
+    model = slow_model(rate, 0.0, fs, rs, ps, pace=float(d["pace"]))
+    del fs, rs, ps
+    t = np.arange(len(fn)) / rate
     res = align_twopass(model, t, fn, np.ones(fn.shape, bool))
     wall = time.perf_counter() - t0
-    peak_mb = tracemalloc.get_traced_memory()[1] / 2**20
-    tracemalloc.stop()
-    true = np.interp(np.interp(t, np.r_[src_s], out_s), [0, out_s[-1]], [0, out_s[-1]])
+    true = np.interp(t, src_s, out_s)  # slow time shown at natural time t
     err = np.abs(np.interp(res.time_map.src_s, true, t) - res.time_map.dst_s) * 60
-    return {"case": f"speed {natural_min:g} min natural vs {slow_min:g} min slow", "retime_s": round(wall, 1),
-            "retime_peak_alloc_mb": round(peak_mb), "model_mb": round(sum(a.nbytes for a in (
+    return {"retime_s": round(wall, 1), "model_mb": round(sum(a.nbytes for a in (
                 model.f_g, model.df_g, model.rt, model.dp, model.ddp)) / 2**20),
-            "process_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 0),
+            "inputs_rss_mb": round(rss0), "process_peak_rss_mb": round(_peak_rss_mb()),
             "median": round(float(np.median(err)), 2), "p95": round(float(np.percentile(err, 95)), 2),
-            "synth_s": round(prep, 1)}
+            "low_confidence": bool(res.low_confidence), "r2": round(res.confidence, 3)}
 
 
 def main(argv=None):
@@ -288,7 +307,11 @@ def main(argv=None):
     ap.add_argument("--work", default="/tmp/bench_twopass")
     ap.add_argument("--only", default="shared,sim,keyed,speed")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--speed-run", help=argparse.SUPPRESS)  # internal: one saved speed case, in its own process
     args = ap.parse_args(argv)
+    if args.speed_run:
+        print(json.dumps(speed_run(args.speed_run)))
+        return 0
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     only = set(args.only.split(","))
@@ -306,7 +329,7 @@ def main(argv=None):
             rows.append(evaluate_keyed(*case, work))
             print(json.dumps(rows[-1]), flush=True)
     if "speed" in only:
-        rows.append(speed_case(2.5, 10.0) if args.quick else speed_case())
+        rows.append(speed_case(2.5, 10.0, work) if args.quick else speed_case(work=work))
         print(json.dumps(rows[-1]), flush=True)
     return 0
 
