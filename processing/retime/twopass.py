@@ -36,6 +36,7 @@ PACE_SMOOTH_S = 0.5  # the first map's local pace, smoothed over this (natural s
 SEGMENT_S = 1.0  # confidence segments, natural seconds
 LOW_CONFIDENCE_R2 = 0.5  # below this share of the readings' variance explained, the match is doubtful
 MIN_SAMPLES = 16
+STILL_SENSOR_G = 0.1  # rms deviation of a sensor's readings over the acted part below which it held still
 DTW_LOWPASS = 0.0  # samples (Gaussian sigma): impacts and the unmodelled pelvis are fast, the pose is not
 
 
@@ -51,6 +52,7 @@ class TwoPassSettings:
     corridor: int = CORRIDOR
     dtw_lowpass: float = DTW_LOWPASS  # Gaussian sigma, samples, on both sides of the DTW
     channels: str = "xyz"
+    still_body: bool = True  # a sensor held still: the body did not accelerate, none is taken out in the fit
     # refinement stages: (knot spacing s, low-pass sigma s, fit each sensor's dynamics factor)
     stages: tuple = ((0.6, 0.1, False), (0.3, 0.05, False), (0.15, 0.0, True))  # "xyz": the three limb axes; "roll-free": along the bone and the rest's size
 
@@ -81,6 +83,14 @@ def _coarse(dtw: DtwSettings, m: int) -> bool:
     """Whether align() would go coarse to fine on m x m samples (its own rule)."""
     half = max(dtw.band_min, int(np.ceil(dtw.band * m)), 2)
     return m * (2 * half + 1) > dtw.coarse_above and m >= 8 * dtw.coarse_factor
+
+
+def _a_sensor_held_still(y: np.ndarray) -> bool:
+    """Whether some sensor's readings (m, k, 3) barely moved: it would have read any
+    acceleration of the body (the standing legs of an arm motion), so there was none, and
+    taking a common one out of all sensors would only remove the moving limbs' own."""
+    dev = np.sqrt(((y - y.mean(axis=0)) ** 2).sum(axis=2).mean(axis=0))
+    return bool(np.any(dev < STILL_SENSOR_G))
 
 
 def _slope_limit(pace: float) -> int:
@@ -162,9 +172,13 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     u_dtw = u_all.copy()
     ud0, udd0 = _local_pace(u_all, r)
     fit = evaluate(model, t_nat, y, valid, u_all, ud0, udd0)
+    common = settings.refine.common
+    if settings.still_body and _a_sensor_held_still(y[jn][:, sensors]):
+        common = "none"
     for knot_s, lowpass_s, scales in settings.stages:  # coarse to fine: a wide basin first, then detail
         rs = RefineSettings(**{**settings.refine.__dict__, "knot_s": knot_s, "lowpass_s": lowpass_s,
-                               "fit_dynamic_scale": scales and settings.refine.fit_dynamic_scale})
+                               "fit_dynamic_scale": scales and settings.refine.fit_dynamic_scale,
+                               "common": common})
         fit = refine(model, t_nat, y, valid, fit.u_s, rs)
     before = model.predict(np.interp(t_nat, [t_nat[0], t_nat[-1]], [u0, u1]), np.full(len(t_nat), pace),
                            np.zeros(len(t_nat)))
