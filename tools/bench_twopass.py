@@ -97,7 +97,7 @@ def evaluate_pair(name, slow_dir, nat_dir, slow_truth_path, nat_truth_path, work
             "direct_deg": direct.round(2).tolist(), "retimed_mean": round(float(retimed.mean()), 2),
             "true_map_mean": round(float(on_truth.mean()), 2), "direct_mean": round(float(direct.mean()), 2),
             "beats_direct_every_bone": bool(np.all(retimed < direct)),
-            "r2": round(res.match.confidence, 3), "retime_s": round(t2 - t1, 2), "load_s": round(t1 - t0, 2)}
+            "r2": round(res.match.confidence, 3), "low_confidence": res.match.low_confidence, "misplaced": round(res.match.misplaced, 3), "retime_s": round(t2 - t1, 2), "load_s": round(t1 - t0, 2)}
 
 
 def shared_cases(work: Path):
@@ -299,7 +299,7 @@ def speed_run(path) -> dict:
                 model.f_g, model.df_g, model.rt, model.dp, model.ddp)) / 2**20),
             "inputs_rss_mb": round(rss0), "process_peak_rss_mb": round(_peak_rss_mb()),
             "median": round(float(np.median(err)), 2), "p95": round(float(np.percentile(err, 95)), 2),
-            "low_confidence": bool(res.low_confidence), "r2": round(res.confidence, 3)}
+            "low_confidence": bool(res.low_confidence), "misplaced": round(res.misplaced, 3), "r2": round(res.confidence, 3)}
 
 
 def main(argv=None):

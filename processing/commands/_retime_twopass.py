@@ -14,8 +14,7 @@ def write_map(path: Path, match) -> None:
     timemap.write_csv(path, match.time_map)
     if match.low_confidence:
         text = path.read_text()
-        path.write_text(f"# LOW CONFIDENCE: the slow side explains {100 * match.confidence:.0f} % of the "
-                        f"natural take's readings; check the plot\n" + text)
+        path.write_text(f"# LOW CONFIDENCE: {match.doubt}; check the plot\n" + text)
 
 
 def _report(out, map_path, match, first_s, extra="") -> None:
@@ -23,8 +22,7 @@ def _report(out, map_path, match, first_s, extra="") -> None:
     print(f"retime (two passes, every sensor): -> {out}; time map {map_path}; first frame at "
           f"{first_s:.3f} s of the natural take; {conf}{extra}")
     if match.low_confidence:
-        print(f"retime: LOW CONFIDENCE (r2 {match.confidence:.2f}): the slow side does not explain the natural "
-              "take's readings; is it the same motion? The result is written and marked.")
+        print(f"retime: LOW CONFIDENCE: {match.doubt}. The result is written and marked.")
 
 
 def run_takes(args) -> int:

@@ -69,7 +69,7 @@ def retime_stage(cfg, res, cache, key_of, say, export_key: str) -> None:
                                    "map_src": tm.src_s, "map_dst": tm.dst_s, "map_conf": tm.confidence})
         res.ran.append("retime")
         if match.match.low_confidence:
-            say(f"  LOW CONFIDENCE (fit r2 {match.match.confidence:.2f}): is {slow_cfg_root} the same motion?")
+            say(f"  LOW CONFIDENCE ({slow_cfg_root}): {match.match.doubt}")
     rig = load_rig(cfg.rig)
     # warp constraints are met at the BVH's own frames, as in the export stage
     pose, uniform, _ = export_poses(d, rig, load_edits(cfg.edits_path), cfg.fps, say)

@@ -37,6 +37,7 @@ SEGMENT_S = 1.0  # confidence segments, natural seconds
 LOW_CONFIDENCE_R2 = 0.5  # below this share of the readings' variance explained, the match is doubtful
 MIN_SAMPLES = 16
 STILL_SENSOR_G = 0.1  # rms deviation of a sensor's readings over the acted part below which it held still
+MISPLACED_SHARE = 0.015  # share of the slow take's motion the map may put where the natural take stands still
 DTW_LOWPASS = 0.0  # samples (Gaussian sigma): impacts and the unmodelled pelvis are fast, the pose is not
 
 
@@ -68,6 +69,8 @@ class TwoPassResult:
     confidence: float  # r^2 of the fit
     low_confidence: bool
     dtw_u: np.ndarray  # u(t) after the DTW passes
+    misplaced: float = 0.0  # share of the slow take's motion mapped where the natural take stands still
+    doubt: str = ""  # why the match is doubtful, for the user ("" when it is not)
 
 
 def _features(f: np.ndarray, channels: str, sensors, lowpass: float = 0.0) -> np.ndarray:
@@ -183,7 +186,36 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     before = model.predict(np.interp(t_nat, [t_nat[0], t_nat[-1]], [u0, u1]), np.full(len(t_nat), pace),
                            np.zeros(len(t_nat)))
     tm = _time_map(fit, model, valid, y, r)
-    return TwoPassResult(tm, fit, t_nat, y, valid, before, fit.r2, fit.r2 < LOW_CONFIDENCE_R2, u_dtw)
+    misplaced = _misplaced_motion(model, fit, y[:, sensors], sensors, r)
+    doubt = _doubt(fit.r2, misplaced)
+    return TwoPassResult(tm, fit, t_nat, y, valid, before, fit.r2, bool(doubt), u_dtw, misplaced, doubt)
+
+
+def _misplaced_motion(model: SlowModel, fit: Fit, y: np.ndarray, sensors, rate_hz) -> float:
+    """The share of the slow take's motion (its readings' change) that the map runs through
+    while the natural take idles. Both takes act the same motion, so where the natural one
+    stands still the slow one stands still too (or pauses): slow motion spent there is a
+    contradiction, the sign of a match that slipped (a stride or a wave matched to the idle
+    before the motion). Only idle counts (still longer than an acted pause, acted.py)."""
+    speed = np.linalg.norm(model.df_g[:, sensors].reshape(model.n, -1), axis=1)  # g per slow second
+    total = speed.sum() / model.rate_hz
+    if total <= 0:
+        return 0.0
+    idle = ~idle_cut(y, rate_hz)[1:]  # the middle of each idle stretch
+    u = fit.u_s
+    mid = np.clip(np.round((0.5 * (u[1:] + u[:-1]) - model.u0_s) * model.rate_hz).astype(int), 0, model.n - 1)
+    return float(np.sum(np.abs(np.diff(u))[idle] * speed[mid[idle]]) / total)
+
+
+def _doubt(r2: float, misplaced: float) -> str:
+    """Why the match is doubtful, in a sentence for the user (empty when it is not)."""
+    if r2 < LOW_CONFIDENCE_R2:
+        return (f"the slow side explains only {100 * max(r2, 0):.0f} % of the natural take's readings "
+                f"(fit r2 {r2:.2f}); is it the same motion?")
+    if misplaced > MISPLACED_SHARE:
+        return (f"the map puts {100 * misplaced:.0f} % of the slow take's motion where the natural take stands "
+                "still; the match has probably slipped (a repeated step or wave) near there")
+    return ""
 
 
 def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz) -> TimeMap:

@@ -207,3 +207,33 @@ def test_non_negative_increments_give_a_non_decreasing_map(increments, start):
     theta = np.r_[start, (increments * 3)[:sp.n - 1]]
     u = sp.B[0] @ sp.coefs(theta)
     assert np.all(np.diff(u) >= -1e-9)
+
+
+# ------------------------------------------------------------------ doubt: motion mapped onto idle
+def test_slow_motion_mapped_where_the_natural_take_idles_makes_the_match_doubtful():
+    from processing.retime.predict import SlowModel
+    from processing.retime.refine import Fit
+    from processing.retime.twopass import MISPLACED_SHARE, _doubt, _misplaced_motion
+    rate, n = 60.0, 240  # slow: still 1 s, moving 2 s, still 1 s
+    f = np.zeros((n, 5, 3))
+    f[..., 2] = 1.0
+    s = np.arange(n) / rate
+    f[60:180, 0, 0] = 0.6 * np.sin(np.pi * (s[60:180] - 1.0))
+    model = SlowModel(rate, 0.0, f, np.gradient(f, 1 / rate, axis=0), np.broadcast_to(np.eye(3), (n, 5, 3, 3)),
+                      np.zeros((n, 5, 3)), np.zeros((n, 5, 3)))
+    t = np.arange(300) / rate  # natural: idle 2 s, then the motion (its readings do not matter here)
+    y = np.zeros((300, 5, 3))
+    y[..., 2] = 1.0
+    y[120:, 0, 0] = 0.6 * np.sin(np.linspace(0, np.pi, 180))
+
+    def fit(u):
+        return Fit(t, u, np.gradient(u, t), y, 0.0, 0.9)
+
+    right = np.interp(t, [0, 2, 5], [0.9, 1.0, 3.0])  # the slow take waits while the natural one idles
+    slipped = np.interp(t, [0, 2, 5], [0.9, 2.0, 3.0])  # half the slow motion spent in the idle
+    sensors = list(range(5))
+    assert _misplaced_motion(model, fit(right), y, sensors, rate) < 0.01
+    share = _misplaced_motion(model, fit(slipped), y, sensors, rate)
+    assert share > 0.3 and share > MISPLACED_SHARE
+    assert "slipped" in _doubt(0.9, share) and _doubt(0.9, 0.0) == ""
+    assert "same motion" in _doubt(0.1, 0.0)
