@@ -14,7 +14,7 @@ slow time to natural time (timemap.py), with a per-second confidence.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
@@ -22,7 +22,7 @@ from scipy.signal import savgol_filter
 
 from ..errors import MocapError
 from .acted import idle_cut
-from .dtw import DtwSettings, align, corridor_from_path, dtw_in_band
+from .dtw import DtwSettings, align, corridor_from_path, decimate_features, dtw_in_band
 from .predict import SlowModel
 from .readings import SATURATED_G
 from .refine import Fit, RefineSettings, evaluate, refine
@@ -36,6 +36,8 @@ PACE_SMOOTH_S = 0.5  # the first map's local pace, smoothed over this (natural s
 SEGMENT_S = 1.0  # confidence segments, natural seconds
 LOW_CONFIDENCE_R2 = 0.5  # below this share of the readings' variance explained, the match is doubtful
 MIN_SAMPLES = 16
+STILL_SENSOR_G = 0.1  # rms deviation of a sensor's readings over the acted part below which it held still
+MISPLACED_SHARE = 0.015  # share of the slow take's motion the map may put where the natural take stands still
 DTW_LOWPASS = 0.0  # samples (Gaussian sigma): impacts and the unmodelled pelvis are fast, the pose is not
 
 
@@ -51,6 +53,7 @@ class TwoPassSettings:
     corridor: int = CORRIDOR
     dtw_lowpass: float = DTW_LOWPASS  # Gaussian sigma, samples, on both sides of the DTW
     channels: str = "xyz"
+    still_body: bool = True  # a sensor held still: the body did not accelerate, none is taken out in the fit
     # refinement stages: (knot spacing s, low-pass sigma s, fit each sensor's dynamics factor)
     stages: tuple = ((0.6, 0.1, False), (0.3, 0.05, False), (0.15, 0.0, True))  # "xyz": the three limb axes; "roll-free": along the bone and the rest's size
 
@@ -66,6 +69,8 @@ class TwoPassResult:
     confidence: float  # r^2 of the fit
     low_confidence: bool
     dtw_u: np.ndarray  # u(t) after the DTW passes
+    misplaced: float = 0.0  # share of the slow take's motion mapped where the natural take stands still
+    doubt: str = ""  # why the match is doubtful, for the user ("" when it is not)
 
 
 def _features(f: np.ndarray, channels: str, sensors, lowpass: float = 0.0) -> np.ndarray:
@@ -75,6 +80,20 @@ def _features(f: np.ndarray, channels: str, sensors, lowpass: float = 0.0) -> np
     if channels == "roll-free":
         f = np.stack([f[..., 0], np.hypot(f[..., 1], f[..., 2])], axis=-1)
     return f.reshape(len(f), -1)
+
+
+def _coarse(dtw: DtwSettings, m: int) -> bool:
+    """Whether align() would go coarse to fine on m x m samples (its own rule)."""
+    half = max(dtw.band_min, int(np.ceil(dtw.band * m)), 2)
+    return m * (2 * half + 1) > dtw.coarse_above and m >= 8 * dtw.coarse_factor
+
+
+def _a_sensor_held_still(y: np.ndarray) -> bool:
+    """Whether some sensor's readings (m, k, 3) barely moved: it would have read any
+    acceleration of the body (the standing legs of an arm motion), so there was none, and
+    taking a common one out of all sensors would only remove the moving limbs' own."""
+    dev = np.sqrt(((y - y.mean(axis=0)) ** 2).sum(axis=2).mean(axis=0))
+    return bool(np.any(dev < STILL_SENSOR_G))
 
 
 def _slope_limit(pace: float) -> int:
@@ -123,16 +142,28 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     yk = _features(y[jn], settings.channels, sensors, settings.dtw_lowpass)
     dtw = DtwSettings(band=settings.band, max_slope=K, penalty=DTW_PENALTY,
                       open_ends=int(round(settings.open_s * r)))
-    path, _ = align(x, yk, dtw)
-    u_k = _path_to_u(path, u_i, m)
+    o = int(round(settings.open_s * r))
+    if settings.second_pass and _coarse(dtw, m):
+        # a long take: the first pass on the decimated copy only; the second (corridor) pass
+        # is the full-rate one (align's own corridor pass would be a third)
+        f = dtw.coarse_factor
+        coarse = replace(dtw, band_min=max(2, dtw.band_min // f), open_ends=-(-o // f),
+                         coarse_above=np.iinfo(np.int64).max)
+        cpath, _ = align(decimate_features(x, f), decimate_features(yk, f), coarse)
+        mc = -(-m // f)
+        u_k = np.interp(np.arange(m), np.arange(mc) * f + (f - 1) / 2,
+                        _path_to_u(cpath, decimate_features(u_i[:, None], f)[:, 0], mc))
+        lo, hi = corridor_from_path(cpath, f, m, m, max(settings.corridor, dtw.corridor))
+    else:
+        path, _ = align(x, yk, dtw)
+        u_k = _path_to_u(path, u_i, m)
+        lo, hi = corridor_from_path(path, 1, m, m, settings.corridor)
     if settings.second_pass:
         ud, udd = _local_pace(u_k, r)
         # the slow side again, each sample's dynamics at the local pace of the first map
         pace_i = np.interp(u_i, u_k, ud) if settings.dtw_dynamics else np.ones(m)
         acc_i = np.interp(u_i, u_k, udd) if settings.dtw_dynamics else np.zeros(m)
         x2 = _features(model.predict(u_i, pace_i, acc_i), settings.channels, sensors, settings.dtw_lowpass)
-        lo, hi = corridor_from_path(path, 1, m, m, settings.corridor)
-        o = int(round(settings.open_s * r))
         lo[0], hi[0] = 0, max(hi[0], o)
         lo[-1] = min(lo[-1], m - 1 - o)
         lo = np.minimum.accumulate(lo[::-1])[::-1]
@@ -144,14 +175,47 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     u_dtw = u_all.copy()
     ud0, udd0 = _local_pace(u_all, r)
     fit = evaluate(model, t_nat, y, valid, u_all, ud0, udd0)
+    common = settings.refine.common
+    if settings.still_body and _a_sensor_held_still(y[jn][:, sensors]):
+        common = "none"
     for knot_s, lowpass_s, scales in settings.stages:  # coarse to fine: a wide basin first, then detail
         rs = RefineSettings(**{**settings.refine.__dict__, "knot_s": knot_s, "lowpass_s": lowpass_s,
-                               "fit_dynamic_scale": scales and settings.refine.fit_dynamic_scale})
+                               "fit_dynamic_scale": scales and settings.refine.fit_dynamic_scale,
+                               "common": common})
         fit = refine(model, t_nat, y, valid, fit.u_s, rs)
     before = model.predict(np.interp(t_nat, [t_nat[0], t_nat[-1]], [u0, u1]), np.full(len(t_nat), pace),
                            np.zeros(len(t_nat)))
     tm = _time_map(fit, model, valid, y, r)
-    return TwoPassResult(tm, fit, t_nat, y, valid, before, fit.r2, fit.r2 < LOW_CONFIDENCE_R2, u_dtw)
+    misplaced = _misplaced_motion(model, fit, y[:, sensors], sensors, r)
+    doubt = _doubt(fit.r2, misplaced)
+    return TwoPassResult(tm, fit, t_nat, y, valid, before, fit.r2, bool(doubt), u_dtw, misplaced, doubt)
+
+
+def _misplaced_motion(model: SlowModel, fit: Fit, y: np.ndarray, sensors, rate_hz) -> float:
+    """The share of the slow take's motion (its readings' change) that the map runs through
+    while the natural take idles. Both takes act the same motion, so where the natural one
+    stands still the slow one stands still too (or pauses): slow motion spent there is a
+    contradiction, the sign of a match that slipped (a stride or a wave matched to the idle
+    before the motion). Only idle counts (still longer than an acted pause, acted.py)."""
+    speed = np.linalg.norm(model.df_g[:, sensors].reshape(model.n, -1), axis=1)  # g per slow second
+    total = speed.sum() / model.rate_hz
+    if total <= 0:
+        return 0.0
+    idle = ~idle_cut(y, rate_hz)[1:]  # the middle of each idle stretch
+    u = fit.u_s
+    mid = np.clip(np.round((0.5 * (u[1:] + u[:-1]) - model.u0_s) * model.rate_hz).astype(int), 0, model.n - 1)
+    return float(np.sum(np.abs(np.diff(u))[idle] * speed[mid[idle]]) / total)
+
+
+def _doubt(r2: float, misplaced: float) -> str:
+    """Why the match is doubtful, in a sentence for the user (empty when it is not)."""
+    if r2 < LOW_CONFIDENCE_R2:
+        return (f"the slow side explains only {100 * max(r2, 0):.0f} % of the natural take's readings "
+                f"(fit r2 {r2:.2f}); is it the same motion?")
+    if misplaced > MISPLACED_SHARE:
+        return (f"the map puts {100 * misplaced:.0f} % of the slow take's motion where the natural take stands "
+                "still; the match has probably slipped (a repeated step or wave) near there")
+    return ""
 
 
 def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz) -> TimeMap:
