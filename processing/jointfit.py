@@ -101,105 +101,146 @@ def _chain(rig: Rig, sensors: list[int]) -> _Chain:
     return _Chain(sensors, anc, length)
 
 
+def _skew(v):
+    """(..., 3) -> (..., 3, 3) cross-product matrices: skew(a) @ b = a x b."""
+    z = np.zeros(v.shape[:-1])
+    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1), np.stack([v[..., 2], z, -v[..., 0]], -1),
+                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+
+
+def right_jacobian(phi):
+    """SO(3)'s right Jacobian at rotation vectors phi (..., 3): exp(phi + e) = exp(phi) exp(Jr e)
+    to first order in e."""
+    th = np.linalg.norm(phi, axis=-1)[..., None, None]
+    small = th < 1e-6
+    ths = np.where(small, 1.0, th)
+    a = np.where(small, 0.5 - th ** 2 / 24, (1 - np.cos(ths)) / ths ** 2)
+    b = np.where(small, 1 / 6 - th ** 2 / 120, (ths - np.sin(ths)) / ths ** 3)
+    k = _skew(phi)
+    return np.eye(3) - a * k + b * (k @ k)
+
+
+def _blocks(m):
+    """(n, 3, 3) -> the (3n, 3n) block-diagonal sparse matrix."""
+    n = len(m)
+    return sp.bsr_matrix((m, np.arange(n), np.arange(n + 1)), shape=(3 * n, 3 * n)).tocsr()
+
+
+def _second_difference(n, dt):
+    """(n, n) sparse: second difference over dt, the end rows those of their neighbours."""
+    rows = np.clip(np.arange(n), 1, n - 2)
+    i = np.repeat(np.arange(n), 3)
+    j = (rows[:, None] + [-1, 0, 1]).ravel()
+    return sp.csr_matrix((np.tile([1.0, -2.0, 1.0], n) / dt ** 2, (i, j)), shape=(n, n))
+
+
 class _Window:
-    """One window's problem: readings f (n, m, 3) of the m fitted sensors, weights w (n, m)."""
+    """One window's problem: readings f (n, m, 3) of the m fitted sensors, weights w (n, m).
+
+    The residuals run sensor by sensor (sensor, frame, axis), so each sensor's rows of the
+    Jacobian are block-diagonal products with the spline design matrices (`jac`)."""
 
     def __init__(self, t, f, w, seed: list, chain: _Chain, s: JointFitSettings):
-        self.t, self.f, self.w, self.s, self.chain = t, f, w, s, chain
+        self.s, self.chain = s, chain
         n, m = f.shape[:2]
         self.n, self.m = n, m
-        self.dt = float(np.median(np.diff(t)))
-        self.A, self.K = _design(t, s.knot_s)
-        self.Ad, self.Kr = _design(t, s.root_knot_s, deriv=1)
+        self.f = np.moveaxis(f, 1, 0)  # (m, n, 3)
+        self.w = np.asarray(w, float).T / s.reading_g  # (m, n): reading weight / residual scale
+        dt = float(np.median(np.diff(t)))
+        A, self.K = _design(t, s.knot_s)
+        Ad, self.Kr = _design(t, s.root_knot_s, deriv=1)
+        i3 = sp.eye(3, format="csr")
+        self.A, self.Ad, self.D2 = A, Ad, _second_difference(n, dt)
+        self.AI, self.AdI = sp.kron(A, i3, format="csr"), sp.kron(Ad, i3, format="csr")
+        self.D2I = sp.kron(self.D2, i3, format="csr")
         tk = np.linspace(t[0], t[-1], max(int(np.ceil((t[-1] - t[0]) / s.knot_s)), 1) + 1)
         idx = np.unique(np.clip(np.searchsorted(t, tk), 0, n - 1))
-        self.ref = []
-        for j in range(m):
-            r = seed[j]
+        ref = []
+        for r in seed:
             q = Rotation.from_quat(r.as_quat()[idx])
-            self.ref.append(RotationSpline(t[idx], q)(t) if len(np.unique(idx)) > 3 else r)
-        self.pos = {k: j for j, k in enumerate(chain.sensed)}
-        self.nx = m * self.K * 3 + self.Kr * 3 + m
+            ref.append((RotationSpline(t[idx], q)(t) if len(idx) > 3 else r).as_matrix())
+        self.S = np.stack(ref)  # (m, n, 3, 3) the seed spline
+        pos = {k: j for j, k in enumerate(chain.sensed)}
+        # Which bones' d'' move sensor j, and by how much (m; the lever's share added at run time).
+        self.coef = np.zeros((m, m))
+        for j, k in enumerate(chain.sensed):
+            for anc, length in chain.ancestors[j]:
+                self.coef[j, pos[anc]] += length
+        self.length = chain.length[chain.sensed]
+        self.nc = m * self.K * 3
+        self.nx = self.nc + self.Kr * 3 + m
+        # The priors are linear: their rows of the Jacobian are constant.
+        d2 = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(self.K - 2, self.K))
+        smooth = sp.kron(sp.eye(m), sp.kron(d2, i3)) / s.smooth_rad
+        smooth = sp.hstack([smooth, sp.csr_matrix((smooth.shape[0], self.nx - self.nc))])
+        self.prior_scale = np.concatenate([np.full(self.nc, 1 / s.delta_rad),
+                                           np.full(self.Kr * 3, 1 / s.velocity_m_s), np.full(m, 1 / s.lever_sd)])
+        self.prior_mean = np.concatenate([np.zeros(self.nc + self.Kr * 3), np.full(m, s.lever)])
+        self.J_prior = sp.vstack([smooth, sp.diags(self.prior_scale)]).tocsr()
+        self._at = None
 
     def unpack(self, x):
         m, K = self.m, self.K
-        c = x[:m * K * 3].reshape(m, K, 3)
-        v = x[m * K * 3:m * K * 3 + self.Kr * 3].reshape(self.Kr, 3)
-        lever = x[-m:]
-        return c, v, lever
+        c = x[:self.nc].reshape(m, K, 3)
+        v = x[self.nc:self.nc + self.Kr * 3].reshape(self.Kr, 3)
+        return c, v, x[-self.m:]
 
-    def rotations(self, c):
-        return [self.ref[j] * Rotation.from_rotvec(self.A @ c[j]) for j in range(self.m)]
-
-    def _dd(self, d):
-        dd = np.empty_like(d)
-        dd[1:-1] = (d[2:] - 2 * d[1:-1] + d[:-2]) / self.dt ** 2
-        dd[0], dd[-1] = dd[1], dd[-2]
-        return dd
-
-    def predict(self, x):
-        """Predicted readings (n, m, 3), g, and the rotations."""
+    def state(self, x):
+        """Everything the residuals and the Jacobian share at x (computed once per x)."""
+        if self._at is not None and np.array_equal(self._at[0], x):
+            return self._at[1]
         c, v, lever = self.unpack(x)
-        rots = self.rotations(c)
-        dd = [self._dd(r.apply(X_AXIS)) for r in rots]
-        a_root = self.Ad @ v
-        out = np.empty((self.n, self.m, 3))
-        for j, k in enumerate(self.chain.sensed):
-            a = a_root + lever[j] * self.chain.length[k] * dd[j]
-            for anc, l in self.chain.ancestors[j]:
-                a = a + l * dd[self.pos[anc]]
-            out[:, j] = rots[j].inv().apply(EZ + a / G_M_S2)
-        return out, rots
+        phi = np.stack([self.A @ c[j] for j in range(self.m)])  # (m, n, 3)
+        R = self.S @ Rotation.from_rotvec(phi.reshape(-1, 3)).as_matrix().reshape(self.m, self.n, 3, 3)
+        dd = np.stack([self.D2 @ R[j, :, :, 0] for j in range(self.m)])  # (d = R x)''
+        coef = self.coef + np.diag(lever * self.length)
+        a = self.Ad @ v + np.einsum("jb,bni->jni", coef, dd)
+        pred = np.einsum("jnki,jnk->jni", R, EZ + a / G_M_S2)  # R^T (z + a / g)
+        st = dict(c=c, v=v, lever=lever, phi=phi, R=R, dd=dd, coef=coef, pred=pred)
+        self._at = (x.copy(), st)
+        return st
 
     def residuals(self, x):
-        s = self.s
-        pred, _ = self.predict(x)
-        r_read = ((pred - self.f) * self.w[..., None] / s.reading_g).ravel()
-        c, v, lever = self.unpack(x)
-        r_smooth = (np.diff(c, 2, axis=1) / s.smooth_rad).ravel()
-        r_delta = (c / s.delta_rad).ravel()
-        r_v = (v / s.velocity_m_s).ravel()
-        r_lever = (lever - s.lever) / s.lever_sd
-        return np.concatenate([r_read, r_smooth, r_delta, r_v, r_lever])
+        st = self.state(x)
+        r_read = ((st["pred"] - self.f) * self.w[..., None]).ravel()
+        r_smooth = (np.diff(st["c"], 2, axis=1) / self.s.smooth_rad).ravel()
+        return np.concatenate([r_read, r_smooth, (x - self.prior_mean) * self.prior_scale])
 
-    def sparsity(self):
-        n, m, K = self.n, self.m, self.K
-        # Frame i depends on the knots whose support reaches frames i-2 .. i+2 (second differences).
-        a = (abs(self.A) > 0).astype(np.int8).tocsr()
-        wide = a.copy()
-        for sh in (1, 2):
-            z = sp.csr_matrix((sh, K), dtype=np.int8)
-            wide = wide + sp.vstack([a[sh:], z]) + sp.vstack([z, a[:-sh]])
-        wide = (wide > 0).astype(np.int8)
-        ad = (abs(self.Ad) > 0).astype(np.int8)
-        blocks = [[None] * (m + 2) for _ in range(m)]
-        ones3 = sp.csr_matrix(np.ones((3, 3), np.int8))
+    def jac(self, x):
+        """Analytic Jacobian. With R = S exp(phi) and a change e of phi, R turns by
+        w = Jr(phi) e (body frame): the direction d = R x by -R [x]_x w, the reading
+        R^T u by [R^T u]_x w directly and by R^T du through the accelerations it moves."""
+        st = self.state(x)
+        m, R = self.m, st["R"]
+        jr = right_jacobian(st["phi"])
+        RT = np.swapaxes(R, -1, -2) * (self.w[..., None, None] / G_M_S2)
+        ddir = [self.D2I @ _blocks(-R[b] @ _skew(X_AXIS) @ jr[b]) @ self.AI for b in range(m)]
+        rows = []
         for j in range(m):
-            deps = {j} | {self.pos[anc] for anc, _ in self.chain.ancestors[j]}
+            rt = _blocks(RT[j])
+            row = []
             for b in range(m):
-                blocks[j][b] = sp.kron(wide, ones3) if b in deps else sp.csr_matrix((3 * n, 3 * K), dtype=np.int8)
-            blocks[j][m] = sp.kron(ad, ones3)
-            col = np.zeros((3 * n, m), np.int8)
-            col[:, j] = 1
-            blocks[j][m + 1] = sp.csr_matrix(col)
-        read = sp.bmat(blocks, format="csr")
-        # Rows of read are (sensor, frame, axis); residuals are (frame, sensor, axis): permute.
-        perm = np.arange(3 * n * m).reshape(m, n, 3).transpose(1, 0, 2).ravel()
-        read = read[perm]
-        nc = m * K * 3
-        d2 = sp.diags([1, -2, 1], [0, 1, 2], shape=(K - 2, K), dtype=np.int8)
-        smooth = sp.block_diag([sp.kron(d2, sp.eye(3, dtype=np.int8))] * m)
-        prior = sp.eye(self.nx, dtype=np.int8)
-        smooth = sp.hstack([smooth, sp.csr_matrix((smooth.shape[0], self.nx - nc), dtype=np.int8)])
-        return sp.vstack([read, smooth, prior]).tocsr()
+                blk = None
+                if st["coef"][j, b] != 0:
+                    blk = st["coef"][j, b] * (rt @ ddir[b])
+                if b == j:
+                    own = _blocks(_skew(st["pred"][j]) @ jr[j] * self.w[j][:, None, None]) @ self.AI
+                    blk = own if blk is None else blk + own
+                row.append(blk if blk is not None else sp.csr_matrix((3 * self.n, 3 * self.K)))
+            row.append(rt @ self.AdI)
+            lev = np.zeros((3 * self.n, m))
+            lev[:, j] = np.einsum("nik,nk->ni", RT[j], self.length[j] * st["dd"][j]).ravel()
+            row.append(sp.csr_matrix(lev))
+            rows.append(row)
+        return sp.vstack([sp.bmat(rows, format="csr"), self.J_prior], format="csr")
 
     def solve(self):
-        x0 = np.concatenate([np.zeros(self.m * self.K * 3), np.zeros(self.Kr * 3),
-                             np.full(self.m, self.s.lever)])
-        res = least_squares(self.residuals, x0, jac_sparsity=self.sparsity(), method="trf",
-                            loss=LOSS, tr_solver="lsmr", max_nfev=self.s.max_nfev, x_scale=XS)
-        pred, rots = self.predict(res.x)
-        return rots, np.linalg.norm(pred - self.f, axis=-1)
+        x0 = self.prior_mean.copy()
+        res = least_squares(self.residuals, x0, jac=self.jac, method="trf", loss=LOSS,
+                            tr_solver="lsmr", max_nfev=self.s.max_nfev, x_scale=XS)
+        st = self.state(res.x)
+        rots = [Rotation.from_matrix(st["R"][j]) for j in range(self.m)]
+        return rots, np.linalg.norm(st["pred"] - self.f, axis=-1).T
 
 
 def fit_directions(seed: Directions, f_limb: np.ndarray, rig: Rig, bad: np.ndarray | None = None,
