@@ -36,6 +36,9 @@ from .skeleton import X_AXIS
 
 EZ = np.array([0.0, 0.0, 1.0])
 LOSS, XS = "soft_l1", "jac"  # robust: heel strikes and jolts are not in the model
+# Inner (lsmr) iterations per trust-region step: lsmr's default runs to hundreds here, each a
+# pass over the whole Jacobian; an inexact step does as well this close to the seed.
+LSMR_ITER = 100
 
 
 @dataclass(frozen=True)
@@ -99,6 +102,30 @@ def _chain(rig: Rig, sensors: list[int]) -> _Chain:
             p = pb.parent
         anc.append(out)
     return _Chain(sensors, anc, length)
+
+
+def least_turn(a, b, share=1.0):
+    """Rotation vectors (n, 3) of the least rotations taking unit vectors a to b (n, 3),
+    scaled by share (n,) or scalar: share 0.5 goes half way along the great circle."""
+    axis = np.cross(a, b)
+    sin, cos = np.linalg.norm(axis, axis=-1), np.sum(a * b, axis=-1)
+    angle = np.arctan2(sin, cos) * share
+    return axis / np.maximum(sin, 1e-300)[:, None] * angle[:, None]
+
+
+def level_heading(r: Rotation) -> Rotation:
+    """The same tilts (r^T z) with the heading carried on continuously: no turn about the
+    vertical from frame to frame. A tilt alone fixes the heading by convention (the
+    pitch-roll tilt's yaw 0), and a limb that swings through the vertical then folds back
+    at it (a shin swinging back is shown forward): its direction's second derivative,
+    which the joint fit needs, is wrong there. Here the limb turns each frame by the least
+    rotation that takes its gravity direction on to the next frame's, as a swinging limb
+    does; the heading starts at r[0]'s (pose A's facing)."""
+    g = r.inv().apply(EZ)
+    step = Rotation.from_rotvec(least_turn(g[:-1], g[1:]))
+    # r[t] step^-1 and r[t+1] hold the same tilt, so they differ by a turn about world z only.
+    turn = (r[:-1] * step.inv() * r[1:].inv()).as_rotvec()[:, 2]
+    return Rotation.from_euler("z", np.concatenate([[0.0], np.cumsum(turn)])[:, None]) * r
 
 
 def _skew(v):
@@ -237,7 +264,8 @@ class _Window:
     def solve(self):
         x0 = self.prior_mean.copy()
         res = least_squares(self.residuals, x0, jac=self.jac, method="trf", loss=LOSS,
-                            tr_solver="lsmr", max_nfev=self.s.max_nfev, x_scale=XS)
+                            tr_solver="lsmr", max_nfev=self.s.max_nfev, x_scale=XS,
+                            tr_options={"maxiter": LSMR_ITER})
         st = self.state(res.x)
         rots = [Rotation.from_matrix(st["R"][j]) for j in range(self.m)]
         return rots, np.linalg.norm(st["pred"] - self.f, axis=-1).T
@@ -278,7 +306,7 @@ def fit_directions(seed: Directions, f_limb: np.ndarray, rig: Rig, bad: np.ndarr
         for j, k in enumerate(sensors):
             good = ok[a0:b0, j]
             rk = Rotation.from_quat(seed.quat[a0:b0][good, k][:, [1, 2, 3, 0]])
-            seed_r.append(Slerp(q[good], rk)(np.clip(np.arange(n), q[good][0], q[good][-1])))
+            seed_r.append(level_heading(Slerp(q[good], rk)(np.clip(np.arange(n), q[good][0], q[good][-1]))))
         dt = float(np.median(np.diff(t)))
         step = max(int(round(s.window_s / dt)), 2)
         pad = int(round(s.overlap_s / dt))
@@ -305,7 +333,9 @@ def fit_directions(seed: Directions, f_limb: np.ndarray, rig: Rig, bad: np.ndarr
             rs = moving_mean(np.nan_to_num(seed.dyn[rows, k], nan=0.0)[:, None], w_s)[:, 0]
             rf = moving_mean(np.where(ok[rows, j], fit_res[q, j], 0.0)[:, None], w_s)[:, 0]
             lean = lean * np.clip(1.0 - rf / np.maximum(rs, 1e-9), 0.0, 1.0)
-            out = sr * Rotation.from_rotvec(lean[:, None] * (sr.inv() * fr).as_rotvec())
+            # The fit's heading is its own (level_heading): only its tilt is taken, as the least
+            # turn of the seed's, so the heading stays the per-sensor path's convention.
+            out = sr * Rotation.from_rotvec(least_turn(sr.inv().apply(EZ), fr.inv().apply(EZ), lean)).inv()
             quat[rows, k] = out.as_quat(scalar_first=True)
             resid[rows, k] = np.where(ok[rows, j], fit_res[q, j], np.inf)
     d = np.stack([Rotation.from_quat(np.nan_to_num(quat[:, k][:, [1, 2, 3, 0]], nan=0) + [0, 0, 0, 1e-300]
