@@ -10,6 +10,7 @@ tests/processing/test_orient_dynamic.py (shaking, translation, clipping at 2 g).
 
     .venv/bin/python tools/bench_dynamic.py [--quick]
     .venv/bin/python tools/bench_dynamic.py --joint   # `mocap process`, full_body, compensate vs joint
+    .venv/bin/python tools/bench_dynamic.py --long    # a 10-minute take: orient stage, compensate vs joint
 """
 from __future__ import annotations
 
@@ -85,11 +86,54 @@ def joint(work: Path):
                   f"{sc['still_rms_deg']:.3f} | {el:.1f} |", flush=True)
 
 
+def long_take(minutes: float = 10.0, repeats: int = 3):
+    """The take workflow's orient stage on a 10-minute take: board7's walk at natural speed
+    (decoded frames, 16.5 s) looped end to end, the cycle count and clock carried on; the
+    per-sensor path alone, then with the joint fit (full_body rig). Median of `repeats`."""
+    import os
+    from processing.core.frames import Frames
+    from processing.jointfit import fit_take
+    from processing.orient import calibrate_poses
+    from processing.rig import load_rig
+
+    t = SHARED / "data/takes"
+    truth = json.loads((t / "board7_take_walk_natural.truth.json").read_text())
+    cal = calibrate(_decode_ours(t / "board7_range.wav"))
+    one = _decode_ours(t / "board7_take_walk_natural.wav")
+    period_s = float(one.time_s[-1] - one.time_s[0]) + float(np.median(np.diff(one.time_s)))
+    period_seq = int(one.seq[-1] - one.seq[0]) + 1
+    k = int(np.ceil(minutes * 60 / period_s))
+    fr = Frames(np.concatenate([one.seq + i * period_seq for i in range(k)]),
+                np.concatenate([one.time_s + i * period_s for i in range(k)]),
+                np.tile(one.values, (k, 1)), np.tile(one.locked, k), np.tile(one.clipped, k),
+                np.tile(one.suspect, k), np.tile(one.polarity_uncertain, k))
+    g = fr[fr.good]
+    mount, _ = calibrate_poses(g.time_s, cal.apply(g.values), truth["pose_a_s"], truth["pose_b_s"])
+    rig = load_rig("full_body")
+    per, joint = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        d, _ = orient_take(fr, cal, OrientSettings(), mountings=mount)
+        t1 = time.perf_counter()
+        fit_take(fr, cal, mount, d, rig)
+        per.append(t1 - t0)
+        joint.append(time.perf_counter() - t1)
+    print(f"take: {k} x board7 walk_natural = {k * period_s / 60:.1f} min, {len(g)} good frames; "
+          f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}")
+    print(f"per-sensor path s: {_fmt(per)}, median {np.median(per):.1f}")
+    print(f"joint fit s: {_fmt(joint)}, median {np.median(joint):.1f}; orient stage with the joint fit, "
+          f"median {np.median(np.add(per, joint)):.1f} s")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="two BVH files only")
     ap.add_argument("--joint", action="store_true", help="the joint fit through mocap process")
+    ap.add_argument("--long", action="store_true", help="a 10-minute take's orient stage (timing)")
     a = ap.parse_args(argv)
+    if a.long:
+        long_take()
+        return 0
     work = Path(tempfile.mkdtemp(prefix="bench_dynamic_"))
     if a.joint:
         joint(work)

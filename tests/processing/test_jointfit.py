@@ -50,3 +50,37 @@ def test_joint_fit_removes_the_chain_acceleration():
     # The fit explains more of the readings than gravity alone did: its confidence is higher.
     assert out.conf.shape == (n, 5)
     assert np.all(out.conf[m].mean(0) > confidence(dyn)[m].mean(0))
+
+
+def test_analytic_jacobian_matches_finite_differences():
+    from scipy.optimize._numdiff import approx_derivative
+
+    from processing.jointfit import JointFitSettings, _chain, _Window
+
+    rig, t, f, _ = _swing_take(1.0)
+    n = len(t)
+    seed = [Rotation.from_euler("ZYX", np.column_stack([np.zeros(n), np.full(n, -0.3 + 0.1 * k), np.zeros(n)]))
+            for k in range(5)]
+    w = np.ones((n, 5))
+    w[5:9, 2] = 0  # a bridged loss: no reading there
+    win = _Window(t, f, w, seed, _chain(rig, [0, 1, 2, 3, 4]), JointFitSettings())
+    x = np.random.default_rng(2).normal(scale=0.1, size=win.nx)
+    x[-5:] += 0.5
+    jn = approx_derivative(win.residuals, x, method="3-point")
+    assert np.abs(win.jac(x).toarray() - jn).max() < 1e-5 * np.abs(jn).max()
+
+
+def test_level_heading_follows_a_limb_swinging_through_the_vertical():
+    # A shin swinging back and forth through straight down, its frame rolled: the tilt's
+    # yaw-0 convention folds it forward at the vertical; level_heading keeps it swinging.
+    from processing.jointfit import level_heading
+
+    t = np.linspace(0, 4, 240)
+    el = np.radians(-90 + 30 * np.sin(2 * np.pi * t + 1))
+    true = Rotation.from_euler("y", -el[:, None]) * Rotation.from_euler("x", 0.7)
+    _, q = tilt(true.inv().apply([0, 0, 1.0])[:, None])
+    seed = Rotation.from_quat(q[:, 0][:, [1, 2, 3, 0]])
+    assert seed.apply([1.0, 0, 0])[:, 0].min() >= 0  # folded: never pointing back
+    out = level_heading(seed)
+    np.testing.assert_allclose(out.inv().apply([0, 0, 1.0]), true.inv().apply([0, 0, 1.0]), atol=1e-12)
+    np.testing.assert_allclose(out.apply([1.0, 0, 0]), true.apply([1.0, 0, 0]), atol=1e-9)
