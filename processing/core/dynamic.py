@@ -34,7 +34,7 @@ CONFIDENCE_HALF_G = 0.1
 
 def confidence(unexplained_g: np.ndarray) -> np.ndarray:
     """(n, k) in [0, 1] from the unexplained part of the reading (g); NaN -> 0."""
-    r = np.nan_to_num(np.asarray(unexplained_g, float), nan=np.inf)
+    r = np.nan_to_num(np.asarray(unexplained_g, float), nan=np.inf, posinf=np.inf)
     return 1.0 / (1.0 + (r / CONFIDENCE_HALF_G) ** 2)
 
 
