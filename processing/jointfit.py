@@ -12,10 +12,12 @@ centripetal terms), a_root the unsensed root's acceleration, one smooth unknown 
 all sensors (the derivative of a velocity spline: its mean over a window is a change of
 velocity over that window, so it cannot stand in for a tilt). Each bone's orientation is
 R_b(t) = S_b(t) exp(delta_b(t)): S_b a rotation spline through the per-sensor estimate (the
-seed) at the knots, delta_b a cubic B-spline; both smooth, so d'' exists. The fit is a
-robust least-squares problem (scipy.optimize.least_squares, sparse Jacobian by
-`jac_sparsity`), solved in overlapping windows of the take; the reading residual it leaves
-is what the model could not explain (the confidence).
+seed, its heading carried on continuously: `level_heading`) at the knots, delta_b a cubic
+B-spline; both smooth, so d'' exists. The fit is a robust least-squares problem
+(scipy.optimize.least_squares with an analytic sparse Jacobian, `_Window.jac`), solved in
+overlapping windows of the take; only its tilt is taken back (the heading stays the
+per-sensor path's convention), and the reading residual it leaves is what the model could
+not explain (the confidence).
 """
 from __future__ import annotations
 

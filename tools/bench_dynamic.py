@@ -60,29 +60,35 @@ def takes(work: Path, quick: bool):
         yield f"{path.stem}@1", r["wav"], tk["wav"], tk["truth_json"]
 
 
-def joint(work: Path):
-    """The shared natural and slow takes through `mocap process` (full_body rig, the truth's
+def joint(work: Path, quick: bool = False):
+    """The shared natural and slow takes, then the rendered takes of every BVH at natural
+    speed (boards 11-15, not tuned on), through `mocap process` (full_body rig, the truth's
     pose intervals), [orient] dynamic = compensate and = joint: overall and per-sensor rms."""
+    from processing.calibfile import write_board
     from processing.take import process_take
 
-    t = SHARED / "data/takes"
-    rng = work / "board7.toml"
-    from processing.calibfile import write_board
-    write_board(rng, calibrate(_decode_ours(t / "board7_range.wav")), "board7_range.wav")
     print("| take | dynamic | elevation rms | per sensor | still rms | orient stage s |")
     print("|---|---|---|---|---|---|")
-    for n in ("raise_slow", "walk_slowwarp", "raise_natural", "walk_natural"):
+    boards = {}
+    for name, rng_wav, tk, tj in takes(work, quick):
+        if name == "board7 broad":
+            continue  # BROAD trials: no rig (sensors held, not worn)
+        truth = json.loads(Path(tj).read_text())
+        if rng_wav not in boards:
+            boards[rng_wav] = work / f"board{len(boards)}.toml"
+            write_board(boards[rng_wav], calibrate(_decode_ours(rng_wav)), Path(rng_wav).name)
         for mode in ("compensate", "joint"):
-            folder = work / f"{n}_{mode}"
+            folder = work / f"{name.replace(' ', '_')}_{mode}"
             folder.mkdir()
-            (folder / "take.wav").symlink_to((t / f"board7_take_{n}.wav").resolve())
-            (folder / "take.toml").write_text(f'range = "{rng}"\nrig = "full_body"\npose_a = [0.5, 1.8]\n'
-                                              f'pose_b = [3.2, 4.8]\n[orient]\ndynamic = "{mode}"\n')
+            (folder / "take.wav").symlink_to(Path(tk).resolve())
+            (folder / "take.toml").write_text(
+                f'range = "{boards[rng_wav]}"\nrig = "full_body"\npose_a = {list(truth["pose_a_s"])}\n'
+                f'pose_b = {list(truth["pose_b_s"])}\n[orient]\ndynamic = "{mode}"\n')
             t0 = time.perf_counter()
             res = process_take(folder, progress=None)
             el = time.perf_counter() - t0
-            sc = score(t / f"board7_take_{n}.truth.json", res.outputs["directions"])
-            print(f"| {n} | {mode} | {sc['elev_rms_deg']:.3f} | {_fmt(sc['elev_rms_per_sensor'])} | "
+            sc = score(tj, res.outputs["directions"])
+            print(f"| {name} | {mode} | {sc['elev_rms_deg']:.3f} | {_fmt(sc['elev_rms_per_sensor'])} | "
                   f"{sc['still_rms_deg']:.3f} | {el:.1f} |", flush=True)
 
 
@@ -136,7 +142,7 @@ def main(argv=None):
         return 0
     work = Path(tempfile.mkdtemp(prefix="bench_dynamic_"))
     if a.joint:
-        joint(work)
+        joint(work, a.quick)
         return 0
     t0 = time.time()
     print("| take | " + " | ".join(VARIANTS) + " | 2006 | worst sensor, compensated - plain |")
