@@ -28,6 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from ..errors import MocapError
 
@@ -35,6 +36,7 @@ _START = np.int8(0)
 _DIAG = np.int8(1)
 ENGINES = ("numpy", "dtaidistance")
 SINGLE_ABOVE = 4_000_000  # band cells above which costs are stored in float32 (memory)  # codes: 1 diagonal, +k from (i-1, j-k), -k from (i-k, j-1)
+_BLOCK_CELLS = 1 << 17  # band cells whose step costs are built at once: vectorised, memory bounded
 
 
 @dataclass(frozen=True)
@@ -74,80 +76,130 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     x = np.asarray(x, float).reshape(len(x), -1)
     y = np.asarray(y, float).reshape(len(y), -1)
     y_weight = None if y_weight is None else np.clip(np.asarray(y_weight, float), 0.0, 1.0)
-    n, m, K = len(x), len(y), int(max_slope)
+    n, K = len(x), int(max_slope)
     if K < 2:
         raise MocapError("DTW max_slope must be at least 2")
     lo = np.asarray(lo, np.int64)
     hi = np.asarray(hi, np.int64)
-    # Row i is stored at [P, P + w) of a padded row: stored column P + p is j = lo[i] + p.
-    # A cell (i - r, j - s) is then the slice starting at P + (lo[i] - lo[i-r]) - s, which
-    # lies inside the padded row for r, s <= K; every step is a slice, never a gather.
+    # Row i is stored at [P, P + wd) of a padded row: stored column P + p is j = lo[i] + p,
+    # inf outside the row's band. A cell (i - r, j - s) is then the slice starting at
+    # P + (lo[i] - lo[i-r]) - s, which lies inside the padded row for r, s <= K.
     wd = int(np.max(hi - lo)) + 1
     P = K
     jump = int(np.max(lo[K:] - lo[:-K])) if n > K else int(lo[-1] - lo[0])
     full = P + wd + max(jump, 0) + K
     dtype = np.float32 if n * full > SINGLE_ABOVE else np.float64
-    # Rows are pre-filled with inf and only their band [P, P + w) is written: the padding
-    # outside it stays inf (a row costs a few numpy calls; per-call overhead is the time).
-    D = np.full((n, full), np.inf, dtype)
-    C = np.full((n, full), np.inf, dtype)
+    C = _local_costs(x, y, lo, hi, _padded(n, full, P, wd, dtype), P, y_weight, neutral)
+    D = _padded(n, full, P, wd, dtype)
     track = normalise and open_start > 0
     S = np.empty((n, full), np.int32) if track else None  # i0 + j0 of each cell's start
     steps = np.zeros((n, wd), np.int8)
-    ncand = 1 + 2 * (K - 1)
-    buf = np.empty((ncand, wd), dtype)
-    sbuf = np.empty((ncand, wd), np.int32) if track else None
-    codes = np.array([_DIAG] + list(range(2, K + 1)) + [-k for k in range(2, K + 1)], np.int8)
     origins = [(1, 1)] + [(1, k) for k in range(2, K + 1)] + [(k, 1) for k in range(2, K + 1)]
-    cols = np.arange(wd)
-    lo_l, hi_l = lo.tolist(), hi.tolist()
-    for i in range(n):
-        a, b = lo_l[i], hi_l[i]
-        w = b - a + 1
-        d = y[a:b + 1] - x[i]
-        c = np.einsum("jd,jd->j", d, d)
-        if y_weight is not None:
-            wj = y_weight[a:b + 1]
-            c = wj * c + (1.0 - wj) * neutral
-        Ci = C[i]
-        Ci[P:P + w] = c
-        if i == 0:  # starts: (0, j <= psi); no step reaches row 0
-            best = np.where(np.arange(a, b + 1) <= open_start, 2 * c, np.inf)
-            code = np.zeros(w, np.int8)
+    codes = np.array([_DIAG] + list(range(2, K + 1)) + [-k for k in range(2, K + 1)], np.int8)
+    j0 = lo[0] + np.arange(wd)
+    D[0, P:P + wd] = np.where(j0 <= open_start, 2 * C[0, P:P + wd], np.inf)  # starts: (0, j <= psi)
+    if track:
+        S[0, P:P + wd] = j0
+    # Every step's added local costs and where its origin lies are known before the
+    # recursion (_step_costs, a block of rows at once); a row is then one add and one
+    # minimum per step kind, and the steps taken are found afterwards for the whole block.
+    Df = D.reshape(-1)
+    Dwin = sliding_window_view(Df, wd)  # Dwin[o] is Df[o:o + wd]
+    Sf = S.reshape(-1) if track else None
+    tmp = np.empty(wd, dtype)
+    less = np.empty(wd, bool)
+    block = max(1, _BLOCK_CELLS // wd)
+    for b0 in range(1, n, block):
+        b1 = min(n, b0 + block)
+        A, src = _step_costs(C, lo, hi, b0, b1, origins, P, wd, penalty)
+        src_l = src.T.tolist()
+        for i, a_i, o_i in zip(range(b0, b1), A.transpose(1, 0, 2), src_l):
+            best = Df[i * full + P:i * full + P + wd]
+            np.add(Dwin[o_i[0]], a_i[0], out=best)
             if track:
-                S[0, P:P + w] = np.arange(a, b + 1)
-        else:
-            for q, (r, s_) in enumerate(origins):
-                v = buf[q, :w]
-                if i - r < 0:
-                    v[:] = np.inf
-                    continue
-                o = P + a - lo_l[i - r] - s_
-                if r == 1:  # (i-1, j-k) -> (i, j-k+1) [x2] -> (i, j-k+2 .. j)
-                    np.multiply(Ci[P - s_ + 1:P - s_ + 1 + w], 2, out=v)
-                    v += D[i - 1, o:o + w]
-                    for t in range(s_ - 2, -1, -1):
-                        v += Ci[P - t:P - t + w]
-                else:  # (i-r, j-1) -> (i-r+1, j) [x2] -> (i-r+2 .. i, j)
-                    o1 = P + a - lo_l[i - r + 1]
-                    np.multiply(C[i - r + 1, o1:o1 + w], 2, out=v)
-                    v += D[i - r, o:o + w]
-                    v += c
-                    for t in range(1, r - 1):
-                        ot = P + a - lo_l[i - t]
-                        v += C[i - t, ot:ot + w]
-                if q and penalty:
-                    v += penalty
+                srow = Sf[i * full + P:i * full + P + wd]
+                srow[:] = Sf[o_i[0]:o_i[0] + wd]
+            for q in range(1, len(origins)):
+                np.add(Dwin[o_i[q]], a_i[q], out=tmp)
                 if track:
-                    sbuf[q, :w] = S[i - r, o:o + w]
-            choice = np.argmin(buf[:, :w], axis=0)
-            best = buf[:, :w].min(axis=0)
-            code = codes[choice]
-            if track:
-                S[i, P:P + w] = sbuf[choice, cols[:w]]
-        D[i, P:P + w] = best
-        steps[i, :w] = code
-    return _finish(D, S, steps, lo, hi, n, m, int(open_end), P)
+                    np.less(tmp, best, out=less)
+                    np.putmask(srow, less, Sf[o_i[q]:o_i[q] + wd])
+                np.minimum(best, tmp, out=best)
+        # the step into each cell: the first kind whose sum (the same as above) is the minimum
+        cand = Dwin[src] + A
+        best = D[b0:b1, P:P + wd]
+        code = np.full(best.shape, codes[-1])
+        for q in range(len(origins) - 2, -1, -1):
+            code = np.where(cand[q] == best, codes[q], code)
+        steps[b0:b1] = code
+    return _finish(D, S, steps, lo, hi, n, len(y), int(open_end), P)
+
+
+def _padded(n: int, full: int, P: int, wd: int, dtype) -> np.ndarray:
+    """(n, full) storage for band rows at [P, P + wd); the padding either side inf."""
+    out = np.empty((n, full), dtype)
+    out[:, :P] = np.inf
+    out[:, P + wd:] = np.inf
+    return out
+
+
+def _local_costs(x, y, lo, hi, C, P, y_weight, neutral) -> np.ndarray:
+    """Fill C's band: the local cost of (i, j) at stored column P + j - lo[i], inf beyond hi[i]."""
+    n, wd = len(x), int(np.max(hi - lo)) + 1
+
+    def windows(v):  # windows(v)[j] is v[j:j + wd]; a band row may run past the end (masked)
+        return sliding_window_view(np.concatenate([v, np.repeat(v[-1:], wd)]), wd)
+
+    ywin = [windows(col) for col in y.T]
+    wwin = None if y_weight is None else windows(y_weight)
+    p = np.arange(wd)
+    block = max(1, _BLOCK_CELLS // wd)
+    for b0 in range(0, n, block):
+        r = slice(b0, min(n, b0 + block))
+        c = None
+        for k, yk in enumerate(ywin):
+            d = yk[lo[r]] - x[r, k, None]
+            c = d * d if c is None else c + d * d
+        if wwin is not None:
+            wj = wwin[lo[r]]
+            c = wj * c + (1.0 - wj) * neutral
+        C[r, P:P + wd] = np.where(p <= (hi[r] - lo[r])[:, None], c, np.inf)
+    return C
+
+
+def _step_costs(C, lo, hi, b0, b1, origins, P, wd, penalty) -> tuple[np.ndarray, np.ndarray]:
+    """For rows b0..b1-1 (b0 >= 1) and each step kind (r, s) of `origins`: (ncand, rows, wd) the
+    local costs the step adds into each stored cell (the first cell it enters twice; inf outside
+    the row's band and where the origin would lie before row 0), and (ncand, rows) the flat
+    index, in the padded cumulative array, of the origin of the row's stored column 0."""
+    full = C.shape[1]
+    rows = np.arange(b0, b1)
+    Cwin = sliding_window_view(C.reshape(-1), wd)
+    inside = np.arange(wd) <= (hi[rows] - lo[rows])[:, None]
+
+    def on_row(t):  # C[i - t, j] at row i's stored columns
+        it = np.maximum(rows - t, 0)
+        return Cwin[it * full + P + lo[rows] - lo[it]]
+
+    A = np.empty((len(origins), rows.size, wd), C.dtype)
+    src = np.zeros((len(origins), rows.size), np.int64)
+    for q, (r, s) in enumerate(origins):
+        ok = rows >= r
+        prev = np.maximum(rows - r, 0)
+        src[q] = np.where(ok, prev * full + P + lo[rows] - lo[prev] - s, 0)
+        if r == 1:  # (i-1, j-s) -> (i, j-s+1) [x2] -> (i, j-s+2 .. j)
+            a = 2 * C[b0:b1, P - s + 1:P - s + 1 + wd]
+            for t in range(s - 2, -1, -1):
+                a += C[b0:b1, P - t:P - t + wd]
+        else:  # (i-r, j-1) -> (i-r+1, j) [x2] -> (i-r+2 .. i, j)
+            a = 2 * on_row(r - 1)
+            a += C[b0:b1, P:P + wd]
+            for t in range(1, r - 1):
+                a += on_row(t)
+        if q and penalty:
+            a += penalty
+        A[q] = np.where(inside & ok[:, None], a, np.inf)
+    return A, src
 
 
 def _finish(D, S, steps, lo, hi, n, m, psi, P):
