@@ -122,49 +122,70 @@ class Motion:
             return None
         return self.frames[:, self._columns[joint].start + j.channels.index(name)]
 
-    def local_translations(self) -> np.ndarray:
-        """(n_frames, n_joints, 3) each joint's translation in its parent's frame."""
-        out = np.empty((self.n_frames, len(self.joints), 3))
-        for i, j in enumerate(self.joints):
-            out[:, i] = j.offset
+    def local_translations(self, joints: list[int] | None = None) -> np.ndarray:
+        """(n_frames, n_joints, 3) each joint's translation in its parent's frame (of `joints` only
+        when given, in that order)."""
+        joints = range(len(self.joints)) if joints is None else joints
+        out = np.empty((self.n_frames, len(joints), 3))
+        for k, i in enumerate(joints):
+            j = self.joints[i]
+            out[:, k] = j.offset
             for axis, name in enumerate(POSITION_CHANNELS):
                 v = self.channel(i, name)
                 if v is not None:
-                    out[:, i, axis] = v + (j.offset[axis] if j.parent < 0 and self.root_position == "add" else 0)
+                    out[:, k, axis] = v + (j.offset[axis] if j.parent < 0 and self.root_position == "add" else 0)
         return out
 
-    def local_rotations(self) -> np.ndarray:
-        """(n_frames, n_joints, 4) each joint's rotation relative to its parent, scalar-last quaternions."""
-        out = np.empty((self.n_frames, len(self.joints), 4))
+    def local_rotations(self, joints: list[int] | None = None) -> np.ndarray:
+        """(n_frames, n_joints, 4) each joint's rotation relative to its parent, scalar-last quaternions
+        (of `joints` only when given, in that order)."""
+        joints = range(len(self.joints)) if joints is None else joints
+        out = np.empty((self.n_frames, len(joints), 4))
         out[...] = (0.0, 0.0, 0.0, 1.0)
-        for i, j in enumerate(self.joints):
-            order = j.rotation_order
+        for k, i in enumerate(joints):
+            order = self.joints[i].rotation_order
             if order:
                 angles = np.stack([self.channel(i, f"{a}rotation") for a in order], axis=1)
                 # Intrinsic: R = R_first · R_second · R_third.
-                out[:, i] = euler_quat(order, np.radians(angles))
+                out[:, k] = euler_quat(order, np.radians(angles))
         return out
 
     # --- forward kinematics ----------------------------------------------
     def world_transforms(self) -> tuple[np.ndarray, np.ndarray]:
         """World positions (n_frames, n_joints, 3) and rotations (n_frames, n_joints, 4, scalar-last)."""
         if "world" not in self._cache:
-            t = self.local_translations()
-            q = self.local_rotations()
-            pos = np.empty_like(t)
-            quats = np.empty_like(q)
-            for i, j in enumerate(self.joints):  # parents come before their children
-                if j.parent < 0:
-                    pos[:, i] = t[:, i]
-                    quats[:, i] = q[:, i]
-                else:
-                    parent = quats[:, j.parent]
-                    pos[:, i] = pos[:, j.parent] + Rotation.from_quat(parent).apply(t[:, i])
-                    quats[:, i] = quat_multiply(parent, q[:, i])
-            quats /= np.linalg.norm(quats, axis=-1, keepdims=True)
-            self._cache["world"] = (pos, quats)
+            self._cache["world"] = self._forward(list(range(len(self.joints))))
         pos, quats = self._cache["world"]
         return pos.copy(), quats.copy()
+
+    def world_position(self, joint: int) -> np.ndarray:
+        """(n_frames, 3) one joint's world position, from the joints of its chain only (a hand's
+        chain is a few of a skeleton's joints); the same numbers as world_transforms'."""
+        if "world" in self._cache:
+            return self._cache["world"][0][:, joint].copy()
+        chain = [joint]
+        while self.joints[chain[-1]].parent >= 0:
+            chain.append(self.joints[chain[-1]].parent)
+        return self._forward(chain[::-1])[0][:, -1]
+
+    def _forward(self, joints: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Forward kinematics of `joints` (each joint's parent listed before it)."""
+        t = self.local_translations(joints)
+        q = self.local_rotations(joints)
+        at = {i: k for k, i in enumerate(joints)}
+        pos = np.empty_like(t)
+        quats = np.empty_like(q)
+        for k, i in enumerate(joints):
+            parent = self.joints[i].parent
+            if parent < 0:
+                pos[:, k] = t[:, k]
+                quats[:, k] = q[:, k]
+            else:
+                pq = quats[:, at[parent]]
+                pos[:, k] = pos[:, at[parent]] + Rotation.from_quat(pq).apply(t[:, k])
+                quats[:, k] = quat_multiply(pq, q[:, k])
+        quats /= np.linalg.norm(quats, axis=-1, keepdims=True)
+        return pos, quats
 
     def end_positions(self) -> np.ndarray:
         """(n_frames, n_joints, 3) world position of each joint's End Site; NaN rows where there is none."""

@@ -1,6 +1,8 @@
 """`mocap`: the desktop command. Each subcommand lives in processing/commands/<name>.py
 and exposes `add_parser(subparsers)` (which sets `func`); they are found by
-name, so adding a command touches no other file.
+name, so adding a command touches no other file. A command line naming a command
+imports that command's module only: each pulls in its own libraries (scipy's parts,
+matplotlib), and start-up is part of every run's time.
 """
 from __future__ import annotations
 
@@ -13,17 +15,29 @@ from . import commands
 from .errors import MocapError
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="mocap", description="linein-mocap desktop processing")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for m in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
-        if not m.name.startswith("_"):
-            importlib.import_module(f"{commands.__name__}.{m.name}").add_parser(sub)
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of every command, or only of the one `argv` names (module `a_b` for `a-b`)."""
+    names = sorted(m.name for m in pkgutil.iter_modules(commands.__path__) if not m.name.startswith("_"))
+    word = argv[0] if argv else ""  # the top level has no options but -h: a command comes first
+    if word[:1] not in ("", "_", "-") and word.replace("-", "_") in names:
+        p, sub = _parser()
+        importlib.import_module(f"{commands.__name__}.{word.replace('-', '_')}").add_parser(sub)
+        if word in sub.choices:
+            return p
+    p, sub = _parser()
+    for name in names:
+        importlib.import_module(f"{commands.__name__}.{name}").add_parser(sub)
     return p
 
 
+def _parser():
+    p = argparse.ArgumentParser(prog="mocap", description="linein-mocap desktop processing")
+    return p, p.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(argv).parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except MocapError as e:

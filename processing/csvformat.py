@@ -45,27 +45,32 @@ def int_field(x: np.ndarray) -> np.ndarray:
     return np.concatenate([_sign(x < 0), d], axis=1) if (x < 0).any() else d
 
 
-def fixed_field(x: np.ndarray, decimals: int) -> np.ndarray:
-    """x with `decimals` digits after the point (like '%.{decimals}f')."""
+def fixed_field(x: np.ndarray, decimals: int, nan_empty: bool = False) -> np.ndarray:
+    """x with `decimals` digits after the point (like '%.{decimals}f'); with `nan_empty`
+    a NaN is an empty field."""
     x = np.asarray(x, np.float64)
-    if not np.all(np.isfinite(x)):
+    blank = np.isnan(x) if nan_empty else np.zeros(x.shape, bool)
+    if not np.all(np.isfinite(x) | blank):
         raise ValueError("fixed_field needs finite numbers")
+    x = np.where(blank, 0.0, x)
     scaled = np.rint(np.abs(x) * 10.0 ** decimals).astype(np.int64)
     whole, frac = np.divmod(scaled, 10 ** decimals)
     point = np.full((len(x), 1), ord("."), np.uint8)
     fd = _digits(frac, keep_zeros=True)[:, -decimals:]
-    return np.concatenate([_sign((x < 0) & (scaled > 0)), _digits(whole, keep_zeros=False), point, fd], axis=1)
+    out = np.concatenate([_sign((x < 0) & (scaled > 0)), _digits(whole, keep_zeros=False), point, fd], axis=1)
+    out[blank] = _PAD
+    return out
 
 
-def table_text(fields: list[np.ndarray]) -> bytes:
+def table_text(fields: list[np.ndarray], line_end: bytes = b"\n") -> bytes:
     """Fields (each (n, w) from int_field/fixed_field) joined by commas, one row a line."""
     n = len(fields[0])
     widths = [f.shape[1] for f in fields]
-    table = np.full((n, sum(widths) + len(fields)), ord(","), np.uint8)
+    table = np.full((n, sum(widths) + len(fields) - 1 + len(line_end)), ord(","), np.uint8)
     at = 0
     for f, w in zip(fields, widths):
         table[:, at:at + w] = f
         at += w + 1
-    table[:, -1] = ord("\n")
+    table[:, -len(line_end):] = np.frombuffer(line_end, np.uint8)
     flat = table.ravel()
     return flat[flat != _PAD].tobytes()  # ASCII

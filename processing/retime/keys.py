@@ -152,8 +152,7 @@ def write_keys(path: str | os.PathLike, anim: KeyedAnimation) -> None:
 
 def bvh_joint_position(motion, joint: str) -> np.ndarray:
     """(n_frames, 3) world position of a BVH joint (file units, file axes)."""
-    pos, _ = motion.world_transforms()
-    return pos[:, motion.index(joint)]
+    return motion.world_position(motion.index(joint))
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import savgol_filter
 
+from ..csvformat import fixed_field, table_text
 from ..errors import InputError, MocapError
 
 MIN_SLOPE = 1e-3  # a strictly increasing map: never flatter than this (s per s)
@@ -105,11 +106,12 @@ def piecewise_linear(src: np.ndarray, dst: np.ndarray) -> TimeMap:
 
 
 def write_csv(path: str | os.PathLike, tm: TimeMap) -> None:
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["key_time_s", "performance_time_s", "confidence"])
-        for a, b, c in zip(tm.src_s, tm.dst_s, tm.confidence):
-            w.writerow([f"{a:.6f}", f"{b:.6f}", "" if np.isnan(c) else f"{c:.3f}"])
+    """One row a sample, times to 1 us, confidence to 0.001 (empty where unknown); CRLF lines
+    (the csv module's dialect, as before). All rows formatted at once (csvformat.py)."""
+    body = table_text([fixed_field(tm.src_s, 6), fixed_field(tm.dst_s, 6),
+                       fixed_field(tm.confidence, 3, nan_empty=True)], line_end=b"\r\n")
+    with open(path, "wb") as f:
+        f.write(b"key_time_s,performance_time_s,confidence\r\n" + body)
 
 
 def read_csv(path: str | os.PathLike) -> TimeMap:
