@@ -116,22 +116,25 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         for i, a_i, o_i in zip(range(b0, b1), A.transpose(1, 0, 2), src_l):
             best = Df[i * full + P:i * full + P + wd]
             np.add(Dwin[o_i[0]], a_i[0], out=best)
-            if track:
-                srow = Sf[i * full + P:i * full + P + wd]
+            if track:  # wide coarse rows: the start and the step follow each choice here
+                srow, crow = Sf[i * full + P:i * full + P + wd], steps[i]
                 srow[:] = Sf[o_i[0]:o_i[0] + wd]
+                crow[:] = codes[0]
             for q in range(1, len(origins)):
                 np.add(Dwin[o_i[q]], a_i[q], out=tmp)
                 if track:
                     np.less(tmp, best, out=less)
                     np.putmask(srow, less, Sf[o_i[q]:o_i[q] + wd])
+                    np.putmask(crow, less, codes[q])
                 np.minimum(best, tmp, out=best)
-        # the step into each cell: the first kind whose sum (the same as above) is the minimum
-        cand = Dwin[src] + A
-        best = D[b0:b1, P:P + wd]
-        code = np.full(best.shape, codes[-1])
-        for q in range(len(origins) - 2, -1, -1):
-            code = np.where(cand[q] == best, codes[q], code)
-        steps[b0:b1] = code
+        if not track:  # narrow rows: the step into each cell found for the block at once, the
+            # first kind whose sum (the same as above) is the minimum
+            cand = Dwin[src] + A
+            best = D[b0:b1, P:P + wd]
+            code = np.full(best.shape, codes[-1])
+            for q in range(len(origins) - 2, -1, -1):
+                code = np.where(cand[q] == best, codes[q], code)
+            steps[b0:b1] = code
     return _finish(D, S, steps, lo, hi, n, len(y), int(open_end), P)
 
 
@@ -169,13 +172,12 @@ def _local_costs(x, y, lo, hi, C, P, y_weight, neutral) -> np.ndarray:
 
 def _step_costs(C, lo, hi, b0, b1, origins, P, wd, penalty) -> tuple[np.ndarray, np.ndarray]:
     """For rows b0..b1-1 (b0 >= 1) and each step kind (r, s) of `origins`: (ncand, rows, wd) the
-    local costs the step adds into each stored cell (the first cell it enters twice; inf outside
-    the row's band and where the origin would lie before row 0), and (ncand, rows) the flat
-    index, in the padded cumulative array, of the origin of the row's stored column 0."""
+    local costs the step adds into each stored cell (the first cell it enters counts twice; inf
+    outside the row's band and where the origin would lie before row 0), and (ncand, rows) the
+    flat index, in the padded cumulative array, of the origin of the row's stored column 0."""
     full = C.shape[1]
     rows = np.arange(b0, b1)
     Cwin = sliding_window_view(C.reshape(-1), wd)
-    inside = np.arange(wd) <= (hi[rows] - lo[rows])[:, None]
 
     def on_row(t):  # C[i - t, j] at row i's stored columns
         it = np.maximum(rows - t, 0)
@@ -198,7 +200,9 @@ def _step_costs(C, lo, hi, b0, b1, origins, P, wd, penalty) -> tuple[np.ndarray,
                 a += on_row(t)
         if q and penalty:
             a += penalty
-        A[q] = np.where(inside & ok[:, None], a, np.inf)
+        # every kind's sum includes the cell's own cost, inf outside the band: only origins
+        # before row 0 are masked
+        A[q] = a if ok.all() else np.where(ok[:, None], a, np.inf)
     return A, src
 
 
