@@ -14,11 +14,11 @@ for _w in range(1, _GROUP):
     _LEAD[np.arange(_N) < 10 ** (_GROUP - _w), _w - 1] = _PAD
 
 
-def _digits(x: np.ndarray, keep_zeros: bool) -> np.ndarray:
-    """(n, width) ASCII digits of non-negative int64 x. Without `keep_zeros`
+def _digits(x: np.ndarray, keep_zeros: bool, min_width: int = 0) -> np.ndarray:
+    """(n, width >= min_width) ASCII digits of non-negative int64 x. Without `keep_zeros`
     leading zeros are padded (a zero keeps one digit)."""
     top = int(x.max()) if len(x) else 0
-    groups = max(-(-len(str(top)) // _GROUP), 1)
+    groups = max(-(-len(str(top)) // _GROUP), -(-min_width // _GROUP), 1)
     out = np.empty((len(x), groups * _GROUP), np.uint8)
     higher = np.zeros(len(x), bool)  # a non-zero group above this one
     for g in range(groups):
@@ -56,7 +56,7 @@ def fixed_field(x: np.ndarray, decimals: int, nan_empty: bool = False) -> np.nda
     scaled = np.rint(np.abs(x) * 10.0 ** decimals).astype(np.int64)
     whole, frac = np.divmod(scaled, 10 ** decimals)
     point = np.full((len(x), 1), ord("."), np.uint8)
-    fd = _digits(frac, keep_zeros=True)[:, -decimals:]
+    fd = _digits(frac, keep_zeros=True, min_width=decimals)[:, -decimals:]
     out = np.concatenate([_sign((x < 0) & (scaled > 0)), _digits(whole, keep_zeros=False), point, fd], axis=1)
     out[blank] = _PAD
     return out

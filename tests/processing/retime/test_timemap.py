@@ -53,3 +53,20 @@ def test_csv_round_trip_and_bad_file(tmp_path):
         read_csv(tmp_path / "bad.csv")
     with pytest.raises(MocapError, match="strictly increasing"):
         TimeMap(np.array([0.0, 1.0]), np.array([1.0, 1.0]), np.zeros(2))
+
+
+def test_csv_is_what_the_csv_module_writes(tmp_path):
+    """The vectorised writer keeps the file as it was: CRLF rows, %.6f times, empty unknown confidence."""
+    import csv
+    import io
+
+    rng = np.random.default_rng(2)
+    src = np.cumsum(rng.uniform(1e-4, 0.05, 500)) - 0.3
+    tm = TimeMap(src, np.cumsum(rng.uniform(1e-4, 0.05, 500)), np.where(rng.random(500) < 0.3, np.nan, rng.random(500)))
+    write_csv(tmp_path / "m.csv", tm)
+    f = io.StringIO(newline="")
+    w = csv.writer(f)
+    w.writerow(["key_time_s", "performance_time_s", "confidence"])
+    for a, b, c in zip(tm.src_s, tm.dst_s, tm.confidence):
+        w.writerow([f"{a:.6f}", f"{b:.6f}", "" if np.isnan(c) else f"{c:.3f}"])
+    assert (tmp_path / "m.csv").read_bytes() == f.getvalue().encode()
