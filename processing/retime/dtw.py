@@ -89,7 +89,7 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     jump = int(np.max(lo[K:] - lo[:-K])) if n > K else int(lo[-1] - lo[0])
     full = P + wd + max(jump, 0) + K
     dtype = np.float32 if n * full > SINGLE_ABOVE else np.float64
-    C = _local_costs(x, y, lo, hi, _padded(n, full, P, wd, dtype), P, y_weight, neutral)
+    costs = _local_costs(x, y, lo, hi, P, full, dtype, y_weight, neutral)
     D = _padded(n, full, P, wd, dtype)
     track = normalise and open_start > 0
     S = np.empty((n, full), np.int32) if track else None  # i0 + j0 of each cell's start
@@ -97,12 +97,13 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     origins = [(1, 1)] + [(1, k) for k in range(2, K + 1)] + [(k, 1) for k in range(2, K + 1)]
     codes = np.array([_DIAG] + list(range(2, K + 1)) + [-k for k in range(2, K + 1)], np.int8)
     j0 = lo[0] + np.arange(wd)
-    D[0, P:P + wd] = np.where(j0 <= open_start, 2 * C[0, P:P + wd], np.inf)  # starts: (0, j <= psi)
+    D[0, P:P + wd] = np.where(j0 <= open_start, 2 * costs(0, 1)[0, P:P + wd], np.inf)  # starts: (0, j <= psi)
     if track:
         S[0, P:P + wd] = j0
     # Every step's added local costs and where its origin lies are known before the
-    # recursion (_step_costs, a block of rows at once); a row is then one add and one
-    # minimum per step kind, and the steps taken are found afterwards for the whole block.
+    # recursion (_step_costs, a block of rows at once, from the block's local costs and
+    # those of the K - 1 rows before it); a row is then one add and one minimum per step
+    # kind, and the steps taken are found afterwards for the whole block.
     Df = D.reshape(-1)
     Dwin = sliding_window_view(Df, wd)  # Dwin[o] is Df[o:o + wd]
     Sf = S.reshape(-1) if track else None
@@ -111,7 +112,8 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     block = max(1, _BLOCK_CELLS // wd)
     for b0 in range(1, n, block):
         b1 = min(n, b0 + block)
-        A, src = _step_costs(C, lo, hi, b0, b1, origins, P, wd, penalty)
+        c0 = max(0, b0 - (K - 1))
+        A, src = _step_costs(costs(c0, b1), c0, lo, b0, b1, origins, P, wd, penalty)
         src_l = src.T.tolist()
         for i, a_i, o_i in zip(range(b0, b1), A.transpose(1, 0, 2), src_l):
             best = Df[i * full + P:i * full + P + wd]
@@ -146,9 +148,10 @@ def _padded(n: int, full: int, P: int, wd: int, dtype) -> np.ndarray:
     return out
 
 
-def _local_costs(x, y, lo, hi, C, P, y_weight, neutral) -> np.ndarray:
-    """Fill C's band: the local cost of (i, j) at stored column P + j - lo[i], inf beyond hi[i]."""
-    n, wd = len(x), int(np.max(hi - lo)) + 1
+def _local_costs(x, y, lo, hi, P, full, dtype, y_weight, neutral):
+    """costs(r0, r1): rows r0..r1-1 of the padded local cost array, (r1 - r0, full): the cost
+    of (i, j) at stored column P + j - lo[i], inf outside the band."""
+    wd = int(np.max(hi - lo)) + 1
 
     def windows(v):  # windows(v)[j] is v[j:j + wd]; a band row may run past the end (masked)
         return sliding_window_view(np.concatenate([v, np.repeat(v[-1:], wd)]), wd)
@@ -156,9 +159,9 @@ def _local_costs(x, y, lo, hi, C, P, y_weight, neutral) -> np.ndarray:
     ywin = [windows(col) for col in y.T]
     wwin = None if y_weight is None else windows(y_weight)
     p = np.arange(wd)
-    block = max(1, _BLOCK_CELLS // wd)
-    for b0 in range(0, n, block):
-        r = slice(b0, min(n, b0 + block))
+
+    def costs(r0: int, r1: int) -> np.ndarray:
+        r = slice(r0, r1)
         c = None
         for k, yk in enumerate(ywin):
             d = yk[lo[r]] - x[r, k, None]
@@ -166,12 +169,16 @@ def _local_costs(x, y, lo, hi, C, P, y_weight, neutral) -> np.ndarray:
         if wwin is not None:
             wj = wwin[lo[r]]
             c = wj * c + (1.0 - wj) * neutral
-        C[r, P:P + wd] = np.where(p <= (hi[r] - lo[r])[:, None], c, np.inf)
-    return C
+        out = _padded(r1 - r0, full, P, wd, dtype)
+        out[:, P:P + wd] = np.where(p <= (hi[r] - lo[r])[:, None], c, np.inf)
+        return out
+
+    return costs
 
 
-def _step_costs(C, lo, hi, b0, b1, origins, P, wd, penalty) -> tuple[np.ndarray, np.ndarray]:
-    """For rows b0..b1-1 (b0 >= 1) and each step kind (r, s) of `origins`: (ncand, rows, wd) the
+def _step_costs(C, c0, lo, b0, b1, origins, P, wd, penalty) -> tuple[np.ndarray, np.ndarray]:
+    """From C, the padded local costs of rows c0..b1-1 (c0 <= b0 - (K - 1) or 0):
+    for rows b0..b1-1 (b0 >= 1) and each step kind (r, s) of `origins`: (ncand, rows, wd) the
     local costs the step adds into each stored cell (the first cell it enters counts twice; inf
     outside the row's band and where the origin would lie before row 0), and (ncand, rows) the
     flat index, in the padded cumulative array, of the origin of the row's stored column 0."""
@@ -181,7 +188,7 @@ def _step_costs(C, lo, hi, b0, b1, origins, P, wd, penalty) -> tuple[np.ndarray,
 
     def on_row(t):  # C[i - t, j] at row i's stored columns
         it = np.maximum(rows - t, 0)
-        return Cwin[it * full + P + lo[rows] - lo[it]]
+        return Cwin[(it - c0) * full + P + lo[rows] - lo[it]]
 
     A = np.empty((len(origins), rows.size, wd), C.dtype)
     src = np.zeros((len(origins), rows.size), np.int64)
@@ -190,12 +197,12 @@ def _step_costs(C, lo, hi, b0, b1, origins, P, wd, penalty) -> tuple[np.ndarray,
         prev = np.maximum(rows - r, 0)
         src[q] = np.where(ok, prev * full + P + lo[rows] - lo[prev] - s, 0)
         if r == 1:  # (i-1, j-s) -> (i, j-s+1) [x2] -> (i, j-s+2 .. j)
-            a = 2 * C[b0:b1, P - s + 1:P - s + 1 + wd]
+            a = 2 * C[b0 - c0:, P - s + 1:P - s + 1 + wd]
             for t in range(s - 2, -1, -1):
-                a += C[b0:b1, P - t:P - t + wd]
+                a += C[b0 - c0:, P - t:P - t + wd]
         else:  # (i-r, j-1) -> (i-r+1, j) [x2] -> (i-r+2 .. i, j)
             a = 2 * on_row(r - 1)
-            a += C[b0:b1, P:P + wd]
+            a += C[b0 - c0:, P:P + wd]
             for t in range(1, r - 1):
                 a += on_row(t)
         if q and penalty:
