@@ -156,21 +156,30 @@ def _local_costs(x, y, lo, hi, P, full, dtype, y_weight, neutral):
     def windows(v):  # windows(v)[j] is v[j:j + wd]; a band row may run past the end (masked)
         return sliding_window_view(np.concatenate([v, np.repeat(v[-1:], wd)]), wd)
 
-    ywin = [windows(col) for col in y.T]
-    wwin = None if y_weight is None else windows(y_weight)
+    ywin = [windows(col) for col in y.astype(dtype).T]  # in the storage's precision: half the
+    xs = x.astype(dtype)  # memory traffic for a large band
+    wwin = None if y_weight is None else windows(y_weight.astype(dtype))
     p = np.arange(wd)
 
     def costs(r0: int, r1: int) -> np.ndarray:
         r = slice(r0, r1)
-        c = None
+        out = _padded(r1 - r0, full, P, wd, dtype)
+        c = out[:, P:P + wd]
         for k, yk in enumerate(ywin):
-            d = yk[lo[r]] - x[r, k, None]
-            c = d * d if c is None else c + d * d
+            d = yk[lo[r]]
+            d -= xs[r, k, None]
+            d *= d
+            if k:
+                c += d
+            else:
+                c[...] = d
         if wwin is not None:
             wj = wwin[lo[r]]
-            c = wj * c + (1.0 - wj) * neutral
-        out = _padded(r1 - r0, full, P, wd, dtype)
-        out[:, P:P + wd] = np.where(p <= (hi[r] - lo[r])[:, None], c, np.inf)
+            c *= wj
+            c += (1.0 - wj) * neutral
+        narrow = p > (hi[r] - lo[r])[:, None]
+        if narrow.any():
+            c[narrow] = np.inf
         return out
 
     return costs
@@ -196,12 +205,13 @@ def _step_costs(C, c0, lo, b0, b1, origins, P, wd, penalty) -> tuple[np.ndarray,
         ok = rows >= r
         prev = np.maximum(rows - r, 0)
         src[q] = np.where(ok, prev * full + P + lo[rows] - lo[prev] - s, 0)
+        a = A[q]
         if r == 1:  # (i-1, j-s) -> (i, j-s+1) [x2] -> (i, j-s+2 .. j)
-            a = 2 * C[b0 - c0:, P - s + 1:P - s + 1 + wd]
+            np.multiply(C[b0 - c0:, P - s + 1:P - s + 1 + wd], 2, out=a)
             for t in range(s - 2, -1, -1):
                 a += C[b0 - c0:, P - t:P - t + wd]
         else:  # (i-r, j-1) -> (i-r+1, j) [x2] -> (i-r+2 .. i, j)
-            a = 2 * on_row(r - 1)
+            np.multiply(on_row(r - 1), 2, out=a)
             a += C[b0 - c0:, P:P + wd]
             for t in range(1, r - 1):
                 a += on_row(t)
@@ -209,7 +219,7 @@ def _step_costs(C, c0, lo, b0, b1, origins, P, wd, penalty) -> tuple[np.ndarray,
             a += penalty
         # every kind's sum includes the cell's own cost, inf outside the band: only origins
         # before row 0 are masked
-        A[q] = a if ok.all() else np.where(ok[:, None], a, np.inf)
+        a[~ok] = np.inf
     return A, src
 
 
