@@ -8,7 +8,7 @@ import numpy as np
 _PAD = 0  # a byte that never occurs in the text: fields are built at a fixed width, then it is dropped
 _GROUP = 4  # digits per lookup
 _N = 10 ** _GROUP
-_ZEROS = np.array([list(f"{i:0{_GROUP}d}".encode()) for i in range(_N)], np.uint8)  # "0042"
+_ZEROS = (np.arange(_N)[:, None] // 10 ** np.arange(_GROUP - 1, -1, -1) % 10 + ord("0")).astype(np.uint8)  # "0042"
 _LEAD = _ZEROS.copy()  # "  42", "   0" -> "0" kept in the last place
 for _w in range(1, _GROUP):
     _LEAD[np.arange(_N) < 10 ** (_GROUP - _w), _w - 1] = _PAD
