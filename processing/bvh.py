@@ -339,36 +339,38 @@ def parse_bvh(text: str, path: str = "<bvh>", root_position: str = "replace") ->
         raise InputError(f"{path}: malformed BVH, Frames: {n_frames}, Frame Time: {frame_time}")
 
     n_ch = sum(len(j.channels) for j in joints)
-    rows = [(n + 1, line) for n, line in enumerate(lines[k:], start=k) if line.strip()][:n_frames]
-    if len(rows) < n_frames:
-        raise InputError(f"{path}: truncated BVH, 'Frames: {n_frames}' but {len(rows)} data rows")
-    counts = np.array([len(line.split()) for _, line in rows], int)
-    if np.any(counts != n_ch):
-        line_no, _ = rows[int(np.flatnonzero(counts != n_ch)[0])]
-        raise InputError(f"{path}: line {line_no}: malformed BVH, {counts[counts != n_ch][0]} values, "
-                         f"expected {n_ch} (one per channel)")
-    frames = _parse_numbers(" ".join(line for _, line in rows), n_frames * n_ch)
-    if frames is None:  # a token numpy's parser refused: Python's float decides, and names the line
+    data = [line for line in lines[k:] if line and not line.isspace()][:n_frames]
+    if len(data) < n_frames:
+        raise InputError(f"{path}: truncated BVH, 'Frames: {n_frames}' but {len(data)} data rows")
+    frames = _parse_rows(data, n_ch)
+    if frames is None:  # a row of another length, or a token numpy's parser refused: say which line
+        rows = [(n + 1, line) for n, line in enumerate(lines[k:], start=k) if line.strip()][:n_frames]
+        counts = np.array([len(line.split()) for _, line in rows], int)
+        if np.any(counts != n_ch):
+            line_no, _ = rows[int(np.flatnonzero(counts != n_ch)[0])]
+            raise InputError(f"{path}: line {line_no}: malformed BVH, {counts[counts != n_ch][0]} values, "
+                             f"expected {n_ch} (one per channel)")
         bad = next((n for n, line in rows if not all(_is_float(x) for x in line.split())), None)
         if bad is not None:
             raise InputError(f"{path}: line {bad}: malformed BVH, a channel value is not a number")
-        frames = np.array([float(x) for _, line in rows for x in line.split()])
-    frames = frames.reshape(n_frames, n_ch)
+        frames = np.array([float(x) for _, line in rows for x in line.split()]).reshape(n_frames, n_ch)
     return Motion(joints, frame_time, frames, root_position=root_position)
 
 
-def _parse_numbers(text: str, count: int) -> np.ndarray | None:
-    """The whitespace-separated numbers of `text` in one C-level pass; None unless all `count`
-    of them parse (numpy warns, and stops, at the first token that is not a number)."""
-    if count == 0:
-        return np.zeros(0)
+def _parse_rows(rows: list[str], n_ch: int) -> np.ndarray | None:
+    """(len(rows), n_ch) the rows' whitespace-separated numbers, parsed and counted per row in
+    one C-level pass (np.loadtxt); None unless every row holds n_ch numbers numpy reads."""
+    if not rows:
+        return np.zeros((0, n_ch))
+    if n_ch == 0:
+        return None
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:
-            values = np.fromstring(text, sep=" ")
-        except (ValueError, DeprecationWarning):
+            values = np.loadtxt(rows, dtype=float, comments=None, ndmin=2)
+        except (ValueError, UserWarning):
             return None
-    return values if values.size == count else None
+    return values if values.shape == (len(rows), n_ch) else None
 
 
 def _is_float(s: str) -> bool:
