@@ -396,6 +396,16 @@ def read_bvh(path: str | os.PathLike, root_position: str = "replace") -> Motion:
 # --- writing --------------------------------------------------------------
 def format_bvh(motion: Motion) -> str:
     """BVH text (tabs, LF) that parse_bvh reads back to the same channels (to ~1e-9 relative)."""
+    return "".join(_bvh_parts(motion))
+
+
+def _bvh_parts(motion: Motion):
+    """format_bvh's text in pieces: the hierarchy, then the frame rows a block at a time."""
+    yield _hierarchy(motion)
+    yield from _motion_blocks(_file_order(motion))
+
+
+def _hierarchy(motion: Motion) -> str:
     out = ["HIERARCHY"]
 
     def num(v: float) -> str:
@@ -421,20 +431,20 @@ def format_bvh(motion: Motion) -> str:
         raise MocapError(f"BVH motion must have exactly one root joint, has {len(roots)}")
     emit(roots[0], 0)
     out += ["MOTION", f"Frames: {motion.n_frames}", f"Frame Time: {motion.frame_time!r}"]
-    return "\n".join(out) + "\n" + _motion_block(_file_order(motion))
+    return "\n".join(out) + "\n"
 
 
-def _motion_block(frames: np.ndarray) -> str:
-    """The frame rows as text, one format applied to the whole array at once (a Python loop per
+def _motion_blocks(frames: np.ndarray):
+    """The frame rows as text, one format applied to a block of rows at once (a Python loop per
     value costs ~1 µs each: seconds for a long take)."""
     n, n_ch = frames.shape
-    if n == 0:
-        return ""
-    if n_ch == 0:
-        return "\n" * n
+    if n and n_ch == 0:
+        yield "\n" * n
+        return
     row = " ".join([_NUMBER] * n_ch) + "\n"
-    parts = (frames[i:i + _BLOCK_ROWS] for i in range(0, n, _BLOCK_ROWS))
-    return "".join((row * len(p)) % tuple(p.ravel().tolist()) for p in parts)
+    for i in range(0, n, _BLOCK_ROWS):
+        p = frames[i:i + _BLOCK_ROWS]
+        yield (row * len(p)) % tuple(p.ravel().tolist())
 
 
 def _file_order(motion: Motion) -> np.ndarray:
@@ -453,4 +463,5 @@ def _file_order(motion: Motion) -> np.ndarray:
 
 def write_bvh(path: str | os.PathLike, motion: Motion) -> None:
     with open(path, "w", newline="\n") as f:
-        f.write(format_bvh(motion))
+        for part in _bvh_parts(motion):  # a block at a time: no second copy of a long take's text
+            f.write(part)
