@@ -89,10 +89,11 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     jump = int(np.max(lo[K:] - lo[:-K])) if n > K else int(lo[-1] - lo[0])
     full = P + wd + max(jump, 0) + K
     dtype = np.float32 if n * full > SINGLE_ABOVE else np.float64
-    costs = _local_costs(x, y, lo, hi, P, full, dtype, y_weight, neutral)
+    block = max(1, _BLOCK_CELLS // wd)
+    costs = _local_costs(x, y, lo, hi, P, full, dtype, y_weight, neutral, block + K - 1)
     D = _padded(n, full, P, wd, dtype)
     track = normalise and open_start > 0
-    S = np.empty((n, full), np.int32) if track else None  # i0 + j0 of each cell's start
+    S = _padded(n, full, P, wd, np.int32, 0) if track else None  # i0 + j0 of each cell's start
     steps = np.zeros((n, wd), np.int8)
     origins = [(1, 1)] + [(1, k) for k in range(2, K + 1)] + [(k, 1) for k in range(2, K + 1)]
     codes = np.array([_DIAG] + list(range(2, K + 1)) + [-k for k in range(2, K + 1)], np.int8)
@@ -109,11 +110,11 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     Sf = S.reshape(-1) if track else None
     tmp = np.empty(wd, dtype)
     less = np.empty(wd, bool)
-    block = max(1, _BLOCK_CELLS // wd)
+    A_buf = np.empty((len(origins), block, wd), dtype)
     for b0 in range(1, n, block):
         b1 = min(n, b0 + block)
         c0 = max(0, b0 - (K - 1))
-        A, src = _step_costs(costs(c0, b1), c0, lo, b0, b1, origins, P, wd, penalty)
+        A, src = _step_costs(costs(c0, b1), c0, lo, b0, b1, origins, P, wd, penalty, A_buf)
         src_l = src.T.tolist()
         for i, a_i, o_i in zip(range(b0, b1), A.transpose(1, 0, 2), src_l):
             best = Df[i * full + P:i * full + P + wd]
@@ -140,18 +141,21 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     return _finish(D, S, steps, lo, hi, n, len(y), int(open_end), P)
 
 
-def _padded(n: int, full: int, P: int, wd: int, dtype) -> np.ndarray:
-    """(n, full) storage for band rows at [P, P + wd); the padding either side inf."""
+def _padded(n: int, full: int, P: int, wd: int, dtype, pad=np.inf) -> np.ndarray:
+    """(n, full) storage for band rows at [P, P + wd); the padding either side `pad`."""
     out = np.empty((n, full), dtype)
-    out[:, :P] = np.inf
-    out[:, P + wd:] = np.inf
+    out[:, :P] = pad
+    out[:, P + wd:] = pad
     return out
 
 
-def _local_costs(x, y, lo, hi, P, full, dtype, y_weight, neutral):
-    """costs(r0, r1): rows r0..r1-1 of the padded local cost array, (r1 - r0, full): the cost
-    of (i, j) at stored column P + j - lo[i], inf outside the band."""
+def _local_costs(x, y, lo, hi, P, full, dtype, y_weight, neutral, rows_max):
+    """costs(r0, r1): rows r0..r1-1 (at most rows_max) of the padded local cost array,
+    (r1 - r0, full): the cost of (i, j) at stored column P + j - lo[i], inf outside the band.
+    One buffer serves every call (fresh memory per block costs page faults): each result is
+    valid until the next call."""
     wd = int(np.max(hi - lo)) + 1
+    buf = _padded(rows_max, full, P, wd, dtype)
 
     def windows(v):  # windows(v)[j] is v[j:j + wd]; a band row may run past the end (masked)
         return sliding_window_view(np.concatenate([v, np.repeat(v[-1:], wd)]), wd)
@@ -163,7 +167,7 @@ def _local_costs(x, y, lo, hi, P, full, dtype, y_weight, neutral):
 
     def costs(r0: int, r1: int) -> np.ndarray:
         r = slice(r0, r1)
-        out = _padded(r1 - r0, full, P, wd, dtype)
+        out = buf[:r1 - r0]
         c = out[:, P:P + wd]
         for k, yk in enumerate(ywin):
             d = yk[lo[r]]
@@ -185,12 +189,13 @@ def _local_costs(x, y, lo, hi, P, full, dtype, y_weight, neutral):
     return costs
 
 
-def _step_costs(C, c0, lo, b0, b1, origins, P, wd, penalty) -> tuple[np.ndarray, np.ndarray]:
+def _step_costs(C, c0, lo, b0, b1, origins, P, wd, penalty, A_buf) -> tuple[np.ndarray, np.ndarray]:
     """From C, the padded local costs of rows c0..b1-1 (c0 <= b0 - (K - 1) or 0):
     for rows b0..b1-1 (b0 >= 1) and each step kind (r, s) of `origins`: (ncand, rows, wd) the
     local costs the step adds into each stored cell (the first cell it enters counts twice; inf
     outside the row's band and where the origin would lie before row 0), and (ncand, rows) the
-    flat index, in the padded cumulative array, of the origin of the row's stored column 0."""
+    flat index, in the padded cumulative array, of the origin of the row's stored column 0.
+    The costs are written into A_buf (a view of it is returned)."""
     full = C.shape[1]
     rows = np.arange(b0, b1)
     Cwin = sliding_window_view(C.reshape(-1), wd)
@@ -199,7 +204,7 @@ def _step_costs(C, c0, lo, b0, b1, origins, P, wd, penalty) -> tuple[np.ndarray,
         it = np.maximum(rows - t, 0)
         return Cwin[(it - c0) * full + P + lo[rows] - lo[it]]
 
-    A = np.empty((len(origins), rows.size, wd), C.dtype)
+    A = A_buf[:, :rows.size]
     src = np.zeros((len(origins), rows.size), np.int64)
     for q, (r, s) in enumerate(origins):
         ok = rows >= r
