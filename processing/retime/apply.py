@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..bvh import Motion
+from ..bvh import ROTATION_CHANNELS, Motion
 from ..core.resample import lerp_many, slerp_many
 from ..core.rotations import euler_quat
 from ..errors import MocapError
@@ -47,8 +47,10 @@ def resample_motion(motion: Motion, u: np.ndarray, frame_time: float | None = No
     (processing.core.resample), back to each joint's own Euler order, unwrapped so no
     channel jumps by a turn, on the branch of the input's first frame; positions linearly."""
     t_in = motion.times
-    frames = lerp_many(t_in, motion.frames, u)  # position channels (rotation ones replaced below)
     cols = motion_columns(motion)
+    frames = np.empty((len(u), motion.frames.shape[1]))
+    position = [c for jc in cols for name, c in jc.items() if name not in ROTATION_CHANNELS]
+    frames[:, position] = lerp_many(t_in, motion.frames[:, position], u)  # rotation channels below
     for order, group in rotation_groups(motion).items():
         idx = np.array([[cols[i][f"{a}rotation"] for a in order] for i in group])  # (g, 3) columns
         quats = slerp_many(t_in, euler_quat(order, np.radians(motion.frames[:, idx])), u)
