@@ -93,23 +93,19 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     costs = _local_costs(x, y, lo, hi, P, full, dtype, y_weight, neutral, block + K - 1)
     D = _padded(n, full, P, wd, dtype)
     track = normalise and open_start > 0
-    S = _padded(n, full, P, wd, np.int32, 0) if track else None  # i0 + j0 of each cell's start
     steps = np.zeros((n, wd), np.int8)
+    S = _Starts(steps, lo, P) if track else None  # i0 + j0 of each cell's start
     origins = [(1, 1)] + [(1, k) for k in range(2, K + 1)] + [(k, 1) for k in range(2, K + 1)]
     codes = np.array([_DIAG] + list(range(2, K + 1)) + [-k for k in range(2, K + 1)], np.int8)
     j0 = lo[0] + np.arange(wd)
     D[0, P:P + wd] = np.where(j0 <= open_start, 2 * costs(0, 1)[0, P:P + wd], np.inf)  # starts: (0, j <= psi)
-    if track:
-        S[0, P:P + wd] = j0
     # Every step's added local costs and where its origin lies are known before the
     # recursion (_step_costs, a block of rows at once, from the block's local costs and
     # those of the K - 1 rows before it); a row is then one add and one minimum per step
     # kind, and the steps taken are found afterwards for the whole block.
     Df = D.reshape(-1)
     Dwin = sliding_window_view(Df, wd)  # Dwin[o] is Df[o:o + wd]
-    Sf = S.reshape(-1) if track else None
     tmp = np.empty(wd, dtype)
-    less = np.empty(wd, bool)
     A_buf = np.empty((len(origins), block, wd), dtype)
     for b0 in range(1, n, block):
         b1 = min(n, b0 + block)
@@ -119,34 +115,53 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         for i, a_i, o_i in zip(range(b0, b1), A.transpose(1, 0, 2), src_l):
             best = Df[i * full + P:i * full + P + wd]
             np.add(Dwin[o_i[0]], a_i[0], out=best)
-            if track:  # wide coarse rows: the start and the step follow each choice here
-                srow, crow = Sf[i * full + P:i * full + P + wd], steps[i]
-                srow[:] = Sf[o_i[0]:o_i[0] + wd]
-                crow[:] = codes[0]
             for q in range(1, len(origins)):
                 np.add(Dwin[o_i[q]], a_i[q], out=tmp)
-                if track:
-                    np.less(tmp, best, out=less)
-                    np.putmask(srow, less, Sf[o_i[q]:o_i[q] + wd])
-                    np.putmask(crow, less, codes[q])
                 np.minimum(best, tmp, out=best)
-        if not track:  # narrow rows: the step into each cell found for the block at once, the
-            # first kind whose sum (the same as above) is the minimum
-            cand = Dwin[src] + A
-            best = D[b0:b1, P:P + wd]
-            code = np.full(best.shape, codes[-1])
-            for q in range(len(origins) - 2, -1, -1):
-                code = np.where(cand[q] == best, codes[q], code)
-            steps[b0:b1] = code
+        # the step into each cell, for the block at once: the first kind whose sum (the same
+        # as above) is the minimum (what an argmin over the kinds would pick)
+        cand = Dwin[src] + A
+        best = D[b0:b1, P:P + wd]
+        code = np.full(best.shape, codes[-1])
+        for q in range(len(origins) - 2, -1, -1):
+            code = np.where(cand[q] == best, codes[q], code)
+        steps[b0:b1] = code
     return _finish(D, S, steps, lo, hi, n, len(y), int(open_end), P)
 
 
-def _padded(n: int, full: int, P: int, wd: int, dtype, pad=np.inf) -> np.ndarray:
-    """(n, full) storage for band rows at [P, P + wd); the padding either side `pad`."""
+def _padded(n: int, full: int, P: int, wd: int, dtype) -> np.ndarray:
+    """(n, full) storage for band rows at [P, P + wd); the padding either side inf."""
     out = np.empty((n, full), dtype)
-    out[:, :P] = pad
-    out[:, P + wd:] = pad
+    out[:, :P] = np.inf
+    out[:, P + wd:] = np.inf
     return out
+
+
+class _Starts:
+    """S[i, k]: i0 + j0 of the start of the best path into row i's stored column k (every
+    path starts in row 0, so j0), read back along the steps taken when asked: the same
+    number a start carried along each choice would hold, without a start per band cell
+    (the coarse pass's 12 million) to write as the rows are filled. Paths merge, so the
+    cells already read back are remembered."""
+
+    def __init__(self, steps: np.ndarray, lo: np.ndarray, P: int):
+        self.steps, self.lo, self.P = steps, lo, P
+        self.known: dict[tuple[int, int], int] = {}
+
+    def __getitem__(self, cell: tuple[int, int]) -> np.int32:
+        i, j = int(cell[0]), int(self.lo[cell[0]]) + int(cell[1]) - self.P
+        seen = []
+        while i > 0 and (i, j) not in self.known:
+            if not 0 <= j - self.lo[i] < self.steps.shape[1]:
+                j = 0  # walked out of the band: a cell no path reaches (its cost is inf)
+                break
+            seen.append((i, j))
+            c = int(self.steps[i, j - self.lo[i]])
+            i, j = (i - 1, j - c) if c > 0 else (i + c, j - 1)
+        start = self.known.get((i, j), j)
+        for ij in seen:
+            self.known[ij] = start
+        return np.int32(start)  # the stored start's type: the callers' arithmetic unchanged
 
 
 def _local_costs(x, y, lo, hi, P, full, dtype, y_weight, neutral, rows_max):

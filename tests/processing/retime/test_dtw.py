@@ -113,3 +113,40 @@ def test_engines_agree_on_an_easy_case_and_unknown_engine():
 def test_sakoe_band_covers_the_corners():
     lo, hi = sakoe_band(10, 20, 3)
     assert lo[0] == 0 and hi[-1] == 19 and np.all(np.diff(lo) >= 0)
+
+
+def reference_free_start(x, y, K, psi_s, psi_e):
+    """The plain loops again, each cell carrying the start of its best path (first best on
+    ties, in the step order diagonal, (1, k), (k, 1)): free starts compared by mean cost."""
+    n, m = len(x), len(y)
+    c = (x[:, None] - y[None, :]) ** 2
+    D = np.full((n, m), np.inf)
+    S = np.zeros((n, m), int)
+    for j in range(min(psi_s, m - 1) + 1):
+        D[0, j], S[0, j] = 2 * c[0, j], j
+    for i in range(1, n):
+        for j in range(1, m):
+            cands = [(D[i - 1, j - 1] + 2 * c[i, j], S[i - 1, j - 1])]
+            cands += [(D[i - 1, j - k] + 2 * c[i, j - k + 1] + c[i, j - k + 2:j + 1].sum(), S[i - 1, j - k])
+                      for k in range(2, K + 1) if j - k >= 0]
+            cands += [(D[i - k, j - 1] + 2 * c[i - k + 1, j] + c[i - k + 2:i + 1, j].sum(), S[i - k, j - 1])
+                      for k in range(2, K + 1) if i - k >= 0]
+            D[i, j], S[i, j] = min(cands, key=lambda v: v[0])
+    ends = [D[n - 1, j] / (n - 1 + j + 2 - S[n - 1, j]) for j in range(m - 1 - psi_e, m) if np.isfinite(D[n - 1, j])]
+    return min(ends)
+
+
+@given(n=st.integers(4, 16), m=st.integers(4, 16), K=st.integers(2, 3), ps=st.integers(1, 4),
+       pe=st.integers(0, 3), seed=st.integers(0, 10_000))
+@settings(max_examples=40, deadline=None)
+def test_free_starts_by_mean_cost_match_a_plain_loop_reference(n, m, K, ps, pe, seed):
+    if max(n, m) > K * min(n, m) - 2:
+        return  # no path within the slope limit
+    rng = np.random.default_rng(seed)
+    x, y = rng.normal(size=n), rng.normal(size=m)
+    lo, hi = np.zeros(n, int), np.full(n, m - 1)
+    try:
+        _, cost = dtw_in_band(x, y, lo, hi, K, ps, pe, normalise=True)
+    except MocapError:
+        return
+    assert cost == pytest.approx(reference_free_start(x, y, K, ps, pe), rel=1e-9)
