@@ -122,49 +122,70 @@ class Motion:
             return None
         return self.frames[:, self._columns[joint].start + j.channels.index(name)]
 
-    def local_translations(self) -> np.ndarray:
-        """(n_frames, n_joints, 3) each joint's translation in its parent's frame."""
-        out = np.empty((self.n_frames, len(self.joints), 3))
-        for i, j in enumerate(self.joints):
-            out[:, i] = j.offset
+    def local_translations(self, joints: list[int] | None = None) -> np.ndarray:
+        """(n_frames, n_joints, 3) each joint's translation in its parent's frame (of `joints` only
+        when given, in that order)."""
+        joints = range(len(self.joints)) if joints is None else joints
+        out = np.empty((self.n_frames, len(joints), 3))
+        for k, i in enumerate(joints):
+            j = self.joints[i]
+            out[:, k] = j.offset
             for axis, name in enumerate(POSITION_CHANNELS):
                 v = self.channel(i, name)
                 if v is not None:
-                    out[:, i, axis] = v + (j.offset[axis] if j.parent < 0 and self.root_position == "add" else 0)
+                    out[:, k, axis] = v + (j.offset[axis] if j.parent < 0 and self.root_position == "add" else 0)
         return out
 
-    def local_rotations(self) -> np.ndarray:
-        """(n_frames, n_joints, 4) each joint's rotation relative to its parent, scalar-last quaternions."""
-        out = np.empty((self.n_frames, len(self.joints), 4))
+    def local_rotations(self, joints: list[int] | None = None) -> np.ndarray:
+        """(n_frames, n_joints, 4) each joint's rotation relative to its parent, scalar-last quaternions
+        (of `joints` only when given, in that order)."""
+        joints = range(len(self.joints)) if joints is None else joints
+        out = np.empty((self.n_frames, len(joints), 4))
         out[...] = (0.0, 0.0, 0.0, 1.0)
-        for i, j in enumerate(self.joints):
-            order = j.rotation_order
+        for k, i in enumerate(joints):
+            order = self.joints[i].rotation_order
             if order:
                 angles = np.stack([self.channel(i, f"{a}rotation") for a in order], axis=1)
                 # Intrinsic: R = R_first · R_second · R_third.
-                out[:, i] = euler_quat(order, np.radians(angles))
+                out[:, k] = euler_quat(order, np.radians(angles))
         return out
 
     # --- forward kinematics ----------------------------------------------
     def world_transforms(self) -> tuple[np.ndarray, np.ndarray]:
         """World positions (n_frames, n_joints, 3) and rotations (n_frames, n_joints, 4, scalar-last)."""
         if "world" not in self._cache:
-            t = self.local_translations()
-            q = self.local_rotations()
-            pos = np.empty_like(t)
-            quats = np.empty_like(q)
-            for i, j in enumerate(self.joints):  # parents come before their children
-                if j.parent < 0:
-                    pos[:, i] = t[:, i]
-                    quats[:, i] = q[:, i]
-                else:
-                    parent = quats[:, j.parent]
-                    pos[:, i] = pos[:, j.parent] + Rotation.from_quat(parent).apply(t[:, i])
-                    quats[:, i] = quat_multiply(parent, q[:, i])
-            quats /= np.linalg.norm(quats, axis=-1, keepdims=True)
-            self._cache["world"] = (pos, quats)
+            self._cache["world"] = self._forward(list(range(len(self.joints))))
         pos, quats = self._cache["world"]
         return pos.copy(), quats.copy()
+
+    def world_position(self, joint: int) -> np.ndarray:
+        """(n_frames, 3) one joint's world position, from the joints of its chain only (a hand's
+        chain is a few of a skeleton's joints); the same numbers as world_transforms'."""
+        if "world" in self._cache:
+            return self._cache["world"][0][:, joint].copy()
+        chain = [joint]
+        while self.joints[chain[-1]].parent >= 0:
+            chain.append(self.joints[chain[-1]].parent)
+        return self._forward(chain[::-1])[0][:, -1]
+
+    def _forward(self, joints: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Forward kinematics of `joints` (each joint's parent listed before it)."""
+        t = self.local_translations(joints)
+        q = self.local_rotations(joints)
+        at = {i: k for k, i in enumerate(joints)}
+        pos = np.empty_like(t)
+        quats = np.empty_like(q)
+        for k, i in enumerate(joints):
+            parent = self.joints[i].parent
+            if parent < 0:
+                pos[:, k] = t[:, k]
+                quats[:, k] = q[:, k]
+            else:
+                pq = quats[:, at[parent]]
+                pos[:, k] = pos[:, at[parent]] + Rotation.from_quat(pq).apply(t[:, k])
+                quats[:, k] = quat_multiply(pq, q[:, k])
+        quats /= np.linalg.norm(quats, axis=-1, keepdims=True)
+        return pos, quats
 
     def end_positions(self) -> np.ndarray:
         """(n_frames, n_joints, 3) world position of each joint's End Site; NaN rows where there is none."""
@@ -318,36 +339,38 @@ def parse_bvh(text: str, path: str = "<bvh>", root_position: str = "replace") ->
         raise InputError(f"{path}: malformed BVH, Frames: {n_frames}, Frame Time: {frame_time}")
 
     n_ch = sum(len(j.channels) for j in joints)
-    rows = [(n + 1, line) for n, line in enumerate(lines[k:], start=k) if line.strip()][:n_frames]
-    if len(rows) < n_frames:
-        raise InputError(f"{path}: truncated BVH, 'Frames: {n_frames}' but {len(rows)} data rows")
-    counts = np.array([len(line.split()) for _, line in rows], int)
-    if np.any(counts != n_ch):
-        line_no, _ = rows[int(np.flatnonzero(counts != n_ch)[0])]
-        raise InputError(f"{path}: line {line_no}: malformed BVH, {counts[counts != n_ch][0]} values, "
-                         f"expected {n_ch} (one per channel)")
-    frames = _parse_numbers(" ".join(line for _, line in rows), n_frames * n_ch)
-    if frames is None:  # a token numpy's parser refused: Python's float decides, and names the line
+    data = [line for line in lines[k:] if line and not line.isspace()][:n_frames]
+    if len(data) < n_frames:
+        raise InputError(f"{path}: truncated BVH, 'Frames: {n_frames}' but {len(data)} data rows")
+    frames = _parse_rows(data, n_ch)
+    if frames is None:  # a row of another length, or a token numpy's parser refused: say which line
+        rows = [(n + 1, line) for n, line in enumerate(lines[k:], start=k) if line.strip()][:n_frames]
+        counts = np.array([len(line.split()) for _, line in rows], int)
+        if np.any(counts != n_ch):
+            line_no, _ = rows[int(np.flatnonzero(counts != n_ch)[0])]
+            raise InputError(f"{path}: line {line_no}: malformed BVH, {counts[counts != n_ch][0]} values, "
+                             f"expected {n_ch} (one per channel)")
         bad = next((n for n, line in rows if not all(_is_float(x) for x in line.split())), None)
         if bad is not None:
             raise InputError(f"{path}: line {bad}: malformed BVH, a channel value is not a number")
-        frames = np.array([float(x) for _, line in rows for x in line.split()])
-    frames = frames.reshape(n_frames, n_ch)
+        frames = np.array([float(x) for _, line in rows for x in line.split()]).reshape(n_frames, n_ch)
     return Motion(joints, frame_time, frames, root_position=root_position)
 
 
-def _parse_numbers(text: str, count: int) -> np.ndarray | None:
-    """The whitespace-separated numbers of `text` in one C-level pass; None unless all `count`
-    of them parse (numpy warns, and stops, at the first token that is not a number)."""
-    if count == 0:
-        return np.zeros(0)
+def _parse_rows(rows: list[str], n_ch: int) -> np.ndarray | None:
+    """(len(rows), n_ch) the rows' whitespace-separated numbers, parsed and counted per row in
+    one C-level pass (np.loadtxt); None unless every row holds n_ch numbers numpy reads."""
+    if not rows:
+        return np.zeros((0, n_ch))
+    if n_ch == 0:
+        return None
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:
-            values = np.fromstring(text, sep=" ")
-        except (ValueError, DeprecationWarning):
+            values = np.loadtxt(rows, dtype=float, comments=None, ndmin=2)
+        except (ValueError, UserWarning):
             return None
-    return values if values.size == count else None
+    return values if values.shape == (len(rows), n_ch) else None
 
 
 def _is_float(s: str) -> bool:
@@ -373,6 +396,16 @@ def read_bvh(path: str | os.PathLike, root_position: str = "replace") -> Motion:
 # --- writing --------------------------------------------------------------
 def format_bvh(motion: Motion) -> str:
     """BVH text (tabs, LF) that parse_bvh reads back to the same channels (to ~1e-9 relative)."""
+    return "".join(_bvh_parts(motion))
+
+
+def _bvh_parts(motion: Motion):
+    """format_bvh's text in pieces: the hierarchy, then the frame rows a block at a time."""
+    yield _hierarchy(motion)
+    yield from _motion_blocks(_file_order(motion))
+
+
+def _hierarchy(motion: Motion) -> str:
     out = ["HIERARCHY"]
 
     def num(v: float) -> str:
@@ -398,20 +431,20 @@ def format_bvh(motion: Motion) -> str:
         raise MocapError(f"BVH motion must have exactly one root joint, has {len(roots)}")
     emit(roots[0], 0)
     out += ["MOTION", f"Frames: {motion.n_frames}", f"Frame Time: {motion.frame_time!r}"]
-    return "\n".join(out) + "\n" + _motion_block(_file_order(motion))
+    return "\n".join(out) + "\n"
 
 
-def _motion_block(frames: np.ndarray) -> str:
-    """The frame rows as text, one format applied to the whole array at once (a Python loop per
+def _motion_blocks(frames: np.ndarray):
+    """The frame rows as text, one format applied to a block of rows at once (a Python loop per
     value costs ~1 µs each: seconds for a long take)."""
     n, n_ch = frames.shape
-    if n == 0:
-        return ""
-    if n_ch == 0:
-        return "\n" * n
+    if n and n_ch == 0:
+        yield "\n" * n
+        return
     row = " ".join([_NUMBER] * n_ch) + "\n"
-    parts = (frames[i:i + _BLOCK_ROWS] for i in range(0, n, _BLOCK_ROWS))
-    return "".join((row * len(p)) % tuple(p.ravel().tolist()) for p in parts)
+    for i in range(0, n, _BLOCK_ROWS):
+        p = frames[i:i + _BLOCK_ROWS]
+        yield (row * len(p)) % tuple(p.ravel().tolist())
 
 
 def _file_order(motion: Motion) -> np.ndarray:
@@ -430,4 +463,5 @@ def _file_order(motion: Motion) -> np.ndarray:
 
 def write_bvh(path: str | os.PathLike, motion: Motion) -> None:
     with open(path, "w", newline="\n") as f:
-        f.write(format_bvh(motion))
+        for part in _bvh_parts(motion):  # a block at a time: no second copy of a long take's text
+            f.write(part)

@@ -28,6 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from ..errors import MocapError
 
@@ -35,6 +36,7 @@ _START = np.int8(0)
 _DIAG = np.int8(1)
 ENGINES = ("numpy", "dtaidistance")
 SINGLE_ABOVE = 4_000_000  # band cells above which costs are stored in float32 (memory)  # codes: 1 diagonal, +k from (i-1, j-k), -k from (i-k, j-1)
+_BLOCK_CELLS = 1 << 17  # band cells whose step costs are built at once: vectorised, memory bounded
 
 
 @dataclass(frozen=True)
@@ -74,80 +76,171 @@ def dtw_in_band(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     x = np.asarray(x, float).reshape(len(x), -1)
     y = np.asarray(y, float).reshape(len(y), -1)
     y_weight = None if y_weight is None else np.clip(np.asarray(y_weight, float), 0.0, 1.0)
-    n, m, K = len(x), len(y), int(max_slope)
+    n, K = len(x), int(max_slope)
     if K < 2:
         raise MocapError("DTW max_slope must be at least 2")
     lo = np.asarray(lo, np.int64)
     hi = np.asarray(hi, np.int64)
-    # Row i is stored at [P, P + w) of a padded row: stored column P + p is j = lo[i] + p.
-    # A cell (i - r, j - s) is then the slice starting at P + (lo[i] - lo[i-r]) - s, which
-    # lies inside the padded row for r, s <= K; every step is a slice, never a gather.
+    # Row i is stored at [P, P + wd) of a padded row: stored column P + p is j = lo[i] + p,
+    # inf outside the row's band. A cell (i - r, j - s) is then the slice starting at
+    # P + (lo[i] - lo[i-r]) - s, which lies inside the padded row for r, s <= K.
     wd = int(np.max(hi - lo)) + 1
     P = K
     jump = int(np.max(lo[K:] - lo[:-K])) if n > K else int(lo[-1] - lo[0])
     full = P + wd + max(jump, 0) + K
     dtype = np.float32 if n * full > SINGLE_ABOVE else np.float64
-    # Rows are pre-filled with inf and only their band [P, P + w) is written: the padding
-    # outside it stays inf (a row costs a few numpy calls; per-call overhead is the time).
-    D = np.full((n, full), np.inf, dtype)
-    C = np.full((n, full), np.inf, dtype)
+    block = max(1, _BLOCK_CELLS // wd)
+    costs = _local_costs(x, y, lo, hi, P, full, dtype, y_weight, neutral, block + K - 1)
+    D = _padded(n, full, P, wd, dtype)
     track = normalise and open_start > 0
-    S = np.empty((n, full), np.int32) if track else None  # i0 + j0 of each cell's start
     steps = np.zeros((n, wd), np.int8)
-    ncand = 1 + 2 * (K - 1)
-    buf = np.empty((ncand, wd), dtype)
-    sbuf = np.empty((ncand, wd), np.int32) if track else None
-    codes = np.array([_DIAG] + list(range(2, K + 1)) + [-k for k in range(2, K + 1)], np.int8)
+    S = _Starts(steps, lo, P) if track else None  # i0 + j0 of each cell's start
     origins = [(1, 1)] + [(1, k) for k in range(2, K + 1)] + [(k, 1) for k in range(2, K + 1)]
-    cols = np.arange(wd)
-    lo_l, hi_l = lo.tolist(), hi.tolist()
-    for i in range(n):
-        a, b = lo_l[i], hi_l[i]
-        w = b - a + 1
-        d = y[a:b + 1] - x[i]
-        c = np.einsum("jd,jd->j", d, d)
-        if y_weight is not None:
-            wj = y_weight[a:b + 1]
-            c = wj * c + (1.0 - wj) * neutral
-        Ci = C[i]
-        Ci[P:P + w] = c
-        if i == 0:  # starts: (0, j <= psi); no step reaches row 0
-            best = np.where(np.arange(a, b + 1) <= open_start, 2 * c, np.inf)
-            code = np.zeros(w, np.int8)
-            if track:
-                S[0, P:P + w] = np.arange(a, b + 1)
-        else:
-            for q, (r, s_) in enumerate(origins):
-                v = buf[q, :w]
-                if i - r < 0:
-                    v[:] = np.inf
-                    continue
-                o = P + a - lo_l[i - r] - s_
-                if r == 1:  # (i-1, j-k) -> (i, j-k+1) [x2] -> (i, j-k+2 .. j)
-                    np.multiply(Ci[P - s_ + 1:P - s_ + 1 + w], 2, out=v)
-                    v += D[i - 1, o:o + w]
-                    for t in range(s_ - 2, -1, -1):
-                        v += Ci[P - t:P - t + w]
-                else:  # (i-r, j-1) -> (i-r+1, j) [x2] -> (i-r+2 .. i, j)
-                    o1 = P + a - lo_l[i - r + 1]
-                    np.multiply(C[i - r + 1, o1:o1 + w], 2, out=v)
-                    v += D[i - r, o:o + w]
-                    v += c
-                    for t in range(1, r - 1):
-                        ot = P + a - lo_l[i - t]
-                        v += C[i - t, ot:ot + w]
-                if q and penalty:
-                    v += penalty
-                if track:
-                    sbuf[q, :w] = S[i - r, o:o + w]
-            choice = np.argmin(buf[:, :w], axis=0)
-            best = buf[:, :w].min(axis=0)
-            code = codes[choice]
-            if track:
-                S[i, P:P + w] = sbuf[choice, cols[:w]]
-        D[i, P:P + w] = best
-        steps[i, :w] = code
-    return _finish(D, S, steps, lo, hi, n, m, int(open_end), P)
+    codes = np.array([_DIAG] + list(range(2, K + 1)) + [-k for k in range(2, K + 1)], np.int8)
+    j0 = lo[0] + np.arange(wd)
+    D[0, P:P + wd] = np.where(j0 <= open_start, 2 * costs(0, 1)[0, P:P + wd], np.inf)  # starts: (0, j <= psi)
+    # Every step's added local costs and where its origin lies are known before the
+    # recursion (_step_costs, a block of rows at once, from the block's local costs and
+    # those of the K - 1 rows before it); a row is then one add and one minimum per step
+    # kind, and the steps taken are found afterwards for the whole block.
+    Df = D.reshape(-1)
+    Dwin = sliding_window_view(Df, wd)  # Dwin[o] is Df[o:o + wd]
+    tmp = np.empty(wd, dtype)
+    A_buf = np.empty((len(origins), block, wd), dtype)
+    for b0 in range(1, n, block):
+        b1 = min(n, b0 + block)
+        c0 = max(0, b0 - (K - 1))
+        A, src = _step_costs(costs(c0, b1), c0, lo, b0, b1, origins, P, wd, penalty, A_buf)
+        src_l = src.T.tolist()
+        for i, a_i, o_i in zip(range(b0, b1), A.transpose(1, 0, 2), src_l):
+            best = Df[i * full + P:i * full + P + wd]
+            np.add(Dwin[o_i[0]], a_i[0], out=best)
+            for q in range(1, len(origins)):
+                np.add(Dwin[o_i[q]], a_i[q], out=tmp)
+                np.minimum(best, tmp, out=best)
+        # the step into each cell, for the block at once: the first kind whose sum (the same
+        # as above) is the minimum (what an argmin over the kinds would pick)
+        cand = Dwin[src] + A
+        best = D[b0:b1, P:P + wd]
+        code = np.full(best.shape, codes[-1])
+        for q in range(len(origins) - 2, -1, -1):
+            code = np.where(cand[q] == best, codes[q], code)
+        steps[b0:b1] = code
+    return _finish(D, S, steps, lo, hi, n, len(y), int(open_end), P)
+
+
+def _padded(n: int, full: int, P: int, wd: int, dtype) -> np.ndarray:
+    """(n, full) storage for band rows at [P, P + wd); the padding either side inf."""
+    out = np.empty((n, full), dtype)
+    out[:, :P] = np.inf
+    out[:, P + wd:] = np.inf
+    return out
+
+
+class _Starts:
+    """S[i, k]: i0 + j0 of the start of the best path into row i's stored column k (every
+    path starts in row 0, so j0), read back along the steps taken when asked: the same
+    number a start carried along each choice would hold, without a start per band cell
+    (the coarse pass's 12 million) to write as the rows are filled. Paths merge, so the
+    cells already read back are remembered."""
+
+    def __init__(self, steps: np.ndarray, lo: np.ndarray, P: int):
+        self.steps, self.lo, self.P = steps, lo, P
+        self.known: dict[tuple[int, int], int] = {}
+
+    def __getitem__(self, cell: tuple[int, int]) -> np.int32:
+        i, j = int(cell[0]), int(self.lo[cell[0]]) + int(cell[1]) - self.P
+        seen = []
+        while i > 0 and (i, j) not in self.known:
+            if not 0 <= j - self.lo[i] < self.steps.shape[1]:
+                j = 0  # walked out of the band: a cell no path reaches (its cost is inf)
+                break
+            seen.append((i, j))
+            c = int(self.steps[i, j - self.lo[i]])
+            i, j = (i - 1, j - c) if c > 0 else (i + c, j - 1)
+        start = self.known.get((i, j), j)
+        for ij in seen:
+            self.known[ij] = start
+        return np.int32(start)  # the stored start's type: the callers' arithmetic unchanged
+
+
+def _local_costs(x, y, lo, hi, P, full, dtype, y_weight, neutral, rows_max):
+    """costs(r0, r1): rows r0..r1-1 (at most rows_max) of the padded local cost array,
+    (r1 - r0, full): the cost of (i, j) at stored column P + j - lo[i], inf outside the band.
+    One buffer serves every call (fresh memory per block costs page faults): each result is
+    valid until the next call."""
+    wd = int(np.max(hi - lo)) + 1
+    buf = _padded(rows_max, full, P, wd, dtype)
+
+    def windows(v):  # windows(v)[j] is v[j:j + wd]; a band row may run past the end (masked)
+        return sliding_window_view(np.concatenate([v, np.repeat(v[-1:], wd)]), wd)
+
+    ywin = [windows(col) for col in y.astype(dtype).T]  # in the storage's precision: half the
+    xs = x.astype(dtype)  # memory traffic for a large band
+    wwin = None if y_weight is None else windows(y_weight.astype(dtype))
+    p = np.arange(wd)
+
+    def costs(r0: int, r1: int) -> np.ndarray:
+        r = slice(r0, r1)
+        out = buf[:r1 - r0]
+        c = out[:, P:P + wd]
+        for k, yk in enumerate(ywin):
+            d = yk[lo[r]]
+            d -= xs[r, k, None]
+            d *= d
+            if k:
+                c += d
+            else:
+                c[...] = d
+        if wwin is not None:
+            wj = wwin[lo[r]]
+            c *= wj
+            c += (1.0 - wj) * neutral
+        narrow = p > (hi[r] - lo[r])[:, None]
+        if narrow.any():
+            c[narrow] = np.inf
+        return out
+
+    return costs
+
+
+def _step_costs(C, c0, lo, b0, b1, origins, P, wd, penalty, A_buf) -> tuple[np.ndarray, np.ndarray]:
+    """From C, the padded local costs of rows c0..b1-1 (c0 <= b0 - (K - 1) or 0):
+    for rows b0..b1-1 (b0 >= 1) and each step kind (r, s) of `origins`: (ncand, rows, wd) the
+    local costs the step adds into each stored cell (the first cell it enters counts twice; inf
+    outside the row's band and where the origin would lie before row 0), and (ncand, rows) the
+    flat index, in the padded cumulative array, of the origin of the row's stored column 0.
+    The costs are written into A_buf (a view of it is returned)."""
+    full = C.shape[1]
+    rows = np.arange(b0, b1)
+    Cwin = sliding_window_view(C.reshape(-1), wd)
+
+    def on_row(t):  # C[i - t, j] at row i's stored columns
+        it = np.maximum(rows - t, 0)
+        return Cwin[(it - c0) * full + P + lo[rows] - lo[it]]
+
+    A = A_buf[:, :rows.size]
+    src = np.zeros((len(origins), rows.size), np.int64)
+    for q, (r, s) in enumerate(origins):
+        ok = rows >= r
+        prev = np.maximum(rows - r, 0)
+        src[q] = np.where(ok, prev * full + P + lo[rows] - lo[prev] - s, 0)
+        a = A[q]
+        if r == 1:  # (i-1, j-s) -> (i, j-s+1) [x2] -> (i, j-s+2 .. j)
+            np.multiply(C[b0 - c0:, P - s + 1:P - s + 1 + wd], 2, out=a)
+            for t in range(s - 2, -1, -1):
+                a += C[b0 - c0:, P - t:P - t + wd]
+        else:  # (i-r, j-1) -> (i-r+1, j) [x2] -> (i-r+2 .. i, j)
+            np.multiply(on_row(r - 1), 2, out=a)
+            a += C[b0 - c0:, P:P + wd]
+            for t in range(1, r - 1):
+                a += on_row(t)
+        if q and penalty:
+            a += penalty
+        # every kind's sum includes the cell's own cost, inf outside the band: only origins
+        # before row 0 are masked
+        a[~ok] = np.inf
+    return A, src
 
 
 def _finish(D, S, steps, lo, hi, n, m, psi, P):
