@@ -6,6 +6,14 @@ matplotlib), and start-up is part of every run's time.
 """
 from __future__ import annotations
 
+import os
+
+# BLAS on one thread unless the user says otherwise: the fits' vectors (joint fit, two-pass
+# refinement) are ~10^4 long, where OpenBLAS's second thread only waits for a busy core (a
+# 10-minute joint fit: 27 s on one thread, 97 s on two, docs/BENCHMARKS.md). Set before numpy
+# is first imported, which is below.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import importlib
 import pkgutil
