@@ -20,6 +20,7 @@ hold means (docs/DECODER.md). Hum is removed with the coefficients found.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -72,18 +73,42 @@ def window_means(y: np.ndarray, a: np.ndarray, b: np.ndarray, fs: float, couplin
     return ((1.0 + 0.5 * k) * s0 + k * ((b - a) * before + moment)) / (b - a)
 
 
-def hum_means(coupling: Coupling, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
-    """Mean of the hum correction over windows [t0, t1) (seconds, absolute):
-    the mean of cos(w t) over a window is sinc(w d/2) cos(w t_centre)."""
-    out = np.zeros(np.shape(t0))
+def hum_means(coupling: Coupling, a: np.ndarray, b: np.ndarray, fs: float) -> np.ndarray:
+    """Mean of the hum correction over sample windows [a, b): integer
+    absolute sample indices (n, m), one row per cycle, in time order.
+
+    Sample j stands for [j - 1/2, j + 1/2) / fs, so the mean of cos(w t) over
+    a window of L samples centred on tc is sinc(w L / 2 fs) cos(w tc). The
+    centres are half-sample counts h = a + b - 1: cos and sin of w h are taken
+    from the row's first window by the angle sum with a table of w k for the
+    few hundred offsets k within a cycle, and the sinc from a table over L,
+    rather than three sines per window."""
+    out = np.zeros(np.shape(a))
     if not coupling.hum_hz:
         return out
-    tc, half = 0.5 * (t0 + t1), 0.5 * (t1 - t0)
+    h = a + b - 1
+    h0 = h[:, 0]
+    k = h - h0[:, None]
+    n_samples = b - a
+    size = max(int(k.max()), int(n_samples.max())) + 1
     for f, c, s in zip(coupling.hum_hz, coupling.hum_cos, coupling.hum_sin):
-        w = 2 * np.pi * f
-        phase = w * tc
-        out += np.sin(w * half) / (w * half) * (c * np.cos(phase) + s * np.sin(phase))
+        w = np.pi * f / fs  # phase per half sample
+        cos0, sin0 = np.cos(w * h0), np.sin(w * h0)
+        p, q = c * cos0 + s * sin0, s * cos0 - c * sin0  # c cos(x + y) + s sin(x + y) = p cos y + q sin y
+        cos_k, sin_k, sinc = _phase_tables(w, 1 << (size - 1).bit_length())
+        out += sinc[n_samples] * (p[:, None] * cos_k[k] + q[:, None] * sin_k[k])
     return out
+
+
+@lru_cache(maxsize=16)
+def _phase_tables(w: float, size: int):
+    """cos(w k), sin(w k) and sin(w k)/(w k) for k < size (read-only: shared between calls)."""
+    x = w * np.arange(size)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tables = np.cos(x), np.sin(x), np.where(x > 0, np.sin(x) / x, 1.0)
+    for t in tables:
+        t.flags.writeable = False
+    return tables
 
 
 ESTIMATE_BLOCK = 8192  # samples per block of the normal equations: bounds memory

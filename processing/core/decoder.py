@@ -142,11 +142,19 @@ class _Input:
 
     pending: list = field(default_factory=list)
     n_pending: int = 0
-    buf: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.float32))
+    # The buffer channel by channel (2, n): every pass over one channel (sync
+    # crossings, filled gaps, hold means) then reads contiguous memory, which
+    # numpy compares and copies several times faster than a strided column.
+    chan: np.ndarray = field(default_factory=lambda: np.zeros((2, 0), np.float32))
     start: int = 0  # absolute index of buf[0]
     clips: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # absolute positions
     peak: float = 0.0
     n_in: int = 0
+
+    @property
+    def buf(self) -> np.ndarray:
+        """The buffer as (n, 2) samples (a view)."""
+        return self.chan.T
 
 
 @dataclass
@@ -249,22 +257,22 @@ class StreamDecoder:
     def _take_pending(self) -> None:
         inp = self._in
         n = len(inp.buf)
-        buf = np.empty((n + inp.n_pending, 2), np.float32)
-        buf[:n] = inp.buf
+        chan = np.empty((2, n + inp.n_pending), np.float32)
+        chan[:, :n] = inp.chan
         for block in inp.pending:
-            new = buf[n: n + len(block)]
+            new = chan[:, n: n + len(block)]
             if block.dtype.kind == "i":
                 scale = np.float32(1.0 / (1 << (8 * block.dtype.itemsize - 1)))
-                np.multiply(block, scale, out=new, casting="unsafe")
+                np.multiply(block.T, scale, out=new, casting="unsafe")
             else:
-                new[:] = block
+                new[:] = block.T
             if len(block):
                 peak = max(float(new.max()), -float(new.min()))
                 inp.peak = max(inp.peak, peak)
                 if peak >= faults.CLIP_LEVEL:
-                    inp.clips = np.concatenate([inp.clips, faults.clip_positions(new, inp.start + n)])
+                    inp.clips = np.concatenate([inp.clips, faults.clip_positions(new.T, inp.start + n)])
             n += len(block)
-        inp.buf = buf
+        inp.chan = chan
         inp.pending, inp.n_pending = [], 0
 
     def feed_gap(self, n_samples: int) -> Frames:
@@ -516,7 +524,7 @@ class StreamDecoder:
         inp = self._in
         cut = min(max(index - inp.start, 0), len(inp.buf))
         if cut:
-            inp.buf = inp.buf[cut:]
+            inp.chan = inp.chan[:, cut:]
             inp.start += cut
             if len(inp.clips):
                 inp.clips = inp.clips[inp.clips >= inp.start]
@@ -665,15 +673,16 @@ class StreamDecoder:
         a, b = np.ceil(a).astype(np.int64), np.floor(b).astype(np.int64)
         base = a[:, 0] - PAD
         width = int((b[:, -1] - base).max()) + PAD
-        mux = np.ascontiguousarray(mux)
         if len(mux) < width:
             mux = np.pad(mux, (0, width - len(mux)))
         rows = np.minimum(np.maximum(base - t0, 0), len(mux) - width)
-        y = mux[rows[:, None] + np.arange(width)]  # (n, width): each cycle's samples
+        # (n, width): each cycle's samples, copied row by row from a window
+        # view (an index array as large as the copy would cost more than it).
+        y = np.lib.stride_tricks.sliding_window_view(mux, width)[rows]
         off = (base - t0 - rows)[:, None]  # 0 unless the buffer is short (start-up)
         lv = cpl.window_means(y, a - base[:, None] + off, b - base[:, None] + off, self.fs, coupling)
         centre = 0.5 * (a + b - 1)
-        lv += cpl.hum_means(coupling, (a - 0.5) / self.fs, (b - 0.5) / self.fs)
+        lv += cpl.hum_means(coupling, a, b, self.fs)
         lv += coupling.ramp_per_s * (centre - base[:, None]) / self.fs
         return lv, centre
 
