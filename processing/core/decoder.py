@@ -31,7 +31,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from . import coupling as cpl
-from . import faults, polarity, slots, sync
+from . import faults, polarity, samples, slots, sync
 from .calibration import RangeCalibration
 from .frames import Frames
 from .layout import CYCLE_HZ_RANGE, N_SLOTS, N_VALUES, REF_SLOT, SYNC_HIGH_FIRST_SLOT
@@ -41,6 +41,7 @@ RECENT = 8  # periods remembered for the torn-cycle test
 SLOTS_PER_HALF = SYNC_HIGH_FIRST_SLOT  # slots between a slot-0 edge and the half-cycle edge
 HUM_REFIT_S = 1.0  # audio after a drop used to measure the hum's new phase
 PAD = 3  # samples around a cycle's window for fractional indexing
+STORE_SPARE = 4  # the buffer's memory is allocated 1/4 larger than needed: blocks vary a little
 # Streaming holds the first frames for this many blocks of evidence (3 s:
 # what acquisition used to look at) and settles the polarity as soon as the
 # evidence is certain after them; frames of later undecided blocks go out
@@ -146,6 +147,9 @@ class _Input:
     # crossings, filled gaps, hold means) then reads contiguous memory, which
     # numpy compares and copies several times faster than a strided column.
     chan: np.ndarray = field(default_factory=lambda: np.zeros((2, 0), np.float32))
+    # The memory `chan` lives in, kept from call to call: fresh megabytes
+    # every block cost more in page faults than the copying into them.
+    store: np.ndarray = field(default_factory=lambda: np.zeros((2, 0), np.float32))
     start: int = 0  # absolute index of buf[0]
     clips: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # absolute positions
     peak: float = 0.0
@@ -257,20 +261,24 @@ class StreamDecoder:
     def _take_pending(self) -> None:
         inp = self._in
         n = len(inp.buf)
-        chan = np.empty((2, n + inp.n_pending), np.float32)
-        chan[:, :n] = inp.chan
+        need = n + inp.n_pending
+        if inp.store.shape[1] < need:
+            inp.store = np.empty((2, need + need // STORE_SPARE), np.float32)
+        chan = inp.store[:, :need]
+        chan[:, :n] = inp.chan  # the part still needed, to the front (numpy copes with the overlap)
         for block in inp.pending:
             new = chan[:, n: n + len(block)]
-            if block.dtype.kind == "i":
-                scale = np.float32(1.0 / (1 << (8 * block.dtype.itemsize - 1)))
-                np.multiply(block.T, scale, out=new, casting="unsafe")
+            if not len(block):
+                continue
+            samples.split_channels(block, new)
+            if block.dtype.kind == "i":  # the peak from the integers (fewer bytes), scaled the same way
+                scale = 1.0 / (1 << (8 * block.dtype.itemsize - 1))
+                peak = float(np.float32(max(int(block.max()), -int(block.min())) * scale))
             else:
-                new[:] = block.T
-            if len(block):
                 peak = max(float(new.max()), -float(new.min()))
-                inp.peak = max(inp.peak, peak)
-                if peak >= faults.CLIP_LEVEL:
-                    inp.clips = np.concatenate([inp.clips, faults.clip_positions(new.T, inp.start + n)])
+            inp.peak = max(inp.peak, peak)
+            if peak >= faults.CLIP_LEVEL:
+                inp.clips = np.concatenate([inp.clips, faults.clip_positions(new.T, inp.start + n)])
             n += len(block)
         inp.chan = chan
         inp.pending, inp.n_pending = [], 0

@@ -35,10 +35,13 @@ def cycle_faults(x: np.ndarray, x0: int, clips: np.ndarray, starts: np.ndarray,
     lo = max(int(np.floor(starts.min())) - x0 - run, 0)
     hi = min(int(np.ceil(ends.max())) - x0 + run, len(x))
     y = x[lo:hi, mux_col]
-    # Runs of equal neighbours; a clipped run is clipping, not a gap.
-    same = np.flatnonzero(y[1:] == y[:-1])
-    same = same[np.abs(y[same + 1]) < CLIP_LEVEL]
+    equal = y[1:] == y[:-1]
     gap = np.zeros(len(starts), bool)
+    if not has_run(equal, run - 1):  # the common case, told in a few passes over booleans
+        return clipped, gap
+    # Runs of equal neighbours; a clipped run is clipping, not a gap.
+    same = np.flatnonzero(equal)
+    same = same[np.abs(y[same + 1]) < CLIP_LEVEL]
     if len(same) >= run - 1:
         brk = np.flatnonzero(np.diff(same) != 1)
         first = np.concatenate([[0], brk + 1])
@@ -49,6 +52,17 @@ def cycle_faults(x: np.ndarray, x0: int, clips: np.ndarray, starts: np.ndarray,
             g1 = same[last[long]] + 2 + lo + x0
             gap = _hits(g0, g1, starts, ends)
     return clipped, gap
+
+
+def has_run(mask: np.ndarray, length: int) -> bool:
+    """Does `mask` hold `length` True values in a row? Each pass ANDs the
+    mask with itself shifted, doubling the run a True stands for."""
+    covered = 1  # a True in `mask` now stands for this many in a row
+    while covered < length and len(mask):
+        step = min(covered, length - covered)
+        mask = mask[:-step] & mask[step:]
+        covered += step
+    return bool(mask.any())
 
 
 def _hits(a: np.ndarray, b: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:

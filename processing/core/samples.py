@@ -24,3 +24,23 @@ def to_float32(raw: bytes, bits: int, is_float: bool, channels: int) -> np.ndarr
     else:
         raise ValueError(f"{bits}-bit integer samples; expected 16, 24 or 32")
     return a.reshape(-1, channels)
+
+
+def split_channels(block: np.ndarray, out: np.ndarray) -> None:
+    """Stereo samples (n, 2) -> out (2, n) float32 full scale ±1, channel by
+    channel: integer PCM scaled by 2^-(bits - 1), floats as they are.
+
+    Contiguous int16 frames are split as one int32 per frame by shifts, a few
+    contiguous passes; a strided column copy or cast costs about twice that."""
+    if block.dtype.kind != "i":
+        out[0], out[1] = block[:, 0], block[:, 1]
+        return
+    scale = np.float32(1.0 / (1 << (8 * block.dtype.itemsize - 1)))
+    if block.dtype == np.int16 and block.flags.c_contiguous:
+        frame = block.view(np.int32).reshape(-1)
+        first, second = np.left_shift(frame, 16), frame >> 16  # little-endian: channel 0 in the low half
+        np.right_shift(first, 16, out=first)
+        out[0], out[1] = (first, second) if np.little_endian else (second, first)
+        np.multiply(out, scale, out=out)
+    else:
+        np.multiply(block.T, scale, out=out, casting="unsafe")

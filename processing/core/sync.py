@@ -34,6 +34,7 @@ class EdgeWindows:
         self.post = np.arange(int(round(POST_S[0] * fs)), int(round(POST_S[1] * fs)) + 1)
         self.margin = int(self.post[-1]) + 2  # room a crossing needs on each side
         self.area = np.arange(self.pre[-1] + 1, self.post[0])
+        self.span = int(self.post[-1] - self.pre[0]) + 1  # pre, area and post follow each other
         self.pre_w = _line_weights(self.pre)
         self.post_w = _line_weights(self.post)
 
@@ -50,9 +51,20 @@ def crossings(y: np.ndarray, threshold: float) -> np.ndarray:
     return np.flatnonzero(above[1:] != above[:-1])
 
 
-def _levels(y, idx, w: EdgeWindows):
-    pre = y[idx[:, None] + w.pre].astype(np.float64) @ w.pre_w.T  # (n, 2): level, slope
-    post = y[idx[:, None] + w.post].astype(np.float64) @ w.post_w.T
+def _around(y, idx, w: EdgeWindows) -> np.ndarray:
+    """(n, w.span): the samples from offset w.pre[0] to w.post[-1] around each
+    crossing, copied row by row from a window view (no index array)."""
+    return np.lib.stride_tricks.sliding_window_view(y, w.span)[idx + w.pre[0]]
+
+
+def _part(rows: np.ndarray, w: EdgeWindows, k: np.ndarray) -> np.ndarray:
+    """The columns of `rows` at the consecutive offsets k, as float64."""
+    return rows[:, k[0] - w.pre[0]: k[-1] - w.pre[0] + 1].astype(np.float64)
+
+
+def _levels(rows, w: EdgeWindows):
+    pre = _part(rows, w, w.pre) @ w.pre_w.T  # (n, 2): level, slope
+    post = _part(rows, w, w.post) @ w.post_w.T
     return pre, post
 
 
@@ -72,10 +84,11 @@ def measure_edges(y: np.ndarray, idx: np.ndarray, w: EdgeWindows, tau: float = 0
     """
     if len(idx) == 0:
         return np.zeros(0), np.zeros(0)
-    pre, post = _levels(y, idx, w)
+    rows = _around(y, idx, w)
+    pre, post = _levels(rows, w)
     d = pre[:, 0] - post[:, 0]
     post_line = post[:, [0]] + post[:, [1]] * w.area[None, :]
-    area = (y[idx[:, None] + w.area].astype(np.float64) - post_line).sum(axis=1)
+    area = (_part(rows, w, w.area) - post_line).sum(axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         frac = (w.area[0] - 0.5 - tau) + area / d
     return idx + offset + frac, -d
@@ -90,9 +103,10 @@ def settle_tau(y: np.ndarray, idx: np.ndarray, w: EdgeWindows) -> float:
     """
     if len(idx) < 4:
         return 0.0
-    pre, post = _levels(y, idx, w)
+    rows = _around(y, idx, w)
+    pre, post = _levels(rows, w)
     k = np.arange(0, w.post[0])
-    d = (y[idx[:, None] + k].astype(np.float64) - (post[:, [0]] + post[:, [1]] * k)) / (pre[:, [0]] - post[:, [0]])
+    d = (_part(rows, w, k) - (post[:, [0]] + post[:, [1]] * k)) / (pre[:, [0]] - post[:, [0]])
     with np.errstate(divide="ignore", invalid="ignore"):
         ld = np.log(np.where(d > 0, d, np.nan))
     use = (d[:, 1:] > TAIL_RANGE[0]) & (d[:, 1:] < TAIL_RANGE[1]) & \
