@@ -79,10 +79,10 @@ def hum_means(coupling: Coupling, a: np.ndarray, b: np.ndarray, fs: float) -> np
 
     Sample j stands for [j - 1/2, j + 1/2) / fs, so the mean of cos(w t) over
     a window of L samples centred on tc is sinc(w L / 2 fs) cos(w tc). The
-    centres are half-sample counts h = a + b - 1: cos and sin of w h are taken
-    from the row's first window by the angle sum with a table of w k for the
-    few hundred offsets k within a cycle, and the sinc from a table over L,
-    rather than three sines per window."""
+    centres are half-sample counts h = a + b - 1, so exp(i w tc) is the row's
+    first window's times a table of exp(i w k / 2 fs) over the few hundred
+    offsets k within a cycle, and the sinc a table over L: two sines per
+    cycle and line rather than three per window."""
     out = np.zeros(np.shape(a))
     if not coupling.hum_hz:
         return out
@@ -93,19 +93,18 @@ def hum_means(coupling: Coupling, a: np.ndarray, b: np.ndarray, fs: float) -> np
     size = max(int(k.max()), int(n_samples.max())) + 1
     for f, c, s in zip(coupling.hum_hz, coupling.hum_cos, coupling.hum_sin):
         w = np.pi * f / fs  # phase per half sample
-        cos0, sin0 = np.cos(w * h0), np.sin(w * h0)
-        p, q = c * cos0 + s * sin0, s * cos0 - c * sin0  # c cos(x + y) + s sin(x + y) = p cos y + q sin y
-        cos_k, sin_k, sinc = _phase_tables(w, 1 << (size - 1).bit_length())
-        out += sinc[n_samples] * (p[:, None] * cos_k[k] + q[:, None] * sin_k[k])
+        first = (c - 1j * s) * np.exp(1j * (w * h0))  # c cos + s sin = Re((c - i s) exp(i phase))
+        turn, sinc = _phase_tables(w, 1 << (size - 1).bit_length())
+        out += sinc[n_samples] * (first[:, None] * turn[k]).real
     return out
 
 
 @lru_cache(maxsize=16)
 def _phase_tables(w: float, size: int):
-    """cos(w k), sin(w k) and sin(w k)/(w k) for k < size (read-only: shared between calls)."""
+    """exp(i w k) and sin(w k)/(w k) for k < size (read-only: shared between calls)."""
     x = w * np.arange(size)
     with np.errstate(invalid="ignore", divide="ignore"):
-        tables = np.cos(x), np.sin(x), np.where(x > 0, np.sin(x) / x, 1.0)
+        tables = np.exp(1j * x), np.where(x > 0, np.sin(x) / x, 1.0)
     for t in tables:
         t.flags.writeable = False
     return tables

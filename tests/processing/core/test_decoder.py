@@ -104,6 +104,25 @@ def test_any_chunking_gives_the_batch_frames(faulty, cuts, batch_s):
     assert Frames.concat(parts).equals(batch)
 
 
+@pytest.fixture(scope="module")
+def faulty_int16(faulty):
+    rec, _ = faulty
+    pcm = np.clip(np.round(rec.audio * 32768), -32768, 32767).astype(np.int16)
+    return rec.fs, pcm, decode(pcm / np.float32(32768), DecoderSettings(sample_rate_hz=rec.fs, analysis_s=1.0))
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cuts=st.lists(st.integers(0, 5 * 48000), max_size=30), batch_s=st.sampled_from([0.0, 0.25]))
+def test_int16_blocks_give_the_frames_of_their_float_values(faulty_int16, cuts, batch_s):
+    """Integer PCM is split and scaled on the way in (and the buffer's memory
+    reused from block to block): the frames are those of the same samples as floats."""
+    fs, pcm, want = faulty_int16
+    d = StreamDecoder(DecoderSettings(sample_rate_hz=fs, analysis_s=1.0, batch_s=batch_s))
+    parts = [d.feed(c) for c in np.split(pcm, sorted(cuts))] + [d.flush()]
+    assert Frames.concat(parts).equals(want)
+    assert d.status().peak == float(np.abs(pcm.astype(np.float32) / 32768).max())
+
+
 def test_known_gap_advances_seq(faulty):
     rec, batch = faulty
     cut = slice(int(3.0 * rec.fs), int(3.2 * rec.fs))  # after acquisition
