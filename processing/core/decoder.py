@@ -36,6 +36,7 @@ from .calibration import RangeCalibration
 from .frames import Frames
 from .layout import CYCLE_HZ_RANGE, N_SLOTS, N_VALUES, REF_SLOT, SYNC_HIGH_FIRST_SLOT
 from .runs import longest_run
+from .stretches import stretches
 
 RECENT = 8  # periods remembered for the torn-cycle test
 SLOTS_PER_HALF = SYNC_HIGH_FIRST_SLOT  # slots between a slot-0 edge and the half-cycle edge
@@ -684,9 +685,7 @@ class StreamDecoder:
         if len(mux) < width:
             mux = np.pad(mux, (0, width - len(mux)))
         rows = np.minimum(np.maximum(base - t0, 0), len(mux) - width)
-        # (n, width): each cycle's samples, copied row by row from a window
-        # view (an index array as large as the copy would cost more than it).
-        y = np.lib.stride_tricks.sliding_window_view(mux, width)[rows]
+        y = stretches(mux, rows, width)  # (n, width): each cycle's samples
         off = (base - t0 - rows)[:, None]  # 0 unless the buffer is short (start-up)
         lv = cpl.window_means(y, a - base[:, None] + off, b - base[:, None] + off, self.fs, coupling)
         centre = 0.5 * (a + b - 1)

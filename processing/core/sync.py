@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .layout import CYCLE_HZ_RANGE
+from .stretches import stretches
 
 # Where the levels on either side of an edge are measured, in seconds from
 # the crossing: the pre window ends before a band-limited step's pre-ringing,
@@ -52,9 +53,8 @@ def crossings(y: np.ndarray, threshold: float) -> np.ndarray:
 
 
 def _around(y, idx, w: EdgeWindows) -> np.ndarray:
-    """(n, w.span): the samples from offset w.pre[0] to w.post[-1] around each
-    crossing, copied row by row from a window view (no index array)."""
-    return np.lib.stride_tricks.sliding_window_view(y, w.span)[idx + w.pre[0]]
+    """(n, w.span): the samples from offset w.pre[0] to w.post[-1] around each crossing."""
+    return stretches(y, idx + w.pre[0], w.span)
 
 
 def _part(rows: np.ndarray, w: EdgeWindows, k: np.ndarray) -> np.ndarray:
