@@ -1,12 +1,15 @@
 """Decoder benchmark: one hour of 48 kHz 16-bit stereo, batch and streaming,
 against a plain re-implementation of the 2006 method, each on one core.
 
-    .venv/bin/python tools/bench_decode.py [--hours 1] [--repeat 3]
+    .venv/bin/python tools/bench_decode.py [--hours 1] [--repeat 3] [--methods numpy_pass,batch,batch@/work/main]
 
 The hour is a 60 s simulator recording (10 Hz coupling, 50 Hz hum, a
 constant 60 Hz cycle rate so that the loop has no seam) written 60 times over. Each measurement runs in a fresh
 interpreter pinned to one CPU; wall and CPU seconds and peak RSS are that
-process's. Prints a Markdown table for docs/BENCHMARKS.md.
+process's. Prints a Markdown table for docs/BENCHMARKS.md. A method
+`NAME@DIR` runs NAME from the tree at DIR instead (e.g. main, for a before
+and after in one run); methods run in turn, repeat by repeat, so that a
+change of the machine's load spreads over all of them.
 """
 from __future__ import annotations
 
@@ -103,8 +106,9 @@ def make_hour(hours: float) -> Path:
 
 
 def measure(method: str, path: Path) -> dict:
+    method, _, root = method.partition("@")
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    out = subprocess.run([sys.executable, "-c", CHILD.format(root=str(ROOT)), method, str(path)],
+    out = subprocess.run([sys.executable, "-c", CHILD.format(root=str(root or ROOT)), method, str(path)],
                          capture_output=True, text=True, env=env, check=True)
     return json.loads(out.stdout)
 
@@ -119,10 +123,12 @@ def main(argv=None) -> int:
     path = make_hour(args.hours)
     audio_s = (path.stat().st_size - 44) / 4 / 48000
     measure("batch", path)  # warm the page cache
-    rows = {}
-    for m in args.methods.split(","):
-        runs = [measure(m, path) for _ in range(args.repeat)]
-        rows[m] = runs
+    methods = args.methods.split(",")
+    rows = {m: [] for m in methods}
+    for _ in range(args.repeat):
+        for m in methods:
+            rows[m].append(measure(m, path))
+    for m, runs in rows.items():
         w = statistics.median(r["wall"] for r in runs)
         print(f"{m}: median wall {w:.2f} s ({audio_s / w:.0f}x real time), "
               f"cpu {statistics.median(r['cpu'] for r in runs):.2f} s, "
@@ -139,11 +145,11 @@ def main(argv=None) -> int:
         print(f"| {m} | {w:.2f} | {audio_s / w:.0f} | {statistics.median(r['cpu'] for r in runs):.2f} "
               f"| {max(r['rss_mb'] for r in runs):.0f} | {runs[0]['frames']} |")
     if "numpy_pass" in rows:
-        floor = statistics.median(r["wall"] for r in rows["numpy_pass"])
-        for m in ("batch", "batch_npz", "batch_csv"):
-            if m in rows:
-                print(f"\n{m} vs one numpy pass wall-time ratio: "
-                      f"{statistics.median(r['wall'] for r in rows[m]) / floor:.2f}")
+        floor = {k: statistics.median(r[k] for r in rows["numpy_pass"]) for k in ("wall", "cpu")}
+        for m in rows:
+            if m.partition("@")[0] in ("batch", "batch_npz", "batch_csv"):
+                print(f"\n{m} vs one numpy pass: " + ", ".join(
+                    f"{k} ratio {statistics.median(r[k] for r in rows[m]) / floor[k]:.2f}" for k in ("cpu", "wall")))
     if "baseline2006" in rows and "batch" in rows:
         print(f"\nbatch vs 2006 method wall-time ratio: "
               f"{statistics.median(r['wall'] for r in rows['batch']) / base:.2f}")

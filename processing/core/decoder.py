@@ -263,7 +263,9 @@ class StreamDecoder:
         inp = self._in
         n = len(inp.buf)
         need = n + inp.n_pending
-        if inp.store.shape[1] < need:
+        if not need <= inp.store.shape[1] <= 2 * need + need // STORE_SPARE:
+            # Too small, or far too large: after the acquisition window, the
+            # device's buffer holds one period and a cycle, not 3 s.
             inp.store = np.empty((2, need + need // STORE_SPARE), np.float32)
         chan = inp.store[:, :need]
         chan[:, :n] = inp.chan  # the part still needed, to the front (numpy copes with the overlap)
