@@ -57,6 +57,8 @@ def cycle_faults(x: np.ndarray, x0: int, clips: np.ndarray, starts: np.ndarray,
 def has_run(mask: np.ndarray, length: int) -> bool:
     """Does `mask` hold `length` True values in a row? Each pass ANDs the
     mask with itself shifted, doubling the run a True stands for."""
+    if np.count_nonzero(mask) < length:  # one pass, and all a short block (the device's) needs
+        return False
     covered = 1  # a True in `mask` now stands for this many in a row
     while covered < length and len(mask):
         step = min(covered, length - covered)
