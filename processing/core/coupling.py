@@ -20,6 +20,7 @@ hold means (docs/DECODER.md). Hum is removed with the coefficients found.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -72,18 +73,41 @@ def window_means(y: np.ndarray, a: np.ndarray, b: np.ndarray, fs: float, couplin
     return ((1.0 + 0.5 * k) * s0 + k * ((b - a) * before + moment)) / (b - a)
 
 
-def hum_means(coupling: Coupling, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
-    """Mean of the hum correction over windows [t0, t1) (seconds, absolute):
-    the mean of cos(w t) over a window is sinc(w d/2) cos(w t_centre)."""
-    out = np.zeros(np.shape(t0))
+def hum_means(coupling: Coupling, a: np.ndarray, b: np.ndarray, fs: float) -> np.ndarray:
+    """Mean of the hum correction over sample windows [a, b): integer
+    absolute sample indices (n, m), one row per cycle, in time order.
+
+    Sample j stands for [j - 1/2, j + 1/2) / fs, so the mean of cos(w t) over
+    a window of L samples centred on tc is sinc(w L / 2 fs) cos(w tc). The
+    centres are half-sample counts h = a + b - 1, so exp(i w tc) is the row's
+    first window's times a table of exp(i w k / 2 fs) over the few hundred
+    offsets k within a cycle, and the sinc a table over L: two sines per
+    cycle and line rather than three per window."""
+    out = np.zeros(np.shape(a))
     if not coupling.hum_hz:
         return out
-    tc, half = 0.5 * (t0 + t1), 0.5 * (t1 - t0)
+    h = a + b - 1
+    h0 = h[:, 0]
+    k = h - h0[:, None]
+    n_samples = b - a
+    size = max(int(k.max()), int(n_samples.max())) + 1
     for f, c, s in zip(coupling.hum_hz, coupling.hum_cos, coupling.hum_sin):
-        w = 2 * np.pi * f
-        phase = w * tc
-        out += np.sin(w * half) / (w * half) * (c * np.cos(phase) + s * np.sin(phase))
+        w = np.pi * f / fs  # phase per half sample
+        first = (c - 1j * s) * np.exp(1j * (w * h0))  # c cos + s sin = Re((c - i s) exp(i phase))
+        turn, sinc = _phase_tables(w, 1 << (size - 1).bit_length())
+        out += sinc[n_samples] * (first[:, None] * turn[k]).real
     return out
+
+
+@lru_cache(maxsize=16)
+def _phase_tables(w: float, size: int):
+    """exp(i w k) and sin(w k)/(w k) for k < size (read-only: shared between calls)."""
+    x = w * np.arange(size)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tables = np.exp(1j * x), np.where(x > 0, np.sin(x) / x, 1.0)
+    for t in tables:
+        t.flags.writeable = False
+    return tables
 
 
 ESTIMATE_BLOCK = 8192  # samples per block of the normal equations: bounds memory

@@ -31,16 +31,18 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from . import coupling as cpl
-from . import faults, polarity, slots, sync
+from . import faults, polarity, samples, slots, sync
 from .calibration import RangeCalibration
 from .frames import Frames
 from .layout import CYCLE_HZ_RANGE, N_SLOTS, N_VALUES, REF_SLOT, SYNC_HIGH_FIRST_SLOT
 from .runs import longest_run
+from .stretches import stretches
 
 RECENT = 8  # periods remembered for the torn-cycle test
 SLOTS_PER_HALF = SYNC_HIGH_FIRST_SLOT  # slots between a slot-0 edge and the half-cycle edge
 HUM_REFIT_S = 1.0  # audio after a drop used to measure the hum's new phase
 PAD = 3  # samples around a cycle's window for fractional indexing
+STORE_SPARE = 4  # the buffer's memory is allocated 1/4 larger than needed: blocks vary a little
 # Streaming holds the first frames for this many blocks of evidence (3 s:
 # what acquisition used to look at) and settles the polarity as soon as the
 # evidence is certain after them; frames of later undecided blocks go out
@@ -142,11 +144,22 @@ class _Input:
 
     pending: list = field(default_factory=list)
     n_pending: int = 0
-    buf: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.float32))
+    # The buffer channel by channel (2, n): every pass over one channel (sync
+    # crossings, filled gaps, hold means) then reads contiguous memory, which
+    # numpy compares and copies several times faster than a strided column.
+    chan: np.ndarray = field(default_factory=lambda: np.zeros((2, 0), np.float32))
+    # The memory `chan` lives in, kept from call to call: fresh megabytes
+    # every block cost more in page faults than the copying into them.
+    store: np.ndarray = field(default_factory=lambda: np.zeros((2, 0), np.float32))
     start: int = 0  # absolute index of buf[0]
     clips: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # absolute positions
     peak: float = 0.0
     n_in: int = 0
+
+    @property
+    def buf(self) -> np.ndarray:
+        """The buffer as (n, 2) samples (a view)."""
+        return self.chan.T
 
 
 @dataclass
@@ -249,22 +262,28 @@ class StreamDecoder:
     def _take_pending(self) -> None:
         inp = self._in
         n = len(inp.buf)
-        buf = np.empty((n + inp.n_pending, 2), np.float32)
-        buf[:n] = inp.buf
+        need = n + inp.n_pending
+        if not need <= inp.store.shape[1] <= 2 * need + need // STORE_SPARE:
+            # Too small, or far too large: after the acquisition window, the
+            # device's buffer holds one period and a cycle, not 3 s.
+            inp.store = np.empty((2, need + need // STORE_SPARE), np.float32)
+        chan = inp.store[:, :need]
+        chan[:, :n] = inp.chan  # the part still needed, to the front (numpy copes with the overlap)
         for block in inp.pending:
-            new = buf[n: n + len(block)]
-            if block.dtype.kind == "i":
-                scale = np.float32(1.0 / (1 << (8 * block.dtype.itemsize - 1)))
-                np.multiply(block, scale, out=new, casting="unsafe")
+            new = chan[:, n: n + len(block)]
+            if not len(block):
+                continue
+            samples.split_channels(block, new)
+            if block.dtype.kind == "i":  # the peak from the integers (fewer bytes), scaled the same way
+                scale = 1.0 / (1 << (8 * block.dtype.itemsize - 1))
+                peak = float(np.float32(max(int(block.max()), -int(block.min())) * scale))
             else:
-                new[:] = block
-            if len(block):
                 peak = max(float(new.max()), -float(new.min()))
-                inp.peak = max(inp.peak, peak)
-                if peak >= faults.CLIP_LEVEL:
-                    inp.clips = np.concatenate([inp.clips, faults.clip_positions(new, inp.start + n)])
+            inp.peak = max(inp.peak, peak)
+            if peak >= faults.CLIP_LEVEL:
+                inp.clips = np.concatenate([inp.clips, faults.clip_positions(new.T, inp.start + n)])
             n += len(block)
-        inp.buf = buf
+        inp.chan = chan
         inp.pending, inp.n_pending = [], 0
 
     def feed_gap(self, n_samples: int) -> Frames:
@@ -516,7 +535,7 @@ class StreamDecoder:
         inp = self._in
         cut = min(max(index - inp.start, 0), len(inp.buf))
         if cut:
-            inp.buf = inp.buf[cut:]
+            inp.chan = inp.chan[:, cut:]
             inp.start += cut
             if len(inp.clips):
                 inp.clips = inp.clips[inp.clips >= inp.start]
@@ -665,15 +684,14 @@ class StreamDecoder:
         a, b = np.ceil(a).astype(np.int64), np.floor(b).astype(np.int64)
         base = a[:, 0] - PAD
         width = int((b[:, -1] - base).max()) + PAD
-        mux = np.ascontiguousarray(mux)
         if len(mux) < width:
             mux = np.pad(mux, (0, width - len(mux)))
         rows = np.minimum(np.maximum(base - t0, 0), len(mux) - width)
-        y = mux[rows[:, None] + np.arange(width)]  # (n, width): each cycle's samples
+        y = stretches(mux, rows, width)  # (n, width): each cycle's samples
         off = (base - t0 - rows)[:, None]  # 0 unless the buffer is short (start-up)
         lv = cpl.window_means(y, a - base[:, None] + off, b - base[:, None] + off, self.fs, coupling)
         centre = 0.5 * (a + b - 1)
-        lv += cpl.hum_means(coupling, (a - 0.5) / self.fs, (b - 0.5) / self.fs)
+        lv += cpl.hum_means(coupling, a, b, self.fs)
         lv += coupling.ramp_per_s * (centre - base[:, None]) / self.fs
         return lv, centre
 
