@@ -21,7 +21,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.signal import savgol_filter
 
 from ..errors import MocapError
-from .acted import idle_cut
+from .acted import STILL_WINDOW_S, idle_cut, still_mask
 from .dtw import DtwSettings, align, corridor_from_path, decimate_features, dtw_in_band
 from .predict import SlowModel
 from .readings import SATURATED_G
@@ -38,6 +38,10 @@ LOW_CONFIDENCE_R2 = 0.5  # below this share of the readings' variance explained,
 MIN_SAMPLES = 16
 STILL_SENSOR_G = 0.1  # rms deviation of a sensor's readings over the acted part below which it held still
 MISPLACED_SHARE = 0.015  # share of the slow take's motion the map may put where the natural take stands still
+END_STILL_S = 0.25  # a take ends still when its last still stretch is at least this long (seconds)
+# stillness is seen half a still window late (acted.py); on the map the slow take's lag shrinks
+# by its slowdown, the natural take's does not: the natural take must have settled by then
+SETTLE_LAG_S = STILL_WINDOW_S / 2
 DTW_LOWPASS = 0.0  # samples (Gaussian sigma): impacts and the unmodelled pelvis are fast, the pose is not
 
 
@@ -185,7 +189,8 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
         fit = refine(model, t_nat, y, valid, fit.u_s, rs)
     before = model.predict(np.interp(t_nat, [t_nat[0], t_nat[-1]], [u0, u1]), np.full(len(t_nat), pace),
                            np.zeros(len(t_nat)))
-    tm = _time_map(fit, model, valid, y, r)
+    tm = _time_map(fit, model, valid, y, r, _still_end(model.f_g[:, sensors], model.u0_s, r),
+                   _still_end(y[:, sensors], float(t_nat[0]), r))
     misplaced = _misplaced_motion(model, fit, y[:, sensors], sensors, r)
     doubt = _doubt(fit.r2, misplaced)
     return TwoPassResult(tm, fit, t_nat, y, valid, before, fit.r2, bool(doubt), u_dtw, misplaced, doubt)
@@ -218,11 +223,24 @@ def _doubt(r2: float, misplaced: float) -> str:
     return ""
 
 
-def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz) -> TimeMap:
+def _still_end(f: np.ndarray, t0: float, rate_hz: float) -> float | None:
+    """Where readings (n, k, 3) from time t0 settle for good: the start of the still stretch
+    they end on (None if they do not end on one at least END_STILL_S long)."""
+    moving = np.flatnonzero(~still_mask(f, rate_hz))
+    last = int(moving[-1]) + 1 if len(moving) else 0
+    return None if len(f) - last < END_STILL_S * rate_hz else t0 + last / rate_hz
+
+
+def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, nat_end_s=None) -> TimeMap:
     """Slow time -> natural time, one row per slow sample the natural take reaches: each at
     the FIRST natural time the map reaches it (where the natural take idles, the slow pose
     waits, and the idle belongs after the motion it follows), with a confidence per natural
-    second (the share of the readings' variance the fit explains there)."""
+    second (the share of the readings' variance the fit explains there). When both takes end
+    still (from `slow_end_s` and `nat_end_s` on), the slow take's still end is one pose: all
+    of it at the natural time the map reaches its start, if the natural take has settled by
+    then (the map through two still ends is arbitrary; spread over the natural take's rest it
+    would put the end of the motion late). A slow take that only looks still (a gentle end at
+    8x) while the natural take still moves keeps its map."""
     u0, u1 = model.span
     ucm = np.maximum.accumulate(np.clip(fit.u_s, u0, u1))
     t = fit.t_s
@@ -239,4 +257,8 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz) -> TimeMap:
     w = np.where(du > 0, (keys - ucm[i - 1]) / np.where(du > 0, du, 1.0), 1.0)
     dst = t[i - 1] + np.clip(w, 0.0, 1.0) * (t[i] - t[i - 1])
     dst[keys <= ucm[0]] = t[0]
+    if slow_end_s is not None and nat_end_s is not None and slow_end_s < keys[-1]:
+        t_end = float(np.interp(slow_end_s, keys, dst))
+        if nat_end_s <= t_end + SETTLE_LAG_S:
+            dst[keys > slow_end_s] = t_end
     return TimeMap(strictly_increasing(keys, 1e-9), strictly_increasing(dst, 1e-6), conf_nat[i])

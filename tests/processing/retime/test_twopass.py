@@ -237,3 +237,39 @@ def test_slow_motion_mapped_where_the_natural_take_idles_makes_the_match_doubtfu
     assert share > 0.3 and share > MISPLACED_SHARE
     assert "slipped" in _doubt(0.9, share) and _doubt(0.9, 0.0) == ""
     assert "same motion" in _doubt(0.1, 0.0)
+
+
+# ------------------------------------------------------------------ time map: two still ends
+def _ending_still(rate, n, moving_s, seconds):
+    """Readings (n, 5, 3): gravity, sensor 1 swinging for `moving_s` then holding still."""
+    f = np.zeros((n, 5, 3))
+    f[..., 2] = 1.0
+    k = int(moving_s * rate)
+    f[:k, 0, 0] = 0.5 * np.sin(np.linspace(0, 3 * np.pi, k)) * np.linspace(1, 0, k)
+    return f
+
+
+def test_a_slow_take_ending_still_ends_where_the_natural_motion_ends():
+    from processing.retime.predict import SlowModel
+    from processing.retime.refine import Fit
+    from processing.retime.twopass import _still_end, _time_map
+    rate = 60.0
+    f = _ending_still(rate, 240, 2.0, 4.0)  # slow: moving 2 s, still 2 s
+    model = SlowModel(rate, 0.0, f, np.gradient(f, 1 / rate, axis=0), np.broadcast_to(np.eye(3), (240, 5, 3, 3)),
+                      np.zeros((240, 5, 3)), np.zeros((240, 5, 3)))
+    t = np.arange(120) / rate
+    y = _ending_still(rate, 120, 0.5, 2.0)  # natural: the same motion in 0.5 s, then still 1.5 s
+    valid = np.ones(y.shape, bool)
+    u = np.interp(t, [0, 0.5, t[-1]], [0, 2.0, 4.0])  # a map spreading the still slow end over the natural rest
+    fit = Fit(t, u, np.gradient(u, t), y, 0.0, 0.9)
+    slow_end, nat_end = _still_end(f, 0.0, rate), _still_end(y, 0.0, rate)
+    assert 2.0 <= slow_end <= 2.5 and 0.5 <= nat_end <= 0.85
+    tm = _time_map(fit, model, valid, y, rate, slow_end, nat_end)
+    after = tm.src_s > slow_end
+    assert after.sum() > 60 and np.ptp(tm.dst_s[after]) < 1e-3  # the still end is one pose, at one time
+    assert tm.dst_s[after][0] == pytest.approx(np.interp(slow_end, u, t), abs=0.02)
+    assert np.all(np.diff(tm.dst_s) > 0)  # still a strictly increasing map
+    # a natural take that moves on after the map has reached the slow take's still end keeps its map
+    y_moving = _ending_still(rate, 120, 1.5, 2.0)
+    tm2 = _time_map(fit, model, valid, y_moving, rate, slow_end, _still_end(y_moving, 0.0, rate))
+    assert np.ptp(tm2.dst_s[tm2.src_s > slow_end]) > 0.5
