@@ -1,11 +1,14 @@
 #!/usr/bin/env python3
 """Two-pass retiming benchmark (docs/BENCHMARKS.md, "Two-pass retiming").
 
-    tools/bench_twopass.py [--work DIR] [--only shared,sim,keyed,speed] [--quick]
+    tools/bench_twopass.py [--work DIR] [--only shared,sim,kinds,keyed,speed] [--quick]
 
 - shared: the two shared pairs (../shared/data/takes, README "Two-pass pairs");
 - sim: simulator pairs of other motions: slowdown wandering 2x-8x with a pause, idle time
   in the natural take, one pair whose natural take comes from an inverting 44.1 kHz recorder;
+- kinds: simulator pairs of the shared pairs' two kinds on other motions and seeds (a uniform
+  4x slow pass like the raise, a slowdown wandering over 3x-5.5x without pauses like the
+  slowwarp walk, no idle before the natural motion): what hidden pairs of those kinds meet;
 - keyed: a keyed BVH retimed from a take rendered from the same BVH under a known smooth
   warp, against the one-sensor path (`--object --sensor s2`);
 - speed: a 10-minute natural take against a 40-minute slow one, readings synthesised from
@@ -153,6 +156,34 @@ def sim_cases(work: Path, quick: bool):
             write_pair(d, motion, bones, spec, seed=seed, board_seed=seed, source=name)
         label = f"sim {name.split('_')[0] if not name.startswith('builtin') else name} " \
                 f"{spec.slow_min:g}-{spec.slow_max:g}x pause{' inverted 44.1k' if spec.natural_invert else ''}"
+        yield label, d / "slow", d / "natural", d / "slow" / "slow.truth.json", d / "natural" / "natural.truth.json"
+
+
+def kind_cases(work: Path, quick: bool):
+    """The shared pairs' kinds on other motions: uniform 4x, or 3x-5.5x wandering slowly, no pause."""
+    from processing.bvh import read_bvh
+    from processing.motions import builtin
+    from processing.simulate.pairs import PairSpec, write_pair
+    bvh = SHARED / "data" / "bvh"
+    uniform = PairSpec(slow_min=4.0, slow_max=4.0, pauses=0, idle_before_s=0.0, idle_after_s=0.5)
+    warp = PairSpec(slow_min=3.0, slow_max=5.5, wander_s=2.0, pauses=0, idle_before_s=0.0, idle_after_s=0.5)
+    cases = [("bandai2_raise-up-both-hands_normal_001", 0.0, 3.0, uniform, 61),
+             ("cmu_131_02_start_walk_stop", 5.0, 6.0, warp, 62),
+             ("cmuiclone_007_01_walk", 0.0, 4.0, warp, 63),
+             ("builtin arm-wave", 0.0, 6.0, uniform, 64),
+             ("cmu_131_02_start_walk_stop", 2.0, 8.0, uniform, 65),
+             ("bandai2_raise-up-both-hands_normal_002", 0.0, 2.0, warp, 66)]
+    for name, start, dur, spec, seed in cases[:2] if quick else cases:
+        if name.startswith("builtin"):
+            motion, bones = builtin(name.split()[1]), None
+        else:
+            motion = crop(read_bvh(bvh / f"{name}.bvh"), start, dur)
+            bones = BONES[name.split("_")[0]]
+        d = work / f"kind_{seed}"
+        if not (d / "natural" / "natural.truth.json").exists():
+            write_pair(d, motion, bones, spec, seed=seed, board_seed=seed, source=name)
+        kind = "uniform 4x" if spec is uniform else "3-5.5x"
+        label = f"kind {name.split('_')[0] if not name.startswith('builtin') else name} {start:g}-{start + dur:g}s {kind}"
         yield label, d / "slow", d / "natural", d / "slow" / "slow.truth.json", d / "natural" / "natural.truth.json"
 
 
@@ -305,7 +336,7 @@ def speed_run(path) -> dict:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--work", default="/tmp/bench_twopass")
-    ap.add_argument("--only", default="shared,sim,keyed,speed")
+    ap.add_argument("--only", default="shared,sim,kinds,keyed,speed")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--speed-run", help=argparse.SUPPRESS)  # internal: one saved speed case, in its own process
     args = ap.parse_args(argv)
@@ -322,6 +353,10 @@ def main(argv=None):
             print(json.dumps(rows[-1]), flush=True)
     if "sim" in only:
         for case in sim_cases(work, args.quick):
+            rows.append(evaluate_pair(*case, work))
+            print(json.dumps(rows[-1]), flush=True)
+    if "kinds" in only:
+        for case in kind_cases(work, args.quick):
             rows.append(evaluate_pair(*case, work))
             print(json.dumps(rows[-1]), flush=True)
     if "keyed" in only:

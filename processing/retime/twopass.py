@@ -240,7 +240,8 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     of it at the natural time the map reaches its start, if the natural take has settled by
     then (the map through two still ends is arbitrary; spread over the natural take's rest it
     would put the end of the motion late). A slow take that only looks still (a gentle end at
-    8x) while the natural take still moves keeps its map."""
+    4x-8x) while the natural take still moves keeps its map, up to where the natural take
+    settles."""
     u0, u1 = model.span
     ucm = np.maximum.accumulate(np.clip(fit.u_s, u0, u1))
     t = fit.t_s
@@ -259,6 +260,9 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     dst[keys <= ucm[0]] = t[0]
     if slow_end_s is not None and nat_end_s is not None and slow_end_s < keys[-1]:
         t_end = float(np.interp(slow_end_s, keys, dst))
+        tail = keys > slow_end_s
         if nat_end_s <= t_end + SETTLE_LAG_S:
-            dst[keys > slow_end_s] = t_end
+            dst[tail] = t_end
+        else:
+            dst[tail] = np.minimum(dst[tail], nat_end_s + SETTLE_LAG_S)
     return TimeMap(strictly_increasing(keys, 1e-9), strictly_increasing(dst, 1e-6), conf_nat[i])

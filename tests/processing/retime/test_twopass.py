@@ -273,3 +273,9 @@ def test_a_slow_take_ending_still_ends_where_the_natural_motion_ends():
     y_moving = _ending_still(rate, 120, 1.5, 2.0)
     tm2 = _time_map(fit, model, valid, y_moving, rate, slow_end, _still_end(y_moving, 0.0, rate))
     assert np.ptp(tm2.dst_s[tm2.src_s > slow_end]) > 0.5
+    # ... but not past where the natural take settles
+    from processing.retime.twopass import SETTLE_LAG_S
+    y_short = _ending_still(rate, 120, 1.0, 2.0)
+    nat_short = _still_end(y_short, 0.0, rate)
+    tm3 = _time_map(fit, model, valid, y_short, rate, slow_end, nat_short)
+    assert tm3.dst_s.max() <= nat_short + SETTLE_LAG_S + 1e-3 < t[-1]
