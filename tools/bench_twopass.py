@@ -135,36 +135,46 @@ def crop(motion, start_s, dur_s):
     return Motion(motion.joints, motion.frame_time, motion.frames[a:b], motion.root_position)
 
 
-def sim_cases(work: Path, quick: bool):
+def _rendered_pairs(work: Path, cases, folder: str):
+    """(name, start_s, dur_s, PairSpec, seed) -> (the same, pair folder), rendered once."""
     from processing.bvh import read_bvh
     from processing.motions import builtin
-    from processing.simulate.pairs import PairSpec, write_pair
-    bvh = SHARED / "data" / "bvh"
+    from processing.simulate.pairs import write_pair
+    for name, start, dur, spec, seed in cases:
+        if name.startswith("builtin"):
+            motion, bones = builtin(name.split()[1]), None
+        else:
+            motion = crop(read_bvh(SHARED / "data" / "bvh" / f"{name}.bvh"), start, dur)
+            bones = BONES[name.split("_")[0]]
+        d = work / f"{folder}_{seed}"
+        if not (d / "natural" / "natural.truth.json").exists():
+            write_pair(d, motion, bones, spec, seed=seed, board_seed=seed, source=name)
+        yield name, start, dur, spec, d
+
+
+def _pair_paths(label, d):
+    return label, d / "slow", d / "natural", d / "slow" / "slow.truth.json", d / "natural" / "natural.truth.json"
+
+
+def _short(name):
+    return name if name.startswith("builtin") else name.split("_")[0]
+
+
+def sim_cases(work: Path, quick: bool):
+    from processing.simulate.pairs import PairSpec
     cases = [("bandai2_raise-up-both-hands_normal_002", 0.0, 2.0, PairSpec(wander_s=0.6, pause_s=0.8), 22),
              ("cmu_131_02_start_walk_stop", 5.0, 5.0, PairSpec(wander_s=1.5), 25),
              ("builtin arm-wave", 0.0, 8.0, PairSpec(natural_invert=True, natural_fs=44100, idle_before_s=3.0), 24),
              ("cmuiclone_006_05_basketball_forward_dribble", 0.0, 3.2, PairSpec(wander_s=0.8, pause_s=0.8), 23),
              ("cmuiclone_007_01_walk", 0.0, 2.6, PairSpec(wander_s=0.8, pause_s=0.8), 21)]
-    for name, start, dur, spec, seed in cases[:2] if quick else cases:
-        if name.startswith("builtin"):
-            motion, bones = builtin(name.split()[1]), None
-        else:
-            motion = crop(read_bvh(bvh / f"{name}.bvh"), start, dur)
-            bones = BONES[name.split("_")[0]]
-        d = work / f"sim_{seed}"
-        if not (d / "natural" / "natural.truth.json").exists():
-            write_pair(d, motion, bones, spec, seed=seed, board_seed=seed, source=name)
-        label = f"sim {name.split('_')[0] if not name.startswith('builtin') else name} " \
-                f"{spec.slow_min:g}-{spec.slow_max:g}x pause{' inverted 44.1k' if spec.natural_invert else ''}"
-        yield label, d / "slow", d / "natural", d / "slow" / "slow.truth.json", d / "natural" / "natural.truth.json"
+    for name, _, _, spec, d in _rendered_pairs(work, cases[:2] if quick else cases, "sim"):
+        label = f"sim {_short(name)} {spec.slow_min:g}-{spec.slow_max:g}x pause{' inverted 44.1k' if spec.natural_invert else ''}"
+        yield _pair_paths(label, d)
 
 
 def kind_cases(work: Path, quick: bool):
     """The shared pairs' kinds on other motions: uniform 4x, or 3x-5.5x wandering slowly, no pause."""
-    from processing.bvh import read_bvh
-    from processing.motions import builtin
-    from processing.simulate.pairs import PairSpec, write_pair
-    bvh = SHARED / "data" / "bvh"
+    from processing.simulate.pairs import PairSpec
     uniform = PairSpec(slow_min=4.0, slow_max=4.0, pauses=0, idle_before_s=0.0, idle_after_s=0.5)
     warp = PairSpec(slow_min=3.0, slow_max=5.5, wander_s=2.0, pauses=0, idle_before_s=0.0, idle_after_s=0.5)
     cases = [("bandai2_raise-up-both-hands_normal_001", 0.0, 3.0, uniform, 61),
@@ -173,18 +183,9 @@ def kind_cases(work: Path, quick: bool):
              ("builtin arm-wave", 0.0, 6.0, uniform, 64),
              ("cmu_131_02_start_walk_stop", 2.0, 8.0, uniform, 65),
              ("bandai2_raise-up-both-hands_normal_002", 0.0, 2.0, warp, 66)]
-    for name, start, dur, spec, seed in cases[:2] if quick else cases:
-        if name.startswith("builtin"):
-            motion, bones = builtin(name.split()[1]), None
-        else:
-            motion = crop(read_bvh(bvh / f"{name}.bvh"), start, dur)
-            bones = BONES[name.split("_")[0]]
-        d = work / f"kind_{seed}"
-        if not (d / "natural" / "natural.truth.json").exists():
-            write_pair(d, motion, bones, spec, seed=seed, board_seed=seed, source=name)
+    for name, start, dur, spec, d in _rendered_pairs(work, cases[:2] if quick else cases, "kind"):
         kind = "uniform 4x" if spec is uniform else "3-5.5x"
-        label = f"kind {name.split('_')[0] if not name.startswith('builtin') else name} {start:g}-{start + dur:g}s {kind}"
-        yield label, d / "slow", d / "natural", d / "slow" / "slow.truth.json", d / "natural" / "natural.truth.json"
+        yield _pair_paths(f"kind {_short(name)} {start:g}-{start + dur:g}s {kind}", d)
 
 
 def keyed_cases(work: Path, quick: bool):
