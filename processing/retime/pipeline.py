@@ -74,6 +74,7 @@ class Curves:
     key_signed: np.ndarray | None = None  # the object's predicted |a - g| - 1, signed
     perf_signed: np.ndarray | None = None  # the sensor's |a| - 1, signed
     perf_weight: np.ndarray | None = None  # trust in each sensor sample, [0, 1] (0: saturated)
+    held_s: tuple[float, float] = (0.0, 0.0)  # held end poses added before the first key, after the last
 
     def key_curve(self, which: str) -> np.ndarray:
         return self.key_sensor if which == "sensor" else self.key_eq19
@@ -144,7 +145,7 @@ def make_curves(position: np.ndarray, key_t0_s: float, unit_m: float, up: np.nda
             reach = max(win, int(round(SATURATION_REACH_S * rate_hz))) | 1
             weight = 1.0 - np.clip(maximum_filter1d(sat, reach, mode="nearest"), 0.0, 1.0)
     return Curves(rate_hz, key_t0_s, accel.object_magnitude(position, dt, unit_m), np.abs(key_signed),
-                  float(grid[0]), np.abs(signed), key_signed, signed, weight)
+                  float(grid[0]), np.abs(signed), key_signed, signed, weight, (h0 * dt, h1 * dt))
 
 
 def curves_for(path, perf, settings: RetimeSettings) -> Curves:
@@ -243,6 +244,8 @@ def retime(curves: Curves, settings: RetimeSettings = RetimeSettings(),
     fx0 = fx if scale == 1.0 else features(curves.key_curve(which), r, settings.features,
                                             curves.key_signed if use_sign else None)
     tm = with_confidence(tm, fx0, fy, r, curves.key_t0_s, curves.perf_t0_s, settings.segment_s)
+    if any(curves.held_s):  # the held poses only helped the match: the map covers the keys
+        tm = tm.between(curves.key_t0_s + curves.held_s[0], curves.key_end_s - curves.held_s[1])
     return Result(tm, "dtw", obj_pk, sen_pk, pairs, cost)
 
 

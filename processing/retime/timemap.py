@@ -45,6 +45,16 @@ class TimeMap:
         idx = np.clip(np.searchsorted(self.src_s, t), 0, self.src_s.size - 1)
         return self.confidence[idx]
 
+    def between(self, a: float, b: float) -> TimeMap:
+        """The map over keyed times [a, b] only (its ends evaluated there): the matching may
+        have run on a longer keyed curve (held end poses) than the keys themselves."""
+        gap = 1e-4  # rows closer to an end than this would print as the same time in a CSV
+        inside = (self.src_s > a + gap) & (self.src_s < b - gap)
+        src = np.concatenate([[a], self.src_s[inside], [b]])
+        conf = np.concatenate([self.confidence_at(np.array([a])), self.confidence[inside],
+                               self.confidence_at(np.array([b]))])
+        return TimeMap(src, self(src), conf)
+
 
 def strictly_increasing(v: np.ndarray, step: float) -> np.ndarray:
     """The smallest change to v that makes it increase by at least `step` per sample."""

@@ -202,7 +202,10 @@ def test_the_last_dense_key_lands_on_time_whatever_follows_it():
             held_after = len(curves.key_sensor) - len(p.position) - int(round((p.t0_s - curves.key_t0_s) * 60))
             if how == "still":
                 assert (held_after > 0) == (name == "rest after"), (name, held_after)
-            err = (retime(curves, s).time_map(keys) - true) * 60
+            tm = retime(curves, s).time_map
+            # the map (and its CSV) covers the keys, not the held poses the match ran on
+            assert tm.src_s[0] == pytest.approx(p.t0_s) and tm.src_s[-1] == pytest.approx(p.t0_s + (len(p.position) - 1) / 60)
+            err = (tm(keys) - true) * 60
             last[how] = abs(err[-1])
             assert np.median(np.abs(err)) < 1.5, (name, how)
         assert last["still"] < 3.0, (name, last)
