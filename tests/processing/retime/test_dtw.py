@@ -27,20 +27,26 @@ def reference(x, y, K=2, psi_s=0, psi_e=0):
     return min(D[n - 1, j] / (n - 1 + j + 2) for j in range(m - 1 - psi_e, m) if np.isfinite(D[n - 1, j]))
 
 
+def _band_cost(n, m, K, seed, *args, **kw):
+    """dtw_in_band's cost on random curves over the whole band, and the curves; None where no
+    path fits the slope limit (or the function says so)."""
+    if max(n, m) > K * min(n, m) - 2:
+        return None
+    rng = np.random.default_rng(seed)
+    x, y = rng.normal(size=n), rng.normal(size=m)
+    try:
+        return dtw_in_band(x, y, np.zeros(n, int), np.full(n, m - 1), K, *args, **kw)[1], x, y
+    except MocapError:
+        return None
+
+
 @given(n=st.integers(4, 18), m=st.integers(4, 18), K=st.integers(2, 3), pe=st.integers(0, 3),
        seed=st.integers(0, 10_000))
 @settings(max_examples=40, deadline=None)
 def test_matches_a_plain_loop_reference(n, m, K, pe, seed):
-    if max(n, m) > K * min(n, m) - 2:
-        return  # no path within the slope limit
-    rng = np.random.default_rng(seed)
-    x, y = rng.normal(size=n), rng.normal(size=m)
-    lo, hi = np.zeros(n, int), np.full(n, m - 1)
-    try:
-        _, cost = dtw_in_band(x, y, lo, hi, K, 0, pe)
-    except MocapError:
-        return
-    assert cost == pytest.approx(reference(x, y, K, 0, pe), rel=1e-9)
+    got = _band_cost(n, m, K, seed, 0, pe)
+    if got is not None:
+        assert got[0] == pytest.approx(reference(got[1], got[2], K, 0, pe), rel=1e-9)
 
 
 def check_path(p, n, m, K):
@@ -140,13 +146,6 @@ def reference_free_start(x, y, K, psi_s, psi_e):
        pe=st.integers(0, 3), seed=st.integers(0, 10_000))
 @settings(max_examples=40, deadline=None)
 def test_free_starts_by_mean_cost_match_a_plain_loop_reference(n, m, K, ps, pe, seed):
-    if max(n, m) > K * min(n, m) - 2:
-        return  # no path within the slope limit
-    rng = np.random.default_rng(seed)
-    x, y = rng.normal(size=n), rng.normal(size=m)
-    lo, hi = np.zeros(n, int), np.full(n, m - 1)
-    try:
-        _, cost = dtw_in_band(x, y, lo, hi, K, ps, pe, normalise=True)
-    except MocapError:
-        return
-    assert cost == pytest.approx(reference_free_start(x, y, K, ps, pe), rel=1e-9)
+    got = _band_cost(n, m, K, seed, ps, pe, normalise=True)
+    if got is not None:
+        assert got[0] == pytest.approx(reference_free_start(got[1], got[2], K, ps, pe), rel=1e-9)
