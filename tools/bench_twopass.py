@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Two-pass retiming benchmark (docs/BENCHMARKS.md, "Two-pass retiming").
 
-    tools/bench_twopass.py [--work DIR] [--only shared,sim,kinds,keyed,speed] [--quick]
+    tools/bench_twopass.py [--work DIR] [--only shared,sim,kinds,keyed,keyed-extra,speed] [--quick]
 
 - shared: the two shared pairs (../shared/data/takes, README "Two-pass pairs");
 - sim: simulator pairs of other motions: slowdown wandering 2x-8x with a pause, idle time
@@ -10,7 +10,7 @@
   4x slow pass like the raise, a slowdown wandering over 3x-5.5x without pauses like the
   slowwarp walk, no idle before the natural motion): what hidden pairs of those kinds meet;
 - keyed: a keyed BVH retimed from a take rendered from the same BVH under a known smooth
-  warp, against the one-sensor path (`--object --sensor s2`);
+  warp, against the one-sensor path (`--object --sensor s2`); keyed-extra: held-out ones;
 - speed: a 10-minute natural take against a 40-minute slow one, readings synthesised from
   the simulator's kinematics (the decoder's speed is bench_decode's), wall time and peak RSS.
 
@@ -188,7 +188,15 @@ def kind_cases(work: Path, quick: bool):
         yield _pair_paths(f"kind {_short(name)} {start:g}-{start + dur:g}s {kind}", d)
 
 
-def keyed_cases(work: Path, quick: bool):
+KEYED = [("bandai2_raise-up-both-hands_normal_001", 0.0, 6.0, 31), ("cmuiclone_007_01_walk", 1.0, 6.0, 32),
+         ("cmu_131_02_start_walk_stop", 0.0, 8.0, 33)]
+# Held out: other shared BVHs, other spans and warp seeds (`--only keyed-extra`).
+KEYED_EXTRA = [("bandai2_raise-up-both-hands_normal_002", 0.0, 6.0, 41), ("cmuiclone_006_05_basketball_forward_dribble", 0.0, 6.0, 42),
+               ("cmuiclone_007_01_walk", 0.0, 6.0, 43), ("cmu_131_02_start_walk_stop", 4.0, 6.0, 44),
+               ("bandai2_raise-up-both-hands_normal_001", 0.0, 6.0, 45), ("cmu_131_02_start_walk_stop", 1.0, 5.0, 46)]
+
+
+def keyed_cases(work: Path, quick: bool, cases=KEYED):
     """A shared BVH, a smooth hidden warp, the take rendered through the simulator."""
     from processing.bvh import read_bvh, write_bvh
     from processing.simulate.pairs import played
@@ -197,10 +205,7 @@ def keyed_cases(work: Path, quick: bool):
     from processing.cli import main as mocap
     bvh = SHARED / "data" / "bvh"
     out = []
-    for i, (name, start, dur) in enumerate([("bandai2_raise-up-both-hands_normal_001", 0.0, 6.0),
-                                            ("cmuiclone_007_01_walk", 1.0, 6.0),
-                                            ("cmu_131_02_start_walk_stop", 0.0, 8.0)][:2 if quick else 3]):
-        seed = 31 + i
+    for name, start, dur, seed in cases[:2] if quick else cases:
         d = work / f"keyed_{seed}"
         d.mkdir(exist_ok=True)
         motion = crop(read_bvh(bvh / f"{name}.bvh"), start, dur)
@@ -360,10 +365,11 @@ def main(argv=None):
         for case in kind_cases(work, args.quick):
             rows.append(evaluate_pair(*case, work))
             print(json.dumps(rows[-1]), flush=True)
-    if "keyed" in only:
-        for case in keyed_cases(work, args.quick):
-            rows.append(evaluate_keyed(*case, work))
-            print(json.dumps(rows[-1]), flush=True)
+    for group, cases in (("keyed", KEYED), ("keyed-extra", KEYED_EXTRA)):
+        if group in only:
+            for case in keyed_cases(work, args.quick, cases):
+                rows.append(evaluate_keyed(*case, work))
+                print(json.dumps(rows[-1]), flush=True)
     if "speed" in only:
         rows.append(speed_case(2.5, 10.0, work) if args.quick else speed_case(work=work))
         print(json.dumps(rows[-1]), flush=True)

@@ -20,8 +20,13 @@ from scipy.signal import savgol_filter
 
 from ..errors import InputError, MocapError
 from . import take_signals
-from .predict import G_M_S2, POSITION_SMOOTH_S, SlowModel, slow_model
+from .predict import G_M_S2, SlowModel, slow_model
 from .twopass import TwoPassSettings, align_twopass
+
+# The keys are the motion itself, not a capture: no orientation noise to smooth out of their
+# accelerations (a slow take's POSITION_SMOOTH_S, 0.35 s, flattens a walk's steps and the
+# readings no longer match). Savitzky-Golay needs 5 frames at least: 0.04 s is 5 frames at 120 fps.
+KEY_SMOOTH_S = 0.04
 
 
 def bone_table(path) -> dict[str, str]:
@@ -64,7 +69,7 @@ def sensor_bones(motion, rig, table: dict[str, str]) -> dict[int, str]:
     return out
 
 
-def keyed_model(motion, specs: dict[int, str], unit_m: float | None = None) -> SlowModel:
+def keyed_model(motion, specs: dict[int, str], unit_m: float | None = None, smooth_s: float = KEY_SMOOTH_S) -> SlowModel:
     """The BVH's limbs as a prediction model (sensors not mapped are copies of a mapped one
     and are left out of the match)."""
     from scipy.spatial.transform import Rotation
@@ -80,11 +85,13 @@ def keyed_model(motion, specs: dict[int, str], unit_m: float | None = None) -> S
     pos = joint + take_signals.SENSOR_FRACTION * bone
     rate = motion.fps
     rot = Rotation.from_quat(limb.reshape(-1, 4)).as_matrix().reshape(*limb.shape[:2], 3, 3)
-    w = max(5, int(round(POSITION_SMOOTH_S * rate)) | 1)
+    w = max(5, int(round(smooth_s * rate)) | 1)
     w = min(w, len(pos) if len(pos) % 2 else len(pos) - 1)
     acc = savgol_filter(pos, w, 3, deriv=2, delta=1 / rate, axis=0, mode="interp") / G_M_S2
     f = np.einsum("nsji,nsj->nsi", rot, acc + np.array([0.0, 0.0, 1.0]))  # Rᵀ(e_z + a/g)
-    return slow_model(rate, float(motion.times[0]), f, rot, pos)
+    # the keys play at about natural pace: no slowdown-squared noise to smooth in natural time
+    return slow_model(rate, float(motion.times[0]), f, rot, pos, reading_smooth_s=smooth_s,
+                      position_smooth_s=smooth_s, dynamic_smooth_s=0.0)
 
 
 def _roll_fit(model: SlowModel, u, ud, udd, y, valid, sensors) -> SlowModel:
@@ -103,6 +110,19 @@ def _roll_fit(model: SlowModel, u, ud, udd, y, valid, sensors) -> SlowModel:
     return SlowModel(model.rate_hz, model.u0_s, turn(model.f_g), turn(model.df_g), rt, model.dp, model.ddp)
 
 
+def _at_rail(y, mountings) -> np.ndarray:
+    """(m, 5) bool: a sensor with an axis at its rail here or on a grid neighbour (the grid
+    interpolates between cycles). The keys' prediction is exact up to the sensor's range, so
+    where a heel strike or a clap saturates it the reading says nothing of the timing."""
+    from scipy.ndimage import binary_dilation
+
+    from ..core.orientation import limb_force
+    from .performance import saturated
+
+    sensor_frame = limb_force(y, np.swapaxes(np.asarray(mountings), -1, -2))  # M f_limb
+    return binary_dilation(saturated(sensor_frame).any(axis=2), np.ones((3, 1), bool))
+
+
 def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings: TwoPassSettings = TwoPassSettings()):
     """(TwoPassResult, sensor indices used, the natural recording's span) for a keyed BVH
     against a natural take."""
@@ -111,10 +131,10 @@ def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings:
     used = sorted(specs)
     model = keyed_model(motion, specs, unit_m)
     t, y, v = take_signals.natural_side(nat)
-    v = v.copy()
+    v = v & ~_at_rail(y, nat.result.mountings)[:, :, None]
     v[:, [k for k in range(5) if k not in used]] = False
-    rough = TwoPassSettings(**{**settings.__dict__, "channels": "roll-free", "stages": ()})
-    first = align_twopass(model, t, y, v, rough, sensors=used)  # DTW only: the roll is not known yet
+    rough = TwoPassSettings(**{**settings.__dict__, "channels": "roll-free"})
+    first = align_twopass(model, t, y, v, rough, sensors=used)  # the roll is not known yet
     model = _roll_fit(model, first.fit.u_s, first.fit.udot, np.gradient(first.fit.udot, t), y, v, used)
     t_all = nat.readings.time_s
-    return align_twopass(model, t, y, v, settings, sensors=used), used, (float(t_all[0]), float(t_all[-1]))
+    return align_twopass(model, t, y, v, settings, sensors=used, u_start=first.fit.u_s), used, (float(t_all[0]), float(t_all[-1]))

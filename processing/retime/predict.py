@@ -137,10 +137,13 @@ class Sampled:
 
 
 def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, pos_m: np.ndarray,
-               pace: float = 1.0) -> SlowModel:
+               pace: float = 1.0, reading_smooth_s: float = READING_SMOOTH_S,
+               position_smooth_s: float = POSITION_SMOOTH_S,
+               dynamic_smooth_s: float = DYNAMIC_SMOOTH_NATURAL_S) -> SlowModel:
     """From the slow take on its grid: readings (n, 5, 3), limb-to-world rotation matrices
     (n, 5, 3, 3) and the sensors' world positions (n, 5, 3); `pace`: its overall slowdown
-    against the natural take (sets the smoothing of the dynamics)."""
+    against the natural take (sets the smoothing of the dynamics); the smoothing windows
+    default to a captured slow take's (noisy orientations), less for exact keys."""
     dt = 1.0 / rate_hz
 
     largest = len(f_g) if len(f_g) % 2 else len(f_g) - 1
@@ -148,7 +151,7 @@ def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, po
     def window(seconds):
         return max(5, min(int(round(seconds * rate_hz)) | 1, largest))
 
-    wf, wp = window(READING_SMOOTH_S), window(max(POSITION_SMOOTH_S, DYNAMIC_SMOOTH_NATURAL_S * pace))
+    wf, wp = window(reading_smooth_s), window(max(position_smooth_s, dynamic_smooth_s * pace))
     f = savgol_filter(f_g, wf, 3, axis=0, mode="interp")
     df = savgol_filter(f_g, wf, 3, deriv=1, delta=dt, axis=0, mode="interp")
     dp = savgol_filter(pos_m, wp, 3, deriv=1, delta=dt, axis=0, mode="interp")

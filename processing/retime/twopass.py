@@ -126,9 +126,10 @@ def _local_pace(u: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.ndarray,
-                  settings: TwoPassSettings = TwoPassSettings(), sensors=None) -> TwoPassResult:
+                  settings: TwoPassSettings = TwoPassSettings(), sensors=None, u_start=None) -> TwoPassResult:
     """The map from the slow model's span onto natural samples (t_nat (m,), readings y (m, 5, 3)).
-    `sensors`: the sensor indices to match (default all; `valid` should be False for the others)."""
+    `sensors`: the sensor indices to match (default all; `valid` should be False for the others);
+    `u_start`: a map u(t) on t_nat already close (an earlier alignment): the DTW passes are skipped."""
     sensors = list(range(y.shape[1])) if sensors is None else list(sensors)
     r = settings.rate_hz
     if len(t_nat) < MIN_SAMPLES or model.n < MIN_SAMPLES:
@@ -147,7 +148,9 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     dtw = DtwSettings(band=settings.band, max_slope=K, penalty=DTW_PENALTY,
                       open_ends=int(round(settings.open_s * r)))
     o = int(round(settings.open_s * r))
-    if settings.second_pass and _coarse(dtw, m):
+    if u_start is not None:
+        u_k = np.asarray(u_start, float)[jn]
+    elif settings.second_pass and _coarse(dtw, m):
         # a long take: the first pass on the decimated copy only; the second (corridor) pass
         # is the full-rate one (align's own corridor pass would be a third)
         f = dtw.coarse_factor
@@ -162,7 +165,7 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
         path, _ = align(x, yk, dtw)
         u_k = _path_to_u(path, u_i, m)
         lo, hi = corridor_from_path(path, 1, m, m, settings.corridor)
-    if settings.second_pass:
+    if settings.second_pass and u_start is None:
         ud, udd = _local_pace(u_k, r)
         # the slow side again, each sample's dynamics at the local pace of the first map
         pace_i = np.interp(u_i, u_k, ud) if settings.dtw_dynamics else np.ones(m)
