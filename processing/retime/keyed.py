@@ -27,6 +27,11 @@ from .twopass import TwoPassSettings, align_twopass
 # accelerations (a slow take's POSITION_SMOOTH_S, 0.35 s, flattens a walk's steps and the
 # readings no longer match). Savitzky-Golay needs 5 frames at least: 0.04 s is 5 frames at 120 fps.
 KEY_SMOOTH_S = 0.04
+# The DTW on both sides low-passed (Gaussian sigma, 60 Hz samples): the keys' steps and claps
+# are sharp, and the take's saturate or fall between its cycles; left sharp, the DTW of a walk
+# or a dribble slips a step where those spikes line up better than the limbs' swing.
+KEYED_DTW_LOWPASS = 3.0
+KEYED_SETTINGS = TwoPassSettings(dtw_lowpass=KEYED_DTW_LOWPASS)
 
 
 def bone_table(path) -> dict[str, str]:
@@ -123,7 +128,7 @@ def _at_rail(y, mountings) -> np.ndarray:
     return binary_dilation(saturated(sensor_frame).any(axis=2), np.ones((3, 1), bool))
 
 
-def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings: TwoPassSettings = TwoPassSettings()):
+def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings: TwoPassSettings = KEYED_SETTINGS):
     """(TwoPassResult, sensor indices used, the natural recording's span) for a keyed BVH
     against a natural take."""
     nat = take_signals.load(take_path)
