@@ -1,0 +1,63 @@
+"""A keyed BVH retimed from a take (processing/retime/keyed.py): the keys are the motion itself,
+only warped in time, so the match is expected well inside a frame."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from processing.motions import DEFAULT_BONES, builtin
+
+WARP_SEED = 3
+
+
+@pytest.fixture(scope="module")
+def warped(tmp_path_factory):
+    """The built-in walk's keys, and a take of them played 0.75x-1.3x of their speed (smooth)."""
+    from processing.bvh import write_bvh
+    from processing.cli import main
+    from processing.simulate.pairs import played
+    from processing.simulate.render import render_range, render_take
+    from processing.simulate.settings import LineInSettings
+    d = tmp_path_factory.mktemp("keyed")
+    motion = builtin("walk")
+    write_bvh(d / "anim.bvh", motion)
+    rng = np.random.default_rng(WARP_SEED)
+    s = np.linspace(0, motion.duration_s, 200)
+    rate = np.exp(np.interp(s, np.linspace(0, motion.duration_s, 5), rng.uniform(np.log(0.75), np.log(1.3), 5)))
+    out_s = np.r_[0.0, np.cumsum(np.diff(s) / rate[1:])]
+    render_range(9, LineInSettings(seed=9)).write(d, "range")
+    assert main(["calibrate-range", str(d / "range.wav"), "-o", str(d / "board.toml")]) == 0
+    take = d / "natural"
+    take.mkdir()
+    tk = render_take(played(motion, out_s, s), list(DEFAULT_BONES), 1.0, 9, LineInSettings(seed=10))
+    tk.write(take, "natural")
+    (take / "take.toml").write_text('segments = ["natural.wav"]\nrange = "../board.toml"\nrig = "full_body"\n')
+    (d / "bones.toml").write_text("".join(f's{k + 1} = "{b}"\n' for k, b in enumerate(DEFAULT_BONES)))
+    return d, motion, s, out_s, tk.meta["motion_start_s"]
+
+
+def test_a_hidden_warp_of_the_keys_is_found_within_half_a_frame(warped):
+    from processing.bvh import read_bvh
+    from processing.retime.keyed import retime_keyed_bvh
+    d, motion, src_s, out_s, start = warped
+    res, used, _ = retime_keyed_bvh(read_bvh(d / "anim.bvh"), d / "natural", bones_table=d / "bones.toml")
+    assert used == [0, 1, 2, 3, 4]
+    tm = res.time_map
+    true = start + np.interp(tm.src_s - motion.times[0], src_s, out_s)
+    err = np.abs(tm.dst_s - true) * 60.0
+    # the walk is periodic: a step slipped would be ~30 frames; the signed error has no offset either
+    assert np.median(err) <= 0.5, np.median(err)
+    assert abs(np.median(tm.dst_s - true)) * 60 <= 0.3
+
+
+def test_a_sensor_at_its_rail_is_left_out_with_its_grid_neighbours():
+    from processing.retime.keyed import _at_rail
+    mount = Rotation.from_euler("zyx", [30, -20, 50], degrees=True).as_matrix()
+    mountings = np.stack([mount] * 5)
+    sensor = np.zeros((9, 5, 3))
+    sensor[:, :, 2] = 1.0
+    sensor[4, 1, 0] = 2.0  # sensor 2's x axis at the +2 g rail
+    limb = np.einsum("sji,nsj->nsi", mountings, sensor)  # what the take's readings hold
+    rail = _at_rail(limb, mountings)
+    assert rail[3:6, 1].all() and rail.sum() == 3
