@@ -8,7 +8,8 @@ limbs' orientations and sensor positions give the readings at its own timing and
 dynamics at any other (predict.py). The BVH's limb frames agree with the take's (x along
 the bone) up to a roll about the bone, which pose A fixes for the take but nothing fixes
 for a BVH: the first alignment uses readings that do not depend on roll (along the bone,
-and the size of the rest), then each sensor's roll is fitted and all three axes refine.
+and the size of the rest), then each sensor's roll is fitted and all three axes refine
+from that map.
 """
 from __future__ import annotations
 
