@@ -32,7 +32,7 @@ KEY_SMOOTH_S = 0.04
 # are sharp, and the take's saturate or fall between its cycles; left sharp, the DTW of a walk
 # or a dribble slips a step where those spikes line up better than the limbs' swing.
 KEYED_DTW_LOWPASS = 3.0
-KEYED_SETTINGS = TwoPassSettings(dtw_lowpass=KEYED_DTW_LOWPASS)
+KEYED_SETTINGS = TwoPassSettings(dtw_lowpass=KEYED_DTW_LOWPASS, still_end_as_one=False)
 
 
 def bone_table(path) -> dict[str, str]:

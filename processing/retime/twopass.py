@@ -58,6 +58,10 @@ class TwoPassSettings:
     dtw_lowpass: float = DTW_LOWPASS  # Gaussian sigma, samples, on both sides of the DTW
     channels: str = "xyz"
     still_body: bool = True  # a sensor held still: the body did not accelerate, none is taken out in the fit
+    # both takes ending still: the slow take's still end is one pose (_time_map). Right for a
+    # slow take, whose output is posed at natural frames; keys keep theirs (a key file's final
+    # rest would otherwise collapse onto one instant and its keys be dropped)
+    still_end_as_one: bool = True
     # refinement stages: (knot spacing s, low-pass sigma s, fit each sensor's dynamics factor)
     stages: tuple = ((0.6, 0.1, False), (0.3, 0.05, False), (0.15, 0.0, True))  # "xyz": the three limb axes; "roll-free": along the bone and the rest's size
 
@@ -192,8 +196,9 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
         fit = refine(model, t_nat, y, valid, fit.u_s, rs)
     before = model.predict(np.interp(t_nat, [t_nat[0], t_nat[-1]], [u0, u1]), np.full(len(t_nat), pace),
                            np.zeros(len(t_nat)))
-    tm = _time_map(fit, model, valid, y, r, _still_end(model.f_g[:, sensors], model.u0_s, r),
-                   _still_end(y[:, sensors], float(t_nat[0]), r))
+    ends = ((_still_end(model.f_g[:, sensors], model.u0_s, r), _still_end(y[:, sensors], float(t_nat[0]), r))
+            if settings.still_end_as_one else (None, None))
+    tm = _time_map(fit, model, valid, y, r, *ends)
     misplaced = _misplaced_motion(model, fit, y[:, sensors], sensors, r)
     doubt = _doubt(fit.r2, misplaced)
     return TwoPassResult(tm, fit, t_nat, y, valid, before, fit.r2, bool(doubt), u_dtw, misplaced, doubt)
