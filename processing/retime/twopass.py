@@ -43,6 +43,14 @@ END_STILL_S = 0.25  # a take ends still when its last still stretch is at least 
 # by its slowdown, the natural take's does not: the natural take must have settled by then
 SETTLE_LAG_S = STILL_WINDOW_S / 2
 DTW_LOWPASS = 0.0  # samples (Gaussian sigma): impacts and the unmodelled pelvis are fast, the pose is not
+# A doubtful match is aligned again with both sides of the DTW low-passed this much (Gaussian
+# sigma, samples): a walk's or a dribble's sharp steps can make the DTW slip a step where those
+# spikes line up better than the limbs' swing. Not the default: on the shared walk, sharp
+# readings place the map better (0.79 / 3.6 frames against 1.4 / 13).
+RETRY_LOWPASS = 3.0
+# ... and kept only if its fit explains this much more of the readings' variance: two fits of
+# about the same map differ by less (the cmu walk: 0.837 both ways, the low-passed one worse)
+RETRY_MARGIN_R2 = 0.005
 
 
 @dataclass(frozen=True)
@@ -56,6 +64,7 @@ class TwoPassSettings:
     first_pass_dynamics: bool = True  # ... in the first pass too (False: gravity only, the pace is not known yet)
     corridor: int = CORRIDOR
     dtw_lowpass: float = DTW_LOWPASS  # Gaussian sigma, samples, on both sides of the DTW
+    retry_lowpass: float = RETRY_LOWPASS  # a doubtful match tried again with this DTW low-pass (0: never)
     channels: str = "xyz"
     still_body: bool = True  # a sensor held still: the body did not accelerate, none is taken out in the fit
     # refinement stages: (knot spacing s, low-pass sigma s, fit each sensor's dynamics factor)
@@ -129,7 +138,23 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
                   settings: TwoPassSettings = TwoPassSettings(), sensors=None, u_start=None) -> TwoPassResult:
     """The map from the slow model's span onto natural samples (t_nat (m,), readings y (m, 5, 3)).
     `sensors`: the sensor indices to match (default all; `valid` should be False for the others);
-    `u_start`: a map u(t) on t_nat already close (an earlier alignment): the DTW passes are skipped."""
+    `u_start`: a map u(t) on t_nat already close (an earlier alignment): the DTW passes are skipped.
+    A doubtful match is aligned again with the DTW low-passed (RETRY_LOWPASS); the fit that
+    explains clearly more of the readings is kept."""
+    first = _align_once(model, t_nat, y, valid, settings, sensors, u_start)
+    lp = settings.retry_lowpass
+    if not first.low_confidence or u_start is not None or lp <= 0 or lp == settings.dtw_lowpass:
+        return first
+    again = _align_once(model, t_nat, y, valid, replace(settings, dtw_lowpass=lp), sensors, None)
+    if again.confidence <= first.confidence + RETRY_MARGIN_R2:
+        return first
+    # still marked: on other seeds the retry's maps range from 3 to 60 frames off and its own
+    # signs (r², idle) do not tell those apart
+    return replace(again, low_confidence=True, doubt=again.doubt or (
+        f"{first.doubt}; matched again on smoothed readings, which explains more, but the match may still have slipped"))
+
+
+def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, sensors, u_start) -> TwoPassResult:
     sensors = list(range(y.shape[1])) if sensors is None else list(sensors)
     r = settings.rate_hz
     if len(t_nat) < MIN_SAMPLES or model.n < MIN_SAMPLES:

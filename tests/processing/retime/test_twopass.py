@@ -279,3 +279,33 @@ def test_a_slow_take_ending_still_ends_where_the_natural_motion_ends():
     nat_short = _still_end(y_short, 0.0, rate)
     tm3 = _time_map(fit, model, valid, y_short, rate, slow_end, nat_short)
     assert tm3.dst_s.max() <= nat_short + SETTLE_LAG_S + 1e-3 < t[-1]
+
+
+# ------------------------------------------------------------------ doubt: aligned again low-passed
+def _result(r2, doubt=""):
+    from processing.retime.twopass import TwoPassResult
+    return TwoPassResult(None, None, None, None, None, None, r2, bool(doubt), None, 0.0, doubt)
+
+
+@pytest.mark.parametrize("gain, retried_wins", [(0.05, True), (0.002, False)])
+def test_a_doubtful_match_is_aligned_again_low_passed_and_stays_marked(monkeypatch, gain, retried_wins):
+    from processing.retime import twopass
+    seen = []
+
+    def once(model, t, y, valid, settings, sensors, u_start):
+        seen.append(settings.dtw_lowpass)
+        return _result(0.40, "slipped") if settings.dtw_lowpass == 0 else _result(0.40 + gain)
+
+    monkeypatch.setattr(twopass, "_align_once", once)
+    res = twopass.align_twopass(None, None, None, None)
+    assert seen == [0.0, twopass.RETRY_LOWPASS]
+    assert res.confidence == pytest.approx(0.40 + gain if retried_wins else 0.40)
+    # a retried match is still shown as doubtful: its own r² and idle share do not prove it right
+    assert res.low_confidence and "slipped" in res.doubt
+
+
+def test_a_confident_match_is_not_aligned_again(monkeypatch):
+    from processing.retime import twopass
+    seen = []
+    monkeypatch.setattr(twopass, "_align_once", lambda *a: seen.append(a[4].dtw_lowpass) or _result(0.9))
+    assert not twopass.align_twopass(None, None, None, None).low_confidence and seen == [0.0]
