@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
 """Two-pass retiming benchmark (docs/BENCHMARKS.md, "Two-pass retiming").
 
-    tools/bench_twopass.py [--work DIR] [--only shared,sim,kinds,keyed,keyed-extra,speed] [--quick]
+    tools/bench_twopass.py [--work DIR] [--only shared,sim,kinds,keyed,keyed-extra,speed] [--quick] [--seed-offset K]
 
 - shared: the two shared pairs (../shared/data/takes, README "Two-pass pairs");
 - sim: simulator pairs of other motions: slowdown wandering 2x-8x with a pause, idle time
-  in the natural take, one pair whose natural take comes from an inverting 44.1 kHz recorder;
+  in the natural take, one pair whose natural take comes from an inverting 44.1 kHz recorder
+  (`--seed-offset K`: the same motions rendered with seeds + K);
 - kinds: simulator pairs of the shared pairs' two kinds on other motions and seeds (a uniform
   4x slow pass like the raise, a slowdown wandering over 3x-5.5x without pauses like the
   slowwarp walk, no idle before the natural motion): what hidden pairs of those kinds meet;
@@ -160,13 +161,14 @@ def _short(name):
     return name if name.startswith("builtin") else name.split("_")[0]
 
 
-def sim_cases(work: Path, quick: bool):
+def sim_cases(work: Path, quick: bool, seed_offset: int = 0):
     from processing.simulate.pairs import PairSpec
     cases = [("bandai2_raise-up-both-hands_normal_002", 0.0, 2.0, PairSpec(wander_s=0.6, pause_s=0.8), 22),
              ("cmu_131_02_start_walk_stop", 5.0, 5.0, PairSpec(wander_s=1.5), 25),
              ("builtin arm-wave", 0.0, 8.0, PairSpec(natural_invert=True, natural_fs=44100, idle_before_s=3.0), 24),
              ("cmuiclone_006_05_basketball_forward_dribble", 0.0, 3.2, PairSpec(wander_s=0.8, pause_s=0.8), 23),
              ("cmuiclone_007_01_walk", 0.0, 2.6, PairSpec(wander_s=0.8, pause_s=0.8), 21)]
+    cases = [(*c[:4], c[4] + seed_offset) for c in cases]
     for name, _, _, spec, d in _rendered_pairs(work, cases[:2] if quick else cases, "sim"):
         label = f"sim {_short(name)} {spec.slow_min:g}-{spec.slow_max:g}x pause{' inverted 44.1k' if spec.natural_invert else ''}"
         yield _pair_paths(label, d)
@@ -344,6 +346,7 @@ def main(argv=None):
     ap.add_argument("--work", default="/tmp/bench_twopass")
     ap.add_argument("--only", default="shared,sim,kinds,keyed,speed")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--seed-offset", type=int, default=0, help="added to the sim pairs' seeds (other renders)")
     ap.add_argument("--speed-run", help=argparse.SUPPRESS)  # internal: one saved speed case, in its own process
     args = ap.parse_args(argv)
     if args.speed_run:
@@ -358,7 +361,7 @@ def main(argv=None):
             rows.append(evaluate_pair(*case, work))
             print(json.dumps(rows[-1]), flush=True)
     if "sim" in only:
-        for case in sim_cases(work, args.quick):
+        for case in sim_cases(work, args.quick, args.seed_offset):
             rows.append(evaluate_pair(*case, work))
             print(json.dumps(rows[-1]), flush=True)
     if "kinds" in only:
