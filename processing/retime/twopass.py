@@ -150,8 +150,8 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
         return first
     # still marked: on other seeds the retry's maps range from 3 to 60 frames off and its own
     # signs (r², idle) do not tell those apart
-    return replace(again, low_confidence=True, doubt=again.doubt or (
-        f"{first.doubt}; matched again on smoothed readings, which explains more, but the match may still have slipped"))
+    return replace(again, low_confidence=True, doubt=f"{again.doubt or first.doubt}; matched again on smoothed "
+                   "readings, which explains more, but the match may still have slipped")
 
 
 def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, sensors, u_start) -> TwoPassResult:
