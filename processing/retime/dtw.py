@@ -342,15 +342,34 @@ def align_dtaidistance(x: np.ndarray, y: np.ndarray, half_width: int, open_start
     return p, float(np.mean(np.sum((x[p[:, 0]] - y[p[:, 1]]) ** 2, axis=1)))
 
 
+def half_width(settings: DtwSettings, n: int, m: int) -> int:
+    """The Sakoe-Chiba band's half width for n x m samples."""
+    return max(settings.band_min, int(np.ceil(settings.band * max(n, m))), abs(n - m) + 2)
+
+
+def goes_coarse(settings: DtwSettings, n: int, m: int) -> bool:
+    """Whether align() works coarse to fine on n x m samples (the full band is too large)."""
+    return n * (2 * half_width(settings, n, m) + 1) > settings.coarse_above and min(n, m) >= 8 * settings.coarse_factor
+
+
+def with_free_ends(lo: np.ndarray, hi: np.ndarray, m: int, open_start: int, open_end: int):
+    """A corridor (lo, hi per row) widened so that the free starts and ends stay reachable,
+    and kept monotone."""
+    lo, hi = lo.copy(), hi.copy()
+    lo[0], hi[0] = 0, max(hi[0], open_start)
+    lo[-1] = min(lo[-1], m - 1 - open_end)
+    return np.minimum.accumulate(lo[::-1])[::-1], np.maximum.accumulate(hi)
+
+
 def _align(x, y, settings: DtwSettings, open_start: int | None = None, open_end: int | None = None,
            y_weight: np.ndarray | None = None):
     open_start = settings.open_ends if open_start is None else open_start
     open_end = settings.open_ends if open_end is None else open_end
     n, m = len(x), len(y)
-    half = max(settings.band_min, int(np.ceil(settings.band * max(n, m))), abs(n - m) + 2)
+    half = half_width(settings, n, m)
     if settings.engine == "dtaidistance":
         return align_dtaidistance(x, y, half, open_start, open_end)
-    if n * (2 * half + 1) <= settings.coarse_above or min(n, m) < 8 * settings.coarse_factor:
+    if not goes_coarse(settings, n, m):
         lo, hi = sakoe_band(n, m, half)
         return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end, penalty=settings.penalty,
                            y_weight=y_weight, neutral=settings.neutral_cost)
@@ -363,12 +382,7 @@ def _align(x, y, settings: DtwSettings, open_start: int | None = None, open_end:
                          penalty=settings.penalty, neutral_cost=settings.neutral_cost)
     wc = None if y_weight is None else decimate_features(np.asarray(y_weight, float)[:, None], f)[:, 0]
     cpath, _ = _align(xc, yc, coarse, -(-open_start // f), -(-open_end // f), wc)
-    lo, hi = corridor_from_path(cpath, f, n, m, settings.corridor)
-    lo[0] = 0  # the free starts stay reachable
-    hi[0] = max(hi[0], open_start)
-    lo[-1] = min(lo[-1], m - 1 - open_end)
-    lo = np.minimum.accumulate(lo[::-1])[::-1]
-    hi = np.maximum.accumulate(hi)
+    lo, hi = with_free_ends(*corridor_from_path(cpath, f, n, m, settings.corridor), m, open_start, open_end)
     return dtw_in_band(x, y, lo, hi, settings.max_slope, open_start, open_end, normalise=False,
                        penalty=settings.penalty, y_weight=y_weight, neutral=settings.neutral_cost)
 

@@ -22,7 +22,8 @@ from scipy.signal import savgol_filter
 
 from ..errors import MocapError
 from .acted import STILL_WINDOW_S, idle_cut, still_mask
-from .dtw import DtwSettings, align, corridor_from_path, decimate_features, dtw_in_band
+from .dtw import (DtwSettings, align, corridor_from_path, decimate_features, dtw_in_band, goes_coarse,
+                  with_free_ends)
 from .predict import SlowModel
 from .readings import SATURATED_G
 from .refine import Fit, RefineSettings, evaluate, refine
@@ -99,12 +100,6 @@ def _features(f: np.ndarray, channels: str, sensors, lowpass: float = 0.0) -> np
     return f.reshape(len(f), -1)
 
 
-def _coarse(dtw: DtwSettings, m: int) -> bool:
-    """Whether align() would go coarse to fine on m x m samples (its own rule)."""
-    half = max(dtw.band_min, int(np.ceil(dtw.band * m)), 2)
-    return m * (2 * half + 1) > dtw.coarse_above and m >= 8 * dtw.coarse_factor
-
-
 def _a_sensor_held_still(y: np.ndarray) -> bool:
     """Whether some sensor's readings (m, k, 3) barely moved: it would have read any
     acceleration of the body (the standing legs of an arm motion), so there was none, and
@@ -179,7 +174,7 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
     o = int(round(settings.open_s * r))
     if u_start is not None:
         u_k = np.asarray(u_start, float)[jn]
-    elif settings.second_pass and _coarse(dtw, m):
+    elif settings.second_pass and goes_coarse(dtw, m, m):
         # a long take: the first pass on the decimated copy only; the second (corridor) pass
         # is the full-rate one (align's own corridor pass would be a third)
         f = dtw.coarse_factor
@@ -200,10 +195,7 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
         pace_i = np.interp(u_i, u_k, ud) if settings.dtw_dynamics else np.ones(m)
         acc_i = np.interp(u_i, u_k, udd) if settings.dtw_dynamics else np.zeros(m)
         x2 = _features(model.predict(u_i, pace_i, acc_i), settings.channels, sensors, settings.dtw_lowpass)
-        lo[0], hi[0] = 0, max(hi[0], o)
-        lo[-1] = min(lo[-1], m - 1 - o)
-        lo = np.minimum.accumulate(lo[::-1])[::-1]
-        hi = np.maximum.accumulate(hi)
+        lo, hi = with_free_ends(lo, hi, m, o, o)
         path, _ = dtw_in_band(x2, yk, lo, hi, K, o, o, normalise=False, penalty=DTW_PENALTY)
         u_k = _path_to_u(path, u_i, m)
     # back on the whole natural grid: idle holds the slow time
