@@ -293,6 +293,7 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     cache = _Cache(cfg.root)
     say = progress or (lambda msg: None)
     t_all = time.perf_counter()
+    n_stages = len(STAGES) + (cfg.retime_slow is not None)  # the retime is stage 5 when named
 
     def stage(i, name, key, compute, load):
         t0 = time.perf_counter()
@@ -301,15 +302,15 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
             try:
                 value = load(hit)
                 res.cached.append(name)
-                say(f"[{i}/{len(STAGES)}] {name}: cached")
+                say(f"[{i}/{n_stages}] {name}: cached")
                 return value
             except (KeyError, ValueError):
                 pass  # an incompatible cache file: recompute
-        say(f"[{i}/{len(STAGES)}] {name} ...")
+        say(f"[{i}/{n_stages}] {name} ...")
         value, arrays = compute()
         cache.save(name, key, arrays)
         res.ran.append(name)
-        say(f"[{i}/{len(STAGES)}] {name}: done in {time.perf_counter() - t0:.2f} s")
+        say(f"[{i}/{n_stages}] {name}: done in {time.perf_counter() - t0:.2f} s")
         return value
 
     # 1. decode
