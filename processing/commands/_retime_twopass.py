@@ -55,7 +55,8 @@ def run_bvh(args) -> int:
     if out.suffix.lower() != ".bvh":
         raise InputError(f"{out}: a BVH retimes to a .bvh output")
     motion = read_bvh(src)
-    match, used, span = retime_keyed_bvh(motion, args.take, bones_table=args.bones, unit_m=args.unit_m)
+    match, bones, span = retime_keyed_bvh(motion, args.take, bones_table=args.bones, unit_m=args.unit_m)
+    used = sorted(bones)
     ends = match.time_map(motion.times[[0, -1]])
     new, start = retime_bvh(motion, match.time_map, span, crop=True)
     cut = max(span[0] - ends[0], 0.0) + max(ends[1] - span[1], 0.0)
@@ -69,7 +70,7 @@ def run_bvh(args) -> int:
         from ..plot.twopass import plot_twopass
         plot_twopass(args.plot, match, sensors=used, title=f"{args.keys} -> {args.take}")
     _report(out, map_path, match, start, f"; {new.n_frames} frames at {motion.fps:g} fps, "
-            f"sensors {', '.join(f's{k + 1}' for k in used)}")
+            f"sensors {', '.join(f's{k + 1} on {bones[k]}' for k in used)}")
     return 0
 
 

@@ -30,7 +30,7 @@ def add_parser(sub):
     p.add_argument("--sensor", help="s1..s5, or the rig bone it drives (take); one-sensor path")
     p.add_argument("--fps", type=int, help="two passes: output frame rate (default: the natural take's)")
     p.add_argument("--bones", help="keyed BVH, every sensor: a TOML table rig bone = \"BVH joint\" "
-                   "(or \"Joint->Child\"); default: the rig's bone names")
+                   "(or \"Joint->Child\"); default: the rig's bone names, else the BVH's usual names (CMU, Mixamo, ...)")
     p.add_argument("--span", type=_span, metavar="T0:T1",
                    help="the acted part of the performance, seconds (a take starts with its calibration poses)")
     p.add_argument("-o", "--output", required=True, help="retimed animation (.json for keys, .bvh for a BVH)")

@@ -51,7 +51,10 @@ def bone_table(path) -> dict[str, str]:
 
 
 def sensor_bones(motion, rig, table: dict[str, str]) -> dict[int, str]:
-    """Sensor index -> BVH bone spec, for every sensed rig bone the BVH has."""
+    """Sensor index -> BVH bone spec, for every sensed rig bone the BVH has: named by the
+    table, else a joint of the rig bone's own name, else found by the usual naming
+    conventions (bone_names.py: CMU, Mixamo, Unity-style, Character Creator, Blender)."""
+    from ..bone_names import guess_bone
     from ..simulate.scenes import resolve_bone
 
     known = {b.name for b in rig.bones} | set(rig.sensors)
@@ -63,12 +66,15 @@ def sensor_bones(motion, rig, table: dict[str, str]) -> dict[int, str]:
     for b in rig.bones:
         if not b.sensor:
             continue
-        spec = table.get(b.name, table.get(b.sensor, b.name))
-        try:
-            resolve_bone(motion, spec)
-        except MocapError:
-            continue
-        out[int(b.sensor[1:]) - 1] = spec
+        given = table.get(b.name, table.get(b.sensor))
+        for spec in ([given] if given is not None else [b.name, guess_bone(motion, b.name)]):
+            try:
+                if spec is not None:
+                    resolve_bone(motion, spec)
+                    out[int(b.sensor[1:]) - 1] = spec
+                    break
+            except MocapError:
+                continue
     if not out:
         raise InputError(f"the BVH has none of rig {rig.name!r}'s sensed bones "
                          f"({', '.join(b.name for b in rig.bones if b.sensor)}): give a bone-name table with --bones")
@@ -130,8 +136,8 @@ def _at_rail(y, mountings) -> np.ndarray:
 
 
 def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings: TwoPassSettings = KEYED_SETTINGS):
-    """(TwoPassResult, sensor indices used, the natural recording's span) for a keyed BVH
-    against a natural take."""
+    """(TwoPassResult, {sensor index: the BVH bone it was matched on}, the natural recording's
+    span) for a keyed BVH against a natural take."""
     nat = take_signals.load(take_path)
     specs = sensor_bones(motion, nat.result.pose.rig, bone_table(bones_table))
     used = sorted(specs)
@@ -143,4 +149,4 @@ def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings:
     first = align_twopass(model, t, y, v, rough, sensors=used)  # the roll is not known yet
     model = _roll_fit(model, first.fit.u_s, first.fit.udot, np.gradient(first.fit.udot, t), y, v, used)
     t_all = nat.readings.time_s
-    return align_twopass(model, t, y, v, settings, sensors=used, u_start=first.fit.u_s), used, (float(t_all[0]), float(t_all[-1]))
+    return align_twopass(model, t, y, v, settings, sensors=used, u_start=first.fit.u_s), specs, (float(t_all[0]), float(t_all[-1]))

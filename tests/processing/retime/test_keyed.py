@@ -42,7 +42,7 @@ def test_a_hidden_warp_of_the_keys_is_found_within_half_a_frame(warped):
     from processing.retime.keyed import retime_keyed_bvh
     d, motion, src_s, out_s, start = warped
     res, used, _ = retime_keyed_bvh(read_bvh(d / "anim.bvh"), d / "natural", bones_table=d / "bones.toml")
-    assert used == [0, 1, 2, 3, 4]
+    assert sorted(used) == [0, 1, 2, 3, 4]
     tm = res.time_map
     true = start + np.interp(tm.src_s - motion.times[0], src_s, out_s)
     err = np.abs(tm.dst_s - true) * 60.0
@@ -61,3 +61,18 @@ def test_a_sensor_at_its_rail_is_left_out_with_its_grid_neighbours():
     limb = np.einsum("sji,nsj->nsi", mountings, sensor)  # what the take's readings hold
     rail = _at_rail(limb, mountings)
     assert rail[3:6, 1].all() and rail.sum() == 3
+
+
+def test_a_bvh_retimes_with_no_bone_table_when_its_joints_have_the_usual_names(warped, tmp_path, capsys):
+    """The built-in walk names its joints as Mixamo does (RightArm, RightForeArm, ...): the
+    command finds the rig's five bones itself and says which it used."""
+    from processing.cli import main
+    from processing.retime.timemap import read_csv
+    d, motion, src_s, out_s, start = warped
+    out = tmp_path / "out.bvh"
+    assert main(["retime", str(d / "anim.bvh"), "--take", str(d / "natural"), "-o", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert "s1 on RightArm->RightForeArm" in said and "s5 on RightLeg->RightFoot" in said, said
+    tm = read_csv(out.with_suffix(".timemap.csv"))
+    true = start + np.interp(tm.src_s - motion.times[0], src_s, out_s)
+    assert np.median(np.abs(tm.dst_s - true)) * 60.0 <= 0.5

@@ -177,9 +177,13 @@ def test_a_keyed_bvh_is_retimed_on_every_mapped_sensor(pair, tmp_path, capsys):
 
 
 def test_a_keyed_bvh_without_the_rigs_bones_asks_for_a_table(pair, tmp_path, capsys):
+    """Joints named neither as the rig's bones nor by any usual convention."""
+    from dataclasses import replace
+
     from processing.bvh import write_bvh
     keys = tmp_path / "anim.bvh"
-    write_bvh(keys, builtin("arm-wave"))
+    motion = builtin("arm-wave")
+    write_bvh(keys, replace(motion, joints=[replace(j, name=f"joint{i}") for i, j in enumerate(motion.joints)]))
     rc = main(["retime", str(keys), "--take", str(pair["natural"]), "-o", str(tmp_path / "o.bvh")])
     err = capsys.readouterr().err
     assert rc != 0 and "--bones" in err and "Traceback" not in err
