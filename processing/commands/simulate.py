@@ -77,8 +77,7 @@ def add_parser(sub) -> None:
     t = kinds.add_parser("take", help="pose A, pose B, then a motion")
     t.add_argument("--motion", default="arm-wave", help="arm-wave, reach, walk, or a BVH file (default arm-wave)")
     t.add_argument("--bones", help="five comma-separated 'Joint->Child' names, sensor 1..5 "
-                   "(default for built-in motions: RightArm->RightForeArm, RightForeArm->RightHand, "
-                   "LeftArm->LeftForeArm, RightUpLeg->RightLeg, RightLeg->RightFoot)")
+                   "(default: the full_body rig's five bones, found by the skeleton's usual names)")
     t.add_argument("--speed", type=float, default=1.0, help="playback speed of the motion (0.25: quarter speed)")
     t.add_argument("--board-seed", type=int, default=7, help="which board (offsets, gains, mounts)")
     t.add_argument("--fraction", type=float, default=0.6, help="sensor position along the bone, 0..1 (default 0.6)")
@@ -134,7 +133,7 @@ def run(args) -> int:
         rec = render_recording(settings_from(args))
     elif args.kind == "take":
         motion, source = load_motion(args.motion, args.root_position)
-        bones = None if args.bones is None else [b.strip() for b in args.bones.split(",")]
+        bones = [b.strip() for b in args.bones.split(",")] if args.bones else _full_body_bones(motion)
         if not 0 <= args.fraction <= 1:
             raise InputError(f"--fraction {args.fraction}: expected 0..1")
         rec = render_take(motion, bones, speed=args.speed, board_seed=args.board_seed,
@@ -153,3 +152,17 @@ def run(args) -> int:
         for p in paths.values():
             print(p)
     return 0
+
+
+def _full_body_bones(motion) -> list[str]:
+    """The BVH bones of the full_body rig's sensors s1..s5, by the skeleton's usual names."""
+    from ..bone_names import guess_bone
+    from ..rig import load_rig
+
+    sensed = sorted((b for b in load_rig("full_body").bones if b.sensor), key=lambda b: b.sensor)
+    specs = [guess_bone(motion, b.name) for b in sensed]
+    missing = [b.name for b, spec in zip(sensed, specs) if spec is None]
+    if missing:
+        raise InputError(f"the motion's joint names do not say which is its {missing[0]}: "
+                         "give the five bones with --bones 'Joint->Child,...'")
+    return specs

@@ -61,3 +61,25 @@ def test_tool_is_the_same_command(tmp_path):
                         "-o", str(tmp_path / "r")], capture_output=True, text=True)
     assert r.returncode == 0 and (tmp_path / "r.wav").exists(), r.stderr
     assert "mocap simulate recording: 1.00 s at 48000 Hz int16" in r.stderr
+
+
+def test_a_bvh_of_another_naming_is_worn_on_the_full_body_bones_it_names(tmp_path, capsys):
+    """No --bones: the full_body rig's five bones found by the skeleton's names (bone_names.py);
+    where the names do not say, one line asks for --bones."""
+    from dataclasses import replace
+
+    from processing.bvh import read_bvh, write_bvh
+    from processing.motions import builtin
+    motion = builtin("reach")
+    cc = {"RightArm": "CC_Base_R_Upperarm", "RightForeArm": "CC_Base_R_Forearm", "RightHand": "CC_Base_R_Hand",
+          "LeftArm": "CC_Base_L_Upperarm", "LeftForeArm": "CC_Base_L_Forearm", "LeftHand": "CC_Base_L_Hand",
+          "RightUpLeg": "CC_Base_R_Thigh", "RightLeg": "CC_Base_R_Calf", "RightFoot": "CC_Base_R_Foot"}
+    write_bvh(tmp_path / "cc.bvh", replace(motion, joints=[replace(j, name=cc.get(j.name, j.name)) for j in motion.joints]))
+    assert main(["simulate", "take", "--motion", str(tmp_path / "cc.bvh"), "-q", "-o", str(tmp_path / "t")]) == 0
+    bones = json.loads((tmp_path / "t.truth.json").read_text())["bones"]
+    assert bones[0] == "CC_Base_R_Upperarm->CC_Base_R_Forearm" and bones[4] == "CC_Base_R_Calf->CC_Base_R_Foot"
+    odd = read_bvh(tmp_path / "cc.bvh")
+    write_bvh(tmp_path / "odd.bvh", replace(odd, joints=[replace(j, name=f"j{i}") for i, j in enumerate(odd.joints)]))
+    assert main(["simulate", "take", "--motion", str(tmp_path / "odd.bvh"), "-q", "-o", str(tmp_path / "u")]) == 2
+    err = capsys.readouterr().err
+    assert "give the five bones with --bones" in err and err.count("\n") == 1
