@@ -110,6 +110,9 @@ def guess_bone(motion, rig_bone: str) -> str | None:
         return f"{name(chain[place])}->{name(chain[place + 1])}"
     end = chain[2]
     child = _end_child(motion, end)
+    # CMU's 'rhand' sits on the wrist: the hand is the bone from it to the fingers
+    while child is not None and np.linalg.norm(motion.joints[child].offset) < _MIN_OFFSET:
+        end, child = child, _end_child(motion, child)
     if child is not None:
         return f"{name(end)}->{name(child)}"
     return name(end) if motion.joints[end].end_site is not None else None

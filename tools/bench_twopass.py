@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Two-pass retiming benchmark (docs/BENCHMARKS.md, "Two-pass retiming").
 
-    tools/bench_twopass.py [--work DIR] [--only shared,sim,kinds,keyed,keyed-extra,speed] [--quick] [--seed-offset K]
+    tools/bench_twopass.py [--work DIR] [--only shared,sim,kinds,keyed,keyed-extra,keyed-shared,speed] [--quick] [--seed-offset K]
 
 - shared: the two shared pairs (../shared/data/takes, README "Two-pass pairs");
 - sim: simulator pairs of other motions: slowdown wandering 2x-8x with a pause, idle time
@@ -12,6 +12,8 @@
   slowwarp walk, no idle before the natural motion): what hidden pairs of those kinds meet;
 - keyed: a keyed BVH retimed from a take rendered from the same BVH under a known smooth
   warp, against the one-sensor path (`--object --sensor s2`); keyed-extra: held-out ones;
+- keyed-shared: each shared take's source BVH retimed onto it (the independent renderer),
+  with the board's measured slot timing and with per-slot timing;
 - speed: a 10-minute natural take against a 40-minute slow one, readings synthesised from
   the simulator's kinematics (the decoder's speed is bench_decode's), wall time and peak RSS.
 
@@ -264,6 +266,56 @@ def evaluate_keyed(name, keys_path, take, truth, joint, work: Path) -> dict:
             "sensors": [f"s{k + 1}" for k in used], "r2": round(match.confidence, 3), "retime_s": round(el, 2)}
 
 
+# The shared takes' own source BVHs retimed onto them (`--only keyed-shared`): the takes come
+# from the independent renderer, which samples every input at its cycle's start (measured by
+# `mocap calibrate-range` into the board file's slot_timing). Each rig as the take wears it.
+KEYED_SHARED = [("raise_natural", "full_body"), ("raise_slow", "full_body"),
+                ("walk_natural", "arm_leg"), ("walk_slowwarp", "arm_leg")]
+
+
+def keyed_shared(work: Path) -> list[dict]:
+    """Per shared take, the keyed retime's map error against the truth (frames at 60 fps, over
+    the keys after their first 0.05 s) with the board's measured slot timing and with each
+    input taken in its own slot (slot_timing = 1, what a board file without it assumes)."""
+    import re
+
+    from processing.bvh import read_bvh
+    from processing.cli import main as mocap
+    from processing.retime.keyed import retime_keyed_bvh
+    takes = SHARED / "data" / "takes"
+    board = work / "ks_board7.toml"
+    mocap(["calibrate-range", str(takes / "board7_range.wav"), "-o", str(board)])
+    measured = board.read_text()
+    rows = []
+    for name, rig in KEYED_SHARED:
+        truth = json.loads((takes / f"board7_take_{name}.truth.json").read_text())
+        motion = read_bvh(SHARED / "data" / "bvh" / truth["source"])
+        k = motion.times
+        if "tmap_src_s" in truth:
+            perf = truth["motion_start_s"] + np.interp(k, truth["tmap_src_s"], truth["tmap_out_s"])
+        else:
+            perf = truth["motion_start_s"] + k / truth.get("speed", 1.0)
+        row = {"case": f"keyed-shared {name} ({rig})"}
+        for label, timing in (("measured", None), ("slot", 1.0)):
+            b = work / f"ks_board_{label}.toml"
+            b.write_text(measured if timing is None else
+                         re.sub(r"^slot_timing = .*$", f"slot_timing = {timing}", measured, flags=re.M))
+            d = work / f"ks_{name}_{label}"
+            d.mkdir(exist_ok=True)
+            (d / "take.toml").write_text(f'segments = ["{takes / f"board7_take_{name}.wav"}"]\n'
+                                         f'range = "../{b.name}"\nrig = "{rig}"\n')
+            match, _, _ = retime_keyed_bvh(motion, d)
+            tm = match.time_map
+            rows_in = (tm.src_s > k[0] + 0.05) & (tm.src_s <= k[-1])
+            e = (tm.dst_s - np.interp(tm.src_s, k, perf))[rows_in] * 60.0
+            row[label] = {"median": round(float(np.median(np.abs(e))), 2), "p95": round(float(np.percentile(np.abs(e), 95)), 2),
+                          "signed_median": round(float(np.median(e)), 2), "r2": round(match.confidence, 3)}
+        row["slot_timing"] = float(re.search(r"^slot_timing = (.*)$", measured, re.M).group(1))
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return rows
+
+
 def _unit(motion):
     from processing.simulate.scenes import guess_unit_m
     return guess_unit_m(motion)
@@ -373,6 +425,8 @@ def main(argv=None):
             for case in keyed_cases(work, args.quick, cases):
                 rows.append(evaluate_keyed(*case, work))
                 print(json.dumps(rows[-1]), flush=True)
+    if "keyed-shared" in only:
+        rows += keyed_shared(work)
     if "speed" in only:
         rows.append(speed_case(2.5, 10.0, work) if args.quick else speed_case(work=work))
         print(json.dumps(rows[-1]), flush=True)

@@ -6,12 +6,15 @@ in all six axis-aligned orientations (docs/CALIBRATION.md).
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 
 import numpy as np
 
+from .. import slot_timing
 from ..calibfile import write_board
 from ..core.calibration import CalibrationError, check_coverage, fit_ellipsoid, fit_minmax
 from ..core.layout import N_SENSORS
+from ..core.runs import runs
 from ..core.still import StillSettings, in_intervals, still_intervals, still_mask
 from ..errors import InputError
 from ._load import load_capture, recorded_polarity
@@ -40,12 +43,17 @@ def calibrate(frames, method="ellipsoid"):
     try:
         check_coverage(fr.values, still)
         if method == "ellipsoid":
-            return fit_ellipsoid(fr.values, still)
-        if method == "ellipsoid-cross":
-            return fit_ellipsoid(fr.values, still, cross=True)
-        return fit_minmax(fr.time_s, fr.values, still)
+            cal = fit_ellipsoid(fr.values, still)
+        elif method == "ellipsoid-cross":
+            cal = fit_ellipsoid(fr.values, still, cross=True)
+        else:
+            cal = fit_minmax(fr.time_s, fr.values, still)
     except CalibrationError as e:
         raise InputError(str(e)) from None
+    # The sensors turn together between the holds: their lags tell when in its cycle the
+    # board samples each input (measured over the longest gap-free stretch).
+    run = fr[max(runs(fr.seq), key=lambda r: r.stop - r.start)]
+    return replace(cal, slot_timing=slot_timing.measure(run.time_s, cal.apply(run.values)))
 
 
 def add_parser(sub):
@@ -62,5 +70,8 @@ def run(args) -> int:
     frames, meta = load_capture(args.range)
     cal = calibrate(frames, args.method)
     write_board(args.out, cal, os.path.basename(args.range), recorded_polarity(frames, meta))
-    print(f"{args.out}: {cal.method}, residual {cal.residual_g * 1000:.2f} mg rms over still frames")
+    timing = ("not measured (the sensors did not turn together)" if cal.slot_timing is None else
+              f"{cal.slot_timing:.2f} (1: each input in its own slot, 0: all at the cycle's start)")
+    print(f"{args.out}: {cal.method}, residual {cal.residual_g * 1000:.2f} mg rms over still frames; "
+          f"slot timing {timing}")
     return 0

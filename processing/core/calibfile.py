@@ -10,6 +10,8 @@ board.toml (`mocap calibrate-range`)::
     residual_g = 0.0004         # rms of |f| - 1 g over the still frames fit
     source = "board7_range.wav"
     created_utc = "..."
+    slot_timing = 1.0           # optional: when in its cycle the board samples each input
+                                # (1: in its own slot .. 0: all at the cycle's start), measured
     [decode]                    # optional
     inverted = "auto"           # "auto" | "yes" | "no": recordings decoded with this file
     sync_channel = "auto"       # "auto" | "left" | "right"
@@ -102,8 +104,9 @@ def dumps(doc: dict) -> bytes:
 
 
 def range_table(cal: RangeCalibration, source: str) -> dict:
+    timing = {} if cal.slot_timing is None else {"slot_timing": round(float(cal.slot_timing), 3)}
     return {
-        "method": cal.method, "residual_g": float(cal.residual_g), "source": source,
+        "method": cal.method, "residual_g": float(cal.residual_g), "source": source, **timing,
         "sensor": [{"offset": cal.offset[3 * s:3 * s + 3].tolist(), "gain": cal.gain[3 * s:3 * s + 3].tolist(),
                     "cross": cal.cross[s].tolist()} for s in range(N_SENSORS)],
     }
@@ -164,8 +167,14 @@ def parse_range(name: str, t: dict) -> RangeCalibration:
             raise CalibrationFileError(f"{name}: sensor {i} cross must be an invertible 3x3 matrix")
         cross.append(c)
     res = t.get("residual_g", float("nan"))
+    timing = t.get("slot_timing")
+    if timing is not None and (isinstance(timing, bool) or not isinstance(timing, (int, float))
+                               or not 0.0 <= timing <= 1.0):
+        raise CalibrationFileError(f"{name}: slot_timing = {timing!r}; expected a number from 0 "
+                                   "(every input at the cycle's start) to 1 (each in its own slot)")
     return RangeCalibration(np.concatenate(off), np.concatenate(gain), method,
-                            float(res) if isinstance(res, (int, float)) else float("nan"), np.array(cross))
+                            float(res) if isinstance(res, (int, float)) else float("nan"), np.array(cross),
+                            None if timing is None else float(timing))
 
 
 def parse_board_or_session_range(name: str, doc: dict) -> tuple[RangeCalibration, str]:

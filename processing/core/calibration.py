@@ -33,6 +33,9 @@ class RangeCalibration:
     method: str  # "minmax" (thesis eq. 4) or "ellipsoid"
     residual_g: float = float("nan")  # rms of |f| - 1 over the still frames it was fit to
     cross: np.ndarray = field(default_factory=lambda: np.tile(np.eye(3), (N_SENSORS, 1, 1)))
+    # When in its cycle the board samples each input (processing/slot_timing.py): 1 each in its
+    # own slot (a plain multiplexer), 0 all at the cycle's start; None: not measured.
+    slot_timing: float | None = None
 
     def apply(self, values: np.ndarray) -> np.ndarray:
         """(n, 15) decoded values -> (n, 5, 3) specific force in g, sensor frame."""

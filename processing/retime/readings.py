@@ -1,10 +1,13 @@
 """A take's calibrated limb-frame readings on a uniform time grid, for two-pass retiming.
 
-Every axis is sampled in its own slot of the multiplexer cycle (SIGNAL.md: input i
+A plain multiplexer samples every axis in its own slot of the cycle (SIGNAL.md: input i
 in slot i of 16), so each channel is resampled from its own sample times, not the
 cycle's start: a slow take's slot offset shrinks by its slowdown on the way to the
 natural take, which would otherwise leave a lag of up to ~0.7 frame between the
-channels of the predicted and the measured readings.
+channels of the predicted and the measured readings. A board that samples all inputs
+together at the cycle's start (and the renderer behind ../shared/data) has no such
+offsets: `mocap calibrate-range` measures which (the board file's `slot_timing`,
+processing/slot_timing.py), and the sample times follow it.
 
 Saturated readings (the sensor's +-2 g range, or a lost/clipped cycle) are marked
 invalid per channel; the values there are bridged linearly for the DTW, and the
@@ -21,6 +24,7 @@ from ..core.orientation import limb_force
 
 N_SLOTS = 16
 SLOT_MIDDLE = 0.625  # a slot's value is its level after the switching transient (first 25 %)
+DEFAULT_SLOT_TIMING = 1.0  # a board file that did not measure it: a plain multiplexer, SIGNAL.md
 SATURATED_G = 1.8  # predictions are clipped here for the DTW (the sensors' +-2 g range, gains +-10 %)
 CLIPPED_SENSOR_G = 1.5  # in a cycle flagged clipped, a sensor reading this much on an axis is the clipped one
 GAP_CYCLES = 1.6  # a grid point further than this many cycles from a good frame is invalid
@@ -43,11 +47,12 @@ class Readings:
         return Readings(self.rate_hz, self.t0_s + a / self.rate_hz, self.f_g[a:b], self.valid[a:b])
 
 
-def channel_times(time_s: np.ndarray) -> np.ndarray:
-    """(n, 15) each axis's sample time: its slot's middle within the cycle."""
+def channel_times(time_s: np.ndarray, slot_timing: float = 1.0) -> np.ndarray:
+    """(n, 15) each axis's sample time: its slot's middle within the cycle, times the board's
+    slot timing (1: each input read in its own slot; 0: all at the cycle's start)."""
     period = float(np.median(np.diff(time_s))) if len(time_s) > 1 else 1 / 60
     slots = (np.arange(N_SENSORS * 3) + SLOT_MIDDLE) / N_SLOTS
-    return time_s[:, None] + period * slots[None, :]
+    return time_s[:, None] + slot_timing * period * slots[None, :]
 
 
 def from_frames(frames, calibration, mountings: np.ndarray, rate_hz: float = 60.0) -> Readings:
@@ -64,7 +69,8 @@ def from_frames(frames, calibration, mountings: np.ndarray, rate_hz: float = 60.
     f = limb_force(fs, mountings)
     sat_sensor = fr.clipped[:, None] & (np.abs(fs).max(axis=2) > CLIPPED_SENSOR_G)
     grid = np.arange(t[0], t[-1], 1 / rate_hz)
-    tc = channel_times(t).reshape(len(t), N_SENSORS, 3)
+    timing = DEFAULT_SLOT_TIMING if calibration.slot_timing is None else calibration.slot_timing
+    tc = channel_times(t, timing).reshape(len(t), N_SENSORS, 3)
     period = float(np.median(np.diff(t)))
     out = np.empty((len(grid), N_SENSORS, 3))
     valid = np.empty((len(grid), N_SENSORS, 3), bool)

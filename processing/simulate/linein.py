@@ -21,10 +21,14 @@ GLITCH_START = (0.02, 0.14)  # glitch onset, fraction of the slot (uniform)
 GLITCH_WIDTH = (0.01, 0.06)  # glitch length, fraction of the slot: ends before 20 % of it
 
 
-def slot_levels(bounds: np.ndarray, volts_at, ref_v: float) -> np.ndarray:
-    """Voltage each slot holds: input k % 16 sampled at the slot's centre; input 15 is the reference."""
+def slot_levels(bounds: np.ndarray, volts_at, ref_v: float, sample_at: str = "slot") -> np.ndarray:
+    """Voltage each slot holds: input k % 16 sampled at the slot's centre ("slot": a plain
+    multiplexer) or at its cycle's start ("cycle": a board that samples and holds all inputs
+    together); input 15 is the reference."""
     centres = 0.5 * (bounds[1:] + bounds[:-1])
     inputs = np.arange(len(centres)) % N_SLOTS
+    if sample_at == "cycle":
+        centres = bounds[:-1][np.arange(len(centres)) - inputs]
     volts = volts_at(centres)  # (n_slots, 15)
     levels = np.full(len(centres), float(ref_v))
     axis = inputs < N_SLOTS - 1

@@ -96,7 +96,8 @@ def render_linein(settings: LineInSettings, trajectory: Trajectory, board: Board
     t_start = -n_pre / s.fs
     bounds, k0 = slot_boundaries(t_start, (n_rec + 1) / s.fs, s, rng)
     mount = board.mount_rotations() if mount_override is None else mount_override
-    levels = slot_levels(bounds, lambda t: board.volts(trajectory.specific_force_g(t, mount)), board.ref_v)
+    levels = slot_levels(bounds, lambda t: board.volts(trajectory.specific_force_g(t, mount)), board.ref_v,
+                         s.sample_at)
 
     os_rate = s.fs * s.adc_oversample
     n_os = (n_pre + n_rec) * s.adc_oversample

@@ -38,6 +38,7 @@ class LineInSettings:
     jitter: float = 0.0005  # per-slot period jitter, fractional std (clipped at 3 std)
     start_phase: float = 0.0  # fraction of a cycle already elapsed at the first sample
     # --- the multiplexer output (left channel before the recorder) --------
+    sample_at: str = "slot"  # "slot": each input read in its own slot; "cycle": all at the cycle's start
     settle_fraction: float = 0.15  # switching transient decays to 1e-6 within this fraction of a slot
     glitch_prob: float = 0.03  # chance that a slot carries a switching glitch
     glitch_v: float = 0.3  # glitch amplitude, volts (uniform in +-glitch_v), inside the first 25 %
@@ -77,6 +78,7 @@ class LineInSettings:
                 raise MocapError(what)
         need(isinstance(self.fs, int) and 8000 <= self.fs <= 384000, f"fs must be a whole number of Hz in 8000..384000, got {self.fs!r}")
         need(self.fmt in FORMATS, f"fmt must be one of {', '.join(FORMATS)}, got {self.fmt!r}")
+        need(self.sample_at in ("slot", "cycle"), f"sample_at must be 'slot' or 'cycle', got {self.sample_at!r}")
         need(self.duration_s > 0, f"duration_s must be > 0, got {self.duration_s}")
         need(20 <= self.cycle_hz <= 200, f"cycle_hz must be in 20..200 Hz (SIGNAL.md: 50-70), got {self.cycle_hz}")
         need(0 <= self.wobble < 0.2 and abs(self.drift_per_s) < 0.05 and 0 <= self.jitter < 0.02,

@@ -71,11 +71,8 @@ def test_the_shared_skeletons_give_the_bones_their_takes_were_rendered_on(take):
     truth = json.loads((SHARED / "takes" / f"{take}.truth.json").read_text())
     motion = read_bvh(SHARED / "bvh" / truth["source"])
     rig_bones = ("upper_arm_r", "forearm_r", "hand_r" if "walk" in take else "upper_arm_l", "thigh_r", "shin_r")
-    got = [guess_bone(motion, b) for b in rig_bones]
-    want = truth["bones"]
-    # the walk's hand: the truth measures it from CMU's hand joint, we from the wrist to it
-    assert got[:2] + got[3:] == want[:2] + want[3:]
-    assert got[2] == want[2] if "raise" in take else got[2] == "RightWrist->rhand"
+    # the walk's hand: CMU's 'rhand' sits on the wrist, so the hand is 'rhand->RFingers'
+    assert [guess_bone(motion, b) for b in rig_bones] == truth["bones"]
 
 
 def test_character_creator_names_are_found_past_the_twist_bones():

@@ -27,6 +27,18 @@ def test_board_and_session_round_trip(tmp_path):
     np.testing.assert_array_equal(Ms2, Ms)
     np.testing.assert_array_equal(c2.gain, c.gain)
     assert read_range(tmp_path / "s.toml")[0].method == "ellipsoid"  # a session also holds the range
+    assert got.slot_timing is None and c2.slot_timing is None  # not measured: not written
+
+
+def test_a_measured_slot_timing_is_kept_by_board_and_session(tmp_path):
+    from dataclasses import replace
+    c = replace(cal(), slot_timing=0.0)
+    write_board(tmp_path / "b.toml", c, "range.wav")
+    assert read_range(tmp_path / "b.toml")[0].slot_timing == 0.0
+    pose = {"method": "wahba", "pose_a_s": [0.5, 1.8], "pose_b_s": [3.2, 4.8],
+            "sensor": [{"mounting": np.eye(3).tolist(), "angle_deg": 90.0, "residual_deg": 0.0}] * 5}
+    write_session(tmp_path / "s.toml", c, "range.wav", pose)
+    assert read_session(tmp_path / "s.toml")[0].slot_timing == 0.0
 
 
 @pytest.mark.parametrize("edit, message", [
@@ -38,6 +50,8 @@ def test_board_and_session_round_trip(tmp_path):
     (lambda s: s[:s.rindex("[[sensor]]")], r"4 \[\[sensor\]\] tables; this board has 5 sensors"),
     (lambda s: s.replace("gain = [", "gain = [1.0, ", 1), r"sensor 1 gain must be a list of 3 numbers"),
     (lambda s: s.replace("offset = [", 'offset = ["a", ', 1), r"sensor 1 offset must be a list of 3 numbers"),
+    (lambda s: s.replace('method = "ellipsoid"', 'method = "ellipsoid"\nslot_timing = 2'),
+     r"slot_timing = 2; expected a number from 0 \(every input at the cycle's start\) to 1"),
 ])
 def test_malformed_board_files_are_one_line_errors(tmp_path, edit, message):
     p = tmp_path / "b.toml"

@@ -11,26 +11,29 @@ from processing.motions import DEFAULT_BONES, builtin
 WARP_SEED = 3
 
 
-@pytest.fixture(scope="module")
-def warped(tmp_path_factory):
-    """The built-in walk's keys, and a take of them played 0.75x-1.3x of their speed (smooth)."""
+@pytest.fixture(scope="module", params=["slot", "cycle"])
+def warped(tmp_path_factory, request):
+    """The built-in walk's keys, and a take of them played 0.75x-1.3x of their speed (smooth),
+    from a board that reads each input in its own slot, and from one that samples all of a
+    cycle's inputs at its start (as the renderer behind ../shared/data does)."""
     from processing.bvh import write_bvh
     from processing.cli import main
     from processing.simulate.pairs import played
     from processing.simulate.render import render_range, render_take
     from processing.simulate.settings import LineInSettings
-    d = tmp_path_factory.mktemp("keyed")
+    d = tmp_path_factory.mktemp(f"keyed_{request.param}_")
     motion = builtin("walk")
     write_bvh(d / "anim.bvh", motion)
     rng = np.random.default_rng(WARP_SEED)
     s = np.linspace(0, motion.duration_s, 200)
     rate = np.exp(np.interp(s, np.linspace(0, motion.duration_s, 5), rng.uniform(np.log(0.75), np.log(1.3), 5)))
     out_s = np.r_[0.0, np.cumsum(np.diff(s) / rate[1:])]
-    render_range(9, LineInSettings(seed=9)).write(d, "range")
+    render_range(9, LineInSettings(seed=9, sample_at=request.param)).write(d, "range")
     assert main(["calibrate-range", str(d / "range.wav"), "-o", str(d / "board.toml")]) == 0
     take = d / "natural"
     take.mkdir()
-    tk = render_take(played(motion, out_s, s), list(DEFAULT_BONES), 1.0, 9, LineInSettings(seed=10))
+    tk = render_take(played(motion, out_s, s), list(DEFAULT_BONES), 1.0, 9,
+                     LineInSettings(seed=10, sample_at=request.param))
     tk.write(take, "natural")
     (take / "take.toml").write_text('segments = ["natural.wav"]\nrange = "../board.toml"\nrig = "full_body"\n')
     (d / "bones.toml").write_text("".join(f's{k + 1} = "{b}"\n' for k, b in enumerate(DEFAULT_BONES)))
@@ -76,3 +79,25 @@ def test_a_bvh_retimes_with_no_bone_table_when_its_joints_have_the_usual_names(w
     tm = read_csv(out.with_suffix(".timemap.csv"))
     true = start + np.interp(tm.src_s - motion.times[0], src_s, out_s)
     assert np.median(np.abs(tm.dst_s - true)) * 60.0 <= 0.5
+
+
+def test_the_boards_slot_timing_keeps_the_keys_on_time(warped):
+    """The keys have no slot offsets, the take's readings do or do not: the board file's
+    measured slot timing says which; read the wrong way, the map runs a constant lag."""
+    import re
+
+    from processing.bvh import read_bvh
+    from processing.retime.keyed import retime_keyed_bvh
+    d, motion, src_s, out_s, start = warped
+    board = d / "board.toml"
+    text = board.read_text()
+    measured = float(re.search(r"^slot_timing = (\S+)$", text, re.M).group(1))
+    assert measured == (1.0 if "slot" in d.name else 0.0)
+    board.write_text(text.replace(f"slot_timing = {measured}", f"slot_timing = {1.0 - measured}"))
+    try:
+        res, _, _ = retime_keyed_bvh(read_bvh(d / "anim.bvh"), d / "natural", bones_table=d / "bones.toml")
+    finally:
+        board.write_text(text)
+    tm = res.time_map
+    true = start + np.interp(tm.src_s - motion.times[0], src_s, out_s)
+    assert abs(np.median(tm.dst_s - true)) * 60 > 0.35  # about half a frame the wrong way
