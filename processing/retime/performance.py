@@ -14,6 +14,7 @@ import numpy as np
 
 from ..core.layout import N_SENSORS
 from ..errors import InputError, MocapError
+from .readings import channel_times, slot_timing
 
 SENSORS = tuple(f"s{i + 1}" for i in range(N_SENSORS))
 MIN_FRAMES = 8
@@ -68,7 +69,8 @@ def from_frames(frames, calibration, sensor: str, bones: dict[str, str] | None =
     if good.sum() < MIN_FRAMES:
         raise InputError(f"{where}: only {int(good.sum())} good frames; a performance needs at least {MIN_FRAMES}")
     acc = calibration.apply(frames.values[good])[:, k]
-    t = frames.time_s[good]
+    # the sensor's three slots' middle, on a board that reads each input in its own slot
+    t = channel_times(frames.time_s[good], slot_timing(calibration))[:, 3 * k + 1]
     keep = np.r_[True, np.diff(t) > 0]
     return Performance(t[keep], acc[keep], SENSORS[k], saturated(acc[keep]).any(axis=1))
 

@@ -47,6 +47,11 @@ class Readings:
         return Readings(self.rate_hz, self.t0_s + a / self.rate_hz, self.f_g[a:b], self.valid[a:b])
 
 
+def slot_timing(calibration) -> float:
+    """The board's measured slot timing, or the plain multiplexer's where it was not measured."""
+    return DEFAULT_SLOT_TIMING if calibration.slot_timing is None else float(calibration.slot_timing)
+
+
 def channel_times(time_s: np.ndarray, slot_timing: float = 1.0) -> np.ndarray:
     """(n, 15) each axis's sample time: its slot's middle within the cycle, times the board's
     slot timing (1: each input read in its own slot; 0: all at the cycle's start)."""
@@ -69,8 +74,7 @@ def from_frames(frames, calibration, mountings: np.ndarray, rate_hz: float = 60.
     f = limb_force(fs, mountings)
     sat_sensor = fr.clipped[:, None] & (np.abs(fs).max(axis=2) > CLIPPED_SENSOR_G)
     grid = np.arange(t[0], t[-1], 1 / rate_hz)
-    timing = DEFAULT_SLOT_TIMING if calibration.slot_timing is None else calibration.slot_timing
-    tc = channel_times(t, timing).reshape(len(t), N_SENSORS, 3)
+    tc = channel_times(t, slot_timing(calibration)).reshape(len(t), N_SENSORS, 3)
     period = float(np.median(np.diff(t)))
     out = np.empty((len(grid), N_SENSORS, 3))
     valid = np.empty((len(grid), N_SENSORS, 3), bool)
