@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from scipy.interpolate import BSpline
+from scipy.ndimage import median_filter
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
@@ -46,7 +47,14 @@ LSMR_ITER = 100
 @dataclass(frozen=True)
 class JointFitSettings:
     knot_s: float = 0.1  # orientation knots: limb motion has little above 5 Hz
-    root_knot_s: float = 0.25  # the root's velocity changes more slowly than the limbs turn
+    # The root's velocity: a walk's pelvis bounces and sways at the step rate and its harmonics
+    # (at the true rotations, root knots of 0.25 s leave a median 0.44 g per sensor unexplained
+    # on the CMU walk, 0.1 s knots 0.24 g; docs/BENCHMARKS.md "Joint fit", residual analysis).
+    root_knot_s: float = 0.1
+    # The seed spline runs through the per-sensor estimate's running median over this window:
+    # an impact the per-sensor path read as a tilt is a spike that a knot would otherwise pick
+    # up and the smooth correction could not take out again.
+    seed_median_s: float = 0.2
     window_s: float = 10.0  # solved at a time ...
     overlap_s: float = 1.0  # ... with this much on each side, dropped after the solve
     reading_g: float = 0.05  # reading residual scale (g): noise + what the model lacks
@@ -185,8 +193,11 @@ class _Window:
         tk = np.linspace(t[0], t[-1], max(int(np.ceil((t[-1] - t[0]) / s.knot_s)), 1) + 1)
         idx = np.unique(np.clip(np.searchsorted(t, tk), 0, n - 1))
         ref = []
+        w_med = max(int(round(s.seed_median_s / dt)), 1)
         for r in seed:
-            q = Rotation.from_quat(r.as_quat()[idx])
+            q = r.as_quat()
+            q *= np.concatenate([[1.0], np.cumprod(np.where(np.sum(q[1:] * q[:-1], -1) < 0, -1.0, 1.0))])[:, None]
+            q = Rotation.from_quat(median_filter(q, size=(w_med, 1), mode="nearest")[idx])
             ref.append((RotationSpline(t[idx], q)(t) if len(idx) > 3 else r).as_matrix())
         self.S = np.stack(ref)  # (m, n, 3, 3) the seed spline
         pos = {k: j for j, k in enumerate(chain.sensed)}
