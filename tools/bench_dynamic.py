@@ -11,6 +11,7 @@ tests/processing/test_orient_dynamic.py (shaking, translation, clipping at 2 g).
     .venv/bin/python tools/bench_dynamic.py [--quick]
     .venv/bin/python tools/bench_dynamic.py --joint   # `mocap process`, full_body, compensate vs joint
     .venv/bin/python tools/bench_dynamic.py --long    # a 10-minute take: orient stage, compensate vs joint
+    .venv/bin/python tools/bench_dynamic.py --explain # what explains the walk's readings (source BVH)
 """
 from __future__ import annotations
 
@@ -131,12 +132,113 @@ def long_take(minutes: float = 10.0, repeats: int = 3):
           f"median {np.median(np.add(per, joint)):.1f} s")
 
 
+def _explain_readings(name: str = "walk_natural"):
+    """The shared take's calibrated limb-frame readings (as the joint fit gets them) against
+    what its source BVH's full motion makes each sensor read, on the true time alignment."""
+    from processing.bvh import BVH_TO_WORLD, read_bvh
+    from processing.core.orientation import limb_force
+    from processing.orient import calibrate_poses
+    from processing.simulate.scenes import CMU_UNIT_M, motion_limbs
+    from scipy.interpolate import CubicSpline
+    from scipy.spatial.transform import Rotation, RotationSpline
+
+    t = SHARED / "data/takes"
+    truth = json.loads((t / f"board7_take_{name}.truth.json").read_text())
+    cal = calibrate(_decode_ours(t / "board7_range.wav"))
+    fr = _decode_ours(t / f"board7_take_{name}.wav")
+    fr = fr[fr.good]
+    f = cal.apply(fr.values)
+    mount, _ = calibrate_poses(fr.time_s, f, truth["pose_a_s"], truth["pose_b_s"])
+    mo = read_bvh(SHARED / "data/bvh" / truth["source"])
+    joint, bone, limb, _ = motion_limbs(mo, BONES["cmu"], CMU_UNIT_M, 0.6)
+    tm = truth["motion_start_s"] + mo.times / truth.get("speed", 1.0)
+    sel = (fr.time_s > tm[0] + 0.1) & (fr.time_s < tm[-1] - 0.1)
+    ts, fs = fr.time_s[sel], limb_force(f, mount)[sel]
+    hips = (BVH_TO_WORLD @ mo.world_transforms()[0][:, 0].T).T * CMU_UNIT_M
+    return ts, fs, joint, bone, limb, tm, hips
+
+
+def explain(name: str = "walk_natural"):
+    """Median reading residual (g) per sensor of candidate models of the shared walk, then
+    the joint fit's own model at the TRUE rotations (root term and levers by least squares)."""
+    import scipy.sparse as sp
+    from scipy.interpolate import CubicSpline
+    from scipy.sparse.linalg import lsqr
+    from scipy.spatial.transform import Rotation, RotationSpline
+    from processing.core.dynamic import G_M_S2
+    from processing.jointfit import _design
+
+    ts, fs, joint, bone, limb, tm, hips = _explain_readings(name)
+    ez = np.array([0.0, 0.0, 1.0])
+    rot = [RotationSpline(tm, Rotation.from_quat(limb[:, k]))(ts) for k in range(5)]
+
+    def reads(acc, roll):  # world acceleration (n, 5, 3) m/s2 -> limb-frame readings, g
+        return np.stack([(rot[k] * Rotation.from_euler("x", roll[k])).inv().apply(ez + acc[:, k] / G_M_S2)
+                         for k in range(5)], 1)
+
+    def med(p):
+        return np.median(np.linalg.norm(p - fs, axis=-1), 0)
+
+    acc = lambda x, dt=0.0: CubicSpline(tm, x, axis=0)(ts + dt, 2)  # noqa: E731
+    full = acc(joint + 0.6 * bone)
+    # The limb frame's roll about the bone is a convention (pose A's): one constant per sensor.
+    grid = np.radians(np.arange(0, 360, 2))
+    roll = [grid[np.argmin([med(reads(full, np.full(5, a)))[k] for a in grid])] for k in range(5)]
+    print("| model of the readings | median residual g [s1..s5] |\n|---|---|")
+    rows = [("gravity only", np.zeros_like(full))]
+    rows += [(f"full motion (root translation, all joints), sensor {fr:.1f} along its bone",
+              acc(joint + fr * bone)) for fr in (0.0, 0.3, 0.5, 0.6, 0.7, 1.0)]
+    rows += [("same, 0.6, acceleration by two np.gradient (no spline)",
+              np.stack([np.interp(ts, tm, np.gradient(np.gradient(x, tm), tm)) for x in
+                        (joint + 0.6 * bone).reshape(len(tm), -1).T], 1).reshape(len(ts), 5, 3)),
+             ("same, 0.6, read 8 ms late", acc(joint + 0.6 * bone, -0.008)),
+             ("0.6, without the root's translation", acc(joint + 0.6 * bone - hips[:, None])),
+             ("0.6, own bone only (joint held still)", acc(0.6 * bone))]
+    for label, a in rows:
+        print(f"| {label} | {_fmt(med(reads(a, roll)))} |")
+    # The joint fit's model at the true rotations: A_s = a_root + sum_anc l_b d_b'' + lever l_s d_s''.
+    a_meas = np.stack([((rot[k] * Rotation.from_euler("x", roll[k])).apply(fs[:, k]) - ez) * G_M_S2
+                       for k in range(5)], 1)
+    d = bone / np.linalg.norm(bone, axis=-1, keepdims=True)
+    dd = CubicSpline(tm, d, axis=0)(ts, 2)
+    rig_l = np.array([0.30, 0.27, 0.30, 0.44, 0.42])  # full_body: upper arm, forearm, upper arm, thigh, shin
+    true_l = np.linalg.norm(bone, axis=-1).mean(0)
+    n = len(ts)
+
+    def fit(anc, length, knot):
+        b, kb = (sp.identity(n, format="csr"), n) if knot is None else _design(ts, knot, deriv=1)
+        blocks, y = [], []
+        for k in range(5):
+            for i in range(3):
+                row = [b if j == i else None for j in range(3)]
+                lev = np.zeros((n, 5))
+                lev[:, k] = length[k] * dd[:, k, i]
+                blocks.append(row + [sp.csr_matrix(lev)])
+                y.append(a_meas[:, k, i] - sum(length[j] * dd[:, j, i] for j in anc[k]))
+        m, y = sp.bmat(blocks, format="csr"), np.concatenate(y)
+        r = (y - m @ lsqr(m, y, damp=1e-3)[0]).reshape(5, 3, n)
+        return np.median(np.linalg.norm(r, axis=1), 1) / G_M_S2
+
+    rig = [[], [0], [], [], [3]]  # the full_body rig: s3 on the left upper arm, no sensed parent
+    hand = [[], [0], [0, 1], [], [3]]  # the take's truth: s3 on the right hand, below s1 and s2
+    print(f"\nAt the true rotations (truth 'direction' = the BVH's bones), root acceleration and levers "
+          f"by least squares; BVH bone lengths {_fmt(true_l)} m:\n\n| chain, lengths | root term | "
+          "median residual g [s1..s5] |\n|---|---|---|")
+    for label, anc, length in (("full_body rig", rig, rig_l), ("s3 on the right hand, BVH lengths", hand, true_l)):
+        for knot, kl in ((0.25, "velocity knots 0.25 s"), (0.1, "knots 0.1 s"), (None, "free per frame")):
+            print(f"| {label} | {kl} | {_fmt(fit(anc, length, knot))} |", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="two BVH files only")
     ap.add_argument("--joint", action="store_true", help="the joint fit through mocap process")
     ap.add_argument("--long", action="store_true", help="a 10-minute take's orient stage (timing)")
+    ap.add_argument("--explain", action="store_true", help="what explains the walk's readings")
     a = ap.parse_args(argv)
+    if a.explain:
+        explain()
+        return 0
     if a.long:
         long_take()
         return 0
