@@ -10,6 +10,8 @@ tests/processing/test_orient_dynamic.py (shaking, translation, clipping at 2 g).
 
     .venv/bin/python tools/bench_dynamic.py [--quick]
     .venv/bin/python tools/bench_dynamic.py --joint   # `mocap process`, full_body, compensate vs joint
+        [--holdout]  # the held-out renders (half speed, other boards) instead
+        [--before]   # the joint fit's settings before 18 Dec 03:00 UTC (BEFORE)
     .venv/bin/python tools/bench_dynamic.py --long    # a 10-minute take: orient stage, compensate vs joint
     .venv/bin/python tools/bench_dynamic.py --explain # what explains the walk's readings (source BVH)
 """
@@ -61,17 +63,42 @@ def takes(work: Path, quick: bool):
         yield f"{path.stem}@1", r["wav"], tk["wav"], tk["truth_json"]
 
 
-def joint(work: Path, quick: bool = False):
+def held_out(work: Path):
+    """Takes the joint fit's settings were not chosen on: every BVH at half speed (boards
+    31-35) and at natural speed on other boards (41-45)."""
+    from processing.bvh import read_bvh
+    from processing.simulate import render_range, render_take
+
+    for i, path in enumerate(sorted((SHARED / "data/bvh").glob("*.bvh"))):
+        for speed, seed in ((0.5, 31 + i), (1.0, 41 + i)):
+            r = render_range(board_seed=seed).write(work, f"range{seed}")
+            tk = render_take(read_bvh(path), BONES[path.name.split("_")[0]], speed=speed, board_seed=seed,
+                             source=path.name).write(work, f"take{seed}")
+            yield f"{path.stem}@{speed:g} board {seed}", r["wav"], tk["wav"], tk["truth_json"]
+
+
+# The joint fit as it was before 18 Dec 2026 03:00 UTC (root knots 0.25 s, seed spline through
+# the raw per-sensor estimate): `--before` runs it for the "before" columns of docs/BENCHMARKS.md.
+BEFORE = {"root_knot_s": 0.25, "seed_median_s": 0.0}
+
+
+def joint(work: Path, quick: bool = False, holdout: bool = False, before: bool = False):
     """The shared natural and slow takes, then the rendered takes of every BVH at natural
     speed (boards 11-15, not tuned on), through `mocap process` (full_body rig, the truth's
-    pose intervals), [orient] dynamic = compensate and = joint: overall and per-sensor rms."""
+    pose intervals), [orient] dynamic = compensate and = joint: overall and per-sensor rms.
+    holdout: the takes of `held_out` instead; before: the joint fit's settings of BEFORE."""
+    from dataclasses import replace
+    from processing import jointfit
     from processing.calibfile import write_board
     from processing.take import process_take
+
+    if before:  # process_take calls fit_take with its default settings
+        jointfit.fit_take.__defaults__ = (replace(jointfit.JointFitSettings(), **BEFORE),)
 
     print("| take | dynamic | elevation rms | per sensor | still rms | orient stage s |")
     print("|---|---|---|---|---|---|")
     boards = {}
-    for name, rng_wav, tk, tj in takes(work, quick):
+    for name, rng_wav, tk, tj in (held_out(work) if holdout else takes(work, quick)):
         if name == "board7 broad":
             continue  # BROAD trials: no rig (sensors held, not worn)
         truth = json.loads(Path(tj).read_text())
@@ -233,6 +260,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="two BVH files only")
     ap.add_argument("--joint", action="store_true", help="the joint fit through mocap process")
+    ap.add_argument("--holdout", action="store_true", help="with --joint: the held-out renders")
+    ap.add_argument("--before", action="store_true", help="with --joint: the joint fit's earlier settings")
     ap.add_argument("--long", action="store_true", help="a 10-minute take's orient stage (timing)")
     ap.add_argument("--explain", action="store_true", help="what explains the walk's readings")
     a = ap.parse_args(argv)
@@ -244,7 +273,7 @@ def main(argv=None):
         return 0
     work = Path(tempfile.mkdtemp(prefix="bench_dynamic_"))
     if a.joint:
-        joint(work, a.quick)
+        joint(work, a.quick, a.holdout, a.before)
         return 0
     t0 = time.time()
     print("| take | " + " | ".join(VARIANTS) + " | 2006 | worst sensor, compensated - plain |")
