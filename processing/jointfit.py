@@ -32,7 +32,6 @@ from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
 from .core.dynamic import G_M_S2, confidence
 from .core.layout import N_SENSORS
-from .core.still import moving_mean
 from .directions import Directions
 from .rig import Rig
 from .skeleton import X_AXIS
@@ -66,7 +65,6 @@ class JointFitSettings:
     max_nfev: int = 12  # robust iterations per window: the seed is close
     min_frames: int = 60  # runs shorter than a second keep the seed
     max_bridge_frames: int = 15  # losses up to 0.25 s are bridged (as the compensation does)
-    explain_s: float = 0.2  # the fit's and the seed's residuals are compared over this window
 
 
 def _design(t: np.ndarray, spacing: float, deriv: int = 0):
@@ -291,9 +289,8 @@ def fit_directions(seed: Directions, f_limb: np.ndarray, rig: Rig, bad: np.ndarr
 
     Short losses are bridged on the cycle grid (no reading there: weight 0); longer gaps
     split the take. Each frame's result leans on the fit by how much the per-sensor model
-    left unexplained (1 - the seed's confidence), times the share of that the fit does
-    explain (1 - its residual / the seed's, over explain_s): where gravity alone explains
-    the reading (slow motion, still poses), or the fit explains no more, the seed stays."""
+    left unexplained (1 - the seed's confidence): where gravity alone explains the reading
+    (slow motion, still poses), the seed stays."""
     names = [f"s{k + 1}" for k in range(N_SENSORS)]
     sensors = sorted(names.index(b.sensor) for b in rig.bones if b.sensor)
     chain = _chain(rig, sensors)
@@ -341,11 +338,6 @@ def fit_directions(seed: Directions, f_limb: np.ndarray, rig: Rig, bad: np.ndarr
                                              [1.0, 0, 0, 0])[:, [1, 2, 3, 0]])
             lean = 1.0 - np.where(ok[rows, j], seed.confidence()[rows, k], 0.0)
             lean = np.where(np.isfinite(lean), lean, 1.0)
-            # ... and only as far as it explains more of the reading than gravity alone did.
-            w_s = max(int(round(s.explain_s / dt)), 1)
-            rs = moving_mean(np.nan_to_num(seed.dyn[rows, k], nan=0.0)[:, None], w_s)[:, 0]
-            rf = moving_mean(np.where(ok[rows, j], fit_res[q, j], 0.0)[:, None], w_s)[:, 0]
-            lean = lean * np.clip(1.0 - rf / np.maximum(rs, 1e-9), 0.0, 1.0)
             # The fit's heading is its own (level_heading): only its tilt is taken, as the least
             # turn of the seed's, so the heading stays the per-sensor path's convention.
             out = sr * Rotation.from_rotvec(least_turn(sr.inv().apply(EZ), fr.inv().apply(EZ), lean)).inv()

@@ -84,3 +84,18 @@ def test_level_heading_follows_a_limb_swinging_through_the_vertical():
     out = level_heading(seed)
     np.testing.assert_allclose(out.inv().apply([0, 0, 1.0]), true.inv().apply([0, 0, 1.0]), atol=1e-12)
     np.testing.assert_allclose(out.apply([1.0, 0, 0]), true.apply([1.0, 0, 0]), atol=1e-9)
+
+
+def test_still_limbs_keep_the_per_sensor_estimate():
+    # Gravity alone explains a still limb's reading: the joint fit must not move it.
+    rig = load_rig("full_body")
+    t = np.arange(0, 2.0, 1 / FS)
+    n = len(t)
+    r = Rotation.from_euler("ZYX", [[0.3 * k, np.radians(10 + 15 * k), 0.1 * k] for k in range(5)])
+    noise = np.random.default_rng(3).normal(0, 0.003, (n, 5, 3))
+    f = np.stack([np.tile(r[k].inv().apply([0, 0, 1.0]), (n, 1)) for k in range(5)], 1) + noise
+    g, dyn = compensate(t, np.arange(n), f)
+    d, quat = tilt(g)
+    seed = Directions(np.arange(n), t, d, dyn, quat, {}, confidence(dyn))
+    out = fit_directions(seed, f, rig)
+    assert np.max(np.abs(elevation_deg(out.direction) - elevation_deg(seed.direction))) < 0.05
