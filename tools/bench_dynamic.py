@@ -11,7 +11,6 @@ tests/processing/test_orient_dynamic.py (shaking, translation, clipping at 2 g).
     .venv/bin/python tools/bench_dynamic.py [--quick]
     .venv/bin/python tools/bench_dynamic.py --joint   # `mocap process`, full_body, compensate vs joint
         [--holdout]  # the held-out renders (half speed, other boards) instead
-        [--before]   # the joint fit's settings before 18 Dec 03:00 UTC (BEFORE)
     .venv/bin/python tools/bench_dynamic.py --long    # a 10-minute take: orient stage, compensate vs joint
     .venv/bin/python tools/bench_dynamic.py --explain # what explains the walk's readings (source BVH)
 """
@@ -77,23 +76,14 @@ def held_out(work: Path):
             yield f"{path.stem}@{speed:g} board {seed}", r["wav"], tk["wav"], tk["truth_json"]
 
 
-# The joint fit as it was before 18 Dec 2026 03:00 UTC (root knots 0.25 s, seed spline through
-# the raw per-sensor estimate): `--before` runs it for the "before" columns of docs/BENCHMARKS.md.
-BEFORE = {"root_knot_s": 0.25, "seed_median_s": 0.0}
-
-
-def joint(work: Path, quick: bool = False, holdout: bool = False, before: bool = False):
+def joint(work: Path, quick: bool = False, holdout: bool = False):
     """The shared natural and slow takes, then the rendered takes of every BVH at natural
     speed (boards 11-15, not tuned on), through `mocap process` (full_body rig, the truth's
     pose intervals), [orient] dynamic = compensate and = joint: overall and per-sensor rms.
-    holdout: the takes of `held_out` instead; before: the joint fit's settings of BEFORE."""
-    from dataclasses import replace
-    from processing import jointfit
+    holdout: the takes of `held_out` instead."""
     from processing.calibfile import write_board
     from processing.take import process_take
 
-    if before:  # process_take calls fit_take with its default settings
-        jointfit.fit_take.__defaults__ = (replace(jointfit.JointFitSettings(), **BEFORE),)
 
     print("| take | dynamic | elevation rms | per sensor | still rms | orient stage s |")
     print("|---|---|---|---|---|---|")
@@ -261,7 +251,6 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="two BVH files only")
     ap.add_argument("--joint", action="store_true", help="the joint fit through mocap process")
     ap.add_argument("--holdout", action="store_true", help="with --joint: the held-out renders")
-    ap.add_argument("--before", action="store_true", help="with --joint: the joint fit's earlier settings")
     ap.add_argument("--long", action="store_true", help="a 10-minute take's orient stage (timing)")
     ap.add_argument("--explain", action="store_true", help="what explains the walk's readings")
     a = ap.parse_args(argv)
@@ -273,7 +262,7 @@ def main(argv=None):
         return 0
     work = Path(tempfile.mkdtemp(prefix="bench_dynamic_"))
     if a.joint:
-        joint(work, a.quick, a.holdout, a.before)
+        joint(work, a.quick, a.holdout)
         return 0
     t0 = time.time()
     print("| take | " + " | ".join(VARIANTS) + " | 2006 | worst sensor, compensated - plain |")
