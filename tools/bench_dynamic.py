@@ -213,6 +213,10 @@ def explain(name: str = "walk_natural"):
              ("0.6, own bone only (joint held still)", acc(0.6 * bone))]
     for label, a in rows:
         print(f"| {label} | {_fmt(med(reads(a, roll)))} |")
+    hip_a, joint_a = acc(hips), acc(joint)
+    rms = lambda v: np.sqrt(np.mean(np.sum(v ** 2, -1), 0))  # noqa: E731
+    print(f"\nBVH: the hips' acceleration {rms(hip_a):.2f} m/s^2 rms; each sensor's joint's minus the "
+          f"hips', g rms: {_fmt(rms(joint_a - hip_a[:, None]) / G_M_S2)}")
     # The joint fit's model at the true rotations: A_s = a_root + sum_anc l_b d_b'' + lever l_s d_s''.
     a_meas = np.stack([((rot[k] * Rotation.from_euler("x", roll[k])).apply(fs[:, k]) - ez) * G_M_S2
                        for k in range(5)], 1)
