@@ -26,12 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from scipy.interpolate import BSpline
+from scipy.ndimage import median_filter
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
 from .core.dynamic import G_M_S2, confidence
 from .core.layout import N_SENSORS
-from .core.still import moving_mean
 from .directions import Directions
 from .rig import Rig
 from .skeleton import X_AXIS
@@ -46,7 +46,14 @@ LSMR_ITER = 100
 @dataclass(frozen=True)
 class JointFitSettings:
     knot_s: float = 0.1  # orientation knots: limb motion has little above 5 Hz
-    root_knot_s: float = 0.25  # the root's velocity changes more slowly than the limbs turn
+    # The root's velocity: a walk's pelvis bounces and sways at the step rate and its harmonics
+    # (at the true rotations, root knots of 0.25 s leave a median 0.44 g per sensor unexplained
+    # on the CMU walk, 0.1 s knots 0.24 g; docs/BENCHMARKS.md "Joint fit", residual analysis).
+    root_knot_s: float = 0.1
+    # The seed spline runs through the per-sensor estimate's running median over this window:
+    # an impact the per-sensor path read as a tilt is a spike that a knot would otherwise pick
+    # up and the smooth correction could not take out again.
+    seed_median_s: float = 0.2
     window_s: float = 10.0  # solved at a time ...
     overlap_s: float = 1.0  # ... with this much on each side, dropped after the solve
     reading_g: float = 0.05  # reading residual scale (g): noise + what the model lacks
@@ -58,7 +65,6 @@ class JointFitSettings:
     max_nfev: int = 12  # robust iterations per window: the seed is close
     min_frames: int = 60  # runs shorter than a second keep the seed
     max_bridge_frames: int = 15  # losses up to 0.25 s are bridged (as the compensation does)
-    explain_s: float = 0.2  # the fit's and the seed's residuals are compared over this window
 
 
 def _design(t: np.ndarray, spacing: float, deriv: int = 0):
@@ -185,8 +191,11 @@ class _Window:
         tk = np.linspace(t[0], t[-1], max(int(np.ceil((t[-1] - t[0]) / s.knot_s)), 1) + 1)
         idx = np.unique(np.clip(np.searchsorted(t, tk), 0, n - 1))
         ref = []
+        w_med = max(int(round(s.seed_median_s / dt)), 1)
         for r in seed:
-            q = Rotation.from_quat(r.as_quat()[idx])
+            q = r.as_quat()
+            q *= np.concatenate([[1.0], np.cumprod(np.where(np.sum(q[1:] * q[:-1], -1) < 0, -1.0, 1.0))])[:, None]
+            q = Rotation.from_quat(median_filter(q, size=(w_med, 1), mode="nearest")[idx])
             ref.append((RotationSpline(t[idx], q)(t) if len(idx) > 3 else r).as_matrix())
         self.S = np.stack(ref)  # (m, n, 3, 3) the seed spline
         pos = {k: j for j, k in enumerate(chain.sensed)}
@@ -280,9 +289,8 @@ def fit_directions(seed: Directions, f_limb: np.ndarray, rig: Rig, bad: np.ndarr
 
     Short losses are bridged on the cycle grid (no reading there: weight 0); longer gaps
     split the take. Each frame's result leans on the fit by how much the per-sensor model
-    left unexplained (1 - the seed's confidence), times the share of that the fit does
-    explain (1 - its residual / the seed's, over explain_s): where gravity alone explains
-    the reading (slow motion, still poses), or the fit explains no more, the seed stays."""
+    left unexplained (1 - the seed's confidence): where gravity alone explains the reading
+    (slow motion, still poses), the seed stays."""
     names = [f"s{k + 1}" for k in range(N_SENSORS)]
     sensors = sorted(names.index(b.sensor) for b in rig.bones if b.sensor)
     chain = _chain(rig, sensors)
@@ -330,11 +338,6 @@ def fit_directions(seed: Directions, f_limb: np.ndarray, rig: Rig, bad: np.ndarr
                                              [1.0, 0, 0, 0])[:, [1, 2, 3, 0]])
             lean = 1.0 - np.where(ok[rows, j], seed.confidence()[rows, k], 0.0)
             lean = np.where(np.isfinite(lean), lean, 1.0)
-            # ... and only as far as it explains more of the reading than gravity alone did.
-            w_s = max(int(round(s.explain_s / dt)), 1)
-            rs = moving_mean(np.nan_to_num(seed.dyn[rows, k], nan=0.0)[:, None], w_s)[:, 0]
-            rf = moving_mean(np.where(ok[rows, j], fit_res[q, j], 0.0)[:, None], w_s)[:, 0]
-            lean = lean * np.clip(1.0 - rf / np.maximum(rs, 1e-9), 0.0, 1.0)
             # The fit's heading is its own (level_heading): only its tilt is taken, as the least
             # turn of the seed's, so the heading stays the per-sensor path's convention.
             out = sr * Rotation.from_rotvec(least_turn(sr.inv().apply(EZ), fr.inv().apply(EZ), lean)).inv()
