@@ -46,15 +46,27 @@ def swing(a: np.ndarray, b: np.ndarray) -> Rotation:
     a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
     a = a.reshape(-1, 3)
     b = b.reshape(-1, 3)
-    q = np.concatenate([np.cross(a, b), 1.0 + np.einsum("ij,ij->i", a, b)[:, None]], axis=1)
-    opposite = q[:, 3] < 1e-9
+    # b's part across a, p, fixes both the axis (a x p) and the angle (atan2(|p|, a . b)), and
+    # a turned by them is (a . b) a + p: b to rounding even where b is nearly -a (where the
+    # half-angle forms lose it)
+    c = np.einsum("ij,ij->i", a, b)
+    p = b - c[:, None] * a
+    p -= np.einsum("ij,ij->i", p, a)[:, None] * a  # twice: what rounding left along a goes too
+    size = np.linalg.norm(p, axis=1)
+    across = size > 1e-15  # below: b is a or -a to rounding
+    axis = np.cross(a, p / np.where(across, size, 1.0)[:, None])
+    opposite = ~across & (c < 0)
     if np.any(opposite):
         ao = a[opposite]
         helper = np.where(np.abs(ao[:, :1]) < 0.9, X_AXIS, np.array([0.0, 1.0, 0.0]))
         perp = np.cross(ao, helper)
-        q[opposite] = np.concatenate([perp / np.linalg.norm(perp, axis=1, keepdims=True),
-                                      np.zeros((len(ao), 1))], axis=1)
-    return Rotation.from_quat(q / np.linalg.norm(q, axis=1, keepdims=True))
+        axis[opposite] = perp / np.linalg.norm(perp, axis=1, keepdims=True)
+    # half-angle sine and cosine, each from the side where it is well conditioned (sin θ = |p|)
+    near = c >= 0
+    big = np.sqrt(0.5 * (1.0 + np.where(near, c, -c)))
+    small = size / (2.0 * big)
+    q = np.concatenate([axis * np.where(near, small, big)[:, None], np.where(near, big, small)[:, None]], axis=1)
+    return Rotation.from_quat(q)
 
 
 def _cumulative(steps: Rotation) -> Rotation:
