@@ -10,7 +10,7 @@ time map holds the slow take's time across it.
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
+from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 from scipy.signal import savgol_filter
 
 from ..errors import MocapError
@@ -54,3 +54,24 @@ def idle_cut(f_g: np.ndarray, rate_hz: float, min_s: float = IDLE_MIN_S) -> np.n
         if b - a > min_s * rate_hz:
             keep[a + half:b - half] = False
     return keep
+
+
+SETTLE_G = 0.03  # readings within this of their final rest (3-axis distance, every sensor) have settled
+SETTLE_SMOOTH = 3  # samples of moving mean before judging (sensor noise)
+FINAL_REST_S = 0.25  # the final rest's value: the median over this much of the take's end
+
+
+def settle_time(f_g: np.ndarray, t0: float, rate_hz: float, level: float = SETTLE_G) -> float | None:
+    """Sub-sample time (from t0 at the first sample) where readings (n, k, 3) last leave
+    `level` of their final rest, linear between the two samples either side (None if they
+    never settle, or only in the last FINAL_REST_S)."""
+    k = max(1, int(round(FINAL_REST_S * rate_hz)))
+    if len(f_g) <= 2 * k:
+        return None
+    rest = np.median(f_g[-k:], axis=0)
+    d = uniform_filter1d(np.linalg.norm(f_g - rest, axis=2).max(axis=1), SETTLE_SMOOTH, mode="nearest")
+    above = np.flatnonzero(d > level)
+    if not len(above) or above[-1] >= len(d) - k:
+        return None
+    j = int(above[-1])
+    return t0 + (j + (d[j] - level) / max(d[j] - d[j + 1], 1e-12)) / rate_hz

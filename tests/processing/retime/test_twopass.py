@@ -281,6 +281,51 @@ def test_a_slow_take_ending_still_ends_where_the_natural_motion_ends():
     assert tm3.dst_s.max() <= nat_short + SETTLE_LAG_S + 1e-3 < t[-1]
 
 
+def _stopping(rate, n, stop_s, omega):
+    """Readings (n, 5, 3): sensor 1 turning at `omega` rad/s about y, stopping dead at stop_s."""
+    t = np.arange(n) / rate
+    a = omega * np.minimum(t, stop_s)
+    f = np.zeros((n, 5, 3))
+    f[..., 2] = 1.0
+    f[:, 0, 0], f[:, 0, 2] = np.sin(a), np.cos(a)
+    return f
+
+
+@given(stop=st.floats(1.0, 1.4))
+@settings(max_examples=20, deadline=None)
+def test_the_settle_is_found_between_samples(stop):
+    from processing.retime.acted import SETTLE_G, settle_time
+    f = _stopping(60.0, 150, stop, 2.0)
+    # the readings leave SETTLE_G of their rest where the limb is SETTLE_G (rad) short of it
+    # (the 3-sample mean moves it by at most a sample)
+    assert settle_time(f, 0.0, 60.0) == pytest.approx(stop - SETTLE_G / 2.0, abs=1.2 / 60)
+    assert settle_time(f[:int(stop * 60) + 10], 0.0, 60.0) is None  # not at rest long enough
+
+
+def test_a_stop_from_speed_pins_the_maps_end_at_the_natural_settle():
+    from processing.retime.predict import SlowModel
+    from processing.retime.refine import Fit
+    from processing.retime.twopass import _stop, _time_map
+    rate = 60.0
+    f = _stopping(rate, 300, 4.0, 1.0)  # slow: 4x, stops at 4 s, rests 1 s
+    model = SlowModel(rate, 0.0, f, np.gradient(f, 1 / rate, axis=0), np.broadcast_to(np.eye(3), (300, 5, 3, 3)),
+                      np.zeros((300, 5, 3)), np.zeros((300, 5, 3)))
+    t = np.arange(120) / rate
+    y = _stopping(rate, 120, 1.0, 4.0)  # natural: stops at 1 s, rests 1 s
+    valid = np.ones(y.shape, bool)
+    # a map that rounds the stop's corner: reaches the slow stop 0.15 s late, then crawls
+    u = np.interp(t, [0, 0.85, 1.15, t[-1]], [0, 3.4, 4.0, 5.0])
+    fit = Fit(t, u, np.gradient(u, t), y, 0.0, 0.9)
+    stop = _stop(f, 0.0, y, 0.0, rate, 4.0)
+    assert stop is not None and stop[0] == pytest.approx(4.0, abs=0.1) and stop[1] == pytest.approx(1.0, abs=0.03)
+    tm = _time_map(fit, model, valid, y, rate, stop=stop)
+    after = tm.src_s > stop[0]
+    assert after.sum() > 50 and np.all(np.abs(tm.dst_s[after] - stop[1]) < 1e-3)  # the rest: one pose, at the settle
+    assert np.all(tm.dst_s[~after] <= stop[1] + 1e-3) and np.all(np.diff(tm.dst_s) > 0)
+    # a gentle settle (the limb 20x slower there) does not pin
+    assert _stop(_stopping(rate, 300, 4.0, 0.05), 0.0, y, 0.0, rate, 4.0) is None
+
+
 # ------------------------------------------------------------------ doubt: aligned again low-passed
 def _result(r2, doubt=""):
     from processing.retime.twopass import TwoPassResult
