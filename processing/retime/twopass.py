@@ -21,7 +21,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.signal import savgol_filter
 
 from ..errors import MocapError
-from .acted import SETTLE_G, STILL_WINDOW_S, idle_cut, settle_time, still_mask
+from .acted import SETTLE_G, STILL_WINDOW_S, idle_cut, settle_time, still_mask, stop_time
 from .dtw import (DtwSettings, align, corridor_from_path, decimate_features, dtw_in_band, goes_coarse,
                   with_free_ends)
 from .predict import SlowModel
@@ -265,14 +265,18 @@ def _still_end(f: np.ndarray, t0: float, rate_hz: float) -> float | None:
 
 
 def _stop(f_slow: np.ndarray, u0: float, y: np.ndarray, t0: float, rate_hz: float, pace: float):
-    """(slow, natural) time where a motion that stopped from speed settles in each take
-    (acted.settle_time), or None (a take not ending at rest, or a gentle settle: below
+    """(slow, natural) time where a motion that stopped from speed stops in each take
+    (acted.settle_time, stop_time), or None (a take not ending at rest, or a gentle settle: below
     STOP_RATE_G_S, `pace` slow seconds per natural one)."""
     u_stop, u_high = settle_time(f_slow, u0, rate_hz), settle_time(f_slow, u0, rate_hz, 2 * SETTLE_G)
     t_stop = settle_time(y, t0, rate_hz)
     if u_stop is None or u_high is None or t_stop is None:
         return None
-    return (u_stop, t_stop) if SETTLE_G * pace >= STOP_RATE_G_S * max(u_stop - u_high, 1e-9) else None
+    if SETTLE_G * pace < STOP_RATE_G_S * max(u_stop - u_high, 1e-9):
+        return None
+    # the natural take rings down from its stop's jolt for a few frames; the slow one's jolt,
+    # slowed down, is small and its settle within a third of a natural frame of the stop
+    return u_stop, stop_time(y, t0, rate_hz, t_stop)
 
 
 def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, nat_end_s=None, stop=None) -> TimeMap:

@@ -302,6 +302,21 @@ def test_the_settle_is_found_between_samples(stop):
     assert settle_time(f[:int(stop * 60) + 10], 0.0, 60.0) is None  # not at rest long enough
 
 
+def test_a_stop_is_its_jolt_not_the_ringing_after_it():
+    from processing.retime.acted import settle_time, stop_time
+    rate, stop = 60.0, 1.3
+    f = _stopping(rate, 150, stop, 4.0)
+    t = np.arange(150) / rate
+    # the deceleration: a jolt at the stop ringing down by 4x a sample (the simulator's stops)
+    after = np.maximum(t - stop, 0) * rate
+    f[:, 1, 0] += np.where(t < stop - 1 / rate, 0.0, 0.8 * 0.25 ** after * np.cos(np.pi * np.round(after)))
+    settled = settle_time(f, 0.0, rate)
+    assert settled > stop + 2 / rate  # the ringing settles frames late ...
+    assert stop_time(f, 0.0, rate, settled) == pytest.approx(stop, abs=1.5 / rate)  # ... the jolt marks the stop
+    plain = _stopping(rate, 150, stop, 4.0)  # no jolt: it stopped where it settles
+    assert stop_time(plain, 0.0, rate, settle_time(plain, 0.0, rate)) == settle_time(plain, 0.0, rate)
+
+
 def test_a_stop_from_speed_pins_the_maps_end_at_the_natural_settle():
     from processing.retime.predict import SlowModel
     from processing.retime.refine import Fit
