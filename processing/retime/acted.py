@@ -78,21 +78,23 @@ def settle_time(f_g: np.ndarray, t0: float, rate_hz: float, level: float = SETTL
 
 
 STOP_WINDOW_S = 0.1  # a stop's jolt: the readings' farthest from the rest within this before they settle
+JOLT_G = 0.1  # ... at least this farther than at the window's start (readings only nearing their rest: no jolt)
 JOLT_SHARE = 0.5  # ... and the jolt has passed once they are below this share of it
 
 
-def stop_time(f_g: np.ndarray, t0: float, rate_hz: float, settle_s: float) -> float:
+def stop_time(f_g: np.ndarray, t0: float, rate_hz: float, settle_s: float) -> float | None:
     """Sub-sample time where a motion that stopped from speed stopped: its deceleration is a
     jolt in the readings (n, k, 3), which then ring down to the rest (settled at `settle_s`, a
     few samples later: 2.5-5 frames on the simulator's stops, the jolt's end within 1.4).
-    Readings that only approach their rest (no jolt: their farthest at the window's start)
-    stopped where they settle."""
+    None without a jolt (readings that only near their rest: a gentle settle, whose end the
+    readings do not time)."""
     k = max(1, int(round(FINAL_REST_S * rate_hz)))
     d = np.linalg.norm(f_g - np.median(f_g[-k:], axis=0), axis=2).max(axis=1)
     js = min(int(np.floor((settle_s - t0) * rate_hz)), len(d) - 2)
     j0 = max(0, js - int(round(STOP_WINDOW_S * rate_hz)))
-    if js - j0 < 2 or int(np.argmax(d[j0:js + 1])) == 0:
-        return settle_s
-    level = JOLT_SHARE * d[j0:js + 1].max()
-    j = j0 + int(np.flatnonzero(d[j0:js + 1] >= level)[-1])
+    w = d[j0:js + 1]
+    if len(w) < 3 or w.max() < w[0] + JOLT_G:
+        return None
+    level = JOLT_SHARE * w.max()
+    j = j0 + int(np.flatnonzero(w >= level)[-1])
     return t0 + (j + (d[j] - level) / max(d[j] - d[j + 1], 1e-12)) / rate_hz

@@ -21,7 +21,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.signal import savgol_filter
 
 from ..errors import MocapError
-from .acted import SETTLE_G, STILL_WINDOW_S, idle_cut, settle_time, still_mask, stop_time
+from .acted import STILL_WINDOW_S, idle_cut, settle_time, still_mask, stop_time
 from .dtw import (DtwSettings, align, corridor_from_path, decimate_features, dtw_in_band, goes_coarse,
                   with_free_ends)
 from .predict import SlowModel
@@ -43,12 +43,6 @@ END_STILL_S = 0.25  # a take ends still when its last still stretch is at least 
 # stillness is seen half a still window late (acted.py); on the map the slow take's lag shrinks
 # by its slowdown, the natural take's does not: the natural take must have settled by then
 SETTLE_LAG_S = STILL_WINDOW_S / 2
-# The slow take's readings reaching their final rest at least this fast (g per natural second,
-# from 2 SETTLE_G to SETTLE_G: about a limb still turning at this many rad/s when it stopped):
-# a stop from speed, whose instant both takes' readings tell; a gentle settle's end is unseen.
-# On the slow model's smoothed readings: the simulator's arm-wave (which rests inside its
-# motion) 0.6-1.5 g/s, clips that stop mid-motion 3-22 g/s
-STOP_RATE_G_S = 2.0
 DTW_LOWPASS = 0.0  # samples (Gaussian sigma): impacts and the unmodelled pelvis are fast, the pose is not
 # A doubtful match is aligned again with both sides of the DTW low-passed this much (Gaussian
 # sigma, samples): a walk's or a dribble's sharp steps can make the DTW slip a step where those
@@ -221,7 +215,7 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
                            np.zeros(len(t_nat)))
     ends = ((_still_end(model.f_g[:, sensors], model.u0_s, r), _still_end(y[:, sensors], float(t_nat[0]), r))
             if settings.still_end_as_one else (None, None))
-    stop = _stop(model.f_g[:, sensors], model.u0_s, y[:, sensors], float(t_nat[0]), r, pace) \
+    stop = _stop(model.f_g[:, sensors], model.u0_s, y[:, sensors], float(t_nat[0]), r) \
         if settings.still_end_as_one else None
     tm = _time_map(fit, model, valid, y, r, *ends, stop=stop)
     misplaced = _misplaced_motion(model, fit, y[:, sensors], sensors, r)
@@ -264,19 +258,15 @@ def _still_end(f: np.ndarray, t0: float, rate_hz: float) -> float | None:
     return None if len(f) - last < END_STILL_S * rate_hz else t0 + last / rate_hz
 
 
-def _stop(f_slow: np.ndarray, u0: float, y: np.ndarray, t0: float, rate_hz: float, pace: float):
-    """(slow, natural) time where a motion that stopped from speed stops in each take
-    (acted.settle_time, stop_time), or None (a take not ending at rest, or a gentle settle: below
-    STOP_RATE_G_S, `pace` slow seconds per natural one)."""
-    u_stop, u_high = settle_time(f_slow, u0, rate_hz), settle_time(f_slow, u0, rate_hz, 2 * SETTLE_G)
-    t_stop = settle_time(y, t0, rate_hz)
-    if u_stop is None or u_high is None or t_stop is None:
-        return None
-    if SETTLE_G * pace < STOP_RATE_G_S * max(u_stop - u_high, 1e-9):
-        return None
-    # the natural take rings down from its stop's jolt for a few frames; the slow one's jolt,
-    # slowed down, is small and its settle within a third of a natural frame of the stop
-    return u_stop, stop_time(y, t0, rate_hz, t_stop)
+def _stop(f_slow: np.ndarray, u0: float, y: np.ndarray, t0: float, rate_hz: float):
+    """(slow, natural) time where a motion that stopped from speed stops in each take, or
+    None (a take not ending at rest, or a gentle settle: no jolt in the natural take,
+    acted.stop_time). The slow take's jolt, slowed down, is small, and where its readings
+    settle is within a third of a natural frame of its stop; the natural take rings down
+    from its jolt for a few frames."""
+    u_stop, t_settle = settle_time(f_slow, u0, rate_hz), settle_time(y, t0, rate_hz)
+    t_stop = None if t_settle is None else stop_time(y, t0, rate_hz, t_settle)
+    return None if u_stop is None or t_stop is None else (u_stop, t_stop)
 
 
 def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, nat_end_s=None, stop=None) -> TimeMap:
@@ -289,8 +279,8 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     then (the map through two still ends is arbitrary; spread over the natural take's rest it
     would put the end of the motion late). A slow take that only looks still (a gentle end at
     4x-8x) while the natural take still moves keeps its map, up to where the natural take
-    settles. A motion that stopped from speed (`stop`: its settle in both takes, _stop) is
-    pinned there instead: the slow take's rest is at the first of the natural settle and the
+    settles. A motion that stopped from speed (`stop`: its stop in both takes, _stop) is
+    pinned there instead: the slow take's rest is at the first of the natural stop and the
     time the map reaches the slow one (the spline rounds the stop's corner, late), and no
     row before it goes later."""
     u0, u1 = model.span

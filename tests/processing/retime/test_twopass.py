@@ -281,13 +281,16 @@ def test_a_slow_take_ending_still_ends_where_the_natural_motion_ends():
     assert tm3.dst_s.max() <= nat_short + SETTLE_LAG_S + 1e-3 < t[-1]
 
 
-def _stopping(rate, n, stop_s, omega):
-    """Readings (n, 5, 3): sensor 1 turning at `omega` rad/s about y, stopping dead at stop_s."""
+def _stopping(rate, n, stop_s, omega, jolt_g=0.0):
+    """Readings (n, 5, 3): sensor 1 turning at `omega` rad/s about y, stopping dead at stop_s;
+    `jolt_g`: the deceleration read by sensor 2, ringing down by 4x a sample (the simulator's stops)."""
     t = np.arange(n) / rate
     a = omega * np.minimum(t, stop_s)
     f = np.zeros((n, 5, 3))
     f[..., 2] = 1.0
     f[:, 0, 0], f[:, 0, 2] = np.sin(a), np.cos(a)
+    after = np.maximum(t - stop_s, 0) * rate
+    f[:, 1, 0] += np.where(t < stop_s - 1 / rate, 0.0, jolt_g * 0.25 ** after * np.cos(np.pi * np.round(after)))
     return f
 
 
@@ -305,19 +308,15 @@ def test_the_settle_is_found_between_samples(stop):
 def test_a_stop_is_its_jolt_not_the_ringing_after_it():
     from processing.retime.acted import settle_time, stop_time
     rate, stop = 60.0, 1.3
-    f = _stopping(rate, 150, stop, 4.0)
-    t = np.arange(150) / rate
-    # the deceleration: a jolt at the stop ringing down by 4x a sample (the simulator's stops)
-    after = np.maximum(t - stop, 0) * rate
-    f[:, 1, 0] += np.where(t < stop - 1 / rate, 0.0, 0.8 * 0.25 ** after * np.cos(np.pi * np.round(after)))
+    f = _stopping(rate, 150, stop, 4.0, jolt_g=0.8)
     settled = settle_time(f, 0.0, rate)
     assert settled > stop + 2 / rate  # the ringing settles frames late ...
     assert stop_time(f, 0.0, rate, settled) == pytest.approx(stop, abs=1.5 / rate)  # ... the jolt marks the stop
-    plain = _stopping(rate, 150, stop, 4.0)  # no jolt: it stopped where it settles
-    assert stop_time(plain, 0.0, rate, settle_time(plain, 0.0, rate)) == settle_time(plain, 0.0, rate)
+    plain = _stopping(rate, 150, stop, 4.0)  # no jolt: readings only nearing their rest do not time it
+    assert stop_time(plain, 0.0, rate, settle_time(plain, 0.0, rate)) is None
 
 
-def test_a_stop_from_speed_pins_the_maps_end_at_the_natural_settle():
+def test_a_stop_from_speed_pins_the_maps_end_at_the_natural_stop():
     from processing.retime.predict import SlowModel
     from processing.retime.refine import Fit
     from processing.retime.twopass import _stop, _time_map
@@ -326,19 +325,19 @@ def test_a_stop_from_speed_pins_the_maps_end_at_the_natural_settle():
     model = SlowModel(rate, 0.0, f, np.gradient(f, 1 / rate, axis=0), np.broadcast_to(np.eye(3), (300, 5, 3, 3)),
                       np.zeros((300, 5, 3)), np.zeros((300, 5, 3)))
     t = np.arange(120) / rate
-    y = _stopping(rate, 120, 1.0, 4.0)  # natural: stops at 1 s, rests 1 s
+    y = _stopping(rate, 120, 1.0, 4.0, jolt_g=0.8)  # natural: stops at 1 s, rests 1 s
     valid = np.ones(y.shape, bool)
     # a map that rounds the stop's corner: reaches the slow stop 0.15 s late, then crawls
     u = np.interp(t, [0, 0.85, 1.15, t[-1]], [0, 3.4, 4.0, 5.0])
     fit = Fit(t, u, np.gradient(u, t), y, 0.0, 0.9)
-    stop = _stop(f, 0.0, y, 0.0, rate, 4.0)
+    stop = _stop(f, 0.0, y, 0.0, rate)
     assert stop is not None and stop[0] == pytest.approx(4.0, abs=0.1) and stop[1] == pytest.approx(1.0, abs=0.03)
     tm = _time_map(fit, model, valid, y, rate, stop=stop)
     after = tm.src_s > stop[0]
     assert after.sum() > 50 and np.all(np.abs(tm.dst_s[after] - stop[1]) < 1e-3)  # the rest: one pose, at the settle
     assert np.all(tm.dst_s[~after] <= stop[1] + 1e-3) and np.all(np.diff(tm.dst_s) > 0)
-    # a gentle settle (the limb 20x slower there) does not pin
-    assert _stop(_stopping(rate, 300, 4.0, 0.05), 0.0, y, 0.0, rate, 4.0) is None
+    # a gentle settle (no jolt) does not pin
+    assert _stop(f, 0.0, _stopping(rate, 120, 1.0, 4.0), 0.0, rate) is None
 
 
 # ------------------------------------------------------------------ doubt: aligned again low-passed
