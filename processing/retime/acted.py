@@ -98,3 +98,29 @@ def stop_time(f_g: np.ndarray, t0: float, rate_hz: float, settle_s: float) -> fl
     level = JOLT_SHARE * w.max()
     j = j0 + int(np.flatnonzero(w >= level)[-1])
     return t0 + (j + (d[j] - level) / max(d[j] - d[j + 1], 1e-12)) / rate_hz
+
+
+def idle_spans(f_g: np.ndarray, t0: float, rate_hz: float) -> list[tuple[float, float]]:
+    """(arrival, onset) of each idle stretch of readings (n, k, 3) but one the take ends on:
+    the sub-sample times (from t0 at the first sample) where they come within SETTLE_G of its
+    rest and leave it again (the motion's onset after it). The still mask itself is half a
+    still window inside both."""
+    still = still_mask(f_g, rate_hz)
+    edges = np.flatnonzero(np.diff(np.r_[0, still.astype(np.int8), 0]))
+    out = []
+    for a, b in zip(edges[::2], edges[1::2]):
+        if b - a <= IDLE_MIN_S * rate_hz or b >= len(f_g):
+            continue
+        m = (a + b) // 2
+        d = uniform_filter1d(np.linalg.norm(f_g - np.median(f_g[a:b], axis=0), axis=2).max(axis=1),
+                             SETTLE_SMOOTH, mode="nearest")
+        level = SETTLE_G + d[a:b].min()
+        after, before = np.flatnonzero(d[m:] > level), np.flatnonzero(d[:m] > level)
+        if not len(after):
+            continue
+        j = m + int(after[0])
+        onset = j - 1 + (level - d[j - 1]) / max(d[j] - d[j - 1], 1e-12)
+        i = int(before[-1]) if len(before) else -1
+        arrival = 0.0 if i < 0 else i + (d[i] - level) / max(d[i] - d[i + 1], 1e-12)
+        out.append((t0 + arrival / rate_hz, t0 + onset / rate_hz))
+    return out

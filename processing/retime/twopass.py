@@ -21,7 +21,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.signal import savgol_filter
 
 from ..errors import MocapError
-from .acted import STILL_WINDOW_S, idle_cut, settle_time, still_mask, stop_time
+from .acted import STILL_WINDOW_S, idle_cut, idle_spans, settle_time, still_mask, stop_time
 from .dtw import (DtwSettings, align, corridor_from_path, decimate_features, dtw_in_band, goes_coarse,
                   with_free_ends)
 from .predict import SlowModel
@@ -217,7 +217,8 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
             if settings.still_end_as_one else (None, None))
     stop = _stop(model.f_g[:, sensors], model.u0_s, y[:, sensors], float(t_nat[0]), r) \
         if settings.still_end_as_one else None
-    tm = _time_map(fit, model, valid, y, r, *ends, stop=stop)
+    idles = idle_spans(y[:, sensors], float(t_nat[0]), r)
+    tm = _time_map(fit, model, valid, y, r, *ends, stop=stop, idles=idles)
     misplaced = _misplaced_motion(model, fit, y[:, sensors], sensors, r)
     doubt = _doubt(fit.r2, misplaced)
     return TwoPassResult(tm, fit, t_nat, y, valid, before, fit.r2, bool(doubt), u_dtw, misplaced, doubt)
@@ -269,7 +270,8 @@ def _stop(f_slow: np.ndarray, u0: float, y: np.ndarray, t0: float, rate_hz: floa
     return None if u_stop is None or t_stop is None else (u_stop, t_stop)
 
 
-def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, nat_end_s=None, stop=None) -> TimeMap:
+def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, nat_end_s=None, stop=None,
+              idles=()) -> TimeMap:
     """Slow time -> natural time, one row per slow sample the natural take reaches: each at
     the FIRST natural time the map reaches it (where the natural take idles, the slow pose
     waits, and the idle belongs after the motion it follows), with a confidence per natural
@@ -282,7 +284,10 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     settles. A motion that stopped from speed (`stop`: its stop in both takes, _stop) is
     pinned there instead: the slow take's rest is at the first of the natural stop and the
     time the map reaches the slow one (the spline rounds the stop's corner, late), and no
-    row before it goes later."""
+    row before it goes later. Where the natural take idles (`idles`: its arrival into each
+    idle stretch and its onset after it, acted.idle_spans), the slow take is at one pose:
+    what the map reaches after the arrival comes at the onset or later (the fit, which the
+    idle does not pin, creeps through a gentle start: up to 1.8 s early on a simulator walk)."""
     u0, u1 = model.span
     ucm = np.maximum.accumulate(np.clip(fit.u_s, u0, u1))
     t = fit.t_s
@@ -299,6 +304,8 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     w = np.where(du > 0, (keys - ucm[i - 1]) / np.where(du > 0, du, 1.0), 1.0)
     dst = t[i - 1] + np.clip(w, 0.0, 1.0) * (t[i] - t[i - 1])
     dst[keys <= ucm[0]] = t[0]
+    for arrival, onset in idles:
+        dst = np.where(keys > float(np.interp(arrival, t, ucm)), np.maximum(dst, onset), dst)
     if stop is not None:
         t_end = min(float(np.interp(stop[0], keys, dst)), stop[1])
         dst = np.where(keys > stop[0], t_end, np.minimum(dst, t_end))

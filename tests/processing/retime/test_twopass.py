@@ -340,6 +340,31 @@ def test_a_stop_from_speed_pins_the_maps_end_at_the_natural_stop():
     assert _stop(f, 0.0, _stopping(rate, 120, 1.0, 4.0), 0.0, rate) is None
 
 
+def test_what_the_map_reaches_while_the_natural_take_idles_comes_at_its_onset():
+    from processing.retime.acted import idle_spans
+    from processing.retime.predict import SlowModel
+    from processing.retime.refine import Fit
+    from processing.retime.twopass import _time_map
+    rate = 60.0
+    t = np.arange(300) / rate
+    # natural: turning until 1 s, idle until 3 s, turning again (an idle inside, one at the end)
+    a = 2.0 * (np.minimum(t, 1.0) + np.clip(t - 3.0, 0.0, 1.0))
+    y = np.zeros((300, 5, 3))
+    y[..., 2] = 1.0
+    y[:, 0, 0], y[:, 0, 2] = np.sin(a), np.cos(a)
+    (arrival, onset), = idle_spans(y, 0.0, rate)
+    assert arrival == pytest.approx(1.0, abs=1.5 / rate) and onset == pytest.approx(3.0, abs=1.5 / rate)
+    f = np.zeros((400, 5, 3))
+    f[..., 2] = 1.0
+    model = SlowModel(rate, 0.0, f, f, np.broadcast_to(np.eye(3), (400, 5, 3, 3)), f, f)
+    u = np.interp(t, [0, 1.0, 3.0, 4.0, 5.0], [0, 2.0, 2.5, 4.5, 6.6])  # creeping 0.5 s through the idle
+    fit = Fit(t, u, np.gradient(u, t), y, 0.0, 0.9)
+    tm = _time_map(fit, model, np.ones(y.shape, bool), y, rate, idles=[(arrival, onset)])
+    moved = tm.src_s > 2.0 + 2 / rate
+    assert np.all(tm.dst_s[moved] >= onset - 1e-9) and np.all(tm.dst_s[tm.src_s < 1.95] < 1.0)
+    assert np.all(np.diff(tm.dst_s) > 0)
+
+
 # ------------------------------------------------------------------ doubt: aligned again low-passed
 def _result(r2, doubt=""):
     from processing.retime.twopass import TwoPassResult
