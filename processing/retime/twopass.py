@@ -43,6 +43,9 @@ END_STILL_S = 0.25  # a take ends still when its last still stretch is at least 
 # stillness is seen half a still window late (acted.py); on the map the slow take's lag shrinks
 # by its slowdown, the natural take's does not: the natural take must have settled by then
 SETTLE_LAG_S = STILL_WINDOW_S / 2
+# the map's pace into a stop: the fit's, this long (natural s) before the stop; the spline
+# rounds the stop's corner over ~0.2 s (0.15 s knots), which puts the rows there late
+STOP_PACE_WINDOW_S = (0.5, 0.25)
 DTW_LOWPASS = 0.0  # samples (Gaussian sigma): impacts and the unmodelled pelvis are fast, the pose is not
 # A doubtful match is aligned again with both sides of the DTW low-passed this much (Gaussian
 # sigma, samples): a walk's or a dribble's sharp steps can make the DTW slip a step where those
@@ -284,7 +287,7 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     settles. A motion that stopped from speed (`stop`: its stop in both takes, _stop) is
     pinned there instead: the slow take's rest is at the first of the natural stop and the
     time the map reaches the slow one (the spline rounds the stop's corner, late), and no
-    row before it goes later. Where the natural take idles (`idles`: its arrival into each
+    row before it goes later than the map's pace into the stop (STOP_PACE_WINDOW_S) allows. Where the natural take idles (`idles`: its arrival into each
     idle stretch and its onset after it, acted.idle_spans), the slow take is at one pose:
     what the map reaches after the arrival comes at the onset or later (the fit, which the
     idle does not pin, creeps through a gentle start: up to 1.8 s early on a simulator walk)."""
@@ -309,6 +312,12 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     if stop is not None:
         t_end = min(float(np.interp(stop[0], keys, dst)), stop[1])
         dst = np.where(keys > stop[0], t_end, np.minimum(dst, t_end))
+        a, b = STOP_PACE_WINDOW_S
+        near = (t > t_end - a) & (t < t_end - b)
+        pace = float(np.median(fit.udot[near])) if near.any() else 0.0
+        if pace > 0:  # the rows before the stop: no later than that pace back from it
+            last = (keys <= stop[0]) & (keys >= stop[0] - pace * a)
+            dst = np.where(last, np.minimum(dst, t_end - (stop[0] - keys) / pace), dst)
     elif slow_end_s is not None and nat_end_s is not None and slow_end_s < keys[-1]:
         t_end = float(np.interp(slow_end_s, keys, dst))
         tail = keys > slow_end_s

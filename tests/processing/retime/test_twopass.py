@@ -336,6 +336,8 @@ def test_a_stop_from_speed_pins_the_maps_end_at_the_natural_stop():
     after = tm.src_s > stop[0]
     assert after.sum() > 50 and np.all(np.abs(tm.dst_s[after] - stop[1]) < 1e-3)  # the rest: one pose, at the settle
     assert np.all(tm.dst_s[~after] <= stop[1] + 1e-3) and np.all(np.diff(tm.dst_s) > 0)
+    into = (tm.src_s > 3.6) & (tm.src_s < stop[0] - 0.05)  # the rounded corner: at the pace into the stop
+    assert np.allclose(tm.dst_s[into], stop[1] - (stop[0] - tm.src_s[into]) / 4.0, atol=2e-3)
     # a gentle settle (no jolt) does not pin
     assert _stop(f, 0.0, _stopping(rate, 120, 1.0, 4.0), 0.0, rate) is None
 
