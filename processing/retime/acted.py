@@ -6,6 +6,10 @@ standing before or after the motion, in the natural take especially. Idle carrie
 timing, and a slope-limited alignment cannot skip it, so it is cut out before
 aligning (a short piece is kept, so a still pose still matches a still pose) and the
 time map holds the slow take's time across it.
+
+Where a motion starts and stops, to the sample's fraction: its onset after an idle and its
+arrival into it (the readings leaving or reaching SETTLE_G of the rest), where the readings
+settle for good, and, for a stop from speed, the jolt that timed it.
 """
 from __future__ import annotations
 

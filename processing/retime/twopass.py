@@ -287,10 +287,11 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     settles. A motion that stopped from speed (`stop`: its stop in both takes, _stop) is
     pinned there instead: the slow take's rest is at the first of the natural stop and the
     time the map reaches the slow one (the spline rounds the stop's corner, late), and no
-    row before it goes later than the map's pace into the stop (STOP_PACE_WINDOW_S) allows. Where the natural take idles (`idles`: its arrival into each
-    idle stretch and its onset after it, acted.idle_spans), the slow take is at one pose:
-    what the map reaches after the arrival comes at the onset or later (the fit, which the
-    idle does not pin, creeps through a gentle start: up to 1.8 s early on a simulator walk)."""
+    row before it is later than the map's pace into the stop (STOP_PACE_WINDOW_S) allows.
+    Where the natural take idles (`idles`: its arrival into each idle stretch and its onset
+    after it, acted.idle_spans), the slow take is at one pose: what the map reaches after the
+    arrival comes at the onset or later (the fit, which the idle does not pin, creeps through
+    a gentle start: up to 1.8 s early on a simulator walk)."""
     u0, u1 = model.span
     ucm = np.maximum.accumulate(np.clip(fit.u_s, u0, u1))
     t = fit.t_s
