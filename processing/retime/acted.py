@@ -104,27 +104,33 @@ def stop_time(f_g: np.ndarray, t0: float, rate_hz: float, settle_s: float) -> fl
     return t0 + (j + (d[j] - level) / max(d[j] - d[j + 1], 1e-12)) / rate_hz
 
 
-def idle_spans(f_g: np.ndarray, t0: float, rate_hz: float) -> list[tuple[float, float]]:
-    """(arrival, onset) of each idle stretch of readings (n, k, 3) but one the take ends on:
-    the sub-sample times (from t0 at the first sample) where they come within SETTLE_G of its
-    rest and leave it again (the motion's onset after it). The still mask itself is half a
-    still window inside both."""
+def idle_spans(f_g: np.ndarray, t0: float, rate_hz: float,
+               min_s: float = IDLE_MIN_S) -> list[tuple[float, float, float]]:
+    """(arrival, onset, entry) of each still stretch longer than `min_s` of readings (n, k, 3)
+    but one the take ends on: the sub-sample times (from t0 at the first sample) where they
+    come within SETTLE_G of its rest and leave it again (the motion's onset after it), and
+    how long they took to come from 2 SETTLE_G to SETTLE_G (a stop from speed: a fraction of
+    a sample). The still mask itself is half a still window inside the arrival and onset."""
     still = still_mask(f_g, rate_hz)
     edges = np.flatnonzero(np.diff(np.r_[0, still.astype(np.int8), 0]))
     out = []
     for a, b in zip(edges[::2], edges[1::2]):
-        if b - a <= IDLE_MIN_S * rate_hz or b >= len(f_g):
+        if b - a <= min_s * rate_hz or b >= len(f_g):
             continue
         m = (a + b) // 2
         d = uniform_filter1d(np.linalg.norm(f_g - np.median(f_g[a:b], axis=0), axis=2).max(axis=1),
                              SETTLE_SMOOTH, mode="nearest")
         level = SETTLE_G + d[a:b].min()
-        after, before = np.flatnonzero(d[m:] > level), np.flatnonzero(d[:m] > level)
+        after = np.flatnonzero(d[m:] > level)
         if not len(after):
             continue
         j = m + int(after[0])
         onset = j - 1 + (level - d[j - 1]) / max(d[j] - d[j - 1], 1e-12)
-        i = int(before[-1]) if len(before) else -1
-        arrival = 0.0 if i < 0 else i + (d[i] - level) / max(d[i] - d[i + 1], 1e-12)
-        out.append((t0 + arrival / rate_hz, t0 + onset / rate_hz))
+
+        def last_above(lev):  # where d last came down through lev before the middle (0: never above)
+            i = np.flatnonzero(d[:m] > lev)
+            return 0.0 if not len(i) else i[-1] + (d[i[-1]] - lev) / max(d[i[-1]] - d[i[-1] + 1], 1e-12)
+
+        arrival = last_above(level)
+        out.append((t0 + arrival / rate_hz, t0 + onset / rate_hz, (arrival - last_above(level + SETTLE_G)) / rate_hz))
     return out

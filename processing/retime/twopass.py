@@ -21,7 +21,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.signal import savgol_filter
 
 from ..errors import MocapError
-from .acted import STILL_WINDOW_S, idle_cut, idle_spans, settle_time, still_mask, stop_time
+from .acted import SETTLE_G, STILL_WINDOW_S, idle_cut, idle_spans, settle_time, still_mask, stop_time
 from .dtw import (DtwSettings, align, corridor_from_path, decimate_features, dtw_in_band, goes_coarse,
                   with_free_ends)
 from .predict import SlowModel
@@ -46,6 +46,11 @@ SETTLE_LAG_S = STILL_WINDOW_S / 2
 # the map's pace into a stop: the fit's, this long (natural s) before the stop; the spline
 # rounds the stop's corner over ~0.2 s (0.15 s knots), which puts the rows there late
 STOP_PACE_WINDOW_S = (0.5, 0.25)
+PAUSE_MIN_S = 0.3  # a still stretch of the slow take this long (slow s) may be a pause of its own ...
+# ... if its readings came to it at least this fast (g per natural second, from 2 SETTLE_G to
+# SETTLE_G of its pose): the simulator's slow-only pauses 6.6-11.4; stretches of a 4x-8x
+# motion that only look still (a raise's top, a wave's turn) 0.05-1.4
+PAUSE_ENTRY_G_S = 3.0
 DTW_LOWPASS = 0.0  # samples (Gaussian sigma): impacts and the unmodelled pelvis are fast, the pose is not
 # A doubtful match is aligned again with both sides of the DTW low-passed this much (Gaussian
 # sigma, samples): a walk's or a dribble's sharp steps can make the DTW slip a step where those
@@ -221,7 +226,8 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
     stop = _stop(model.f_g[:, sensors], model.u0_s, y[:, sensors], float(t_nat[0]), r) \
         if settings.still_end_as_one else None
     idles = idle_spans(y[:, sensors], float(t_nat[0]), r)
-    tm = _time_map(fit, model, valid, y, r, *ends, stop=stop, idles=idles)
+    pauses = idle_spans(model.f_g[:, sensors], model.u0_s, model.rate_hz, PAUSE_MIN_S)
+    tm = _time_map(fit, model, valid, y, r, *ends, stop=stop, idles=idles, pauses=pauses)
     misplaced = _misplaced_motion(model, fit, y[:, sensors], sensors, r)
     doubt = _doubt(fit.r2, misplaced)
     return TwoPassResult(tm, fit, t_nat, y, valid, before, fit.r2, bool(doubt), u_dtw, misplaced, doubt)
@@ -273,8 +279,36 @@ def _stop(f_slow: np.ndarray, u0: float, y: np.ndarray, t0: float, rate_hz: floa
     return None if u_stop is None or t_stop is None else (u_stop, t_stop)
 
 
+def _through_pause(keys, dst, t, udot, p0, p1, entry_s):
+    """Rows dst (natural times) of slow times `keys` with the slow take's pause p0..p1 at one
+    natural instant: the natural take does not pause, so the map jumps there, which the
+    spline rounds (a slow-only pause's rows and the second before it came early, by up to 7
+    frames on the simulator's arm-wave). Around the pause the rows keep the map's pace from
+    before and after it (STOP_PACE_WINDOW_S) and meet at the mean of the two paces' instants.
+    Only for a pause entered from speed (PAUSE_ENTRY_G_S): a slow stretch of a 4x motion, which
+    only looks still, is not one."""
+    a, b = STOP_PACE_WINDOW_S
+    tb, ta = np.interp([p0, p1], keys, dst)
+    before, after = (t > tb - a) & (t < tb - b), (t > ta + b) & (t < ta + a)
+    if not before.any() or not after.any():
+        return dst
+    pb, pa = float(np.median(udot[before])), float(np.median(udot[after]))
+    if pb <= 0 or pa <= 0 or SETTLE_G * pb < PAUSE_ENTRY_G_S * max(entry_s, 1e-9):
+        return dst
+    kb, ka = p0 - pb * a, p1 + pa * a
+    tkb, tka = np.interp([kb, ka], keys, dst)
+    t_p = 0.5 * (tkb + (p0 - kb) / pb + tka - (ka - p1) / pa)
+    out = dst.copy()
+    m = (keys >= kb) & (keys < p0)
+    out[m] = np.minimum(tkb + (keys[m] - kb) / pb, t_p)
+    out[(keys >= p0) & (keys <= p1)] = t_p
+    m = (keys > p1) & (keys <= ka)
+    out[m] = np.maximum(tka - (ka - keys[m]) / pa, t_p)
+    return np.maximum.accumulate(out)
+
+
 def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, nat_end_s=None, stop=None,
-              idles=()) -> TimeMap:
+              idles=(), pauses=()) -> TimeMap:
     """Slow time -> natural time, one row per slow sample the natural take reaches: each at
     the FIRST natural time the map reaches it (where the natural take idles, the slow pose
     waits, and the idle belongs after the motion it follows), with a confidence per natural
@@ -291,7 +325,9 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     Where the natural take idles (`idles`: its arrival into each idle stretch and its onset
     after it, acted.idle_spans), the slow take is at one pose: what the map reaches after the
     arrival comes at the onset or later (the fit, which the idle does not pin, creeps through
-    a gentle start: up to 1.8 s early on a simulator walk)."""
+    a gentle start: up to 1.8 s early on a simulator walk). A pause of the slow take alone
+    (`pauses`: its still stretches, acted.idle_spans, entered from speed) is one natural
+    instant (_through_pause)."""
     u0, u1 = model.span
     ucm = np.maximum.accumulate(np.clip(fit.u_s, u0, u1))
     t = fit.t_s
@@ -308,8 +344,10 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     w = np.where(du > 0, (keys - ucm[i - 1]) / np.where(du > 0, du, 1.0), 1.0)
     dst = t[i - 1] + np.clip(w, 0.0, 1.0) * (t[i] - t[i - 1])
     dst[keys <= ucm[0]] = t[0]
-    for arrival, onset in idles:
+    for arrival, onset, _ in idles:
         dst = np.where(keys > float(np.interp(arrival, t, ucm)), np.maximum(dst, onset), dst)
+    for p0, p1, entry_s in pauses:
+        dst = _through_pause(keys, dst, t, fit.udot, p0, p1, entry_s)
     if stop is not None:
         t_end = min(float(np.interp(stop[0], keys, dst)), stop[1])
         dst = np.where(keys > stop[0], t_end, np.minimum(dst, t_end))

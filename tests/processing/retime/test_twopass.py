@@ -354,17 +354,39 @@ def test_what_the_map_reaches_while_the_natural_take_idles_comes_at_its_onset():
     y = np.zeros((300, 5, 3))
     y[..., 2] = 1.0
     y[:, 0, 0], y[:, 0, 2] = np.sin(a), np.cos(a)
-    (arrival, onset), = idle_spans(y, 0.0, rate)
+    (arrival, onset, entry), = idle_spans(y, 0.0, rate)
+    assert entry < 1 / rate  # stopped from speed: from 2 SETTLE_G to SETTLE_G within a sample
     assert arrival == pytest.approx(1.0, abs=1.5 / rate) and onset == pytest.approx(3.0, abs=1.5 / rate)
     f = np.zeros((400, 5, 3))
     f[..., 2] = 1.0
     model = SlowModel(rate, 0.0, f, f, np.broadcast_to(np.eye(3), (400, 5, 3, 3)), f, f)
     u = np.interp(t, [0, 1.0, 3.0, 4.0, 5.0], [0, 2.0, 2.5, 4.5, 6.6])  # creeping 0.5 s through the idle
     fit = Fit(t, u, np.gradient(u, t), y, 0.0, 0.9)
-    tm = _time_map(fit, model, np.ones(y.shape, bool), y, rate, idles=[(arrival, onset)])
+    tm = _time_map(fit, model, np.ones(y.shape, bool), y, rate, idles=[(arrival, onset, 0.0)])
     moved = tm.src_s > 2.0 + 2 / rate
     assert np.all(tm.dst_s[moved] >= onset - 1e-9) and np.all(tm.dst_s[tm.src_s < 1.95] < 1.0)
     assert np.all(np.diff(tm.dst_s) > 0)
+
+
+def test_a_pause_of_the_slow_take_alone_is_one_natural_instant():
+    from processing.retime.predict import SlowModel
+    from processing.retime.refine import Fit
+    from processing.retime.twopass import _time_map
+    rate = 60.0
+    t = np.arange(240) / rate
+    # slow: 4x, pausing 1 s at slow 4-5 s (natural 1 s); the fit rounds the jump over 0.2 s
+    u = np.interp(t, [0, 0.9, 1.1, t[-1]], [0, 3.6, 5.4, 5.0 + 4 * (t[-1] - 1.0)])
+    f = np.zeros((int(u[-1] * rate) + 2, 5, 3))
+    f[..., 2] = 1.0
+    model = SlowModel(rate, 0.0, f, f, np.broadcast_to(np.eye(3), f.shape + (3,)), f, f)
+    fit = Fit(t, u, np.gradient(u, t), np.zeros((240, 5, 3)), 0.0, 0.9)
+    y = np.zeros((240, 5, 3))
+    fast, slow_entry = (4.0, 5.0, 0.2 / rate), (4.0, 5.0, 1.0)  # entered from speed / gently
+    tm = _time_map(fit, model, np.ones(y.shape, bool), y, rate, pauses=[fast])
+    true = np.where(tm.src_s < 4.0, tm.src_s / 4, np.where(tm.src_s <= 5.0, 1.0, 1.0 + (tm.src_s - 5.0) / 4))
+    assert np.max(np.abs(tm.dst_s - true)) < 1.5 / rate and np.all(np.diff(tm.dst_s) > 0)
+    rounded = _time_map(fit, model, np.ones(y.shape, bool), y, rate, pauses=[slow_entry])
+    assert np.max(np.abs(rounded.dst_s - true)) > 3 / rate  # not a pause: the map is kept
 
 
 # ------------------------------------------------------------------ doubt: aligned again low-passed
