@@ -104,6 +104,9 @@ def stop_time(f_g: np.ndarray, t0: float, rate_hz: float, settle_s: float) -> fl
     return t0 + (j + (d[j] - level) / max(d[j] - d[j + 1], 1e-12)) / rate_hz
 
 
+SPAN_REACH_S = 2.0  # an idle's arrival and onset are looked for this far either side of its still mask
+
+
 def idle_spans(f_g: np.ndarray, t0: float, rate_hz: float,
                min_s: float = IDLE_MIN_S) -> list[tuple[float, float, float]]:
     """(arrival, onset, entry) of each still stretch longer than `min_s` of readings (n, k, 3)
@@ -114,23 +117,26 @@ def idle_spans(f_g: np.ndarray, t0: float, rate_hz: float,
     still = still_mask(f_g, rate_hz)
     edges = np.flatnonzero(np.diff(np.r_[0, still.astype(np.int8), 0]))
     out = []
+    reach = int(round(SPAN_REACH_S * rate_hz))
     for a, b in zip(edges[::2], edges[1::2]):
         if b - a <= min_s * rate_hz or b >= len(f_g):
             continue
-        m = (a + b) // 2
-        d = uniform_filter1d(np.linalg.norm(f_g - np.median(f_g[a:b], axis=0), axis=2).max(axis=1),
+        lo, hi = max(0, a - reach), min(len(f_g), b + reach)
+        m = (a + b) // 2 - lo
+        d = uniform_filter1d(np.linalg.norm(f_g[lo:hi] - np.median(f_g[a:b], axis=0), axis=2).max(axis=1),
                              SETTLE_SMOOTH, mode="nearest")
-        level = SETTLE_G + d[a:b].min()
+        level = SETTLE_G + d[a - lo:b - lo].min()
         after = np.flatnonzero(d[m:] > level)
         if not len(after):
             continue
         j = m + int(after[0])
         onset = j - 1 + (level - d[j - 1]) / max(d[j] - d[j - 1], 1e-12)
 
-        def last_above(lev):  # where d last came down through lev before the middle (0: never above)
+        def last_above(lev):  # where d last came down through lev before the middle (0: not in reach)
             i = np.flatnonzero(d[:m] > lev)
             return 0.0 if not len(i) else i[-1] + (d[i[-1]] - lev) / max(d[i[-1]] - d[i[-1] + 1], 1e-12)
 
         arrival = last_above(level)
-        out.append((t0 + arrival / rate_hz, t0 + onset / rate_hz, (arrival - last_above(level + SETTLE_G)) / rate_hz))
+        out.append((t0 + (lo + arrival) / rate_hz, t0 + (lo + onset) / rate_hz,
+                    (arrival - last_above(level + SETTLE_G)) / rate_hz))
     return out
