@@ -272,8 +272,9 @@ def _stop(f_slow: np.ndarray, u0: float, y: np.ndarray, t0: float, rate_hz: floa
     """(slow, natural) time where a motion that stopped from speed stops in each take, or
     None (a take not ending at rest, or a gentle settle: no jolt in the natural take,
     acted.stop_time). The slow take's jolt, slowed down, is small, and where its readings
-    settle is within a third of a natural frame of its stop; the natural take rings down
-    from its jolt for a few frames."""
+    settle is within half a natural frame of its stop (on 14 of the simulator's 17 such
+    clips; 5 frames early where the last steps slow down); the natural take rings down from
+    its jolt for a few frames."""
     u_stop, t_settle = settle_time(f_slow, u0, rate_hz), settle_time(y, t0, rate_hz)
     t_stop = None if t_settle is None else stop_time(y, t0, rate_hz, t_settle)
     return None if u_stop is None or t_stop is None else (u_stop, t_stop)
@@ -282,8 +283,8 @@ def _stop(f_slow: np.ndarray, u0: float, y: np.ndarray, t0: float, rate_hz: floa
 def _through_pause(keys, dst, t, udot, p0, p1, entry_s):
     """Rows dst (natural times) of slow times `keys` with the slow take's pause p0..p1 at one
     natural instant: the natural take does not pause, so the map jumps there, which the
-    spline rounds (a slow-only pause's rows and the second before it came early, by up to 7
-    frames on the simulator's arm-wave). Around the pause the rows keep the map's pace from
+    spline rounds (the simulator's arm-wave pairs, p95 5.7-8.0 frames, 3.9-5.2 pinned).
+    Around the pause the rows keep the map's pace from
     before and after it (STOP_PACE_WINDOW_S) and meet at the mean of the two paces' instants.
     Only for a pause entered from speed (PAUSE_ENTRY_G_S): a slow stretch of a 4x motion, which
     only looks still, is not one."""
