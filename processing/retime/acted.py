@@ -6,11 +6,15 @@ standing before or after the motion, in the natural take especially. Idle carrie
 timing, and a slope-limited alignment cannot skip it, so it is cut out before
 aligning (a short piece is kept, so a still pose still matches a still pose) and the
 time map holds the slow take's time across it.
+
+Where a motion starts and stops, to the sample's fraction: its onset after an idle and its
+arrival into it (the readings leaving or reaching SETTLE_G of the rest), where the readings
+settle for good, and, for a stop from speed, the jolt that timed it.
 """
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
+from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 from scipy.signal import savgol_filter
 
 from ..errors import MocapError
@@ -54,3 +58,85 @@ def idle_cut(f_g: np.ndarray, rate_hz: float, min_s: float = IDLE_MIN_S) -> np.n
         if b - a > min_s * rate_hz:
             keep[a + half:b - half] = False
     return keep
+
+
+SETTLE_G = 0.03  # readings within this of their final rest (3-axis distance, every sensor) have settled
+SETTLE_SMOOTH = 3  # samples of moving mean before judging (sensor noise)
+FINAL_REST_S = 0.25  # the final rest's value: the median over this much of the take's end
+
+
+def settle_time(f_g: np.ndarray, t0: float, rate_hz: float, level: float = SETTLE_G) -> float | None:
+    """Sub-sample time (from t0 at the first sample) where readings (n, k, 3) last leave
+    `level` of their final rest, linear between the two samples either side (None if they
+    never settle, or only in the last FINAL_REST_S)."""
+    k = max(1, int(round(FINAL_REST_S * rate_hz)))
+    if len(f_g) <= 2 * k:
+        return None
+    rest = np.median(f_g[-k:], axis=0)
+    d = uniform_filter1d(np.linalg.norm(f_g - rest, axis=2).max(axis=1), SETTLE_SMOOTH, mode="nearest")
+    above = np.flatnonzero(d > level)
+    if not len(above) or above[-1] >= len(d) - k:
+        return None
+    j = int(above[-1])
+    return t0 + (j + (d[j] - level) / max(d[j] - d[j + 1], 1e-12)) / rate_hz
+
+
+STOP_WINDOW_S = 0.1  # a stop's jolt: the readings' farthest from the rest within this before they settle
+JOLT_G = 0.1  # ... at least this farther than at the window's start (readings only nearing their rest: no jolt)
+JOLT_SHARE = 0.5  # ... and the jolt has passed once they are below this share of it
+
+
+def stop_time(f_g: np.ndarray, t0: float, rate_hz: float, settle_s: float) -> float | None:
+    """Sub-sample time where a motion that stopped from speed stopped: its deceleration is a
+    jolt in the readings (n, k, 3), which then ring down to the rest (settled at `settle_s`, a
+    few samples later: 2.5-5 frames on the simulator's stops, the jolt's end within 1.4).
+    None without a jolt (readings that only near their rest: a gentle settle, whose end the
+    readings do not time)."""
+    k = max(1, int(round(FINAL_REST_S * rate_hz)))
+    d = np.linalg.norm(f_g - np.median(f_g[-k:], axis=0), axis=2).max(axis=1)
+    js = min(int(np.floor((settle_s - t0) * rate_hz)), len(d) - 2)
+    j0 = max(0, js - int(round(STOP_WINDOW_S * rate_hz)))
+    w = d[j0:js + 1]
+    if len(w) < 3 or w.max() < w[0] + JOLT_G:
+        return None
+    level = JOLT_SHARE * w.max()
+    j = j0 + int(np.flatnonzero(w >= level)[-1])
+    return t0 + (j + (d[j] - level) / max(d[j] - d[j + 1], 1e-12)) / rate_hz
+
+
+SPAN_REACH_S = 2.0  # an idle's arrival and onset are looked for this far either side of its still mask
+
+
+def idle_spans(f_g: np.ndarray, t0: float, rate_hz: float,
+               min_s: float = IDLE_MIN_S) -> list[tuple[float, float, float]]:
+    """(arrival, onset, entry) of each still stretch longer than `min_s` of readings (n, k, 3)
+    but one the take ends on: the sub-sample times (from t0 at the first sample) where they
+    come within SETTLE_G of its rest and leave it again (the motion's onset after it), and
+    how long they took to come from 2 SETTLE_G to SETTLE_G (a stop from speed: a fraction of
+    a sample). The still mask itself is half a still window inside the arrival and onset."""
+    still = still_mask(f_g, rate_hz)
+    edges = np.flatnonzero(np.diff(np.r_[0, still.astype(np.int8), 0]))
+    out = []
+    reach = int(round(SPAN_REACH_S * rate_hz))
+    for a, b in zip(edges[::2], edges[1::2]):
+        if b - a <= min_s * rate_hz or b >= len(f_g):
+            continue
+        lo, hi = max(0, a - reach), min(len(f_g), b + reach)
+        m = (a + b) // 2 - lo
+        d = uniform_filter1d(np.linalg.norm(f_g[lo:hi] - np.median(f_g[a:b], axis=0), axis=2).max(axis=1),
+                             SETTLE_SMOOTH, mode="nearest")
+        level = SETTLE_G + d[a - lo:b - lo].min()
+        after = np.flatnonzero(d[m:] > level)
+        if not len(after):
+            continue
+        j = m + int(after[0])
+        onset = j - 1 + (level - d[j - 1]) / max(d[j] - d[j - 1], 1e-12)
+
+        def last_above(lev):  # where d last came down through lev before the middle (0: not in reach)
+            i = np.flatnonzero(d[:m] > lev)
+            return 0.0 if not len(i) else i[-1] + (d[i[-1]] - lev) / max(d[i[-1]] - d[i[-1] + 1], 1e-12)
+
+        arrival = last_above(level)
+        out.append((t0 + (lo + arrival) / rate_hz, t0 + (lo + onset) / rate_hz,
+                    (arrival - last_above(level + SETTLE_G)) / rate_hz))
+    return out

@@ -285,6 +285,114 @@ def test_a_slow_take_ending_still_ends_where_the_natural_motion_ends():
     assert tm3.dst_s.max() <= nat_short + SETTLE_LAG_S + 1e-3 < t[-1]
 
 
+def _stopping(rate, n, stop_s, omega, jolt_g=0.0):
+    """Readings (n, 5, 3): sensor 1 turning at `omega` rad/s about y, stopping dead at stop_s;
+    `jolt_g`: the deceleration read by sensor 2, ringing down by 4x a sample (the simulator's stops)."""
+    t = np.arange(n) / rate
+    a = omega * np.minimum(t, stop_s)
+    f = np.zeros((n, 5, 3))
+    f[..., 2] = 1.0
+    f[:, 0, 0], f[:, 0, 2] = np.sin(a), np.cos(a)
+    after = np.maximum(t - stop_s, 0) * rate
+    f[:, 1, 0] += np.where(t < stop_s - 1 / rate, 0.0, jolt_g * 0.25 ** after * np.cos(np.pi * np.round(after)))
+    return f
+
+
+@given(stop=st.floats(1.0, 1.4))
+@settings(max_examples=20, deadline=None)
+def test_the_settle_is_found_between_samples(stop):
+    from processing.retime.acted import SETTLE_G, settle_time
+    f = _stopping(60.0, 150, stop, 2.0)
+    # the readings leave SETTLE_G of their rest where the limb is SETTLE_G (rad) short of it
+    # (the 3-sample mean moves it by at most a sample)
+    assert settle_time(f, 0.0, 60.0) == pytest.approx(stop - SETTLE_G / 2.0, abs=1.2 / 60)
+    assert settle_time(f[:int(stop * 60) + 10], 0.0, 60.0) is None  # not at rest long enough
+
+
+def test_a_stop_is_its_jolt_not_the_ringing_after_it():
+    from processing.retime.acted import settle_time, stop_time
+    rate, stop = 60.0, 1.3
+    f = _stopping(rate, 150, stop, 4.0, jolt_g=0.8)
+    settled = settle_time(f, 0.0, rate)
+    assert settled > stop + 2 / rate  # the ringing settles frames late ...
+    assert stop_time(f, 0.0, rate, settled) == pytest.approx(stop, abs=1.5 / rate)  # ... the jolt marks the stop
+    plain = _stopping(rate, 150, stop, 4.0)  # no jolt: readings only nearing their rest do not time it
+    assert stop_time(plain, 0.0, rate, settle_time(plain, 0.0, rate)) is None
+
+
+def test_a_stop_from_speed_pins_the_maps_end_at_the_natural_stop():
+    from processing.retime.predict import SlowModel
+    from processing.retime.refine import Fit
+    from processing.retime.twopass import _stop, _time_map
+    rate = 60.0
+    f = _stopping(rate, 300, 4.0, 1.0)  # slow: 4x, stops at 4 s, rests 1 s
+    model = SlowModel(rate, 0.0, f, np.gradient(f, 1 / rate, axis=0), np.broadcast_to(np.eye(3), (300, 5, 3, 3)),
+                      np.zeros((300, 5, 3)), np.zeros((300, 5, 3)))
+    t = np.arange(120) / rate
+    y = _stopping(rate, 120, 1.0, 4.0, jolt_g=0.8)  # natural: stops at 1 s, rests 1 s
+    valid = np.ones(y.shape, bool)
+    # a map that rounds the stop's corner: reaches the slow stop 0.15 s late, then crawls
+    u = np.interp(t, [0, 0.85, 1.15, t[-1]], [0, 3.4, 4.0, 5.0])
+    fit = Fit(t, u, np.gradient(u, t), y, 0.0, 0.9)
+    stop = _stop(f, 0.0, y, 0.0, rate)
+    assert stop is not None and stop[0] == pytest.approx(4.0, abs=0.1) and stop[1] == pytest.approx(1.0, abs=0.03)
+    tm = _time_map(fit, model, valid, y, rate, stop=stop)
+    after = tm.src_s > stop[0]
+    assert after.sum() > 50 and np.all(np.abs(tm.dst_s[after] - stop[1]) < 1e-3)  # the rest: one pose, at the settle
+    assert np.all(tm.dst_s[~after] <= stop[1] + 1e-3) and np.all(np.diff(tm.dst_s) > 0)
+    into = (tm.src_s > 3.6) & (tm.src_s < stop[0] - 0.05)  # the rounded corner: at the pace into the stop
+    assert np.allclose(tm.dst_s[into], stop[1] - (stop[0] - tm.src_s[into]) / 4.0, atol=2e-3)
+    # a gentle settle (no jolt) does not pin
+    assert _stop(f, 0.0, _stopping(rate, 120, 1.0, 4.0), 0.0, rate) is None
+
+
+def test_what_the_map_reaches_while_the_natural_take_idles_comes_at_its_onset():
+    from processing.retime.acted import idle_spans
+    from processing.retime.predict import SlowModel
+    from processing.retime.refine import Fit
+    from processing.retime.twopass import _time_map
+    rate = 60.0
+    t = np.arange(300) / rate
+    # natural: turning until 1 s, idle until 3 s, turning again (an idle inside, one at the end)
+    a = 2.0 * (np.minimum(t, 1.0) + np.clip(t - 3.0, 0.0, 1.0))
+    y = np.zeros((300, 5, 3))
+    y[..., 2] = 1.0
+    y[:, 0, 0], y[:, 0, 2] = np.sin(a), np.cos(a)
+    (arrival, onset, entry), = idle_spans(y, 0.0, rate)
+    assert entry < 1 / rate  # stopped from speed: from 2 SETTLE_G to SETTLE_G within a sample
+    assert arrival == pytest.approx(1.0, abs=1.5 / rate) and onset == pytest.approx(3.0, abs=1.5 / rate)
+    f = np.zeros((400, 5, 3))
+    f[..., 2] = 1.0
+    model = SlowModel(rate, 0.0, f, f, np.broadcast_to(np.eye(3), (400, 5, 3, 3)), f, f)
+    u = np.interp(t, [0, 1.0, 3.0, 4.0, 5.0], [0, 2.0, 2.5, 4.5, 6.6])  # creeping 0.5 s through the idle
+    fit = Fit(t, u, np.gradient(u, t), y, 0.0, 0.9)
+    tm = _time_map(fit, model, np.ones(y.shape, bool), y, rate, idles=[(arrival, onset, 0.0)])
+    moved = tm.src_s > 2.0 + 2 / rate
+    assert np.all(tm.dst_s[moved] >= onset - 1e-9) and np.all(tm.dst_s[tm.src_s < 1.95] < 1.0)
+    assert np.all(np.diff(tm.dst_s) > 0)
+
+
+def test_a_pause_of_the_slow_take_alone_is_one_natural_instant():
+    from processing.retime.predict import SlowModel
+    from processing.retime.refine import Fit
+    from processing.retime.twopass import _time_map
+    rate = 60.0
+    t = np.arange(240) / rate
+    # slow: 4x, pausing 1 s at slow 4-5 s (natural 1 s); the fit rounds the jump over 0.2 s
+    u = np.interp(t, [0, 0.9, 1.1, t[-1]], [0, 3.6, 5.4, 5.0 + 4 * (t[-1] - 1.0)])
+    f = np.zeros((int(u[-1] * rate) + 2, 5, 3))
+    f[..., 2] = 1.0
+    model = SlowModel(rate, 0.0, f, f, np.broadcast_to(np.eye(3), f.shape + (3,)), f, f)
+    fit = Fit(t, u, np.gradient(u, t), np.zeros((240, 5, 3)), 0.0, 0.9)
+    y = np.zeros((240, 5, 3))
+    fast, slow_entry = (4.0, 5.0, 0.2 / rate), (4.0, 5.0, 1.0)  # entered from speed / gently
+    tm = _time_map(fit, model, np.ones(y.shape, bool), y, rate, pauses=[fast])
+    true = np.where(tm.src_s < 4.0, tm.src_s / 4, np.where(tm.src_s <= 5.0, 1.0, 1.0 + (tm.src_s - 5.0) / 4))
+    assert np.max(np.abs(tm.dst_s - true)) < 1.5 / rate and np.all(np.diff(tm.dst_s) > 0)
+    rounded = _time_map(fit, model, np.ones(y.shape, bool), y, rate, pauses=[slow_entry])
+    assert np.max(np.abs(rounded.dst_s - true)) > 3 / rate  # not a pause: the map is kept
+
+
 # ------------------------------------------------------------------ doubt: aligned again low-passed
 def _result(r2, doubt=""):
     from processing.retime.twopass import TwoPassResult
