@@ -14,6 +14,7 @@ from that map.
 from __future__ import annotations
 
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,7 @@ from scipy.signal import savgol_filter
 from ..errors import InputError, MocapError
 from . import take_signals
 from .predict import G_M_S2, SlowModel, slow_model
-from .twopass import TwoPassSettings, align_twopass
+from .twopass import RETRY_MARGIN_R2, TwoPassSettings, align_twopass
 
 # The keys are the motion itself, not a capture: no orientation noise to smooth out of their
 # accelerations (a slow take's POSITION_SMOOTH_S, 0.35 s, flattens a walk's steps and the
@@ -32,7 +33,13 @@ KEY_SMOOTH_S = 0.04
 # are sharp, and the take's saturate or fall between its cycles; left sharp, the DTW of a walk
 # or a dribble slips a step where those spikes line up better than the limbs' swing.
 KEYED_DTW_LOWPASS = 3.0
-KEYED_SETTINGS = TwoPassSettings(dtw_lowpass=KEYED_DTW_LOWPASS, still_end_as_one=False)
+KEYED_SETTINGS = TwoPassSettings(dtw_lowpass=KEYED_DTW_LOWPASS, still_end_as_one=False, holds_as_one=False)
+# A keyed match that explains less than this of the readings is aligned again with the DTW
+# less low-passed, and the fit that explains clearly more is kept: on the shared walk take
+# (the renderer behind ../shared/data) the low-passed DTW lands 10-20 frames off in places
+# and the refinement keeps two of them (r² 0.889, p95 3.7 frames); sharper, r² 0.988, p95 0.29.
+KEYED_DOUBT_R2 = 0.95
+KEYED_RETRY_LOWPASS = 1.5
 
 
 def bone_table(path) -> dict[str, str]:
@@ -145,8 +152,19 @@ def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings:
     t, y, v = take_signals.natural_side(nat)
     v = v & ~_at_rail(y, nat.result.mountings)[:, :, None]
     v[:, [k for k in range(5) if k not in used]] = False
-    rough = TwoPassSettings(**{**settings.__dict__, "channels": "roll-free"})
-    first = align_twopass(model, t, y, v, rough, sensors=used)  # the roll is not known yet
-    model = _roll_fit(model, first.fit.u_s, first.fit.udot, np.gradient(first.fit.udot, t), y, v, used)
+    match = _align(model, t, y, v, settings, used)
+    if match.confidence < KEYED_DOUBT_R2 and settings.dtw_lowpass != KEYED_RETRY_LOWPASS:
+        again = _align(model, t, y, v, replace(settings, dtw_lowpass=KEYED_RETRY_LOWPASS), used)
+        if again.confidence > match.confidence + RETRY_MARGIN_R2:
+            match = again
     t_all = nat.readings.time_s
-    return align_twopass(model, t, y, v, settings, sensors=used, u_start=first.fit.u_s), specs, (float(t_all[0]), float(t_all[-1]))
+    return match, specs, (float(t_all[0]), float(t_all[-1]))
+
+
+def _align(model: SlowModel, t, y, v, settings: TwoPassSettings, used):
+    """Roll-free readings first (a BVH's roll about each bone is not the take's), each
+    sensor's roll fitted on that map, then all three axes refined from it."""
+    rough = replace(settings, channels="roll-free")
+    first = align_twopass(model, t, y, v, rough, sensors=used)
+    model = _roll_fit(model, first.fit.u_s, first.fit.udot, np.gradient(first.fit.udot, t), y, v, used)
+    return align_twopass(model, t, y, v, settings, sensors=used, u_start=first.fit.u_s)

@@ -80,6 +80,12 @@ class TwoPassSettings:
     # slow take, whose output is posed at natural frames; keys keep theirs (a key file's final
     # rest would otherwise collapse onto one instant and its keys be dropped)
     still_end_as_one: bool = True
+    # the slow side's rows into a hold come at one natural instant: into the natural take's idle
+    # stretches, and a pause of the slow take alone entered from speed (_time_map). Right for a
+    # slow take posed at natural frames; keys keep their spacing through a hold (they enter every
+    # hold "from speed" at their own pace, and collapsed they would stack on one instant), and
+    # only the natural take's idle before its motion holds them back
+    holds_as_one: bool = True
     # refinement stages: (knot spacing s, low-pass sigma s, fit each sensor's dynamics factor)
     stages: tuple = ((0.6, 0.1, False), (0.3, 0.05, False), (0.15, 0.0, True))  # "xyz": the three limb axes; "roll-free": along the bone and the rest's size
 
@@ -226,8 +232,13 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
     stop = _stop(model.f_g[:, sensors], model.u0_s, y[:, sensors], float(t_nat[0]), r) \
         if settings.still_end_as_one else None
     idles = idle_spans(y[:, sensors], float(t_nat[0]), r)
-    pauses = idle_spans(model.f_g[:, sensors], model.u0_s, model.rate_hz, PAUSE_MIN_S)
-    tm = _time_map(fit, model, valid, y, r, *ends, stop=stop, idles=idles, pauses=pauses)
+    pauses = []
+    if settings.holds_as_one:
+        pauses = idle_spans(model.f_g[:, sensors], model.u0_s, model.rate_hz, PAUSE_MIN_S)
+    else:
+        idles = [s for s in idles if s[0] <= float(t_nat[0]) + 1.0 / r]  # the idle before the motion
+    tm = _time_map(fit, model, valid, y, r, *ends, stop=stop, idles=idles, pauses=pauses,
+                   nat_still=still_mask(y[:, sensors], r) if pauses else None)
     misplaced = _misplaced_motion(model, fit, y[:, sensors], sensors, r)
     doubt = _doubt(fit.r2, misplaced)
     return TwoPassResult(tm, fit, t_nat, y, valid, before, fit.r2, bool(doubt), u_dtw, misplaced, doubt)
@@ -280,7 +291,7 @@ def _stop(f_slow: np.ndarray, u0: float, y: np.ndarray, t0: float, rate_hz: floa
     return None if u_stop is None or t_stop is None else (u_stop, t_stop)
 
 
-def _through_pause(keys, dst, t, udot, p0, p1, entry_s):
+def _through_pause(keys, dst, t, udot, p0, p1, entry_s, nat_still):
     """Rows dst (natural times) of slow times `keys` with the slow take's pause p0..p1 at one
     natural instant: the natural take does not pause, so the map jumps there, which the
     spline rounds (the simulator's arm-wave pairs, p95 5.7-8.0 frames, 3.9-5.2 pinned).
@@ -290,6 +301,9 @@ def _through_pause(keys, dst, t, udot, p0, p1, entry_s):
     only looks still, is not one."""
     a, b = STOP_PACE_WINDOW_S
     tb, ta = np.interp([p0, p1], keys, dst)
+    over = (t >= tb) & (t <= ta)
+    if over.any() and nat_still[over].mean() >= 0.5:
+        return dst  # the natural take holds there too: not the slow take's pause alone
     before, after = (t > tb - a) & (t < tb - b), (t > ta + b) & (t < ta + a)
     if not before.any() or not after.any():
         return dst
@@ -309,7 +323,7 @@ def _through_pause(keys, dst, t, udot, p0, p1, entry_s):
 
 
 def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, nat_end_s=None, stop=None,
-              idles=(), pauses=()) -> TimeMap:
+              idles=(), pauses=(), nat_still=None) -> TimeMap:
     """Slow time -> natural time, one row per slow sample the natural take reaches: each at
     the FIRST natural time the map reaches it (where the natural take idles, the slow pose
     waits, and the idle belongs after the motion it follows), with a confidence per natural
@@ -328,7 +342,8 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     arrival comes at the onset or later (the fit, which the idle does not pin, creeps through
     a gentle start: up to 1.8 s early on a simulator walk). A pause of the slow take alone
     (`pauses`: its still stretches, acted.idle_spans, entered from speed) is one natural
-    instant (_through_pause)."""
+    instant (_through_pause), unless the natural take (`nat_still`, per natural sample) holds
+    over most of where the fit puts it."""
     u0, u1 = model.span
     ucm = np.maximum.accumulate(np.clip(fit.u_s, u0, u1))
     t = fit.t_s
@@ -347,8 +362,10 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     dst[keys <= ucm[0]] = t[0]
     for arrival, onset, _ in idles:
         dst = np.where(keys > float(np.interp(arrival, t, ucm)), np.maximum(dst, onset), dst)
+    if len(pauses) and nat_still is None:
+        nat_still = still_mask(y, rate_hz)
     for p0, p1, entry_s in pauses:
-        dst = _through_pause(keys, dst, t, fit.udot, p0, p1, entry_s)
+        dst = _through_pause(keys, dst, t, fit.udot, p0, p1, entry_s, nat_still)
     if stop is not None:
         t_end = min(float(np.interp(stop[0], keys, dst)), stop[1])
         dst = np.where(keys > stop[0], t_end, np.minimum(dst, t_end))

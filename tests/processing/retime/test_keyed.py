@@ -2,6 +2,8 @@
 only warped in time, so the match is expected well inside a frame."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -101,3 +103,30 @@ def test_the_boards_slot_timing_keeps_the_keys_on_time(warped):
     tm = res.time_map
     true = start + np.interp(tm.src_s - motion.times[0], src_s, out_s)
     assert abs(np.median(tm.dst_s - true)) * 60 > 0.35  # about half a frame the wrong way
+
+
+def test_the_shared_walks_own_bvh_lands_on_its_take_within_a_fraction_of_a_frame(tmp_path):
+    """The thesis's case on a take the project did not render: the shared walk's source BVH
+    retimed onto the walk take (worn as the arm_leg rig: s3 on the right hand). The take's
+    renderer samples every input at the cycle's start (its range recording says so), and the
+    low-passed DTW leaves the refinement in two wrong places that the sharper retry does not."""
+    import json
+
+    from processing.bvh import read_bvh
+    from processing.cli import main
+    from processing.retime.keyed import retime_keyed_bvh
+    shared = Path(__file__).resolve().parents[3] / ".." / "shared" / "data"
+    takes = shared / "takes"
+    assert main(["calibrate-range", str(takes / "board7_range.wav"), "-o", str(tmp_path / "b.toml")]) == 0
+    take = tmp_path / "walk"
+    take.mkdir()
+    (take / "take.toml").write_text(f'segments = ["{takes / "board7_take_walk_natural.wav"}"]\n'
+                                    'range = "../b.toml"\nrig = "arm_leg"\n')
+    truth = json.loads((takes / "board7_take_walk_natural.truth.json").read_text())
+    motion = read_bvh(shared / "bvh" / truth["source"])
+    res, bones, _ = retime_keyed_bvh(motion, take)
+    assert bones[2] == "rhand->RFingers"
+    tm = res.time_map
+    rows = tm.src_s > motion.times[0] + 0.05
+    err = (tm.dst_s - (truth["motion_start_s"] + tm.src_s))[rows] * 60.0
+    assert abs(np.median(err)) <= 0.2 and np.median(np.abs(err)) <= 0.5 and np.percentile(np.abs(err), 95) <= 2.0

@@ -384,13 +384,19 @@ def test_a_pause_of_the_slow_take_alone_is_one_natural_instant():
     f[..., 2] = 1.0
     model = SlowModel(rate, 0.0, f, f, np.broadcast_to(np.eye(3), f.shape + (3,)), f, f)
     fit = Fit(t, u, np.gradient(u, t), np.zeros((240, 5, 3)), 0.0, 0.9)
-    y = np.zeros((240, 5, 3))
+    y = np.broadcast_to(0.3 * np.sin(2 * np.pi * 1.3 * t)[:, None, None], (240, 5, 3)).copy()  # moving
     fast, slow_entry = (4.0, 5.0, 0.2 / rate), (4.0, 5.0, 1.0)  # entered from speed / gently
     tm = _time_map(fit, model, np.ones(y.shape, bool), y, rate, pauses=[fast])
     true = np.where(tm.src_s < 4.0, tm.src_s / 4, np.where(tm.src_s <= 5.0, 1.0, 1.0 + (tm.src_s - 5.0) / 4))
     assert np.max(np.abs(tm.dst_s - true)) < 1.5 / rate and np.all(np.diff(tm.dst_s) > 0)
     rounded = _time_map(fit, model, np.ones(y.shape, bool), y, rate, pauses=[slow_entry])
     assert np.max(np.abs(rounded.dst_s - true)) > 3 / rate  # not a pause: the map is kept
+    # the natural take holding where the fit puts the pause (a keyed hold onto a slow take's
+    # longer one): not the slow take's pause alone, the fit's map is kept
+    held = y.copy()
+    held[(t > 0.6) & (t < 1.4)] = 0.0
+    kept = _time_map(fit, model, np.ones(y.shape, bool), held, rate, pauses=[fast])
+    assert np.max(np.abs(kept.dst_s - true)) > 3 / rate
 
 
 # ------------------------------------------------------------------ doubt: aligned again low-passed
