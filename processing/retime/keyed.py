@@ -154,7 +154,8 @@ def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings:
     v[:, [k for k in range(5) if k not in used]] = False
     match = _align(model, t, y, v, settings, used)
     if match.confidence < KEYED_DOUBT_R2 and settings.dtw_lowpass != KEYED_RETRY_LOWPASS:
-        again = _align(model, t, y, v, replace(settings, dtw_lowpass=KEYED_RETRY_LOWPASS), used)
+        # a candidate of its own: not handed back to the two-pass retry's low-pass
+        again = _align(model, t, y, v, replace(settings, dtw_lowpass=KEYED_RETRY_LOWPASS, retry_lowpass=0.0), used)
         if again.confidence > match.confidence + RETRY_MARGIN_R2:
             match = again
     t_all = nat.readings.time_s
