@@ -70,7 +70,7 @@ def run(args) -> int:
     frames, meta = load_capture(args.range)
     cal = calibrate(frames, args.method)
     write_board(args.out, cal, os.path.basename(args.range), recorded_polarity(frames, meta))
-    timing = ("not measured (the sensors did not turn together)" if cal.slot_timing is None else
+    timing = ("not measured (the sensors did not turn together in step)" if cal.slot_timing is None else
               f"{cal.slot_timing:.2f} (1: each input in its own slot, 0: all at the cycle's start)")
     print(f"{args.out}: {cal.method}, residual {cal.residual_g * 1000:.2f} mg rms over still frames; "
           f"slot timing {timing}")
