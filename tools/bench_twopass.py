@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Two-pass retiming benchmark (docs/BENCHMARKS.md, "Two-pass retiming").
 
-    tools/bench_twopass.py [--work DIR] [--only shared,sim,kinds,keyed,keyed-extra,keyed-shared,speed] [--quick] [--seed-offset K]
+    tools/bench_twopass.py [--work DIR] [--only shared,sim,kinds,kinds-cycle,keyed,keyed-extra,keyed-shared,speed] [--quick] [--seed-offset K]
 
 - shared: the two shared pairs (../shared/data/takes, README "Two-pass pairs");
 - sim: simulator pairs of other motions: slowdown wandering 2x-8x with a pause, idle time
@@ -10,6 +10,9 @@
 - kinds: simulator pairs of the shared pairs' two kinds on other motions and seeds (a uniform
   4x slow pass like the raise, a slowdown wandering over 3x-5.5x without pauses like the
   slowwarp walk, no idle before the natural motion): what hidden pairs of those kinds meet;
+- kinds-cycle: the same pairs from a board that samples every input at the cycle's start (as
+  the shared data's renderer does), read with the board file's measured slot timing and
+  again with per-slot times;
 - keyed: a keyed BVH retimed from a take rendered from the same BVH under a known smooth
   warp, against the one-sensor path (`--object --sensor s2`); keyed-extra: held-out ones;
 - keyed-shared: each shared take's source BVH retimed onto it (the independent renderer),
@@ -155,6 +158,23 @@ def _rendered_pairs(work: Path, cases, folder: str):
         yield name, start, dur, spec, d
 
 
+def _as_per_slot(case):
+    """The same pair read with per-slot sample times: its board file copied with slot_timing = 1."""
+    import re
+    import shutil
+    label, slow, nat, st, nt = case
+    d = slow.parent
+    alt = d.parent / f"{d.name}_perslot"
+    if not alt.exists():
+        shutil.copytree(d, alt, ignore=shutil.ignore_patterns(".cache", "out"))
+        board = alt / "board.toml"
+        text = board.read_text()
+        board.write_text(re.sub(r"^slot_timing = .*$", "slot_timing = 1.0", text, flags=re.M)
+                         if "slot_timing" in text else text.replace('method = ', 'slot_timing = 1.0\nmethod = ', 1))
+    return f"{label}, read per slot", alt / "slow", alt / "natural", alt / "slow" / "slow.truth.json", \
+        alt / "natural" / "natural.truth.json"
+
+
 def _pair_paths(label, d):
     return label, d / "slow", d / "natural", d / "slow" / "slow.truth.json", d / "natural" / "natural.truth.json"
 
@@ -176,20 +196,24 @@ def sim_cases(work: Path, quick: bool, seed_offset: int = 0):
         yield _pair_paths(label, d)
 
 
-def kind_cases(work: Path, quick: bool):
-    """The shared pairs' kinds on other motions: uniform 4x, or 3x-5.5x wandering slowly, no pause."""
+def kind_cases(work: Path, quick: bool, sample_at: str = "slot"):
+    """The shared pairs' kinds on other motions: uniform 4x, or 3x-5.5x wandering slowly, no pause;
+    `sample_at="cycle"`: from a board that samples every input at the cycle's start, as the
+    shared data's renderer has it (`--only kinds-cycle`)."""
     from processing.simulate.pairs import PairSpec
-    uniform = PairSpec(slow_min=4.0, slow_max=4.0, pauses=0, idle_before_s=0.0, idle_after_s=0.5)
-    warp = PairSpec(slow_min=3.0, slow_max=5.5, wander_s=2.0, pauses=0, idle_before_s=0.0, idle_after_s=0.5)
+    uniform = PairSpec(slow_min=4.0, slow_max=4.0, pauses=0, idle_before_s=0.0, idle_after_s=0.5, sample_at=sample_at)
+    warp = PairSpec(slow_min=3.0, slow_max=5.5, wander_s=2.0, pauses=0, idle_before_s=0.0, idle_after_s=0.5,
+                    sample_at=sample_at)
     cases = [("bandai2_raise-up-both-hands_normal_001", 0.0, 3.0, uniform, 61),
              ("cmu_131_02_start_walk_stop", 5.0, 6.0, warp, 62),
              ("cmuiclone_007_01_walk", 0.0, 4.0, warp, 63),
              ("builtin arm-wave", 0.0, 6.0, uniform, 64),
              ("cmu_131_02_start_walk_stop", 2.0, 8.0, uniform, 65),
              ("bandai2_raise-up-both-hands_normal_002", 0.0, 2.0, warp, 66)]
-    for name, start, dur, spec, d in _rendered_pairs(work, cases[:2] if quick else cases, "kind"):
+    folder, tag = ("kind", "") if sample_at == "slot" else ("kindcycle", " cycle-sampled")
+    for name, start, dur, spec, d in _rendered_pairs(work, cases[:2] if quick else cases, folder):
         kind = "uniform 4x" if spec is uniform else "3-5.5x"
-        yield _pair_paths(f"kind {_short(name)} {start:g}-{start + dur:g}s {kind}", d)
+        yield _pair_paths(f"kind {_short(name)} {start:g}-{start + dur:g}s {kind}{tag}", d)
 
 
 KEYED = [("bandai2_raise-up-both-hands_normal_001", 0.0, 6.0, 31), ("cmuiclone_007_01_walk", 1.0, 6.0, 32),
@@ -419,6 +443,12 @@ def main(argv=None):
     if "kinds" in only:
         for case in kind_cases(work, args.quick):
             rows.append(evaluate_pair(*case, work))
+            print(json.dumps(rows[-1]), flush=True)
+    if "kinds-cycle" in only:  # the board file's measured slot timing (0), then forced per slot
+        for case in kind_cases(work, args.quick, "cycle"):
+            rows.append(evaluate_pair(*case, work))
+            print(json.dumps(rows[-1]), flush=True)
+            rows.append(evaluate_pair(*_as_per_slot(case), work))
             print(json.dumps(rows[-1]), flush=True)
     for group, cases in (("keyed", KEYED), ("keyed-extra", KEYED_EXTRA)):
         if group in only:

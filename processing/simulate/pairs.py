@@ -30,6 +30,7 @@ class PairSpec:
     idle_after_s: float = 1.5
     natural_invert: bool = False  # the natural take from an inverting recorder
     natural_fs: int = 48000
+    sample_at: str = "slot"  # the board's slot timing (LineInSettings.sample_at), range and takes
 
 
 def slowdown_map(duration_src: float, spec: PairSpec, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -77,7 +78,7 @@ def write_pair(directory, motion: Motion, bones=None, spec: PairSpec = PairSpec(
     if range_toml is None:
         range_toml = d / "board.toml"
         if not range_toml.exists():
-            render_range(board_seed, LineInSettings(seed=seed + 100)).write(d, "range")
+            render_range(board_seed, LineInSettings(seed=seed + 100, sample_at=spec.sample_at)).write(d, "range")
             if mocap(["calibrate-range", str(d / "range.wav"), "-o", str(range_toml)]):
                 raise RuntimeError("range calibration of the rendered board failed")
     out_s, src_s = slowdown_map(motion.duration_s, spec, rng)
@@ -85,9 +86,10 @@ def write_pair(directory, motion: Motion, bones=None, spec: PairSpec = PairSpec(
     nat_motion = with_idle(motion, spec.idle_before_s, spec.idle_after_s)
     paths = {"range": Path(range_toml)}
     for name, mot, settings, extra in (
-            ("slow", slow_motion, LineInSettings(seed=seed + 1), {"tmap_out_s": out_s.tolist(),
+            ("slow", slow_motion, LineInSettings(seed=seed + 1, sample_at=spec.sample_at), {"tmap_out_s": out_s.tolist(),
                                                                 "tmap_src_s": src_s.tolist(), "speed": 1.0}),
-            ("natural", nat_motion, LineInSettings(seed=seed + 2, invert=spec.natural_invert, fs=spec.natural_fs),
+            ("natural", nat_motion, LineInSettings(seed=seed + 2, invert=spec.natural_invert, fs=spec.natural_fs,
+                                                   sample_at=spec.sample_at),
              {"speed": 1.0})):
         take = render_take(mot, bones, 1.0, board_seed, settings, source=source)
         folder = d / name
