@@ -65,6 +65,11 @@ SETTLE_SMOOTH = 3  # samples of moving mean before judging (sensor noise)
 FINAL_REST_S = 0.25  # the final rest's value: the median over this much of the take's end
 
 
+def _down_through(d: np.ndarray, j: int, level: float) -> float:
+    """Fractional index where d falls through `level` between samples j and j + 1."""
+    return j + (d[j] - level) / max(d[j] - d[j + 1], 1e-12)
+
+
 def settle_time(f_g: np.ndarray, t0: float, rate_hz: float, level: float = SETTLE_G) -> float | None:
     """Sub-sample time (from t0 at the first sample) where readings (n, k, 3) last leave
     `level` of their final rest, linear between the two samples either side (None if they
@@ -77,8 +82,7 @@ def settle_time(f_g: np.ndarray, t0: float, rate_hz: float, level: float = SETTL
     above = np.flatnonzero(d > level)
     if not len(above) or above[-1] >= len(d) - k:
         return None
-    j = int(above[-1])
-    return t0 + (j + (d[j] - level) / max(d[j] - d[j + 1], 1e-12)) / rate_hz
+    return t0 + _down_through(d, int(above[-1]), level) / rate_hz
 
 
 STOP_WINDOW_S = 0.1  # a stop's jolt: the readings' farthest from the rest within this before they settle
@@ -100,8 +104,7 @@ def stop_time(f_g: np.ndarray, t0: float, rate_hz: float, settle_s: float) -> fl
     if len(w) < 3 or w.max() < w[0] + JOLT_G:
         return None
     level = JOLT_SHARE * w.max()
-    j = j0 + int(np.flatnonzero(w >= level)[-1])
-    return t0 + (j + (d[j] - level) / max(d[j] - d[j + 1], 1e-12)) / rate_hz
+    return t0 + _down_through(d, j0 + int(np.flatnonzero(w >= level)[-1]), level) / rate_hz
 
 
 SPAN_REACH_S = 2.0  # an idle's arrival and onset are looked for this far either side of its still mask
@@ -134,7 +137,7 @@ def idle_spans(f_g: np.ndarray, t0: float, rate_hz: float,
 
         def last_above(lev):  # where d last came down through lev before the middle (0: not in reach)
             i = np.flatnonzero(d[:m] > lev)
-            return 0.0 if not len(i) else i[-1] + (d[i[-1]] - lev) / max(d[i[-1]] - d[i[-1] + 1], 1e-12)
+            return 0.0 if not len(i) else _down_through(d, int(i[-1]), lev)
 
         arrival = last_above(level)
         out.append((t0 + (lo + arrival) / rate_hz, t0 + (lo + onset) / rate_hz,

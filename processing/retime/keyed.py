@@ -74,14 +74,15 @@ def sensor_bones(motion, rig, table: dict[str, str]) -> dict[int, str]:
         if not b.sensor:
             continue
         given = table.get(b.name, table.get(b.sensor))
-        for spec in ([given] if given is not None else [b.name, guess_bone(motion, b.name)]):
+        for spec in [given] if given is not None else [b.name, guess_bone(motion, b.name)]:
+            if spec is None:
+                continue
             try:
-                if spec is not None:
-                    resolve_bone(motion, spec)
-                    out[int(b.sensor[1:]) - 1] = spec
-                    break
+                resolve_bone(motion, spec)
             except MocapError:
                 continue
+            out[int(b.sensor[1:]) - 1] = spec
+            break
     if not out:
         raise InputError(f"the BVH has none of rig {rig.name!r}'s sensed bones "
                          f"({', '.join(b.name for b in rig.bones if b.sensor)}): give a bone-name table with --bones")

@@ -19,10 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.layout import N_SENSORS
+from ..core.layout import N_SENSORS, N_SLOTS
 from ..core.orientation import limb_force
 
-N_SLOTS = 16
 SLOT_MIDDLE = 0.625  # a slot's value is its level after the switching transient (first 25 %)
 DEFAULT_SLOT_TIMING = 1.0  # a board file that did not measure it: a plain multiplexer, SIGNAL.md
 SATURATED_G = 1.8  # predictions are clipped here for the DTW (the sensors' +-2 g range, gains +-10 %)
