@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Two-pass retiming benchmark (docs/BENCHMARKS.md, "Two-pass retiming").
 
-    tools/bench_twopass.py [--work DIR] [--only shared,sim,kinds,kinds-cycle,keyed,keyed-extra,keyed-shared,speed] [--quick] [--seed-offset K]
+    tools/bench_twopass.py [--work DIR] [--only shared,sim,kinds,kinds-cycle,walk-seeds,keyed,keyed-extra,keyed-shared,speed] [--quick] [--seed-offset K]
 
 - shared: the two shared pairs (../shared/data/takes, README "Two-pass pairs");
 - sim: simulator pairs of other motions: slowdown wandering 2x-8x with a pause, idle time
@@ -13,6 +13,8 @@
 - kinds-cycle: the same pairs from a board that samples every input at the cycle's start (as
   the shared data's renderer does), read with the board file's measured slot timing and
   again with per-slot times;
+- walk-seeds: the kinds' cmu 5-11 s 3-5.5x walk rendered again with seeds 71-73 (+ K), from
+  per-slot and from cycle-sampling boards: how often a walk pair slips a stride;
 - keyed: a keyed BVH retimed from a take rendered from the same BVH under a known smooth
   warp, against the one-sensor path (`--object --sensor s2`); keyed-extra: held-out ones;
 - keyed-shared: each shared take's source BVH retimed onto it (the independent renderer),
@@ -214,6 +216,18 @@ def kind_cases(work: Path, quick: bool, sample_at: str = "slot"):
     for name, start, dur, spec, d in _rendered_pairs(work, cases[:2] if quick else cases, folder):
         kind = "uniform 4x" if spec is uniform else "3-5.5x"
         yield _pair_paths(f"kind {_short(name)} {start:g}-{start + dur:g}s {kind}{tag}", d)
+
+
+def walk_seed_cases(work: Path, seed_offset: int = 0):
+    """The cmu 5-11 s walk of the kinds, 3-5.5x wandering, on other seeds and both kinds of board."""
+    from processing.simulate.pairs import PairSpec
+    for seed in (71 + seed_offset, 72 + seed_offset, 73 + seed_offset):
+        for sample_at in ("slot", "cycle"):
+            spec = PairSpec(slow_min=3.0, slow_max=5.5, wander_s=2.0, pauses=0, idle_before_s=0.0,
+                            idle_after_s=0.5, sample_at=sample_at)
+            case = ("cmu_131_02_start_walk_stop", 5.0, 6.0, spec, seed)
+            for *_, d in _rendered_pairs(work, [case], f"walkseed_{sample_at}"):
+                yield _pair_paths(f"walk cmu 5-11s 3-5.5x seed {seed} {sample_at}-sampled", d)
 
 
 KEYED = [("bandai2_raise-up-both-hands_normal_001", 0.0, 6.0, 31), ("cmuiclone_007_01_walk", 1.0, 6.0, 32),
@@ -449,6 +463,10 @@ def main(argv=None):
             rows.append(evaluate_pair(*case, work))
             print(json.dumps(rows[-1]), flush=True)
             rows.append(evaluate_pair(*_as_per_slot(case), work))
+            print(json.dumps(rows[-1]), flush=True)
+    if "walk-seeds" in only:
+        for case in walk_seed_cases(work, args.seed_offset):
+            rows.append(evaluate_pair(*case, work))
             print(json.dumps(rows[-1]), flush=True)
     for group, cases in (("keyed", KEYED), ("keyed-extra", KEYED_EXTRA)):
         if group in only:

@@ -60,6 +60,16 @@ RETRY_LOWPASS = 3.0
 # ... and kept only if its fit explains this much more of the readings' variance: two fits of
 # about the same map differ by less (the cmu walk: 0.837 both ways, the low-passed one worse)
 RETRY_MARGIN_R2 = 0.005
+# A match explaining less than this share of the readings is aligned again with the sensor its
+# fit explains worst left out of the DTW (and only there: the refinement uses every sensor). A
+# walk's shin, which the fixed-root skeleton predicts worst (it turns about the planted ankle,
+# not the knee: its predicted dynamics correlate -0.14 with its measured ones on a cmu walk),
+# made the DTW slip a stride at the walk's start; the same margin decides
+# (BENCHMARKS.md, "Two-pass retiming: the worst-explained sensor").
+DOUBT_R2 = 0.95
+# ... for a natural take up to this long (seconds): a second alignment costs as much as the first
+# (a 10-minute take against a 40-minute slow one: 21 s -> 52 s, past its 30 s budget)
+SECOND_LOOK_MAX_S = 180.0
 
 
 @dataclass(frozen=True)
@@ -75,6 +85,8 @@ class TwoPassSettings:
     dtw_lowpass: float = DTW_LOWPASS  # Gaussian sigma, samples, on both sides of the DTW
     retry_lowpass: float = RETRY_LOWPASS  # a doubtful match tried again with this DTW low-pass (0: never)
     channels: str = "xyz"
+    dtw_left_out: tuple = ()  # sensor indices the DTW passes do not see (the refinement still does)
+    retry_without_worst: bool = True  # a doubtful match (DOUBT_R2) tried again without its worst sensor
     still_body: bool = True  # a sensor held still: the body did not accelerate, none is taken out in the fit
     # both takes ending still: the slow take's still end is one pose (_time_map). Right for a
     # slow take, whose output is posed at natural frames; keys keep theirs (a key file's final
@@ -152,9 +164,18 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     """The map from the slow model's span onto natural samples (t_nat (m,), readings y (m, 5, 3)).
     `sensors`: the sensor indices to match (default all; `valid` should be False for the others);
     `u_start`: a map u(t) on t_nat already close (an earlier alignment): the DTW passes are skipped.
-    A doubtful match is aligned again with the DTW low-passed (RETRY_LOWPASS); the fit that
-    explains clearly more of the readings is kept."""
+    A doubtful match (below DOUBT_R2) is aligned again with its worst-explained sensor left out
+    of the DTW; one marked low confidence, again with the DTW low-passed (RETRY_LOWPASS). Each
+    time the fit that explains clearly more of the readings is kept."""
     first = _align_once(model, t_nat, y, valid, settings, sensors, u_start)
+    if (u_start is None and settings.retry_without_worst and first.confidence < DOUBT_R2
+            and not settings.dtw_left_out and t_nat[-1] - t_nat[0] <= SECOND_LOOK_MAX_S):
+        used = list(range(first.measured.shape[1])) if sensors is None else list(sensors)
+        if len(used) > 2:
+            alt = replace(settings, dtw_left_out=(_worst_explained(first, used),))
+            other = _align_once(model, t_nat, y, valid, alt, sensors, None)
+            if other.confidence > first.confidence + RETRY_MARGIN_R2:
+                first, settings = other, alt
     lp = settings.retry_lowpass
     if not first.low_confidence or u_start is not None or lp <= 0 or lp == settings.dtw_lowpass:
         return first
@@ -167,8 +188,18 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
                    "readings, which explains more, but the match may still have slipped")
 
 
+def _worst_explained(res: TwoPassResult, sensors) -> int:
+    """The sensor whose readings the fit explains least (residual over variance)."""
+    v = res.valid
+    res_k = ((res.fit.predicted - res.measured) ** 2 * v).sum(axis=(0, 2))
+    centred = res.measured - (res.measured * v).sum(0) / np.maximum(v.sum(0), 1)
+    share = res_k / np.maximum((centred ** 2 * v).sum(axis=(0, 2)), 1e-12)
+    return int(max(sensors, key=lambda k: share[k]))
+
+
 def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, sensors, u_start) -> TwoPassResult:
     sensors = list(range(y.shape[1])) if sensors is None else list(sensors)
+    seen = [k for k in sensors if k not in settings.dtw_left_out]  # what the DTW passes match
     r = settings.rate_hz
     if len(t_nat) < MIN_SAMPLES or model.n < MIN_SAMPLES:
         raise MocapError(f"too little to align: {len(t_nat)} natural and {model.n} slow samples")
@@ -181,8 +212,8 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
     # slow side resampled to the natural rate at the overall pace ("prescaled")
     u_i = np.linspace(u0, u1, m)
     ones = np.full(m, pace if settings.dtw_dynamics and settings.first_pass_dynamics else 1.0)
-    x = _features(model.predict(u_i, ones, np.zeros(m)), settings.channels, sensors, settings.dtw_lowpass)
-    yk = _features(y[jn], settings.channels, sensors, settings.dtw_lowpass)
+    x = _features(model.predict(u_i, ones, np.zeros(m)), settings.channels, seen, settings.dtw_lowpass)
+    yk = _features(y[jn], settings.channels, seen, settings.dtw_lowpass)
     dtw = DtwSettings(band=settings.band, max_slope=K, penalty=DTW_PENALTY,
                       open_ends=int(round(settings.open_s * r)))
     o = int(round(settings.open_s * r))
@@ -208,7 +239,7 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
         # the slow side again, each sample's dynamics at the local pace of the first map
         pace_i = np.interp(u_i, u_k, ud) if settings.dtw_dynamics else np.ones(m)
         acc_i = np.interp(u_i, u_k, udd) if settings.dtw_dynamics else np.zeros(m)
-        x2 = _features(model.predict(u_i, pace_i, acc_i), settings.channels, sensors, settings.dtw_lowpass)
+        x2 = _features(model.predict(u_i, pace_i, acc_i), settings.channels, seen, settings.dtw_lowpass)
         lo, hi = with_free_ends(lo, hi, m, o, o)
         path, _ = dtw_in_band(x2, yk, lo, hi, K, o, o, normalise=False, penalty=DTW_PENALTY)
         u_k = _path_to_u(path, u_i, m)

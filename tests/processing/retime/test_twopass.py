@@ -400,9 +400,17 @@ def test_a_pause_of_the_slow_take_alone_is_one_natural_instant():
 
 
 # ------------------------------------------------------------------ doubt: aligned again low-passed
-def _result(r2, doubt=""):
+def _result(r2, doubt="", worst=4):
+    """A match whose fit explains sensor `worst` least (readings of unit variance, residual
+    0.1 g on every sensor but 0.9 g on that one)."""
+    from processing.retime.refine import Fit
     from processing.retime.twopass import TwoPassResult
-    return TwoPassResult(None, None, None, None, None, None, r2, bool(doubt), None, 0.0, doubt)
+    rng = np.random.default_rng(0)
+    y = rng.normal(size=(200, 5, 3))
+    err = np.full((1, 5, 1), 0.1)
+    err[0, worst] = 0.9
+    fit = Fit(None, None, None, y + err * rng.normal(size=y.shape), 0.0, r2)
+    return TwoPassResult(None, fit, None, y, np.ones(y.shape, bool), None, r2, bool(doubt), None, 0.0, doubt)
 
 
 @pytest.mark.parametrize("gain, retried_wins", [(0.05, True), (0.002, False)])
@@ -415,7 +423,7 @@ def test_a_doubtful_match_is_aligned_again_low_passed_and_stays_marked(monkeypat
         return _result(0.40, "slipped") if settings.dtw_lowpass == 0 else _result(0.40 + gain)
 
     monkeypatch.setattr(twopass, "_align_once", once)
-    res = twopass.align_twopass(None, None, None, None)
+    res = twopass.align_twopass(None, None, None, None, twopass.TwoPassSettings(retry_without_worst=False))
     assert seen == [0.0, twopass.RETRY_LOWPASS]
     assert res.confidence == pytest.approx(0.40 + gain if retried_wins else 0.40)
     # a retried match is still shown as doubtful: its own r² and idle share do not prove it right
@@ -425,5 +433,40 @@ def test_a_doubtful_match_is_aligned_again_low_passed_and_stays_marked(monkeypat
 def test_a_confident_match_is_not_aligned_again(monkeypatch):
     from processing.retime import twopass
     seen = []
-    monkeypatch.setattr(twopass, "_align_once", lambda *a: seen.append(a[4].dtw_lowpass) or _result(0.9))
-    assert not twopass.align_twopass(None, None, None, None).low_confidence and seen == [0.0]
+    r2 = twopass.DOUBT_R2 + 0.01
+    monkeypatch.setattr(twopass, "_align_once", lambda *a: seen.append(a[4]) or _result(r2))
+    res = twopass.align_twopass(None, _T10, np.zeros((10, 5, 3)), None)
+    assert not res.low_confidence and len(seen) == 1
+
+
+_T10 = np.arange(10) / 60.0  # a natural grid for the mocked alignments
+
+
+@pytest.mark.parametrize("gain, alternative_wins", [(0.03, True), (0.003, False)])
+def test_a_doubtful_match_is_aligned_again_without_its_worst_explained_sensor(monkeypatch, gain, alternative_wins):
+    """A walk's shin, which the fixed-root skeleton predicts worst, made the DTW slip a stride:
+    a match below DOUBT_R2 is aligned again with the sensor its fit explains least left out of
+    the DTW, and that one kept only if its fit explains clearly more."""
+    from processing.retime import twopass
+    seen = []
+
+    def once(model, t, y, valid, settings, sensors, u_start):
+        seen.append(settings.dtw_left_out)
+        return _result(0.80 + (gain if settings.dtw_left_out else 0.0), worst=2)
+
+    monkeypatch.setattr(twopass, "_align_once", once)
+    res = twopass.align_twopass(None, _T10, np.zeros((10, 5, 3)), None)
+    assert seen == [(), (2,)]
+    assert res.confidence == pytest.approx(0.80 + gain if alternative_wins else 0.80)
+    # only sensors matched at all are candidates; a given map is not aligned again
+    seen.clear()
+    twopass.align_twopass(None, _T10, np.zeros((10, 5, 3)), None, sensors=[0, 1, 3, 4])
+    assert seen[1][0] != 2 and seen[1][0] in (0, 1, 3, 4)
+    seen.clear()
+    twopass.align_twopass(None, _T10, np.zeros((10, 5, 3)), None, u_start=np.zeros(10))
+    assert seen == [()]
+    # a long take is aligned once: a second alignment would double its time
+    seen.clear()
+    long_t = np.array([0.0, twopass.SECOND_LOOK_MAX_S + 1.0])
+    twopass.align_twopass(None, long_t, np.zeros((2, 5, 3)), None)
+    assert seen == [()]
