@@ -70,6 +70,11 @@ DOUBT_R2 = 0.95
 # ... for a natural take up to this long (seconds): a second alignment costs as much as the first
 # (a 10-minute take against a 40-minute slow one: 21 s -> 52 s, past its 30 s budget)
 SECOND_LOOK_MAX_S = 180.0
+# Two such maps whose fits explain the readings about equally (within RETRY_MARGIN_R2) but that
+# put the motion this far apart (natural seconds, 95th percentile) leave the match in doubt: the
+# readings do not tell which stride is which (simulator walks: slipped ones 0.29-1.0 s apart,
+# good ones 0.1-0.18 s)
+AMBIGUOUS_S = 0.25
 
 
 @dataclass(frozen=True)
@@ -176,6 +181,8 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
             other = _align_once(model, t_nat, y, valid, alt, sensors, None)
             if other.confidence > first.confidence + RETRY_MARGIN_R2:
                 first, settings = other, alt
+            elif other.confidence >= first.confidence - RETRY_MARGIN_R2 and not first.low_confidence:
+                first = _if_ambiguous(first, other, model.span)
     lp = settings.retry_lowpass
     if not first.low_confidence or u_start is not None or lp <= 0 or lp == settings.dtw_lowpass:
         return first
@@ -186,6 +193,24 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     # signs (r², idle) do not tell those apart
     return replace(again, low_confidence=True, doubt=f"{again.doubt or first.doubt}; matched again on smoothed "
                    "readings, which explains more, but the match may still have slipped")
+
+
+def _if_ambiguous(first: TwoPassResult, other: TwoPassResult, span) -> TwoPassResult:
+    """`first`, marked doubtful if `other` (about as good a fit) puts the motion elsewhere."""
+    t = first.fit.t_s
+    u = first.fit.u_s
+    inside = (u > span[0] + 0.1) & (u < span[1] - 0.1)  # the ends' holds are any time
+    if not inside.any():
+        return first
+    apart = np.abs(np.interp(u, np.maximum.accumulate(other.fit.u_s), t) - t)[inside]
+    gap = float(np.percentile(apart, 95))
+    if gap <= AMBIGUOUS_S:
+        return first
+    where = float(t[inside][np.argmax(apart)])
+    return replace(first, low_confidence=True, doubt=(
+        f"two matches explain the readings about equally well (fit r2 {first.confidence:.2f} and "
+        f"{other.confidence:.2f}) but place the motion up to {60 * apart.max():.0f} frames apart; it may "
+        f"have slipped a step near {where:.1f} s of the natural take"))
 
 
 def _worst_explained(res: TwoPassResult, sensors) -> int:

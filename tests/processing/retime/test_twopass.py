@@ -400,16 +400,18 @@ def test_a_pause_of_the_slow_take_alone_is_one_natural_instant():
 
 
 # ------------------------------------------------------------------ doubt: aligned again low-passed
-def _result(r2, doubt="", worst=4):
+def _result(r2, doubt="", worst=4, lag_s=0.0):
     """A match whose fit explains sensor `worst` least (readings of unit variance, residual
-    0.1 g on every sensor but 0.9 g on that one)."""
+    0.1 g on every sensor but 0.9 g on that one); its map u(t) = 4 (t - lag_s) on a 10 s take."""
     from processing.retime.refine import Fit
     from processing.retime.twopass import TwoPassResult
     rng = np.random.default_rng(0)
     y = rng.normal(size=(200, 5, 3))
     err = np.full((1, 5, 1), 0.1)
     err[0, worst] = 0.9
-    fit = Fit(None, None, None, y + err * rng.normal(size=y.shape), 0.0, r2)
+    t = np.linspace(0.0, 10.0, 200)
+    u = np.clip(4.0 * (t - lag_s), 0.0, 40.0)
+    fit = Fit(t, u, None, y + err * rng.normal(size=y.shape), 0.0, r2)
     return TwoPassResult(None, fit, None, y, np.ones(y.shape, bool), None, r2, bool(doubt), None, 0.0, doubt)
 
 
@@ -442,6 +444,11 @@ def test_a_confident_match_is_not_aligned_again(monkeypatch):
 _T10 = np.arange(10) / 60.0  # a natural grid for the mocked alignments
 
 
+def _model_40s():
+    from processing.retime.predict import SlowModel
+    return SlowModel(60.0, 0.0, np.zeros((2401, 5, 3)), None, None, None, None)  # span 0-40 s
+
+
 @pytest.mark.parametrize("gain, alternative_wins", [(0.03, True), (0.003, False)])
 def test_a_doubtful_match_is_aligned_again_without_its_worst_explained_sensor(monkeypatch, gain, alternative_wins):
     """A walk's shin, which the fixed-root skeleton predicts worst, made the DTW slip a stride:
@@ -455,12 +462,12 @@ def test_a_doubtful_match_is_aligned_again_without_its_worst_explained_sensor(mo
         return _result(0.80 + (gain if settings.dtw_left_out else 0.0), worst=2)
 
     monkeypatch.setattr(twopass, "_align_once", once)
-    res = twopass.align_twopass(None, _T10, np.zeros((10, 5, 3)), None)
+    res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
     assert seen == [(), (2,)]
     assert res.confidence == pytest.approx(0.80 + gain if alternative_wins else 0.80)
     # only sensors matched at all are candidates; a given map is not aligned again
     seen.clear()
-    twopass.align_twopass(None, _T10, np.zeros((10, 5, 3)), None, sensors=[0, 1, 3, 4])
+    twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None, sensors=[0, 1, 3, 4])
     assert seen[1][0] != 2 and seen[1][0] in (0, 1, 3, 4)
     seen.clear()
     twopass.align_twopass(None, _T10, np.zeros((10, 5, 3)), None, u_start=np.zeros(10))
@@ -470,3 +477,22 @@ def test_a_doubtful_match_is_aligned_again_without_its_worst_explained_sensor(mo
     long_t = np.array([0.0, twopass.SECOND_LOOK_MAX_S + 1.0])
     twopass.align_twopass(None, long_t, np.zeros((2, 5, 3)), None)
     assert seen == [()]
+
+
+@pytest.mark.parametrize("lag_s, doubtful", [(0.5, True), (0.05, False)])
+def test_two_equally_good_matches_far_apart_leave_the_match_in_doubt(monkeypatch, lag_s, doubtful):
+    """The second alignment explains the readings as well as the first (within the margin) but
+    puts the motion half a second elsewhere: the readings cannot tell the strides apart, and the
+    result says so (and is aligned again low-passed, as doubtful matches are)."""
+    from processing.retime import twopass
+    seen = []
+
+    def once(model, t, y, valid, settings, sensors, u_start):
+        seen.append((settings.dtw_left_out, settings.dtw_lowpass))
+        return _result(0.80, lag_s=lag_s if settings.dtw_left_out else 0.0)
+
+    monkeypatch.setattr(twopass, "_align_once", once)
+    res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
+    assert res.low_confidence == doubtful
+    assert ("two matches" in res.doubt) == doubtful
+    assert len(seen) == (3 if doubtful else 2)  # a doubtful one is aligned again low-passed
