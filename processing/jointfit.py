@@ -283,35 +283,49 @@ class _Window:
 
 
 def fit_directions(seed: Directions, f_limb: np.ndarray, rig: Rig, bad: np.ndarray | None = None,
-                   s: JointFitSettings = JointFitSettings()) -> Directions:
+                   s: JointFitSettings = JointFitSettings(), seq: np.ndarray | None = None,
+                   time_s: np.ndarray | None = None) -> Directions:
     """The per-sensor directions `seed` refined by the joint fit: f_limb (n, 5, 3) the limb-frame
-    readings of the same frames, bad (n, 5) readings that are not values (saturated).
+    readings of the frames seq (default the seed's; else a superset of them, with their
+    times time_s), bad (n, 5) readings that are not values (saturated, clipped).
 
-    Short losses are bridged on the cycle grid (no reading there: weight 0); longer gaps
-    split the take. Each frame's result leans on the fit by how much the per-sensor model
-    left unexplained (1 - the seed's confidence): where gravity alone explains the reading
-    (slow motion, still poses), the seed stays."""
+    Frames with a reading but no seed (a clipped cycle's other sensors) are readings for the
+    fit only; the result is on the seed's frames. Short losses are bridged on the cycle grid
+    (no reading there: weight 0); longer gaps in the seed split the take. Each frame's
+    result leans on the fit by how much the per-sensor model left unexplained (1 - the
+    seed's confidence): where gravity alone explains the reading (slow motion, still
+    poses), the seed stays."""
     names = [f"s{k + 1}" for k in range(N_SENSORS)]
     sensors = sorted(names.index(b.sensor) for b in rig.bones if b.sensor)
     chain = _chain(rig, sensors)
     quat = seed.quat.copy()
     resid = seed.dyn.copy()
-    f = np.asarray(f_limb, float)[:, sensors]
-    ok = np.isfinite(f).all(-1) & np.isfinite(seed.quat[:, sensors]).all(-1)
-    if bad is not None:
-        ok &= ~np.asarray(bad)[:, sensors]
+    rseq = np.asarray(seed.seq if seq is None else seq)
     seq = np.asarray(seed.seq)
+    rtime = seed.time_s if time_s is None else np.asarray(time_s, float)
+    at = np.searchsorted(rseq, seq)  # the seed's frames among the readings'
+    if np.any(at >= len(rseq)) or not np.array_equal(rseq[np.minimum(at, len(rseq) - 1)], seq):
+        raise ValueError("the readings' frames do not hold the directions' frames")
+    f = np.asarray(f_limb, float)[:, sensors]
+    read_ok = np.isfinite(f).all(-1)
+    if bad is not None:
+        read_ok &= ~np.asarray(bad)[:, sensors]
+    ok = read_ok[at] & np.isfinite(seed.quat[:, sensors]).all(-1)  # a reading and a seed
+    w_read = read_ok.astype(float)
+    w_read[at] = ok
     cut = np.flatnonzero(np.diff(seq) > s.max_bridge_frames + 1) + 1
     for a0, b0 in zip(np.concatenate([[0], cut]), np.concatenate([cut, [len(seq)]])):
         q = seq[a0:b0] - seq[a0]
         n = int(q[-1]) + 1
         if b0 - a0 < s.min_frames or not ok[a0:b0].any(axis=0).all():
             continue
-        t = np.interp(np.arange(n), q, seed.time_s[a0:b0])
+        r0, r1 = at[a0], at[b0 - 1] + 1  # the readings within the run's span
+        qr = rseq[r0:r1] - seq[a0]
+        t = np.interp(np.arange(n), qr, rtime[r0:r1])
         w = np.zeros((n, len(sensors)))
-        w[q] = ok[a0:b0]
+        w[qr] = w_read[r0:r1]
         fg = np.zeros((n, len(sensors), 3))
-        fg[q] = np.where(ok[a0:b0][..., None], f[a0:b0], 0.0)
+        fg[qr] = np.where(w_read[r0:r1, :, None] > 0, f[r0:r1], 0.0)
         seed_r = []
         for j, k in enumerate(sensors):
             good = ok[a0:b0, j]
@@ -356,13 +370,17 @@ def fit_directions(seed: Directions, f_limb: np.ndarray, rig: Rig, bad: np.ndarr
 
 def fit_take(frames, cal, mountings: np.ndarray, seed: Directions, rig: Rig,
              s: JointFitSettings = JointFitSettings()) -> Directions:
-    """The take workflow's joint fit: the good frames' readings (as `orient_take` uses them)
-    and their per-sensor directions `seed` -> refined directions."""
+    """The take workflow's joint fit: the readings of the good frames (as `orient_take` uses
+    them) and of the clipped ones' sensors that are values (`clipped_sensors`), and the good
+    frames' per-sensor directions `seed` -> refined directions of the good frames."""
     from .core.orientation import limb_force
-    from .core.saturation import saturated
+    from .core.saturation import clipped_sensors, saturated
 
-    fr = frames[frames.good]
-    f = cal.apply(fr.values).reshape(len(fr), N_SENSORS, 3)
-    if not np.array_equal(fr.seq, seed.seq):
+    fr = frames[frames.locked & ~frames.suspect]
+    good = ~fr.clipped
+    if not np.array_equal(fr.seq[good], seed.seq):
         raise ValueError("the directions are not those of these frames")
-    return fit_directions(seed, limb_force(f, mountings), rig, saturated(f), s)
+    f = cal.apply(fr.values).reshape(len(fr), N_SENSORS, 3)
+    bad = clipped_sensors(fr.clipped, f)
+    bad[good] = saturated(f[good])  # the rails as the per-sensor path finds them
+    return fit_directions(seed, limb_force(f, mountings), rig, bad, s, fr.seq, fr.time_s)

@@ -6,7 +6,9 @@ this (the line-in did not clip). After range calibration a rail is the take's ex
 on that axis, reached again and again to within noise; a real extreme is reached once.
 `saturated` marks such readings; `bridge` replaces marked readings by interpolation
 between their neighbours within a gap-free run, so that filters never take them as
-values. numpy only: the module is importable on the device.
+values. `clipped_sensors` says which sensors of a cycle the decoder flagged clipped
+(the line-in hit full scale in some slot) are not values. numpy only: the module is
+importable on the device.
 """
 from __future__ import annotations
 
@@ -15,6 +17,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .runs import runs
+
+
+# A cycle flagged clipped has one slot at full scale, not fifteen: a sensor reading this much
+# on an axis there is taken as the clipped one (its rail; the board's is 2 g, +-10 % gains).
+CLIPPED_SENSOR_G = 1.5
 
 
 @dataclass(frozen=True)
@@ -37,6 +44,14 @@ def saturated(f_sensor: np.ndarray, s: SaturationSettings = SaturationSettings()
         rail = (top > s.min_rail_g) & (near.sum(axis=0) >= s.min_frames)
         out |= near & rail
     return out.any(axis=-1)
+
+
+def clipped_sensors(clipped: np.ndarray, f_sensor: np.ndarray) -> np.ndarray:
+    """clipped (n,) the decoder's flag per cycle, f_sensor (n, k, 3) calibrated sensor-frame
+    readings (g) -> (n, k) bool: the sensors of a clipped cycle that are not values, those
+    reading beyond CLIPPED_SENSOR_G on some axis (a clipped axis spoils all three limb-frame
+    axes of its sensor). The other sensors of the cycle are values."""
+    return np.asarray(clipped, bool)[:, None] & (np.abs(f_sensor).max(axis=2) > CLIPPED_SENSOR_G)
 
 
 def bridge(seq: np.ndarray, f: np.ndarray, bad: np.ndarray) -> np.ndarray:

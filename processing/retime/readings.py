@@ -21,11 +21,11 @@ import numpy as np
 
 from ..core.layout import N_SENSORS, N_SLOTS
 from ..core.orientation import limb_force
+from ..core.saturation import CLIPPED_SENSOR_G, clipped_sensors  # noqa: F401 (CLIPPED_SENSOR_G re-exported)
 
 SLOT_MIDDLE = 0.625  # a slot's value is its level after the switching transient (first 25 %)
 DEFAULT_SLOT_TIMING = 1.0  # a board file that did not measure it: a plain multiplexer, SIGNAL.md
 SATURATED_G = 1.8  # predictions are clipped here for the DTW (the sensors' +-2 g range, gains +-10 %)
-CLIPPED_SENSOR_G = 1.5  # in a cycle flagged clipped, a sensor reading this much on an axis is the clipped one
 GAP_CYCLES = 1.6  # a grid point further than this many cycles from a good frame is invalid
 
 
@@ -71,7 +71,7 @@ def from_frames(frames, calibration, mountings: np.ndarray, rate_hz: float = 60.
     fr, t = fr[keep], t[keep]
     fs = calibration.apply(fr.values)  # (n, 5, 3) sensor frame
     f = limb_force(fs, mountings)
-    sat_sensor = fr.clipped[:, None] & (np.abs(fs).max(axis=2) > CLIPPED_SENSOR_G)
+    sat_sensor = clipped_sensors(fr.clipped, fs)
     grid = np.arange(t[0], t[-1], 1 / rate_hz)
     tc = channel_times(t, slot_timing(calibration)).reshape(len(t), N_SENSORS, 3)
     period = float(np.median(np.diff(t)))
