@@ -99,3 +99,39 @@ def test_still_limbs_keep_the_per_sensor_estimate():
     seed = Directions(np.arange(n), t, d, dyn, quat, {}, confidence(dyn))
     out = fit_directions(seed, f, rig)
     assert np.max(np.abs(elevation_deg(out.direction) - elevation_deg(seed.direction))) < 0.05
+
+
+def test_a_clipped_cycle_gives_the_fit_its_sensors_not_at_the_rail():
+    # The decoder flags a cycle clipped when one slot hit full scale: the take's fit uses the
+    # cycle's other sensors (a run of 12 clipped cycles mid-swing, s5 at its rail there) and
+    # not the railed one; the result stays on the good frames.
+    from processing.core.calibration import RangeCalibration
+    from processing.core.frames import Frames
+    from processing.jointfit import fit_take
+    from processing.orient import OrientSettings, orient_take
+
+    rig, t, f, truth = _swing_take()
+    n = len(t)
+    cal = RangeCalibration(np.zeros(15), np.ones(15), "minmax")
+    eye = np.tile(np.eye(3), (5, 1, 1))
+    clip = np.zeros(n, bool)
+    clip[130:142] = True
+
+    def take(rail_g, drop=False):
+        v = f.reshape(n, 15).copy()
+        v[clip, 12] = rail_g  # s5's x
+        keep = ~clip if drop else np.ones(n, bool)
+        return Frames(np.arange(n)[keep], t[keep], v[keep], np.ones(keep.sum(), bool), clip[keep],
+                      np.zeros(keep.sum(), bool))
+
+    seed, _ = orient_take(take(2.5), cal, OrientSettings(), mountings=eye)
+    out = fit_take(take(2.5), cal, eye, seed, rig)
+    np.testing.assert_array_equal(out.seq, np.flatnonzero(~clip))
+    # The railed sensor's value there is not used ...
+    np.testing.assert_array_equal(fit_take(take(-3.0), cal, eye, seed, rig).quat, out.quat)
+    # ... the others are: near the run the fit is closer to the truth than with the clipped
+    # cycles dropped whole.
+    dropped = fit_take(take(2.5, drop=True), cal, eye, seed, rig)
+    near = np.abs(t[~clip][:, None] - t[clip][None]).min(1) < 0.3
+    err = lambda d: np.sqrt(np.mean((elevation_deg(d) - elevation_deg(truth[~clip]))[near, :4] ** 2, axis=0))
+    assert err(out.direction).mean() < 0.9 * err(dropped.direction).mean(), (err(out.direction), err(dropped.direction))
