@@ -11,6 +11,7 @@ tests/processing/test_orient_dynamic.py (shaking, translation, clipping at 2 g).
     .venv/bin/python tools/bench_dynamic.py [--quick]
     .venv/bin/python tools/bench_dynamic.py --joint   # `mocap process`, full_body, compensate vs joint
         [--holdout]  # the held-out renders (half speed, other boards) instead
+        [--clipped]  # renders whose line-in clips (recorder gain 0.75 fs/V, boards 51-55) instead
     .venv/bin/python tools/bench_dynamic.py --long    # a 10-minute take: orient stage, compensate vs joint
     .venv/bin/python tools/bench_dynamic.py --explain # what explains the walk's readings (source BVH)
 """
@@ -76,11 +77,30 @@ def held_out(work: Path):
             yield f"{path.stem}@{speed:g} board {seed}", r["wav"], tk["wav"], tk["truth_json"]
 
 
-def joint(work: Path, quick: bool = False, holdout: bool = False):
+CLIPPING_GAIN_FS_PER_V = 0.75  # a sensor's 2 g rail then reaches the line-in's full scale: ~10-20 % of a walk's cycles clip
+
+
+def clipping(work: Path):
+    """Takes whose line-in clips now and then (the decoder flags those cycles): every BVH at
+    natural speed on boards 51-55, range and take recorded with a gain that reaches full scale."""
+    from processing.bvh import read_bvh
+    from processing.simulate import render_range, render_take
+    from processing.simulate.settings import LineInSettings
+
+    st = LineInSettings(gain_fs_per_v=CLIPPING_GAIN_FS_PER_V)
+    for i, path in enumerate(sorted((SHARED / "data/bvh").glob("*.bvh"))):
+        seed = 51 + i
+        r = render_range(board_seed=seed, settings=st).write(work, f"range{seed}")
+        tk = render_take(read_bvh(path), BONES[path.name.split("_")[0]], speed=1.0, board_seed=seed, settings=st,
+                         source=path.name).write(work, f"take{seed}")
+        yield f"{path.stem}@1 board {seed} clipping", r["wav"], tk["wav"], tk["truth_json"]
+
+
+def joint(work: Path, quick: bool = False, holdout: bool = False, clipped: bool = False):
     """The shared natural and slow takes, then the rendered takes of every BVH at natural
     speed (boards 11-15, not tuned on), through `mocap process` (full_body rig, the truth's
     pose intervals), [orient] dynamic = compensate and = joint: overall and per-sensor rms.
-    holdout: the takes of `held_out` instead."""
+    holdout: the takes of `held_out` instead; clipped: those of `clipping`."""
     from processing.calibfile import write_board
     from processing.take import process_take
 
@@ -88,10 +108,13 @@ def joint(work: Path, quick: bool = False, holdout: bool = False):
     print("| take | dynamic | elevation rms | per sensor | still rms | orient stage s |")
     print("|---|---|---|---|---|---|")
     boards = {}
-    for name, rng_wav, tk, tj in (held_out(work) if holdout else takes(work, quick)):
+    cases = clipping(work) if clipped else held_out(work) if holdout else takes(work, quick)
+    for name, rng_wav, tk, tj in cases:
         if name == "board7 broad":
             continue  # BROAD trials: no rig (sensors held, not worn)
         truth = json.loads(Path(tj).read_text())
+        if clipped:
+            print(f"| {name}: {int(_decode_ours(tk).clipped.sum())} cycles clipped | | | | | |")
         if rng_wav not in boards:
             boards[rng_wav] = work / f"board{len(boards)}.toml"
             write_board(boards[rng_wav], calibrate(_decode_ours(rng_wav)), Path(rng_wav).name)
@@ -255,6 +278,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="two BVH files only")
     ap.add_argument("--joint", action="store_true", help="the joint fit through mocap process")
     ap.add_argument("--holdout", action="store_true", help="with --joint: the held-out renders")
+    ap.add_argument("--clipped", action="store_true", help="with --joint: renders whose line-in clips")
     ap.add_argument("--long", action="store_true", help="a 10-minute take's orient stage (timing)")
     ap.add_argument("--explain", action="store_true", help="what explains the walk's readings")
     a = ap.parse_args(argv)
@@ -266,7 +290,7 @@ def main(argv=None):
         return 0
     work = Path(tempfile.mkdtemp(prefix="bench_dynamic_"))
     if a.joint:
-        joint(work, a.quick, a.holdout)
+        joint(work, a.quick, a.holdout, a.clipped)
         return 0
     t0 = time.time()
     print("| take | " + " | ".join(VARIANTS) + " | 2006 | worst sensor, compensated - plain |")
