@@ -169,48 +169,53 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     """The map from the slow model's span onto natural samples (t_nat (m,), readings y (m, 5, 3)).
     `sensors`: the sensor indices to match (default all; `valid` should be False for the others);
     `u_start`: a map u(t) on t_nat already close (an earlier alignment): the DTW passes are skipped.
-    A doubtful match (below DOUBT_R2) is aligned again with its worst-explained sensor left out
-    of the DTW; one marked low confidence, again with the DTW low-passed (RETRY_LOWPASS). Each
-    time the fit that explains clearly more of the readings is kept."""
+    A doubtful match (below DOUBT_R2, or marked low confidence) is aligned again, with its
+    worst-explained sensor left out of the DTW and with the DTW low-passed (RETRY_LOWPASS); the
+    fit that explains clearly more of the readings is kept. Two about as good that place the
+    motion far apart leave the match in doubt (_if_ambiguous)."""
     first = _align_once(model, t_nat, y, valid, settings, sensors, u_start)
-    if (u_start is None and settings.retry_without_worst and first.confidence < DOUBT_R2
-            and not settings.dtw_left_out and t_nat[-1] - t_nat[0] <= SECOND_LOOK_MAX_S):
-        used = list(range(first.measured.shape[1])) if sensors is None else list(sensors)
-        if len(used) > 2:
-            alt = replace(settings, dtw_left_out=(_worst_explained(first, used),))
-            other = _align_once(model, t_nat, y, valid, alt, sensors, None)
-            if other.confidence > first.confidence + RETRY_MARGIN_R2:
-                first, settings = other, alt
-            elif other.confidence >= first.confidence - RETRY_MARGIN_R2 and not first.low_confidence:
-                first = _if_ambiguous(first, other, model.span)
+    if u_start is not None or (first.confidence >= DOUBT_R2 and not first.low_confidence):
+        return first
+    short = t_nat[-1] - t_nat[0] <= SECOND_LOOK_MAX_S
+    used = list(range(first.measured.shape[1])) if sensors is None else list(sensors)
+    tries = []
+    if settings.retry_without_worst and short and len(used) > 2 and not settings.dtw_left_out:
+        tries.append(replace(settings, dtw_left_out=(_worst_explained(first, used),)))
     lp = settings.retry_lowpass
-    if not first.low_confidence or u_start is not None or lp <= 0 or lp == settings.dtw_lowpass:
-        return first
-    again = _align_once(model, t_nat, y, valid, replace(settings, dtw_lowpass=lp), sensors, None)
-    if again.confidence <= first.confidence + RETRY_MARGIN_R2:
-        return first
-    # still marked: on other seeds the retry's maps range from 3 to 60 frames off and its own
-    # signs (r², idle) do not tell those apart
-    return replace(again, low_confidence=True, doubt=f"{again.doubt or first.doubt}; matched again on smoothed "
-                   "readings, which explains more, but the match may still have slipped")
+    if lp > 0 and lp != settings.dtw_lowpass and (short or first.low_confidence):
+        tries.append(replace(settings, dtw_lowpass=lp))
+    results = [first] + [_align_once(model, t_nat, y, valid, s, sensors, None) for s in tries]
+    best = first
+    for res in results[1:]:
+        if res.confidence > best.confidence + RETRY_MARGIN_R2:
+            best = res
+    if not best.low_confidence:
+        rivals = [r for r in results if r is not best and r.confidence >= best.confidence - RETRY_MARGIN_R2]
+        best = _if_ambiguous(best, rivals, model.span)
+    if first.low_confidence and best is not first:
+        # still marked: on other seeds the retries' maps range from 3 to 60 frames off and their
+        # own signs (r², idle) do not tell those apart
+        best = replace(best, low_confidence=True, doubt=f"{best.doubt or first.doubt}; matched again, which "
+                       "explains more, but the match may still have slipped")
+    return best
 
 
-def _if_ambiguous(first: TwoPassResult, other: TwoPassResult, span) -> TwoPassResult:
-    """`first`, marked doubtful if `other` (about as good a fit) puts the motion elsewhere."""
-    t = first.fit.t_s
-    u = first.fit.u_s
+def _if_ambiguous(best: TwoPassResult, rivals, span) -> TwoPassResult:
+    """`best`, marked doubtful if one of `rivals` (about as good fits) puts the motion elsewhere."""
+    t = best.fit.t_s
+    u = best.fit.u_s
     inside = (u > span[0] + 0.1) & (u < span[1] - 0.1)  # the ends' holds are any time
     if not inside.any():
-        return first
-    apart = np.abs(np.interp(u, np.maximum.accumulate(other.fit.u_s), t) - t)[inside]
-    gap = float(np.percentile(apart, 95))
-    if gap <= AMBIGUOUS_S:
-        return first
-    where = float(t[inside][np.argmax(apart)])
-    return replace(first, low_confidence=True, doubt=(
-        f"two matches explain the readings about equally well (fit r2 {first.confidence:.2f} and "
-        f"{other.confidence:.2f}) but place the motion up to {60 * apart.max():.0f} frames apart; it may "
-        f"have slipped a step near {where:.1f} s of the natural take"))
+        return best
+    for other in rivals:
+        apart = np.abs(np.interp(u, np.maximum.accumulate(other.fit.u_s), t) - t)[inside]
+        if float(np.percentile(apart, 95)) > AMBIGUOUS_S:
+            where = float(t[inside][np.argmax(apart)])
+            return replace(best, low_confidence=True, doubt=(
+                f"two matches explain the readings about equally well (fit r2 {best.confidence:.2f} and "
+                f"{other.confidence:.2f}) but place the motion up to {60 * apart.max():.0f} frames apart; it "
+                f"may have slipped a step near {where:.1f} s of the natural take"))
+    return best
 
 
 def _worst_explained(res: TwoPassResult, sensors) -> int:

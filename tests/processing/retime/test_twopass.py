@@ -400,6 +400,14 @@ def test_a_pause_of_the_slow_take_alone_is_one_natural_instant():
 
 
 # ------------------------------------------------------------------ doubt: aligned again low-passed
+_T10 = np.arange(10) / 60.0  # a natural grid for the mocked alignments
+
+
+def _model_40s():
+    from processing.retime.predict import SlowModel
+    return SlowModel(60.0, 0.0, np.zeros((2401, 5, 3)), None, None, None, None)  # span 0-40 s
+
+
 def _result(r2, doubt="", worst=4, lag_s=0.0):
     """A match whose fit explains sensor `worst` least (readings of unit variance, residual
     0.1 g on every sensor but 0.9 g on that one); its map u(t) = 4 (t - lag_s) on a 10 s take."""
@@ -425,7 +433,7 @@ def test_a_doubtful_match_is_aligned_again_low_passed_and_stays_marked(monkeypat
         return _result(0.40, "slipped") if settings.dtw_lowpass == 0 else _result(0.40 + gain)
 
     monkeypatch.setattr(twopass, "_align_once", once)
-    res = twopass.align_twopass(None, None, None, None, twopass.TwoPassSettings(retry_without_worst=False))
+    res = twopass.align_twopass(_model_40s(), _T10, None, None, twopass.TwoPassSettings(retry_without_worst=False))
     assert seen == [0.0, twopass.RETRY_LOWPASS]
     assert res.confidence == pytest.approx(0.40 + gain if retried_wins else 0.40)
     # a retried match is still shown as doubtful: its own r² and idle share do not prove it right
@@ -437,62 +445,57 @@ def test_a_confident_match_is_not_aligned_again(monkeypatch):
     seen = []
     r2 = twopass.DOUBT_R2 + 0.01
     monkeypatch.setattr(twopass, "_align_once", lambda *a: seen.append(a[4]) or _result(r2))
-    res = twopass.align_twopass(None, _T10, np.zeros((10, 5, 3)), None)
+    res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
     assert not res.low_confidence and len(seen) == 1
 
 
-_T10 = np.arange(10) / 60.0  # a natural grid for the mocked alignments
-
-
-def _model_40s():
-    from processing.retime.predict import SlowModel
-    return SlowModel(60.0, 0.0, np.zeros((2401, 5, 3)), None, None, None, None)  # span 0-40 s
-
-
-@pytest.mark.parametrize("gain, alternative_wins", [(0.03, True), (0.003, False)])
-def test_a_doubtful_match_is_aligned_again_without_its_worst_explained_sensor(monkeypatch, gain, alternative_wins):
-    """A walk's shin, which the fixed-root skeleton predicts worst, made the DTW slip a stride:
-    a match below DOUBT_R2 is aligned again with the sensor its fit explains least left out of
-    the DTW, and that one kept only if its fit explains clearly more."""
-    from processing.retime import twopass
-    seen = []
-
-    def once(model, t, y, valid, settings, sensors, u_start):
-        seen.append(settings.dtw_left_out)
-        return _result(0.80 + (gain if settings.dtw_left_out else 0.0), worst=2)
-
-    monkeypatch.setattr(twopass, "_align_once", once)
-    res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
-    assert seen == [(), (2,)]
-    assert res.confidence == pytest.approx(0.80 + gain if alternative_wins else 0.80)
-    # only sensors matched at all are candidates; a given map is not aligned again
-    seen.clear()
-    twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None, sensors=[0, 1, 3, 4])
-    assert seen[1][0] != 2 and seen[1][0] in (0, 1, 3, 4)
-    seen.clear()
-    twopass.align_twopass(None, _T10, np.zeros((10, 5, 3)), None, u_start=np.zeros(10))
-    assert seen == [()]
-    # a long take is aligned once: a second alignment would double its time
-    seen.clear()
-    long_t = np.array([0.0, twopass.SECOND_LOOK_MAX_S + 1.0])
-    twopass.align_twopass(None, long_t, np.zeros((2, 5, 3)), None)
-    assert seen == [()]
-
-
-@pytest.mark.parametrize("lag_s, doubtful", [(0.5, True), (0.05, False)])
-def test_two_equally_good_matches_far_apart_leave_the_match_in_doubt(monkeypatch, lag_s, doubtful):
-    """The second alignment explains the readings as well as the first (within the margin) but
-    puts the motion half a second elsewhere: the readings cannot tell the strides apart, and the
-    result says so (and is aligned again low-passed, as doubtful matches are)."""
+@pytest.mark.parametrize("gain_worst, gain_lowpass, kept", [(0.03, 0.0, "worst"), (0.003, 0.0, "first"),
+                                                          (0.0, 0.03, "lowpass"), (0.03, 0.033, "worst")])
+def test_a_doubtful_match_is_aligned_again_without_its_worst_sensor_and_low_passed(monkeypatch, gain_worst,
+                                                                                  gain_lowpass, kept):
+    """A walk's shin, which the fixed-root skeleton predicts worst, and its sharp steps made the
+    DTW slip a stride: a match below DOUBT_R2 is aligned again with the sensor its fit explains
+    least left out of the DTW, and with the DTW low-passed; one is kept only if its fit explains
+    clearly more than the one kept so far (the first alignment first)."""
     from processing.retime import twopass
     seen = []
 
     def once(model, t, y, valid, settings, sensors, u_start):
         seen.append((settings.dtw_left_out, settings.dtw_lowpass))
+        gain = gain_worst if settings.dtw_left_out else gain_lowpass if settings.dtw_lowpass else 0.0
+        return _result(0.80 + gain, worst=2)
+
+    monkeypatch.setattr(twopass, "_align_once", once)
+    res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
+    assert seen == [((), 0.0), ((2,), 0.0), ((), twopass.RETRY_LOWPASS)]
+    gain = {"first": 0.0, "worst": gain_worst, "lowpass": gain_lowpass}[kept]
+    assert res.confidence == pytest.approx(0.80 + gain)
+    assert not res.low_confidence  # none of them doubtful, and all place the motion alike
+    # only sensors matched at all are candidates; a given map is not aligned again
+    seen.clear()
+    twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None, sensors=[0, 1, 3, 4])
+    assert seen[1][0][0] != 2 and seen[1][0][0] in (0, 1, 3, 4)
+    seen.clear()
+    twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None, u_start=np.zeros(10))
+    assert seen == [((), 0.0)]
+    # a long take is aligned once (unless marked doubtful): more alignments would multiply its time
+    seen.clear()
+    long_t = np.array([0.0, twopass.SECOND_LOOK_MAX_S + 1.0])
+    twopass.align_twopass(_model_40s(), long_t, np.zeros((2, 5, 3)), None)
+    assert seen == [((), 0.0)]
+
+
+@pytest.mark.parametrize("lag_s, doubtful", [(0.5, True), (0.05, False)])
+def test_two_equally_good_matches_far_apart_leave_the_match_in_doubt(monkeypatch, lag_s, doubtful):
+    """A second alignment explains the readings as well as the first (within the margin) but
+    puts the motion half a second elsewhere: the readings cannot tell the strides apart, and the
+    result says so."""
+    from processing.retime import twopass
+
+    def once(model, t, y, valid, settings, sensors, u_start):
         return _result(0.80, lag_s=lag_s if settings.dtw_left_out else 0.0)
 
     monkeypatch.setattr(twopass, "_align_once", once)
     res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
     assert res.low_confidence == doubtful
     assert ("two matches" in res.doubt) == doubtful
-    assert len(seen) == (3 if doubtful else 2)  # a doubtful one is aligned again low-passed
