@@ -111,7 +111,8 @@ def keyed_model(motion, specs: dict[int, str], unit_m: float | None = None, smoo
     f = np.einsum("nsji,nsj->nsi", rot, acc + np.array([0.0, 0.0, 1.0]))  # Rᵀ(e_z + a/g)
     # the keys play at about natural pace: no slowdown-squared noise to smooth in natural time
     return slow_model(rate, float(motion.times[0]), f, rot, pos, reading_smooth_s=smooth_s,
-                      position_smooth_s=smooth_s, dynamic_smooth_s=0.0)
+                      position_smooth_s=smooth_s, dynamic_smooth_s=0.0, noisy_ends=False,
+                      rests_beyond=False)
 
 
 def _roll_fit(model: SlowModel, u, ud, udd, y, valid, sensors) -> SlowModel:
@@ -127,7 +128,8 @@ def _roll_fit(model: SlowModel, u, ud, udd, y, valid, sensors) -> SlowModel:
         q[k, 1:, 1:] = [[c, -s], [s, c]]
     turn = lambda v: np.einsum("sij,nsj->nsi", q, v)  # noqa: E731
     rt = np.einsum("sij,nsjk->nsik", q, model.rt)
-    return SlowModel(model.rate_hz, model.u0_s, turn(model.f_g), turn(model.df_g), rt, model.dp, model.ddp)
+    return SlowModel(model.rate_hz, model.u0_s, turn(model.f_g), turn(model.df_g), rt, model.dp, model.ddp,
+                     model.rests_beyond)
 
 
 def _at_rail(y, mountings) -> np.ndarray:

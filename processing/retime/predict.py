@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import savgol_filter
 
+from .acted import still_mask
+
 G_M_S2 = 9.80665
 POSITION_SMOOTH_S = 0.35  # slow-time Savitzky-Golay window for p', p'' at least (orientation noise)
 DYNAMIC_SMOOTH_NATURAL_S = 0.18  # ... and at least this in natural time: the noise grows with the slowdown squared
@@ -35,6 +37,10 @@ class SlowModel:
     rt: np.ndarray  # (n, 5, 3, 3) R(u)ᵀ: world -> limb
     dp: np.ndarray  # (n, 5, 3) p'(u), m/s (slow time)
     ddp: np.ndarray  # (n, 5, 3) p''(u), m/s²
+    # beyond the span the end pose is held, still at any pace of the map (Sampled.inside);
+    # False: the dynamics there are the end sample's at the mapped pace (the keyed path's,
+    # measured better there)
+    rests_beyond: bool = True
 
     @property
     def n(self) -> int:
@@ -57,7 +63,7 @@ class SlowModel:
         at = _Lerp(self, u)
         (f, _), (df, _), (rt, drt), (ddp, dddp), (dp, ddp_du) = (at(a) for a in (
             self.f_g, self.df_g, self.rt, self.ddp, self.dp))
-        return Sampled(f, df, rt, drt, ddp, dddp, dp, ddp_du)
+        return Sampled(f, df, rt, drt, ddp, dddp, dp, ddp_du, at.inside)
 
     def dynamic(self, u, udot, uddot) -> np.ndarray:
         """(m, 5, 3) Rᵀ((u̇² − 1) p'' + ü p') / g: the change of the reading at the mapped speed."""
@@ -83,6 +89,7 @@ class _Lerp:
         self.i = np.minimum(x.astype(np.int64), model.n - 2)
         self.w = x - self.i
         self.k = np.where(inside, model.rate_hz, 0.0)
+        self.inside = inside.astype(float) if model.rests_beyond else np.ones(len(x))
 
     def __call__(self, arr: np.ndarray):
         shape = (-1, *([1] * (arr.ndim - 1)))
@@ -110,9 +117,16 @@ class Sampled:
     dddp: np.ndarray
     dp: np.ndarray
     ddp_du: np.ndarray
+    # 1 where u is inside the slow span, 0 beyond its ends: there the slow take's end pose is
+    # held, still whatever the map's pace (the natural take may rest after the slow one ends)
+    inside: np.ndarray
+
+    def _pace(self, udot, uddot):
+        return np.asarray(udot) * self.inside, np.asarray(uddot) * self.inside
 
     def dynamic(self, udot, uddot) -> np.ndarray:
-        a = (np.asarray(udot) ** 2 - 1.0)[:, None, None] * self.ddp + np.asarray(uddot)[:, None, None] * self.dp
+        udot, uddot = self._pace(udot, uddot)
+        a = (udot ** 2 - 1.0)[:, None, None] * self.ddp + uddot[:, None, None] * self.dp
         return _rotate(self.rt, a) / G_M_S2
 
     def predict(self, udot, uddot, scale=None) -> np.ndarray:
@@ -125,25 +139,30 @@ class Sampled:
         """∂f/∂u, ∂f/∂u̇, ∂f/∂ü, each (m, 5, 3): the three ways a map parameter acts; and the
         unscaled dynamics (∂f/∂scale)."""
         k = (np.ones(self.f.shape[1]) if scale is None else np.asarray(scale))[None, :, None]
-        v2 = (np.asarray(udot) ** 2 - 1.0)[:, None, None]
-        a2 = np.asarray(uddot)[:, None, None]
+        udot, uddot = self._pace(udot, uddot)
+        v2 = (udot ** 2 - 1.0)[:, None, None]
+        a2 = uddot[:, None, None]
         r_ddp, r_dp = _rotate(self.rt, self.ddp) / G_M_S2, _rotate(self.rt, self.dp) / G_M_S2
         dyn = v2 * r_ddp + a2 * r_dp
         ddyn = (_rotate(self.drt, v2 * self.ddp + a2 * self.dp) + _rotate(self.rt, v2 * self.dddp + a2 * self.ddp_du)) / G_M_S2
         du = self.df + k * ddyn
-        dv = k * 2 * np.asarray(udot)[:, None, None] * r_ddp
-        da = k * r_dp
+        held = self.inside[:, None, None]
+        dv = k * 2 * udot[:, None, None] * r_ddp * held
+        da = k * r_dp * held
         return du, dv, da, dyn
 
 
 def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, pos_m: np.ndarray,
                pace: float = 1.0, reading_smooth_s: float = READING_SMOOTH_S,
                position_smooth_s: float = POSITION_SMOOTH_S,
-               dynamic_smooth_s: float = DYNAMIC_SMOOTH_NATURAL_S) -> SlowModel:
+               dynamic_smooth_s: float = DYNAMIC_SMOOTH_NATURAL_S, noisy_ends: bool = True,
+               rests_beyond: bool = True) -> SlowModel:
     """From the slow take on its grid: readings (n, 5, 3), limb-to-world rotation matrices
     (n, 5, 3, 3) and the sensors' world positions (n, 5, 3); `pace`: its overall slowdown
     against the natural take (sets the smoothing of the dynamics); the smoothing windows
-    default to a captured slow take's (noisy orientations), less for exact keys."""
+    default to a captured slow take's (noisy orientations), less for exact keys, whose
+    dynamics are not shrunk where the take ends moving (`noisy_ends`, _end_trust), and
+    beyond whose span the end pose is not held (`rests_beyond`, SlowModel)."""
     dt = 1.0 / rate_hz
 
     largest = len(f_g) if len(f_g) % 2 else len(f_g) - 1
@@ -154,6 +173,29 @@ def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, po
     wf, wp = window(reading_smooth_s), window(max(position_smooth_s, dynamic_smooth_s * pace))
     f = savgol_filter(f_g, wf, 3, axis=0, mode="interp")
     df = savgol_filter(f_g, wf, 3, deriv=1, delta=dt, axis=0, mode="interp")
-    dp = savgol_filter(pos_m, wp, 3, deriv=1, delta=dt, axis=0, mode="interp")
-    ddp = savgol_filter(pos_m, wp, 3, deriv=2, delta=dt, axis=0, mode="interp")
-    return SlowModel(rate_hz, u0_s, f, df, np.ascontiguousarray(np.swapaxes(rot, -1, -2)), dp, ddp)
+    moving = noisy_ends and not still_mask(f_g, rate_hz)[-1]
+    dp, ddp = (savgol_filter(pos_m, wp, 3, deriv=d, delta=dt, axis=0, mode="interp")
+               * (_end_trust(len(pos_m), wp, d) if moving else 1.0) for d in (1, 2))
+    return SlowModel(rate_hz, u0_s, f, df, np.ascontiguousarray(np.swapaxes(rot, -1, -2)), dp, ddp,
+                     rests_beyond)
+
+
+def _end_trust(n: int, window: int, deriv: int) -> np.ndarray:
+    """(n, 1, 1) per sample: the noise gain of the Savitzky-Golay derivative inside the data
+    over its gain at that sample, for a take that ends moving (1 before its last half
+    window). There the derivative is the end polynomial's, extrapolated: up to 6x noisier
+    for the second derivative of a cubic, and the prediction multiplies it by the mapped
+    pace squared. Shrunk by that ratio, the prediction leans on the readings' gravity: the
+    shared raise's slow take ends moving, its last 0.25 s of dynamics read 0.6-0.9 g where
+    the natural take has 0.1 g, and the map ended 5 frames late. Not at a still end, where
+    the limb rests and the map through two still ends is the time map's rules' (shrunk, the
+    fit ran through a simulator arm-wave's gentle end: p95 2.8 -> 8.3 frames), nor at the
+    acted part's start, which is cut from the take (shrunk there, the shared walk's p95 went
+    12.5 -> 14.1 frames; filtered with the take before it, two simulator raises' p95 went
+    1.8 -> 2.6 and 2.3 -> 3.4)."""
+    coef = savgol_filter(np.eye(window), window, 3, deriv=deriv, axis=0, mode="interp")
+    gain = np.sqrt((coef ** 2).sum(axis=1))
+    w = np.ones(n)
+    h = min(window // 2, n // 2)
+    w[n - h:] = gain[window // 2] / gain[window - h:]
+    return w[:, None, None]
