@@ -37,7 +37,7 @@ class SlowModel:
     rt: np.ndarray  # (n, 5, 3, 3) R(u)ᵀ: world -> limb
     dp: np.ndarray  # (n, 5, 3) p'(u), m/s (slow time)
     ddp: np.ndarray  # (n, 5, 3) p''(u), m/s²
-    # beyond the span the end pose is held, still at any pace of the map (Sampled.inside);
+    # outside the span the end pose is held, still at any pace of the map (Sampled.moving);
     # False: the dynamics there are the end sample's at the mapped pace (the keyed path's,
     # measured better there)
     rests_beyond: bool = True
@@ -63,7 +63,7 @@ class SlowModel:
         at = _Lerp(self, u)
         (f, _), (df, _), (rt, drt), (ddp, dddp), (dp, ddp_du) = (at(a) for a in (
             self.f_g, self.df_g, self.rt, self.ddp, self.dp))
-        return Sampled(f, df, rt, drt, ddp, dddp, dp, ddp_du, at.inside)
+        return Sampled(f, df, rt, drt, ddp, dddp, dp, ddp_du, at.moving)
 
     def dynamic(self, u, udot, uddot) -> np.ndarray:
         """(m, 5, 3) Rᵀ((u̇² − 1) p'' + ü p') / g: the change of the reading at the mapped speed."""
@@ -89,7 +89,7 @@ class _Lerp:
         self.i = np.minimum(x.astype(np.int64), model.n - 2)
         self.w = x - self.i
         self.k = np.where(inside, model.rate_hz, 0.0)
-        self.inside = inside.astype(float) if model.rests_beyond else np.ones(len(x))
+        self.moving = np.where(inside | (not model.rests_beyond), 1.0, 0.0)
 
     def __call__(self, arr: np.ndarray):
         shape = (-1, *([1] * (arr.ndim - 1)))
@@ -117,12 +117,16 @@ class Sampled:
     dddp: np.ndarray
     dp: np.ndarray
     ddp_du: np.ndarray
-    # 1 where u is inside the slow span, 0 beyond its ends: there the slow take's end pose is
-    # held, still whatever the map's pace (the natural take may rest after the slow one ends)
-    inside: np.ndarray
+    # 0 outside the slow span, 1 inside: outside it the animation holds the span's end pose
+    # (takes.pose_on_map clips u), still whatever the map's pace, and so does the prediction
+    # (the natural take may rest after the slow one ends: the shared raise's slow take ends
+    # moving, 3 frames before the natural one rests). Held past the end only, the shared
+    # walk and two simulator raises came out worse (4.36, 1.13, 1.40 deg against 3.49, 0.96,
+    # 1.39 held at both ends)
+    moving: np.ndarray
 
     def _pace(self, udot, uddot):
-        return np.asarray(udot) * self.inside, np.asarray(uddot) * self.inside
+        return np.asarray(udot) * self.moving, np.asarray(uddot) * self.moving
 
     def dynamic(self, udot, uddot) -> np.ndarray:
         udot, uddot = self._pace(udot, uddot)
@@ -146,7 +150,7 @@ class Sampled:
         dyn = v2 * r_ddp + a2 * r_dp
         ddyn = (_rotate(self.drt, v2 * self.ddp + a2 * self.dp) + _rotate(self.rt, v2 * self.dddp + a2 * self.ddp_du)) / G_M_S2
         du = self.df + k * ddyn
-        held = self.inside[:, None, None]
+        held = self.moving[:, None, None]
         dv = k * 2 * udot[:, None, None] * r_ddp * held
         da = k * r_dp * held
         return du, dv, da, dyn
@@ -162,7 +166,7 @@ def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, po
     against the natural take (sets the smoothing of the dynamics); the smoothing windows
     default to a captured slow take's (noisy orientations), less for exact keys, whose
     dynamics are not shrunk where the take ends moving (`noisy_ends`, _end_trust), and
-    beyond whose span the end pose is not held (`rests_beyond`, SlowModel)."""
+    outside whose span the end pose is not held (`rests_beyond`, SlowModel)."""
     dt = 1.0 / rate_hz
 
     largest = len(f_g) if len(f_g) % 2 else len(f_g) - 1

@@ -25,7 +25,7 @@ def _swing(n, end_moving=True, noise_m=0.0, seed=0):
     return f, rot, pos
 
 
-def test_beyond_the_slow_span_the_end_pose_is_held_at_any_pace():
+def test_outside_the_slow_span_its_end_pose_is_held_at_any_pace():
     f, rot, pos = _swing(300)
     model = slow_model(RATE, 0.0, f, rot, pos, pace=4.0)
     u1 = model.span[1]
@@ -39,6 +39,8 @@ def test_beyond_the_slow_span_the_end_pose_is_held_at_any_pace():
     inside = np.array([u1 - 1.0])
     assert not np.allclose(model.predict(inside, [4.0], [0.0]), model.predict(inside, [0.0], [0.0]))
     assert np.allclose(still[:, 0], f[-1, 0], atol=0.02)
+    before = np.array([-0.2, -1.0])  # and before its start, the first pose
+    assert np.allclose(model.predict(before, np.full(2, 4.0), np.full(2, 2.0)), model.predict(before, np.zeros(2), np.zeros(2)))
     keyed = slow_model(RATE, 0.0, f, rot, pos, pace=4.0, rests_beyond=False)
     assert not np.allclose(keyed.predict(u, np.full(2, 4.0), np.zeros(2)), still)
 
