@@ -120,9 +120,9 @@ class Sampled:
     # 0 outside the slow span, 1 inside: outside it the animation holds the span's end pose
     # (takes.pose_on_map clips u), still whatever the map's pace, and so does the prediction
     # (the natural take may rest after the slow one ends: the shared raise's slow take ends
-    # moving, 3 frames before the natural one rests). Held past the end only, the shared
-    # walk and two simulator raises came out worse (4.36, 1.13, 1.40 deg against 3.49, 0.96,
-    # 1.39 held at both ends)
+    # moving, 3 frames before the natural one rests). Held past the end only: the shared walk
+    # 4.36 deg against 3.49, a simulator raise 1.13 against 0.96, another's p95 2.6 frames
+    # against 1.7
     moving: np.ndarray
 
     def _pace(self, udot, uddot):
@@ -150,9 +150,9 @@ class Sampled:
         dyn = v2 * r_ddp + a2 * r_dp
         ddyn = (_rotate(self.drt, v2 * self.ddp + a2 * self.dp) + _rotate(self.rt, v2 * self.dddp + a2 * self.ddp_du)) / G_M_S2
         du = self.df + k * ddyn
-        held = self.moving[:, None, None]
-        dv = k * 2 * udot[:, None, None] * r_ddp * held
-        da = k * r_dp * held
+        inside = self.moving[:, None, None]  # outside, the pace does not act
+        dv = k * 2 * udot[:, None, None] * r_ddp * inside
+        da = k * r_dp * inside
         return du, dv, da, dyn
 
 
@@ -177,9 +177,9 @@ def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, po
     wf, wp = window(reading_smooth_s), window(max(position_smooth_s, dynamic_smooth_s * pace))
     f = savgol_filter(f_g, wf, 3, axis=0, mode="interp")
     df = savgol_filter(f_g, wf, 3, deriv=1, delta=dt, axis=0, mode="interp")
-    moving = noisy_ends and not still_mask(f_g, rate_hz)[-1]
+    ends_moving = noisy_ends and not still_mask(f_g, rate_hz)[-1]
     dp, ddp = (savgol_filter(pos_m, wp, 3, deriv=d, delta=dt, axis=0, mode="interp")
-               * (_end_trust(len(pos_m), wp, d) if moving else 1.0) for d in (1, 2))
+               * (_end_trust(len(pos_m), wp, d) if ends_moving else 1.0) for d in (1, 2))
     return SlowModel(rate_hz, u0_s, f, df, np.ascontiguousarray(np.swapaxes(rot, -1, -2)), dp, ddp,
                      rests_beyond)
 
