@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import savgol_filter
 
-from .acted import still_mask
+from .acted import STILL_WINDOW_S, still_mask
 
 G_M_S2 = 9.80665
 POSITION_SMOOTH_S = 0.35  # slow-time Savitzky-Golay window for p', p'' at least (orientation noise)
@@ -177,7 +177,8 @@ def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, po
     wf, wp = window(reading_smooth_s), window(max(position_smooth_s, dynamic_smooth_s * pace))
     f = savgol_filter(f_g, wf, 3, axis=0, mode="interp")
     df = savgol_filter(f_g, wf, 3, deriv=1, delta=dt, axis=0, mode="interp")
-    ends_moving = noisy_ends and not still_mask(f_g, rate_hz)[-1]
+    # the last sample's stillness needs only the last few still windows
+    ends_moving = noisy_ends and not still_mask(f_g[-int(4 * STILL_WINDOW_S * rate_hz):], rate_hz)[-1]
     dp, ddp = (savgol_filter(pos_m, wp, 3, deriv=d, delta=dt, axis=0, mode="interp")
                * (_end_trust(len(pos_m), wp, d) if ends_moving else 1.0) for d in (1, 2))
     return SlowModel(rate_hz, u0_s, f, df, np.ascontiguousarray(np.swapaxes(rot, -1, -2)), dp, ddp,
