@@ -57,8 +57,8 @@ DTW_LOWPASS = 0.0  # samples (Gaussian sigma): impacts and the unmodelled pelvis
 # spikes line up better than the limbs' swing. Not the default: on the shared walk, sharp
 # readings place the map better (0.79 / 3.6 frames against 1.4 / 13).
 RETRY_LOWPASS = 3.0
-# ... and kept only if its fit explains this much more of the readings' variance: two fits of
-# about the same map differ by less (the cmu walk: 0.837 both ways, the low-passed one worse)
+# Two fits of about the same map differ by less than this in the share of the readings'
+# variance they explain (the cmu walk: 0.837 both ways); fits closer than this are as good
 RETRY_MARGIN_R2 = 0.005
 # A match explaining less than this share of the readings is aligned again with the sensor its
 # fit explains worst left out of the DTW (and only there: the refinement uses every sensor). A
@@ -169,29 +169,30 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     """The map from the slow model's span onto natural samples (t_nat (m,), readings y (m, 5, 3)).
     `sensors`: the sensor indices to match (default all; `valid` should be False for the others);
     `u_start`: a map u(t) on t_nat already close (an earlier alignment): the DTW passes are skipped.
-    A doubtful match (below DOUBT_R2, or marked low confidence) is aligned again, with its
-    worst-explained sensor left out of the DTW and with the DTW low-passed (RETRY_LOWPASS); the
-    fit that explains clearly more of the readings is kept. Two about as good that place the
-    motion far apart leave the match in doubt (_if_ambiguous)."""
+    A doubtful match (below DOUBT_R2, or marked low confidence) is aligned again: with its
+    worst-explained sensor left out of the DTW, with the DTW low-passed (RETRY_LOWPASS), and
+    both. The first is kept unless others explain clearly more of the readings (RETRY_MARGIN_R2),
+    then the best of those. One about as good as a kept first that places the motion far apart
+    leaves the match in doubt (_if_ambiguous)."""
     first = _align_once(model, t_nat, y, valid, settings, sensors, u_start)
     if u_start is not None or (first.confidence >= DOUBT_R2 and not first.low_confidence):
         return first
     short = t_nat[-1] - t_nat[0] <= SECOND_LOOK_MAX_S
     used = list(range(first.measured.shape[1])) if sensors is None else list(sensors)
-    tries = []
+    left_out = []
     if settings.retry_without_worst and short and len(used) > 2 and not settings.dtw_left_out:
-        tries.append(replace(settings, dtw_left_out=(_worst_explained(first, used),)))
+        left_out = [(_worst_explained(first, used),)]
+    tries = [replace(settings, dtw_left_out=k) for k in left_out]
     lp = settings.retry_lowpass
     if lp > 0 and lp != settings.dtw_lowpass and (short or first.low_confidence):
-        tries.append(replace(settings, dtw_lowpass=lp))
-    results = [first] + [_align_once(model, t_nat, y, valid, s, sensors, None) for s in tries]
-    best = first
-    for res in results[1:]:
-        if res.confidence > best.confidence + RETRY_MARGIN_R2:
-            best = res
-    if not best.low_confidence:
-        rivals = [r for r in results if r is not best and r.confidence >= best.confidence - RETRY_MARGIN_R2]
-        best = _if_ambiguous(best, rivals, model.span)
+        tries += [replace(settings, dtw_lowpass=lp, dtw_left_out=k) for k in [settings.dtw_left_out] + left_out]
+    others = [_align_once(model, t_nat, y, valid, s, sensors, None) for s in tries]
+    # the first alignment unless others explain clearly more; then the best of those
+    better = [r for r in others if r.confidence > first.confidence + RETRY_MARGIN_R2]
+    best = max(better, key=lambda r: r.confidence) if better else first
+    if best is first and not first.low_confidence:
+        rivals = [r for r in others if r.confidence >= first.confidence - RETRY_MARGIN_R2]
+        best = _if_ambiguous(first, rivals, model.span)
     if first.low_confidence and best is not first:
         # still marked: on other seeds the retries' maps range from 3 to 60 frames off and their
         # own signs (r², idle) do not tell those apart

@@ -423,7 +423,7 @@ def _result(r2, doubt="", worst=4, lag_s=0.0):
     return TwoPassResult(None, fit, None, y, np.ones(y.shape, bool), None, r2, bool(doubt), None, 0.0, doubt)
 
 
-@pytest.mark.parametrize("gain, retried_wins", [(0.05, True), (0.002, False)])
+@pytest.mark.parametrize("gain, retried_wins", [(0.05, True), (0.0, False)])
 def test_a_doubtful_match_is_aligned_again_low_passed_and_stays_marked(monkeypatch, gain, retried_wins):
     from processing.retime import twopass
     seen = []
@@ -449,27 +449,27 @@ def test_a_confident_match_is_not_aligned_again(monkeypatch):
     assert not res.low_confidence and len(seen) == 1
 
 
-@pytest.mark.parametrize("gain_worst, gain_lowpass, kept", [(0.03, 0.0, "worst"), (0.003, 0.0, "first"),
-                                                          (0.0, 0.03, "lowpass"), (0.03, 0.033, "worst")])
-def test_a_doubtful_match_is_aligned_again_without_its_worst_sensor_and_low_passed(monkeypatch, gain_worst,
-                                                                                  gain_lowpass, kept):
+@pytest.mark.parametrize("gains, kept", [((0.03, 0.0, 0.0), 1), ((0.0, 0.03, 0.031), 3), ((0.0, 0.02, 0.02), 2),
+                                         ((0.0, 0.0, 0.0), 0), ((0.003, 0.004, 0.0), 0), ((0.004, 0.03, 0.0), 2)])
+def test_a_doubtful_match_is_aligned_again_without_its_worst_sensor_and_low_passed(monkeypatch, gains, kept):
     """A walk's shin, which the fixed-root skeleton predicts worst, and its sharp steps made the
     DTW slip a stride: a match below DOUBT_R2 is aligned again with the sensor its fit explains
-    least left out of the DTW, and with the DTW low-passed; one is kept only if its fit explains
-    clearly more than the one kept so far (the first alignment first)."""
+    least left out of the DTW, with the DTW low-passed, and both. The first is kept unless others
+    explain clearly more of the readings (by the margin), then the best of those (the earliest
+    of equals)."""
     from processing.retime import twopass
     seen = []
 
     def once(model, t, y, valid, settings, sensors, u_start):
-        seen.append((settings.dtw_left_out, settings.dtw_lowpass))
-        gain = gain_worst if settings.dtw_left_out else gain_lowpass if settings.dtw_lowpass else 0.0
-        return _result(0.80 + gain, worst=2)
+        key = (settings.dtw_left_out, settings.dtw_lowpass)
+        seen.append(key)
+        return _result(0.80 + ([0.0] + list(gains))[seen.index(key)], worst=2)
 
     monkeypatch.setattr(twopass, "_align_once", once)
     res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
-    assert seen == [((), 0.0), ((2,), 0.0), ((), twopass.RETRY_LOWPASS)]
-    gain = {"first": 0.0, "worst": gain_worst, "lowpass": gain_lowpass}[kept]
-    assert res.confidence == pytest.approx(0.80 + gain)
+    lp = twopass.RETRY_LOWPASS
+    assert seen == [((), 0.0), ((2,), 0.0), ((), lp), ((2,), lp)]
+    assert res.confidence == pytest.approx(0.80 + ([0.0] + list(gains))[kept])
     assert not res.low_confidence  # none of them doubtful, and all place the motion alike
     # only sensors matched at all are candidates; a given map is not aligned again
     seen.clear()
