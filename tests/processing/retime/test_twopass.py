@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 from dataclasses import replace
 
 import numpy as np
@@ -499,3 +500,37 @@ def test_two_equally_good_matches_far_apart_leave_the_match_in_doubt(monkeypatch
     res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
     assert res.low_confidence == doubtful
     assert ("two matches" in res.doubt) == doubtful
+
+
+def test_a_walk_that_slips_a_stride_at_its_start_is_aligned_again_onto_the_right_one(tmp_path):
+    """Real motion the simulator renders as a two-pass pair (a cmu walk, slowed 3x-5.5x,
+    wandering): the first alignment slips a stride at the walk's start (the shin's predicted
+    dynamics mislead the DTW there); aligned again without the worst-explained sensor, the map
+    lands within a few frames."""
+
+    from processing.bvh import Motion, read_bvh
+    from processing.retime import take_signals
+    from processing.retime.takes import retime_signals
+    from processing.retime.twopass import TwoPassSettings
+    from processing.simulate.pairs import PairSpec, write_pair
+    bvh = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "bvh" / "cmu_131_02_start_walk_stop.bvh"
+    m = read_bvh(bvh)
+    a, b = int(round(5.0 * m.fps)), int(round(11.0 * m.fps)) + 1  # 5-11 s: walking
+    motion = Motion(m.joints, m.frame_time, m.frames[a:b], m.root_position)
+    bones = ["RightShoulder->RightElbow", "RightElbow->RightWrist", "LeftShoulder->LeftElbow",
+             "RightHip->RightKnee", "RightKnee->RightAnkle"]
+    spec = PairSpec(slow_min=3.0, slow_max=5.5, wander_s=2.0, pauses=0, idle_before_s=0.0, idle_after_s=0.5)
+    write_pair(tmp_path, motion, bones, spec, seed=72, board_seed=72, source="cmu_131_02")
+    slow, nat = take_signals.load(tmp_path / "slow"), take_signals.load(tmp_path / "natural")
+    st_, nt = (json.loads((tmp_path / k / f"{k}.truth.json").read_text()) for k in ("slow", "natural"))
+
+    def p95_frames(settings):
+        fit = retime_signals(slow, nat, settings=settings).match.fit
+        inside = (fit.t_s > nt["motion_start_s"]) & (fit.t_s < nt["motion_end_s"])
+        true_u = st_["motion_start_s"] + np.interp(fit.t_s - nt["motion_start_s"], st_["tmap_src_s"], st_["tmap_out_s"])
+        rate = np.gradient(true_u, fit.t_s)
+        return float(np.percentile(np.abs(fit.u_s - true_u)[inside] / rate[inside] * 60.0, 95))
+
+    # the premise: aligned once, this pair slips (if it no longer does, it tests nothing here)
+    assert p95_frames(TwoPassSettings(retry_without_worst=False, retry_lowpass=0.0)) > 20.0
+    assert p95_frames(TwoPassSettings()) < 6.0
