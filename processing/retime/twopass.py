@@ -422,8 +422,18 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     w = np.where(du > 0, (keys - ucm[i - 1]) / np.where(du > 0, du, 1.0), 1.0)
     dst = t[i - 1] + np.clip(w, 0.0, 1.0) * (t[i] - t[i - 1])
     dst[keys <= ucm[0]] = t[0]
+    a, b = STOP_PACE_WINDOW_S
     for arrival, onset, _ in idles:
-        dst = np.where(keys > float(np.interp(arrival, t, ucm)), np.maximum(dst, onset), dst)
+        held = keys > float(np.interp(arrival, t, ucm))
+        dst = np.where(held, np.maximum(dst, onset), dst)
+        # out of the idle, the rows follow the map's pace 0.25-0.5 s after the onset back to it:
+        # the spline rounds the corner from the hold to the motion's pace, early there
+        after = (t > onset + b) & (t < onset + a)
+        pace = float(np.median(fit.udot[after])) if after.any() else 0.0
+        if pace > 0:
+            k_a = float(np.interp(onset + a, t, ucm))
+            first = held & (keys < k_a)
+            dst = np.where(first, np.maximum(dst, onset + a - (k_a - keys) / pace), dst)
     if len(pauses) and nat_still is None:
         nat_still = still_mask(y, rate_hz)
     for p0, p1, entry_s in pauses:
@@ -431,7 +441,6 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     if stop is not None:
         t_end = min(float(np.interp(stop[0], keys, dst)), stop[1])
         dst = np.where(keys > stop[0], t_end, np.minimum(dst, t_end))
-        a, b = STOP_PACE_WINDOW_S
         near = (t > t_end - a) & (t < t_end - b)
         pace = float(np.median(fit.udot[near])) if near.any() else 0.0
         if pace > 0:  # the rows before the stop: no later than that pace back from it

@@ -373,6 +373,35 @@ def test_what_the_map_reaches_while_the_natural_take_idles_comes_at_its_onset():
     assert np.all(np.diff(tm.dst_s) > 0)
 
 
+def test_out_of_an_idle_the_rows_follow_the_maps_pace_not_the_splines_rounded_corner():
+    """The natural take idles until its onset, then moves at a slowdown of 2 (the true map); the
+    fit's spline rounds the corner from the hold to that pace, running ahead over the first
+    0.2 s. The rows there follow the pace 0.25-0.5 s after the onset back to it, as a stop's do."""
+    from processing.retime.predict import SlowModel
+    from processing.retime.refine import Fit
+    from processing.retime.twopass import _time_map
+    rate = 60.0
+    t = np.arange(300) / rate
+    onset = 2.0
+    true_u = 1.0 + 2.0 * np.clip(t - onset, 0.0, None)
+    rounded = true_u + 0.1 * np.exp(-np.clip(t - onset, 0.0, None) / 0.08) * (t > onset - 0.3)
+    u = np.maximum.accumulate(np.maximum(rounded, 1.0))
+    f = np.zeros((600, 5, 3))
+    f[..., 2] = 1.0
+    model = SlowModel(rate, 0.0, f, f, np.broadcast_to(np.eye(3), (600, 5, 3, 3)), f, f)
+    y = np.zeros((300, 5, 3))
+    y[..., 2] = 1.0
+    fit = Fit(t, u, np.gradient(u, t), y, 0.0, 0.9)
+    tm = _time_map(fit, model, np.ones(y.shape, bool), y, rate, idles=[(0.5, onset, 0.0)])
+    first = (tm.src_s > 1.05) & (tm.src_s < 1.8)  # the motion's first 0.4 natural seconds
+    true_dst = onset + (tm.src_s[first] - 1.0) / 2.0
+    assert np.max(np.abs(tm.dst_s[first] - true_dst)) * rate < 0.3
+    # without the rule the rows there came up to 3 frames early
+    bare = _time_map(fit, model, np.ones(y.shape, bool), y, rate)
+    assert np.array_equal(bare.src_s, tm.src_s)
+    assert np.max(true_dst - bare.dst_s[first]) * rate > 2.0
+
+
 def test_a_pause_of_the_slow_take_alone_is_one_natural_instant():
     from processing.retime.predict import SlowModel
     from processing.retime.refine import Fit
