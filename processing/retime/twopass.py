@@ -60,15 +60,14 @@ RETRY_LOWPASS = 3.0
 # Two fits of about the same map differ by less than this in the share of the readings'
 # variance they explain (the cmu walk: 0.837 both ways); fits closer than this are as good
 RETRY_MARGIN_R2 = 0.005
-# A match explaining less than this share of the readings is aligned again with the sensor its
-# fit explains worst left out of the DTW (and only there: the refinement uses every sensor). A
-# walk's shin, which the fixed-root skeleton predicts worst (it turns about the planted ankle,
+# A match explaining less than this share of the readings is aligned again, also with the sensor
+# its fit explains worst left out of the DTW (and only there: the refinement uses every sensor).
+# A walk's shin, which the fixed-root skeleton predicts worst (it turns about the planted ankle,
 # not the knee: its predicted dynamics correlate -0.14 with its measured ones on a cmu walk),
-# made the DTW slip a stride at the walk's start; the same margin decides
-# (BENCHMARKS.md, "Two-pass retiming: the worst-explained sensor").
+# made the DTW slip a stride at the walk's start (BENCHMARKS.md, "A doubtful match, four ways").
 DOUBT_R2 = 0.95
-# ... for a natural take up to this long (seconds): a second alignment costs as much as the first
-# (a 10-minute take against a 40-minute slow one: 21 s -> 52 s, past its 30 s budget)
+# ... for a natural take up to this long (seconds): each alignment costs as much as the first
+# (a 10-minute take against a 40-minute slow one: 21 s -> 52 s with one more, past its 30 s budget)
 SECOND_LOOK_MAX_S = 180.0
 # Two such maps whose fits explain the readings about equally (within RETRY_MARGIN_R2) but that
 # put the motion this far apart (natural seconds, 95th percentile) leave the match in doubt: the
@@ -402,7 +401,8 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     Where the natural take idles (`idles`: its arrival into each idle stretch and its onset
     after it, acted.idle_spans), the slow take is at one pose: what the map reaches after the
     arrival comes at the onset or later (the fit, which the idle does not pin, creeps through
-    a gentle start: up to 1.8 s early on a simulator walk). A pause of the slow take alone
+    a gentle start: up to 1.8 s early on a simulator walk), and the rows just after the onset
+    no earlier than the map's pace after it allows back from there. A pause of the slow take alone
     (`pauses`: its still stretches, acted.idle_spans, entered from speed) is one natural
     instant (_through_pause), unless the natural take (`nat_still`, per natural sample) holds
     over most of where the fit puts it."""
