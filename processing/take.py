@@ -35,6 +35,9 @@ CACHE_VERSION = 1  # bump when a stage's output format or meaning changes
 # The export stage's own version (in its key only, so that no take has to be decoded again):
 # 2 = warp constraints solved at the BVH's frames.
 EXPORT_VERSION = 2
+# The joint fit's own version (in the orient key of `dynamic = "joint"` takes only):
+# 2 = a clipped cycle's sensors not at the rail are readings for the fit.
+JOINT_VERSION = 2
 SMALL_FILE_BYTES = 1 << 20  # files up to this size are fingerprinted by content, larger by size+mtime
 STAGES = ("decode", "calibrate", "orient", "export")
 
@@ -354,7 +357,7 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     # dynamic = "joint": the per-sensor compensation, then all bones fitted jointly with the rig
     joint = cfg.dynamic == "joint"
     rig_fp = _fingerprint(Path(cfg.rig)) if Path(cfg.rig).exists() else cfg.rig
-    k_orient = _key("orient", k_cal, cfg.method, cfg.dynamic, cfg.smooth, rig_fp if joint else None)
+    k_orient = _key("orient", k_cal, cfg.method, cfg.dynamic, cfg.smooth, [rig_fp, JOINT_VERSION] if joint else None)
 
     def do_orient():
         sm = Smoothing(*cfg.smooth) if cfg.smooth else None
