@@ -352,24 +352,33 @@ def _stop(f_slow: np.ndarray, u0: float, y: np.ndarray, t0: float, rate_hz: floa
     return None if u_stop is None or t_stop is None else (u_stop, t_stop)
 
 
-def _through_pause(keys, dst, t, udot, p0, p1, entry_s, nat_still):
+def _through_pause(keys, dst, t, udot, p0, p1, entry_s, nat_still, holds: bool = False):
     """Rows dst (natural times) of slow times `keys` with the slow take's pause p0..p1 at one
     natural instant: the natural take does not pause, so the map jumps there, which the
     spline rounds (the simulator's arm-wave pairs, p95 5.7-8.0 frames, 3.9-5.2 pinned).
     Around the pause the rows keep the map's pace from
     before and after it (STOP_PACE_WINDOW_S) and meet at the mean of the two paces' instants.
     Only for a pause entered from speed (PAUSE_ENTRY_G_S): a slow stretch of a 4x motion, which
-    only looks still, is not one."""
+    only looks still, is not one. `holds`: instead, the rows of a still stretch that is not
+    such a pause run at one pace from its arrival to its onset (the readings do not place rows
+    inside a hold in both takes, nor inside a slow stretch that only looks still: the fit
+    wanders there), and a pause's are left as they are."""
     a, b = STOP_PACE_WINDOW_S
     tb, ta = np.interp([p0, p1], keys, dst)
     over = (t >= tb) & (t <= ta)
+    inside = (keys > p0) & (keys < p1)
+    one_pace = dst.copy()
+    one_pace[inside] = tb + (keys[inside] - p0) / (p1 - p0) * (ta - tb)
+    not_a_pause = one_pace if holds else dst
     if over.any() and nat_still[over].mean() >= 0.5:
-        return dst  # the natural take holds there too: not the slow take's pause alone
+        return not_a_pause  # the natural take holds there too: not the slow take's pause alone
     before, after = (t > tb - a) & (t < tb - b), (t > ta + b) & (t < ta + a)
     if not before.any() or not after.any():
-        return dst
+        return not_a_pause
     pb, pa = float(np.median(udot[before])), float(np.median(udot[after]))
     if pb <= 0 or pa <= 0 or SETTLE_G * pb < PAUSE_ENTRY_G_S * max(entry_s, 1e-9):
+        return not_a_pause
+    if holds:
         return dst
     kb, ka = p0 - pb * a, p1 + pa * a
     tkb, tka = np.interp([kb, ka], keys, dst)
@@ -436,8 +445,9 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
             dst = np.where(first, np.maximum(dst, onset + a - (k_a - keys) / pace), dst)
     if len(pauses) and nat_still is None:
         nat_still = still_mask(y, rate_hz)
-    for p0, p1, entry_s in pauses:
-        dst = _through_pause(keys, dst, t, fit.udot, p0, p1, entry_s, nat_still)
+    for holds in (True, False):  # the holds at one pace first, then the pauses at one instant
+        for p0, p1, entry_s in pauses:
+            dst = _through_pause(keys, dst, t, fit.udot, p0, p1, entry_s, nat_still, holds)
     if stop is not None:
         t_end = min(float(np.interp(stop[0], keys, dst)), stop[1])
         dst = np.where(keys > stop[0], t_end, np.minimum(dst, t_end))

@@ -419,14 +419,27 @@ def test_a_pause_of_the_slow_take_alone_is_one_natural_instant():
     tm = _time_map(fit, model, np.ones(y.shape, bool), y, rate, pauses=[fast])
     true = np.where(tm.src_s < 4.0, tm.src_s / 4, np.where(tm.src_s <= 5.0, 1.0, 1.0 + (tm.src_s - 5.0) / 4))
     assert np.max(np.abs(tm.dst_s - true)) < 1.5 / rate and np.all(np.diff(tm.dst_s) > 0)
+    # entered gently: not a pause (a slow stretch that only looks still), its rows at one pace
+    # between the fit's times at its ends, not at one instant
     rounded = _time_map(fit, model, np.ones(y.shape, bool), y, rate, pauses=[slow_entry])
-    assert np.max(np.abs(rounded.dst_s - true)) > 3 / rate  # not a pause: the map is kept
+    assert np.max(np.abs(rounded.dst_s - true)) > 3 / rate
+    inside = (rounded.src_s > 4.0) & (rounded.src_s < 5.0)
+    # a fit that wanders through the stretch (4.0-4.9 within 0.01 s, then 4.9-5.1 in 0.39 s)
+    uw = np.interp(t, [0, 0.9, 0.91, 1.3, t[-1]], [0, 3.6, 4.9, 5.1, 5.0 + 4 * (t[-1] - 1.0)])
+    wander = Fit(t, uw, np.gradient(uw, t), np.zeros((240, 5, 3)), 0.0, 0.9)
+    even = _time_map(wander, model, np.ones(y.shape, bool), y, rate, pauses=[slow_entry])
+    ends = np.interp([4.0, 5.0], uw, t)
+    assert np.allclose(even.dst_s[inside], np.interp(even.src_s[inside], [4.0, 5.0], ends), atol=1e-9)
+    bare = _time_map(wander, model, np.ones(y.shape, bool), y, rate)
+    assert np.max(np.abs(bare.dst_s[inside] - even.dst_s[inside])) > 3 / rate  # the fit's own rows wander
     # the natural take holding where the fit puts the pause (a keyed hold onto a slow take's
-    # longer one): not the slow take's pause alone, the fit's map is kept
+    # longer one): not the slow take's pause alone; a hold in both, at one pace
     held = y.copy()
     held[(t > 0.6) & (t < 1.4)] = 0.0
     kept = _time_map(fit, model, np.ones(y.shape, bool), held, rate, pauses=[fast])
     assert np.max(np.abs(kept.dst_s - true)) > 3 / rate
+    held_even = _time_map(wander, model, np.ones(y.shape, bool), held, rate, pauses=[fast])
+    assert np.allclose(held_even.dst_s[inside], even.dst_s[inside], atol=1e-9)
 
 
 # ------------------------------------------------------------------ doubt: aligned again low-passed
