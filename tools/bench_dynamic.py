@@ -14,6 +14,8 @@ tests/processing/test_orient_dynamic.py (shaking, translation, clipping at 2 g).
         [--clipped]  # renders whose line-in clips (recorder gain 0.75 fs/V, boards 51-55) instead
     .venv/bin/python tools/bench_dynamic.py --long    # a 10-minute take: orient stage, compensate vs joint
     .venv/bin/python tools/bench_dynamic.py --explain # what explains the walk's readings (source BVH)
+    .venv/bin/python tools/bench_dynamic.py --stretches "board7 walk_slowwarp" 3  # where s3 loses
+    .venv/bin/python tools/bench_dynamic.py --variants  # the table's summary for other settings
 """
 from __future__ import annotations
 
@@ -36,6 +38,7 @@ from bench_orient import BONES, _decode_ours, paper, score  # noqa: E402
 from processing.commands.calibrate_range import calibrate  # noqa: E402
 from processing.directions import write_directions  # noqa: E402
 from processing.orient import OrientSettings, orient_take  # noqa: E402
+from processing.core.dynamic import CompensationSettings  # noqa: E402
 from processing.smoothing import Smoothing  # noqa: E402
 
 SMOOTH = Smoothing(9, 3)
@@ -273,6 +276,95 @@ def explain(name: str = "walk_natural"):
             print(f"| {label} | {kl} | {_fmt(fit(anc, length, knot))} |", flush=True)
 
 
+STRETCH_S = 0.25  # about one burst: a flick of the hand or a heel strike
+# Settings tried against the default for the summary of --variants (docs/BENCHMARKS.md).
+TRIED = {"antipodal_deg 180 (before)": dict(antipodal_deg=180.0), "antipodal_deg 140": dict(antipodal_deg=140.0),
+         "antipodal_deg 160": dict(antipodal_deg=160.0), "tilt_bound_k 1": dict(tilt_bound_k=1.0), "tilt_bound_k 0.5": dict(tilt_bound_k=0.5),
+         "tilt_bound_k 3": dict(tilt_bound_k=3.0), "no tilt bound": dict(tilt_bound_k=0.0),
+         "median_s 0": dict(median_s=0.0), "gravity_hz 2": dict(gravity_hz=2.0),
+         "trust_g 0.2": dict(trust_g=0.2), "swing_window_s 0.3": dict(swing_window_s=0.3),
+         "joint_distance_m 0.2": dict(joint_distance_m=0.2)}
+
+
+def _frame_errors(tj, d):
+    """Elevation error (deg) per scored frame and sensor, matched to the truth as
+    ../shared/tools/score_orient.py does: (time (m,), error (m, 5))."""
+    from score_orient import elevation
+    tr = json.loads(Path(tj).read_text())
+    tt = np.array(tr["time_s"])
+    td = np.array([[[np.nan] * 3 if v is None else v for v in row] for row in tr["direction"]], float)
+    j = np.clip(np.searchsorted(tt, d.time_s), 1, len(tt) - 1)
+    j = np.where(np.abs(tt[j - 1] - d.time_s) < np.abs(tt[j] - d.time_s), j - 1, j)
+    m = (np.abs(tt[j] - d.time_s) < 0.005) & (d.time_s > tr["motion_start_s"])
+    return d.time_s[m], (elevation(d.direction) - elevation(td[j]))[m]
+
+
+def stretches(take: str, sensor: int, top: int = 8):
+    """The error's structure over time: the STRETCH_S stretches of one take and sensor that
+    add most to the compensated estimate's mean square error over the plain tilt's."""
+    sys.path.insert(0, str(SHARED / "tools"))
+    work = Path(tempfile.mkdtemp(prefix="bench_dynamic_"))
+    for name, rng, tk, tj in takes(work, quick=not take.startswith("board7")):
+        if name != take:
+            continue
+        truth = json.loads(Path(tj).read_text())
+        cal, fr = calibrate(_decode_ours(rng)), _decode_ours(tk)
+        t, e = zip(*(_frame_errors(tj, orient_take(fr, cal, s, truth["pose_a_s"], truth["pose_b_s"])[0])
+                     for s in VARIANTS.values()))
+        ep, ec = e[0][:, sensor - 1], e[1][:, sensor - 1]
+        add = ec ** 2 - ep ** 2
+        k = np.floor((t[0] - t[0][0]) / STRETCH_S).astype(int)
+        gain = np.bincount(k, np.nan_to_num(add)) / len(add)
+        rms = lambda x: np.sqrt(np.nanmean(x ** 2))  # noqa: E731
+        print(f"{take} s{sensor}: plain {rms(ep):.2f}, compensated {rms(ec):.2f} deg rms; mean square "
+              f"{np.nanmean(add):+.2f} deg^2 in all, over the {top} stretches below "
+              f"{np.sort(gain)[::-1][:top].sum():+.2f}\n")
+        print("| from s | plain rms (mean) | compensated rms (mean) | adds deg^2 to the take's mean square |")
+        print("|---|---|---|---|")
+        for i in np.argsort(gain)[::-1][:top]:
+            m = k == i
+            print(f"| {t[0][m][0]:.2f} | {rms(ep[m]):.2f} ({np.nanmean(ep[m]):+.2f}) | "
+                  f"{rms(ec[m]):.2f} ({np.nanmean(ec[m]):+.2f}) | {gain[i]:+.3f} |")
+        return 0
+    print(f"no take named {take!r}; expected one of the default table's names")
+    return 2
+
+
+def variants():
+    """The default table for each of TRIED: broad per sensor, walk_slowwarp s3, the largest
+    change of any other row's sensor against the default, the largest against the plain tilt."""
+    sys.path.insert(0, str(SHARED / "tools"))
+    from test_orient_dynamic import _rms, _take
+    work = Path(tempfile.mkdtemp(prefix="bench_dynamic_"))
+    cases, cals = [], {}
+    for name, rng, tk, tj in takes(work, False):
+        if rng not in cals:
+            cals[rng] = calibrate(_decode_ours(rng))
+        cases.append((name, cals[rng], _decode_ours(tk), tj, json.loads(Path(tj).read_text())))
+    eye = np.tile(np.eye(3), (5, 1, 1))
+    sims = {kind: _take(kind) for kind in ("translation", "shaking", "clipping")}
+
+    def table(s):
+        r = {n: np.sqrt(np.nanmean(_frame_errors(tj, orient_take(fr, cal, s, tr["pose_a_s"], tr["pose_b_s"])[0])[1]
+                                   ** 2, 0)) for n, cal, fr, tj, tr in cases}
+        r.update({f"simulator: {k}": _rms(orient_take(fr, cal, s, mountings=eye)[0].direction, tru)
+                  for k, (fr, cal, tru, _) in sims.items()})
+        return r
+
+    plain, base = (table(s) for s in VARIANTS.values())
+    print("| settings | board7 broad | walk_slowwarp s3 | worst other sensor vs default | "
+          "worst sensor vs plain tilt (take) | simulator, worst sensor vs plain |")
+    print("|---|---|---|---|---|---|")
+    for label, kw in [("default", {})] + list(TRIED.items()):
+        r = base if not kw else table(OrientSettings(smoothing=SMOOTH, compensation=CompensationSettings(**kw)))
+        other = max((np.max(r[n] - base[n]), n) for n in r if n not in ("board7 broad", "board7 walk_slowwarp"))
+        vs = max((np.max(r[n] - plain[n]), n) for n in r)
+        sim = [np.max(r[n] - plain[n]) for n in r if n.startswith("simulator")]
+        print(f"| {label} | {_fmt(r['board7 broad'])} | {r['board7 walk_slowwarp'][2]:.2f} | "
+              f"{other[0]:+.2f} ({other[1]}) | {vs[0]:+.2f} ({vs[1]}) | {_fmt(sim)} |", flush=True)
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="two BVH files only")
@@ -281,7 +373,14 @@ def main(argv=None):
     ap.add_argument("--clipped", action="store_true", help="with --joint: renders whose line-in clips")
     ap.add_argument("--long", action="store_true", help="a 10-minute take's orient stage (timing)")
     ap.add_argument("--explain", action="store_true", help="what explains the walk's readings")
+    ap.add_argument("--stretches", nargs=2, metavar=("TAKE", "SENSOR"),
+                    help="where one take's sensor loses against the plain tilt, stretch by stretch")
+    ap.add_argument("--variants", action="store_true", help="the table's summary for other settings")
     a = ap.parse_args(argv)
+    if a.stretches:
+        return stretches(a.stretches[0], int(a.stretches[1]))
+    if a.variants:
+        return variants()
     if a.explain:
         explain()
         return 0

@@ -71,6 +71,13 @@ class CompensationSettings:
     # 1 g while the direction moves (fast rotation) the reading wins; this is what keeps
     # the estimate never worse than the plain tilt (docs/ORIENTATION.md). 0: no bound.
     tilt_bound_k: float = 2.0
+    # Beyond this angle between the reading and the estimate the bound leaves the estimate
+    # be: the reading then implies ~2 g of the body's own acceleration (its direction says
+    # nothing of gravity's), and the great circle from it to the estimate is ill-defined
+    # (sin < 1/2: a small change of either turns the path twice as much); slerping along it
+    # anyway put the estimate 90 deg off the reading in a direction of chance (BROAD s4 at
+    # 36.6 s: both at 5 deg elevation, the bound's output at 82 deg). 180: always bound.
+    antipodal_deg: float = 150.0
 
 
 def _lowpass(x, fs, hz, order):
@@ -129,7 +136,8 @@ def swing_acceleration(time_s, g, window_s: float) -> np.ndarray | None:
 
 def bound_tilt(time_s, f, g, s: CompensationSettings):
     """g (n, k, 3) turned back towards the reading f's direction where it departs from it by
-    more than asin(tilt_bound_k * rms | |f| - 1 |), the rms low-passed at energy_hz."""
+    more than asin(tilt_bound_k * rms | |f| - 1 |), the rms low-passed at energy_hz; left
+    as it is where it departs by more than antipodal_deg."""
     fs = 1.0 / float(np.median(np.diff(time_s)))
     energy = _lowpass(magnitude_deviation(f) ** 2, fs, s.energy_hz, s.order)
     if energy is None or s.tilt_bound_k <= 0:
@@ -137,8 +145,9 @@ def bound_tilt(time_s, f, g, s: CompensationSettings):
     limit = np.arcsin(np.clip(s.tilt_bound_k * np.sqrt(np.maximum(energy, 0)), 0, 1))
     u = f / np.linalg.norm(f, axis=-1, keepdims=True)
     angle = np.arccos(np.clip(np.sum(u * g, axis=-1), -1, 1))
-    # Slerp from u towards g by the limit (the whole way where within it).
-    frac = np.where(angle > limit, limit / np.maximum(angle, 1e-12), 1.0)
+    # Slerp from u towards g by the limit (the whole way where within it, or where u is
+    # nearly opposite g).
+    frac = np.where((angle > limit) & (angle <= np.radians(s.antipodal_deg)), limit / np.maximum(angle, 1e-12), 1.0)
     sin_a = np.sin(angle)
     turn = sin_a > 1e-9
     wu = np.where(turn, np.sin((1 - frac) * angle) / np.where(turn, sin_a, 1), 1 - frac)

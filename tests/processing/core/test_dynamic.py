@@ -80,3 +80,26 @@ def test_swing_about_the_joint_is_removed_at_the_given_distance():
     short = compensate(t, seq, f, CompensationSettings(joint_distance_m=0.1))[0]
     assert err(on) < 0.5 * err(off)
     assert err(on) < err(short) < err(off)  # a shorter distance removes part, adds nothing
+
+
+def test_bound_leaves_an_estimate_the_reading_points_away_from():
+    """A reading nearly opposite the estimate (the body's own ~2 g) is no direction to bound
+    towards: the estimate stands there, while one 120 deg off is still turned back to 90."""
+    from processing.core.dynamic import bound_tilt
+    n = 240
+    t = np.arange(n) / 60.0
+    el = np.radians(5.0)
+    g = np.tile([[np.sin(el), 0.0, np.cos(el)]], (n, 1))[:, None, :]
+    # Bursts of 0.3 g and 1.7 g along gravity: rms | |f| - 1 | ~0.7 g, the limit saturates at 90 deg.
+    f = g * np.where(np.arange(n) % 2, 0.3, 1.7)[:, None, None]
+    def away(deg):  # unit vector deg from g, turned about the limb's x axis: same elevation
+        a = np.radians(deg)
+        return np.array([np.sin(el), -np.cos(el) * np.sin(a), np.cos(el) * np.cos(a)])
+    i, j = 120, 60
+    f[i, 0] = 0.7 * away(168.0)  # -> elevation ~5 deg, roll flipped
+    f[j, 0] = 0.7 * away(120.0)
+    out = bound_tilt(t, f, g, CompensationSettings())
+    ang = lambda x, y: np.degrees(np.arccos(np.clip(np.dot(x, y) / np.linalg.norm(x) / np.linalg.norm(y), -1, 1)))
+    assert ang(out[i, 0], g[i, 0]) < 1e-6  # without the rule: 90 deg from the reading, 78 from g
+    assert abs(ang(out[j, 0], f[j, 0]) - 90.0) < 1e-6  # an ordinary far reading: still bounded
+    assert ang(bound_tilt(t, f, g, CompensationSettings(antipodal_deg=180.0))[i, 0], g[i, 0]) > 45
