@@ -22,6 +22,7 @@ from typing import Callable
 
 import numpy as np
 
+from .core.dynamic import CompensationSettings
 from .directions import Directions, write_directions
 from .edits import Edits, load_edits
 from .errors import InputError
@@ -35,9 +36,16 @@ CACHE_VERSION = 1  # bump when a stage's output format or meaning changes
 # The export stage's own version (in its key only, so that no take has to be decoded again):
 # 2 = warp constraints solved at the BVH's frames.
 EXPORT_VERSION = 2
+# The orient stage's own version (in its key only, so that no take has to be decoded again):
+# 2 = the per-sensor tilt bound leaves an estimate the reading points away from (antipodal_deg);
+# the joint fit is seeded as before it (its walks measured worse seeded with the new bound).
+ORIENT_VERSION = 2
 # The joint fit's own version (in the orient key of `dynamic = "joint"` takes only):
 # 2 = a clipped cycle's sensors not at the rail are readings for the fit.
 JOINT_VERSION = 2
+# the joint fit's seed: the per-sensor path without the antipodal exception (walk natural
+# 10.59 deg seeded so, 11.73 seeded with it; docs/BENCHMARKS.md, "Dynamic compensation per sensor")
+JOINT_SEED = CompensationSettings(antipodal_deg=180.0)
 SMALL_FILE_BYTES = 1 << 20  # files up to this size are fingerprinted by content, larger by size+mtime
 STAGES = ("decode", "calibrate", "orient", "export")
 
@@ -357,11 +365,13 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     # dynamic = "joint": the per-sensor compensation, then all bones fitted jointly with the rig
     joint = cfg.dynamic == "joint"
     rig_fp = _fingerprint(Path(cfg.rig)) if Path(cfg.rig).exists() else cfg.rig
-    k_orient = _key("orient", k_cal, cfg.method, cfg.dynamic, cfg.smooth, [rig_fp, JOINT_VERSION] if joint else None)
+    k_orient = _key("orient", k_cal, cfg.method, cfg.dynamic, cfg.smooth, ORIENT_VERSION,
+                    [rig_fp, JOINT_VERSION] if joint else None)
 
     def do_orient():
         sm = Smoothing(*cfg.smooth) if cfg.smooth else None
-        s = OrientSettings(method=cfg.method, dynamic="compensate" if joint else cfg.dynamic, smoothing=sm)
+        s = OrientSettings(method=cfg.method, dynamic="compensate" if joint else cfg.dynamic, smoothing=sm,
+                           **({"compensation": JOINT_SEED} if joint else {}))
         d, _ = orient_take(frames, cal, s, mountings=mountings)
         if joint:
             from .jointfit import fit_take
