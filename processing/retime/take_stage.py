@@ -2,8 +2,8 @@
 (`[retime] slow = "../walk_slow"`) gets `out/retimed.bvh`, the slow take's limbs at this
 take's timing, with this take's heading and warp edits applied (docs/TAKE.md).
 
-Cached like the other stages: its key covers this take's export key and the slow take's
-orient and export results (their cache names are their keys).
+Cached like the other stages: its key covers this take's export key, the slow take's
+orient and export results (their cache names are their keys) and RETIME_VERSION.
 """
 from __future__ import annotations
 
@@ -15,6 +15,9 @@ from ..errors import InputError
 
 OUT_BVH = "retimed.bvh"
 OUT_MAP = "retimed.timemap.csv"
+# The stage's own version (in its key): a change of the matching gives another map from the same
+# takes. 2 = a doubtful match aligned four ways; rows out of idles and through holds.
+RETIME_VERSION = 2
 
 
 def _slow_keys(slow_root) -> list[str]:
@@ -41,7 +44,7 @@ def retime_stage(cfg, res, cache, key_of, say, export_key: str) -> None:
         raise InputError(f"{slow_cfg_root}: the slow take names a slow pass of its own ([retime]); "
                          "retime onto one natural take at a time")
     slow_res = process_take(slow_cfg_root, progress=None)
-    key = key_of("retime", export_key, _slow_keys(slow_cfg_root))
+    key = key_of("retime", export_key, _slow_keys(slow_cfg_root), RETIME_VERSION)
     out = cfg.root / "out"
     paths = {"retimed": out / OUT_BVH, "retimed_map": out / OUT_MAP}
     hit = cache.load("retime", key)
