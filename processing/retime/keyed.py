@@ -33,7 +33,11 @@ KEY_SMOOTH_S = 0.04
 # are sharp, and the take's saturate or fall between its cycles; left sharp, the DTW of a walk
 # or a dribble slips a step where those spikes line up better than the limbs' swing.
 KEYED_DTW_LOWPASS = 3.0
-KEYED_SETTINGS = TwoPassSettings(dtw_lowpass=KEYED_DTW_LOWPASS, still_end_as_one=False, holds_as_one=False)
+# Not aligned again without the worst-explained sensor, as a slow take's doubtful match is: on
+# the nine keyed cases of the simulator that second alignment changed one, for the worse (p95
+# 9.65 -> 11.1 frames), the keys' own retry below is what helps them
+KEYED_SETTINGS = TwoPassSettings(dtw_lowpass=KEYED_DTW_LOWPASS, still_end_as_one=False, holds_as_one=False,
+                                 retry_without_worst=False)
 # A keyed match that explains less than this of the readings is aligned again with the DTW
 # less low-passed, and the fit that explains clearly more is kept: on the shared walk take
 # (the renderer behind ../shared/data) the low-passed DTW lands 10-20 frames off in places
