@@ -21,7 +21,7 @@ import numpy as np
 
 from ..core.layout import N_SENSORS, N_SLOTS
 from ..core.orientation import limb_force
-from ..core.saturation import CLIPPED_SENSOR_G, clipped_sensors  # noqa: F401 (CLIPPED_SENSOR_G re-exported)
+from ..core.saturation import clipped_sensors
 
 SLOT_MIDDLE = 0.625  # a slot's value is its level after the switching transient (first 25 %)
 DEFAULT_SLOT_TIMING = 1.0  # a board file that did not measure it: a plain multiplexer, SIGNAL.md
@@ -63,8 +63,8 @@ def from_frames(frames, calibration, mountings: np.ndarray, rate_hz: float = 60.
     """The locked frames' calibrated readings turned into each limb's frame, on a grid.
 
     A cycle flagged clipped has one slot at full scale, not fifteen: there only the
-    sensors reading beyond CLIPPED_SENSOR_G are left out (a clipped axis spoils all
-    three limb axes of its sensor), the others are used."""
+    sensors at the rail are left out (core/saturation.clipped_sensors; a clipped axis
+    spoils all three limb axes of its sensor), the others are used."""
     fr = frames[frames.locked & ~frames.suspect]
     t = fr.time_s
     keep = np.r_[True, np.diff(t) > 0]

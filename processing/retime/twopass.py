@@ -352,6 +352,12 @@ def _stop(f_slow: np.ndarray, u0: float, y: np.ndarray, t0: float, rate_hz: floa
     return None if u_stop is None or t_stop is None else (u_stop, t_stop)
 
 
+def _pace_between(udot: np.ndarray, t: np.ndarray, t0: float, t1: float) -> float:
+    """The map's median pace over natural times t0..t1 (0 where it has no sample)."""
+    near = (t > t0) & (t < t1)
+    return float(np.median(udot[near])) if near.any() else 0.0
+
+
 def _through_pause(keys, dst, t, udot, p0, p1, entry_s, nat_still, holds: bool = False):
     """Rows dst (natural times) of slow times `keys` with the slow take's pause p0..p1 at one
     natural instant: the natural take does not pause, so the map jumps there, which the
@@ -366,16 +372,14 @@ def _through_pause(keys, dst, t, udot, p0, p1, entry_s, nat_still, holds: bool =
     a, b = STOP_PACE_WINDOW_S
     tb, ta = np.interp([p0, p1], keys, dst)
     over = (t >= tb) & (t <= ta)
-    inside = (keys > p0) & (keys < p1)
-    one_pace = dst.copy()
-    one_pace[inside] = tb + (keys[inside] - p0) / (p1 - p0) * (ta - tb)
-    not_a_pause = one_pace if holds else dst
+    not_a_pause = dst
+    if holds:
+        inside = (keys > p0) & (keys < p1)
+        not_a_pause = dst.copy()
+        not_a_pause[inside] = tb + (keys[inside] - p0) / (p1 - p0) * (ta - tb)
     if over.any() and nat_still[over].mean() >= 0.5:
         return not_a_pause  # the natural take holds there too: not the slow take's pause alone
-    before, after = (t > tb - a) & (t < tb - b), (t > ta + b) & (t < ta + a)
-    if not before.any() or not after.any():
-        return not_a_pause
-    pb, pa = float(np.median(udot[before])), float(np.median(udot[after]))
+    pb, pa = _pace_between(udot, t, tb - a, tb - b), _pace_between(udot, t, ta + b, ta + a)
     if pb <= 0 or pa <= 0 or SETTLE_G * pb < PAUSE_ENTRY_G_S * max(entry_s, 1e-9):
         return not_a_pause
     if holds:
@@ -437,8 +441,7 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
         dst = np.where(held, np.maximum(dst, onset), dst)
         # out of the idle, the rows follow the map's pace 0.25-0.5 s after the onset back to it:
         # the spline rounds the corner from the hold to the motion's pace, early there
-        after = (t > onset + b) & (t < onset + a)
-        pace = float(np.median(fit.udot[after])) if after.any() else 0.0
+        pace = _pace_between(fit.udot, t, onset + b, onset + a)
         if pace > 0:
             k_a = float(np.interp(onset + a, t, ucm))
             first = held & (keys < k_a)
@@ -451,8 +454,7 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     if stop is not None:
         t_end = min(float(np.interp(stop[0], keys, dst)), stop[1])
         dst = np.where(keys > stop[0], t_end, np.minimum(dst, t_end))
-        near = (t > t_end - a) & (t < t_end - b)
-        pace = float(np.median(fit.udot[near])) if near.any() else 0.0
+        pace = _pace_between(fit.udot, t, t_end - a, t_end - b)
         if pace > 0:  # the rows before the stop: no later than that pace back from it
             last = (keys <= stop[0]) & (keys >= stop[0] - pace * a)
             dst = np.where(last, np.minimum(dst, t_end - (stop[0] - keys) / pace), dst)
