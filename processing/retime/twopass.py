@@ -91,6 +91,8 @@ class TwoPassSettings:
     channels: str = "xyz"
     dtw_left_out: tuple = ()  # sensor indices the DTW passes do not see (the refinement still does)
     retry_without_worst: bool = True  # a doubtful match (DOUBT_R2) tried again without its worst sensor
+    pin_idle: bool = False  # the DTW starts from the natural take's first idle, pinned (_idle_pin)
+    retry_pinned: bool = True  # a match that put slow motion into idle (MISPLACED_SHARE) tried again pinned
     still_body: bool = True  # a sensor held still: the body did not accelerate, none is taken out in the fit
     # both takes ending still: the slow take's still end is one pose (_time_map). Right for a
     # slow take, whose output is posed at natural frames; keys keep theirs (a key file's final
@@ -170,8 +172,10 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     `u_start`: a map u(t) on t_nat already close (an earlier alignment): the DTW passes are skipped.
     A doubtful match (below DOUBT_R2, or marked low confidence) is aligned again: with its
     worst-explained sensor left out of the DTW, with the DTW low-passed (RETRY_LOWPASS), and
-    both. The first is kept unless others explain clearly more of the readings (RETRY_MARGIN_R2),
-    then the best of those. One about as good as a kept first that places the motion far apart
+    both; one that put slow motion where the natural take idles (MISPLACED_SHARE) is aligned
+    again each of those ways from the natural take's first idle pinned too (_idle_pin). The first
+    is kept unless others explain clearly more of the readings (RETRY_MARGIN_R2), then the best
+    of those. One about as good as a kept first that places the motion far apart
     leaves the match in doubt (_if_ambiguous)."""
     first = _align_once(model, t_nat, y, valid, settings, sensors, u_start)
     if u_start is not None or (first.confidence >= DOUBT_R2 and not first.low_confidence):
@@ -185,6 +189,9 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     lp = settings.retry_lowpass
     if lp > 0 and lp != settings.dtw_lowpass and (short or first.low_confidence):
         tries += [replace(settings, dtw_lowpass=lp, dtw_left_out=k) for k in [settings.dtw_left_out] + left_out]
+    if settings.retry_pinned and short and first.misplaced > MISPLACED_SHARE and not settings.pin_idle:
+        # slow motion mapped where the natural take idles: each of them again with the idle pinned
+        tries += [replace(s, pin_idle=True) for s in [settings] + tries]
     others = [_align_once(model, t_nat, y, valid, s, sensors, None) for s in tries]
     # the first alignment unless others explain clearly more; then the best of those
     better = [r for r in others if r.confidence > first.confidence + RETRY_MARGIN_R2]
@@ -247,6 +254,7 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
     dtw = DtwSettings(band=settings.band, max_slope=K, penalty=DTW_PENALTY,
                       open_ends=int(round(settings.open_s * r)))
     o = int(round(settings.open_s * r))
+    ia = ja = 0  # where the DTW starts: (0, 0), or a pin (_idle_pin) with a straight line before it
     if u_start is not None:
         u_k = np.asarray(u_start, float)[jn]
     elif settings.second_pass and goes_coarse(dtw, m, m):
@@ -261,18 +269,20 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
                         _path_to_u(cpath, decimate_features(u_i[:, None], f)[:, 0], mc))
         lo, hi = corridor_from_path(cpath, f, m, m, max(settings.corridor, dtw.corridor))
     else:
-        path, _ = align(x, yk, dtw)
-        u_k = _path_to_u(path, u_i, m)
-        lo, hi = corridor_from_path(path, 1, m, m, settings.corridor)
+        if settings.pin_idle:
+            ia, ja = _idle_pin(model, t_nat, y, sensors, jn, u_i, r) or (0, 0)
+        path, _ = align(x[ia:], yk[ja:], dtw)
+        u_k = _path_to_u(_headed(path, ia, ja), u_i, m)
+        lo, hi = corridor_from_path(path, 1, m - ia, m - ja, settings.corridor)
     if settings.second_pass and u_start is None:
         ud, udd = _local_pace(u_k, r)
         # the slow side again, each sample's dynamics at the local pace of the first map
         pace_i = np.interp(u_i, u_k, ud) if settings.dtw_dynamics else np.ones(m)
         acc_i = np.interp(u_i, u_k, udd) if settings.dtw_dynamics else np.zeros(m)
         x2 = _features(model.predict(u_i, pace_i, acc_i), settings.channels, seen, settings.dtw_lowpass)
-        lo, hi = with_free_ends(lo, hi, m, o, o)
-        path, _ = dtw_in_band(x2, yk, lo, hi, K, o, o, normalise=False, penalty=DTW_PENALTY)
-        u_k = _path_to_u(path, u_i, m)
+        lo, hi = with_free_ends(lo, hi, m - ja, o, o)
+        path, _ = dtw_in_band(x2[ia:], yk[ja:], lo, hi, K, o, o, normalise=False, penalty=DTW_PENALTY)
+        u_k = _path_to_u(_headed(path, ia, ja), u_i, m)
     # back on the whole natural grid: idle holds the slow time
     u_all = np.interp(np.arange(len(t_nat)), jn, u_k)
     u_dtw = u_all.copy()
@@ -303,6 +313,44 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
     misplaced = _misplaced_motion(model, fit, y[:, sensors], sensors, r)
     doubt = _doubt(fit.r2, misplaced)
     return TwoPassResult(tm, fit, t_nat, y, valid, before, fit.r2, bool(doubt), u_dtw, misplaced, doubt)
+
+
+def _headed(path: np.ndarray, ia: int, ja: int) -> np.ndarray:
+    """A DTW path that started at (ia, ja), with a straight line from (0, 0) to there before it."""
+    if ia == 0 and ja == 0:
+        return path
+    n0 = max(ia, ja) + 1
+    head = np.c_[np.linspace(0, ia, n0).round(), np.linspace(0, ja, n0).round()].astype(np.int64)
+    return np.r_[head[:-1], path + (ia, ja)]
+
+
+def _idle_pin(model: SlowModel, t_nat, y, sensors, jn, u_i, rate_hz):
+    """Where the DTW starts (slow index on u_i, index into the natural samples jn) when pinned:
+    the end of what is kept of the natural take's first idle at the slow time whose readings
+    come closest to the idle's pose, among those the slow take can have reached by then (up to
+    MAX_SLOWDOWN times the natural take's time before the idle). The natural take's idle before
+    the motion holds the motion's first pose, which the slow take reaches after its own move out
+    of pose B; a walk passes near that pose every stride, and unpinned the DTW may put the
+    slow take's first strides into the natural move out of pose B and match a stride later
+    after the idle (simulator walks, BENCHMARKS.md). None: no idle, or too near the end."""
+    spans = idle_spans(y[:, sensors], float(t_nat[0]), rate_hz)
+    if not spans:
+        return None
+    arrival, onset, _ = spans[0]
+    held = (t_nat >= arrival) & (t_nat <= onset)
+    js = np.flatnonzero(held[jn])
+    if not len(js):
+        return None
+    pose = y[held][:, sensors].mean(axis=0)
+    reach = model.u0_s + MAX_SLOWDOWN * (arrival - float(t_nat[0]))
+    u = model.u0_s + np.arange(model.n) / model.rate_hz
+    near = u <= reach
+    dist = np.sqrt(((model.f_g[near][:, sensors] - pose) ** 2).sum(axis=2).mean(axis=1))
+    i_a = int(round(np.interp(u[near][np.argmin(dist)], u_i, np.arange(len(u_i)))))
+    j_a = int(js[-1])
+    if max(i_a, j_a) > len(u_i) - MIN_SAMPLES:
+        return None
+    return i_a, j_a
 
 
 def _misplaced_motion(model: SlowModel, fit: Fit, y: np.ndarray, sensors, rate_hz) -> float:

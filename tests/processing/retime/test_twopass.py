@@ -576,3 +576,67 @@ def test_a_walk_that_slips_a_stride_at_its_start_is_aligned_again_onto_the_right
     # the premise: aligned once, this pair slips (if it no longer does, it tests nothing here)
     assert p95_frames(TwoPassSettings(retry_without_worst=False, retry_lowpass=0.0)) > 20.0
     assert p95_frames(TwoPassSettings()) < 6.0
+
+
+def test_a_match_that_put_slow_motion_into_idle_is_aligned_again_pinned(monkeypatch):
+    """A first match that ran the slow take's motion through the natural take's idle is aligned
+    again each way (worst sensor out, low-passed, both, as is) from the natural take's first
+    idle pinned; one that did not, is not."""
+    from processing.retime import twopass
+    seen = []
+
+    def once(model, t, y, valid, settings, sensors, u_start):
+        seen.append((settings.pin_idle, settings.dtw_left_out, settings.dtw_lowpass))
+        res = _result(0.80 + (0.02 if settings.pin_idle and settings.dtw_lowpass else 0.0), worst=2)
+        return replace(res, misplaced=0.0 if settings.pin_idle else misplaced)
+
+    monkeypatch.setattr(twopass, "_align_once", once)
+    lp = twopass.RETRY_LOWPASS
+    for misplaced, pinned in ((2 * twopass.MISPLACED_SHARE, True), (0.5 * twopass.MISPLACED_SHARE, False)):
+        seen.clear()
+        res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
+        unpinned = [(False, (), 0.0), (False, (2,), 0.0), (False, (), lp), (False, (2,), lp)]
+        assert seen == unpinned + ([(True, *k[1:]) for k in [unpinned[0]] + unpinned[1:]] if pinned else [])
+        assert res.confidence == pytest.approx(0.82 if pinned else 0.80)
+    # not asked for: never pinned
+    seen.clear()
+    misplaced = 2 * twopass.MISPLACED_SHARE
+    twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None, twopass.TwoPassSettings(retry_pinned=False))
+    assert not any(p for p, *_ in seen)
+
+
+def test_a_walk_matched_a_stride_late_after_the_natural_idle_is_pinned_onto_the_right_one(tmp_path):
+    """A simulator pair (a cmu walk slowed 2x-8x, wandering, a pause in the slow take, idle before
+    the natural one's motion): aligned without the pin, the DTW puts the slow take's first
+    strides into the natural take's move out of pose B and matches a stride late after the idle
+    (the map ~150 frames off there, marked: motion where the natural take stands still); pinned
+    at the idle, it lands within a few frames."""
+    from processing.bvh import Motion, read_bvh
+    from processing.retime import take_signals
+    from processing.retime.takes import retime_signals
+    from processing.retime.twopass import TwoPassSettings
+    from processing.simulate.pairs import PairSpec, write_pair
+    bvh = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "bvh" / "cmu_131_02_start_walk_stop.bvh"
+    m = read_bvh(bvh)
+    a, b = int(round(5.0 * m.fps)), int(round(10.0 * m.fps)) + 1
+    motion = Motion(m.joints, m.frame_time, m.frames[a:b], m.root_position)
+    bones = ["RightShoulder->RightElbow", "RightElbow->RightWrist", "LeftShoulder->LeftElbow",
+             "RightHip->RightKnee", "RightKnee->RightAnkle"]
+    write_pair(tmp_path, motion, bones, PairSpec(wander_s=1.5), seed=25, board_seed=25, source="cmu_131_02")
+    slow, nat = take_signals.load(tmp_path / "slow"), take_signals.load(tmp_path / "natural")
+    st_, nt = (json.loads((tmp_path / k / f"{k}.truth.json").read_text()) for k in ("slow", "natural"))
+
+    def p95_frames(settings):
+        match = retime_signals(slow, nat, settings=settings).match
+        fit = match.fit
+        inside = (fit.t_s > nt["motion_start_s"]) & (fit.t_s < nt["motion_end_s"])
+        true_u = st_["motion_start_s"] + np.interp(fit.t_s - nt["motion_start_s"], st_["tmap_src_s"], st_["tmap_out_s"])
+        rate = np.gradient(true_u, fit.t_s)
+        return float(np.percentile(np.abs(fit.u_s - true_u)[inside] / rate[inside] * 60.0, 95)), match
+
+    # the premise: unpinned, the match slips and says where (if it no longer does, this tests nothing)
+    p95, match = p95_frames(TwoPassSettings(retry_pinned=False))
+    assert p95 > 30.0 and "stands still" in match.doubt
+    p95, match = p95_frames(TwoPassSettings())
+    assert p95 < 8.0 and match.misplaced < 0.015
+    assert match.low_confidence  # still shown: a retried match's own signs do not prove it right
