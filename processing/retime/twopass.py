@@ -94,9 +94,9 @@ class TwoPassSettings:
     pin_idle: bool = False  # the DTW starts from the natural take's first idle, pinned (_idle_pin)
     retry_pinned: bool = True  # a match that put slow motion into idle (MISPLACED_SHARE) tried again pinned
     still_body: bool = True  # a sensor held still: the body did not accelerate, none is taken out in the fit
-    # both takes ending still: the slow take's still end is one pose (_time_map). Right for a
-    # slow take, whose output is posed at natural frames; keys keep theirs (a key file's final
-    # rest would otherwise collapse onto one instant and its keys be dropped)
+    # both takes ending still: the slow take's still end is held from where the natural take
+    # has settled (_time_map). Right for a slow take, whose output is posed at natural frames;
+    # keys keep theirs (a key file's final rest would otherwise be squeezed and its keys dropped)
     still_end_as_one: bool = True
     # the slow side's rows into a hold come at one natural instant: into the natural take's idle
     # stretches, and a pause of the slow take alone entered from speed (_time_map). Right for a
@@ -450,10 +450,11 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     the FIRST natural time the map reaches it (where the natural take idles, the slow pose
     waits, and the idle belongs after the motion it follows), with a confidence per natural
     second (the share of the readings' variance the fit explains there). When both takes end
-    still (from `slow_end_s` and `nat_end_s` on), the slow take's still end is one pose: all
-    of it at the natural time the map reaches its start, if the natural take has settled by
-    then (the map through two still ends is arbitrary; spread over the natural take's rest it
-    would put the end of the motion late). A slow take that only looks still (a gentle end at
+    still (from `slow_end_s` and `nat_end_s` on), and the natural take has settled by the time
+    the map reaches the slow one's still end, the slow take's rows from there follow the map's
+    pace into it (STOP_PACE_WINDOW_S) up to where the natural take has settled, and are held
+    there (the map through two still ends is arbitrary; spread over the natural take's rest it
+    would put the end of the motion late, at one instant early where a gentle end creeps on). A slow take that only looks still (a gentle end at
     4x-8x) while the natural take still moves keeps its map, up to where the natural take
     settles. A motion that stopped from speed (`stop`: its stop in both takes, _stop) is
     pinned there instead: the slow take's rest is at the first of the natural stop and the
@@ -510,7 +511,12 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
         t_end = float(np.interp(slow_end_s, keys, dst))
         tail = keys > slow_end_s
         if nat_end_s <= t_end + SETTLE_LAG_S:
-            dst[tail] = t_end
+            # both have settled: the slow take's rest follows the map's pace into it up to where
+            # the natural take has settled (a gentle end creeps on below the still test, which
+            # the slowed take passes earlier in the motion: one instant put it up to 29 frames early)
+            pace = _pace_between(fit.udot, t, t_end - a, t_end - b)
+            end = max(nat_end_s + SETTLE_LAG_S, t_end)
+            dst[tail] = np.minimum(t_end + (keys[tail] - slow_end_s) / pace, end) if pace > 0 else t_end
         else:
             dst[tail] = np.minimum(dst[tail], nat_end_s + SETTLE_LAG_S)
     return TimeMap(strictly_increasing(keys, 1e-9), strictly_increasing(dst, 1e-6), conf_nat[i])

@@ -270,16 +270,21 @@ def test_a_slow_take_ending_still_ends_where_the_natural_motion_ends():
     slow_end, nat_end = _still_end(f, 0.0, rate), _still_end(y, 0.0, rate)
     assert 2.0 <= slow_end <= 2.5 and 0.5 <= nat_end <= 0.85
     tm = _time_map(fit, model, valid, y, rate, slow_end, nat_end)
+    from processing.retime.twopass import SETTLE_LAG_S
     after = tm.src_s > slow_end
-    assert after.sum() > 60 and np.ptp(tm.dst_s[after]) < 1e-3  # the still end is one pose, at one time
-    assert tm.dst_s[after][0] == pytest.approx(np.interp(slow_end, u, t), abs=0.02)
+    t_end = np.interp(slow_end, u, t)
+    assert after.sum() > 60 and tm.dst_s[after][0] == pytest.approx(t_end, abs=0.02)
+    # the slow take's still end at the map's pace into it (4x), not spread over the natural
+    # take's rest: held from where the natural take has settled
+    expected = np.minimum(t_end + (tm.src_s[after] - slow_end) / 4.0, nat_end + SETTLE_LAG_S)
+    assert np.allclose(tm.dst_s[after], expected, atol=0.02)
+    assert tm.dst_s[after][-1] == pytest.approx(nat_end + SETTLE_LAG_S, abs=1e-3)
     assert np.all(np.diff(tm.dst_s) > 0)  # still a strictly increasing map
     # a natural take that moves on after the map has reached the slow take's still end keeps its map
     y_moving = _ending_still(rate, 120, 1.5, 2.0)
     tm2 = _time_map(fit, model, valid, y_moving, rate, slow_end, _still_end(y_moving, 0.0, rate))
     assert np.ptp(tm2.dst_s[tm2.src_s > slow_end]) > 0.5
     # ... but not past where the natural take settles
-    from processing.retime.twopass import SETTLE_LAG_S
     y_short = _ending_still(rate, 120, 1.0, 2.0)
     nat_short = _still_end(y_short, 0.0, rate)
     tm3 = _time_map(fit, model, valid, y_short, rate, slow_end, nat_short)
