@@ -11,10 +11,7 @@ a(t) = u̇² p''(u) + ü p'(u), so
 Gravity comes straight from the slow take's own readings (no orientation estimate
 between them), and only the change of the sensor's acceleration is taken from the
 skeleton, whose heading is unobserved: for a limb turning about its own joint at a
-steady heading the limb-frame acceleration does not depend on that heading. A shin
-carries its knee's motion too, seen from its own heading: where the heading-zero frames
-would bend the knee the wrong way, the knee's horizontal motion is turned half a turn for
-it (knee.py).
+steady heading the limb-frame acceleration does not depend on that heading.
 """
 from __future__ import annotations
 
@@ -24,7 +21,6 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from .acted import STILL_WINDOW_S, still_mask
-from .knee import SensedLeg, knee_flip
 
 G_M_S2 = 9.80665
 POSITION_SMOOTH_S = 0.35  # slow-time Savitzky-Golay window for p', p'' at least (orientation noise)
@@ -164,14 +160,13 @@ def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, po
                pace: float = 1.0, reading_smooth_s: float = READING_SMOOTH_S,
                position_smooth_s: float = POSITION_SMOOTH_S,
                dynamic_smooth_s: float = DYNAMIC_SMOOTH_NATURAL_S, noisy_ends: bool = True,
-               rests_beyond: bool = True, leg: SensedLeg | None = None) -> SlowModel:
+               rests_beyond: bool = True) -> SlowModel:
     """From the slow take on its grid: readings (n, 5, 3), limb-to-world rotation matrices
     (n, 5, 3, 3) and the sensors' world positions (n, 5, 3); `pace`: its overall slowdown
     against the natural take (sets the smoothing of the dynamics); the smoothing windows
     default to a captured slow take's (noisy orientations), less for exact keys, whose
     dynamics are not shrunk where the take ends moving (`noisy_ends`, _end_trust), and
-    outside whose span the end pose is not held (`rests_beyond`, SlowModel); `leg`: the
-    rig's sensed leg, whose shin sees its knee from the side a knee bends (knee.py)."""
+    outside whose span the end pose is not held (`rests_beyond`, SlowModel)."""
     dt = 1.0 / rate_hz
 
     largest = len(f_g) if len(f_g) % 2 else len(f_g) - 1
@@ -184,17 +179,8 @@ def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, po
     df = savgol_filter(f_g, wf, 3, deriv=1, delta=dt, axis=0, mode="interp")
     # the last sample's stillness needs only the last few still windows
     ends_moving = noisy_ends and not still_mask(f_g[-int(4 * STILL_WINDOW_S * rate_hz):], rate_hz)[-1]
-    def slopes(x):
-        return (savgol_filter(x, wp, 3, deriv=d, delta=dt, axis=0, mode="interp")
-                * (_end_trust(len(x), wp, d) if ends_moving else 1.0) for d in (1, 2))
-
-    dp, ddp = slopes(pos_m)
-    if leg is not None:
-        # the hip is still: the knee moves as the thigh's end (n, 1, 3)
-        dk, ddk = slopes(leg.thigh_m * rot[:, leg.thigh, None, :, 0])
-        turn = -2.0 * knee_flip(rot, leg)[:, None] * np.array([1.0, 1.0, 0.0])  # (F - 1): F turns about z
-        dp[:, leg.shin] += turn * dk[:, 0]
-        ddp[:, leg.shin] += turn * ddk[:, 0]
+    dp, ddp = (savgol_filter(pos_m, wp, 3, deriv=d, delta=dt, axis=0, mode="interp")
+               * (_end_trust(len(pos_m), wp, d) if ends_moving else 1.0) for d in (1, 2))
     return SlowModel(rate_hz, u0_s, f, df, np.ascontiguousarray(np.swapaxes(rot, -1, -2)), dp, ddp,
                      rests_beyond)
 

@@ -86,13 +86,11 @@ def _acted_slice(sig: TakeSignals) -> slice:
 def slow_side(sig: TakeSignals, pace: float = 1.0):
     """The slow take's acted part as a prediction model (predict.py); `pace`: its overall
     slowdown against the natural take."""
-    from .knee import sensed_leg
     from .predict import slow_model
 
     k = _acted_slice(sig)
     rd = sig.readings
-    return slow_model(rd.rate_hz, float(rd.time_s[k][0]), rd.f_g[k], sig.rot[k], sig.pos_m[k], pace,
-                      leg=sensed_leg(sig.result.pose.rig))
+    return slow_model(rd.rate_hz, float(rd.time_s[k][0]), rd.f_g[k], sig.rot[k], sig.pos_m[k], pace)
 
 
 def overall_pace(slow: TakeSignals, natural: TakeSignals) -> float:

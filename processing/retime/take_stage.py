@@ -16,9 +16,8 @@ from ..errors import InputError
 OUT_BVH = "retimed.bvh"
 OUT_MAP = "retimed.timemap.csv"
 # The stage's own version (in its key): a change of the matching gives another map from the same
-# takes. 2 = a doubtful match aligned four ways; rows out of idles and through holds; 3 = the shin
-# sees its knee from the side a knee bends (knee.py).
-RETIME_VERSION = 3
+# takes. 2 = a doubtful match aligned four ways; rows out of idles and through holds.
+RETIME_VERSION = 2
 
 
 def _slow_keys(slow_root) -> list[str]:
