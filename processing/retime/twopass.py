@@ -62,8 +62,9 @@ RETRY_LOWPASS = 3.0
 RETRY_MARGIN_R2 = 0.005
 # A match explaining less than this share of the readings is aligned again, also with the sensor
 # its fit explains worst left out of the DTW (and only there: the refinement uses every sensor).
-# A walk's shin, which the fixed-root skeleton predicts worst (it turns about the planted ankle,
-# not the knee: its predicted dynamics correlate -0.14 with its measured ones on a cmu walk),
+# A walk's shin, which the skeleton predicts worst (with every heading zero it leans forward
+# where it leans back, so it sees its knee's motion mirrored: its predicted dynamics correlate
+# -0.14 with its measured ones on a cmu walk; BENCHMARKS.md, "The shin's prediction on a walk"),
 # made the DTW slip a stride at the walk's start (BENCHMARKS.md, "A doubtful match, four ways").
 DOUBT_R2 = 0.95
 # ... for a natural take up to this long (seconds): each alignment costs as much as the first
