@@ -39,13 +39,15 @@ EXPORT_VERSION = 2
 # The orient stage's own version (in its key only, so that no take has to be decoded again):
 # 2 = the per-sensor tilt bound leaves an estimate the reading points away from (antipodal_deg);
 # the joint fit is seeded as before it (its walks measured worse seeded with the new bound).
-ORIENT_VERSION = 2
+# 3 = the per-sensor estimate leans back on the reading through a flick (flick_r2); the joint
+# fit's seed as before (JOINT_SEED: its settings are tuned on that seed).
+ORIENT_VERSION = 3
 # The joint fit's own version (in the orient key of `dynamic = "joint"` takes only):
 # 2 = a clipped cycle's sensors not at the rail are readings for the fit.
 JOINT_VERSION = 2
 # the joint fit's seed: the per-sensor path without the antipodal exception (walk natural
 # 10.59 deg seeded so, 11.73 seeded with it; docs/BENCHMARKS.md, "Dynamic compensation per sensor")
-JOINT_SEED = CompensationSettings(antipodal_deg=180.0)
+JOINT_SEED = CompensationSettings(antipodal_deg=180.0, flick_r2=(1.0, 1.0))
 SMALL_FILE_BYTES = 1 << 20  # files up to this size are fingerprinted by content, larger by size+mtime
 STAGES = ("decode", "calibrate", "orient", "export")
 

@@ -78,6 +78,18 @@ class CompensationSettings:
     # anyway put the estimate 90 deg off the reading in a direction of chance (BROAD s4 at
     # 36.6 s: both at 5 deg elevation, the bound's output at 82 deg). 180: always bound.
     antipodal_deg: float = 150.0
+    # A flick: where the reading's magnitude departs from 1 g just as the inward pull of the
+    # reading's own turn would make it (least squares over flick_window_s, a positive lever,
+    # R^2 above the first of flick_r2), the turn is the limb's and the estimate leans back on
+    # the (swing-corrected) reading, wholly from the second R^2 on (docs/ORIENTATION.md,
+    # step 6). The turn rate comes from the reading's direction after the running median,
+    # smoothed over flick_turn_s (a flick of the hand lasts ~0.3 s); below flick_min_g of rms
+    # departure there is nothing to explain. flick_r2 (1, 1) turns the test off.
+    flick_window_s: float = 0.5
+    flick_turn_s: float = 0.2
+    flick_r2: tuple = (0.7, 0.9)
+    flick_min_g: float = 0.05
+    flick_max_lever_m: float = 1.0  # no limb's sensor sits farther than this from the joint it turns about
 
 
 def _lowpass(x, fs, hz, order):
@@ -109,16 +121,12 @@ def _blend(time_s, f, s: CompensationSettings):
     return g / np.linalg.norm(g, axis=-1, keepdims=True)
 
 
-def swing_acceleration(time_s, g, window_s: float) -> np.ndarray | None:
-    """Per unit distance along the bone, the acceleration (g per m, limb frame) of a
-    point on it when the limb turns about a fixed joint: alpha x e_x + w x (w x e_x).
-
-    The limb's angular velocity (body frame) comes from its gravity direction g
-    (n, k, 3): g = R^T z turns as dg/dt = -w x g, so the part of w across g is
-    dg/dt x g, and alpha = -g x d2g/dt2 (the part about g, the heading rate, is not
-    observable and taken as zero). g is smoothed over window_s first (cubic SG).
-    None when the run is shorter than the window.
-    """
+def _turn(time_s, g, window_s: float, accel: bool = True):
+    """Directions g (n, k, 3) smoothed over window_s (cubic SG), the body-frame angular
+    velocity across them (rad/s) and, if accel, the angular acceleration; None when the run
+    is shorter than the window. g = R^T z turns as dg/dt = -w x g, so the part of w across
+    g is dg/dt x g, and alpha = -g x d2g/dt2 (the part about g, the heading rate, is not
+    observable and taken as zero)."""
     from scipy.signal import savgol_filter
 
     dt = float(np.median(np.diff(time_s)))
@@ -127,9 +135,23 @@ def swing_acceleration(time_s, g, window_s: float) -> np.ndarray | None:
         return None
     gs = savgol_filter(g, w, 3, axis=0)
     gs /= np.linalg.norm(gs, axis=-1, keepdims=True)
-    gd = savgol_filter(gs, w, 3, deriv=1, delta=dt, axis=0)
-    gdd = savgol_filter(gs, w, 3, deriv=2, delta=dt, axis=0)
-    om, al = np.cross(gd, gs), -np.cross(gs, gdd)
+    om = np.cross(savgol_filter(gs, w, 3, deriv=1, delta=dt, axis=0), gs)
+    al = -np.cross(gs, savgol_filter(gs, w, 3, deriv=2, delta=dt, axis=0)) if accel else None
+    return gs, om, al
+
+
+def swing_acceleration(time_s, g, window_s: float) -> np.ndarray | None:
+    """Per unit distance along the bone, the acceleration (g per m, limb frame) of a
+    point on it when the limb turns about a fixed joint: alpha x e_x + w x (w x e_x).
+
+    The limb's angular velocity and acceleration (body frame) come from its gravity
+    direction g (n, k, 3) smoothed over window_s (`_turn`). None when the run is shorter
+    than the window.
+    """
+    t = _turn(time_s, g, window_s)
+    if t is None:
+        return None
+    _, om, al = t
     ex = np.array([1.0, 0.0, 0.0])
     return (np.cross(al, ex) + np.cross(om, np.cross(om, ex))) / G_M_S2
 
@@ -156,6 +178,45 @@ def bound_tilt(time_s, f, g, s: CompensationSettings):
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
+def flick_weight(time_s, f, s: CompensationSettings) -> np.ndarray:
+    """(n, k) in [0, 1]: how far the reading's own turn explains its magnitude.
+
+    A limb turning at w about a joint l along it pulls its sensor inward along the bone by
+    l w^2, which changes |f| by -l w^2 u_x / g (u the reading's direction: the pull shortens
+    a reading whose bone points up, lengthens one pointing down). A translation changes |f|
+    regardless of how the reading's direction turns. So the lever l is fitted by least
+    squares to |f| - 1 over flick_window_s around each frame, on the running median's
+    readings, and the frame weighs by the fit's R^2 (0 below flick_r2[0], 1 from
+    flick_r2[1]) where l > 0 and the rms departure is at least flick_min_g.
+    """
+    from scipy.ndimage import median_filter, uniform_filter1d
+
+    lo, hi = s.flick_r2
+    fs = 1.0 / float(np.median(np.diff(time_s)))
+    w = int(round(s.flick_window_s * fs)) | 1
+    m = int(round(s.median_s * fs)) | 1
+    zero = np.zeros(f.shape[:2])
+    if lo >= 1 or len(f) <= max(w, m):
+        return zero
+    if m > 1:
+        f = median_filter(f, size=(m, 1, 1), mode="nearest")
+    mag = np.linalg.norm(f, axis=-1)
+    t = _turn(time_s, f / mag[..., None], s.flick_turn_s, accel=False)
+    if t is None:
+        return zero
+    u, om, _ = t
+    pull = -np.sum(om ** 2, axis=-1) * u[..., 0] / G_M_S2  # d|f| per metre of lever, g
+    dev = mag - 1.0
+    mean = lambda x: uniform_filter1d(x, w, axis=0, mode="nearest")  # noqa: E731
+    pd, pp, dd = mean(pull * dev), mean(pull ** 2), mean(dev ** 2)
+    lever = pd / np.maximum(pp, 1e-18)
+    ok = (pd > 0) & (lever <= s.flick_max_lever_m) & (dd >= s.flick_min_g ** 2)
+    # The fit needs the whole window: none within half a window of the run's ends.
+    ok[: w // 2] = ok[len(ok) - w // 2:] = False
+    r2 = np.where(ok, pd ** 2 / np.maximum(pp * dd, 1e-18), 0.0)
+    return np.clip((r2 - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
+
+
 def _segment_compensate(time_s, f, s: CompensationSettings):
     """One gap-free run, all sensors: (gravity estimate (n, k, 3), dynamic part (n, k), g)."""
     if len(time_s) < 2:
@@ -173,6 +234,10 @@ def _segment_compensate(time_s, f, s: CompensationSettings):
             fc = f - np.where(rest[..., None], 0.0, dist[None, :, None] * b)
             g = _blend(time_s, fc, s)
     g = bound_tilt(time_s, fc, g, s)
+    # A flick: the turn is the limb's; the estimate leans back on the (swing-corrected) reading.
+    w = flick_weight(time_s, f, s)[..., None]
+    g = (1 - w) * g + w * fc / np.linalg.norm(fc, axis=-1, keepdims=True)
+    g /= np.linalg.norm(g, axis=-1, keepdims=True)
     return g, np.linalg.norm(f - g, axis=-1)
 
 
