@@ -5,11 +5,14 @@ board's 2 g, and no still moment anywhere (docs/ORIENTATION.md, "Dynamic acceler
 Readings come from the simulator's kinematics (specific force of a moving, turning box) and
 its board's saturation; the frames skip the line-in (lean), mountings are given.
 """
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from processing.core.calibration import RangeCalibration
+from processing.core.dynamic import CompensationSettings
 from processing.core.frames import Frames
 from processing.core.orientation import elevation_deg
 from processing.orient import OrientSettings, orient_take
@@ -71,3 +74,37 @@ def test_compensation_never_worse_than_plain_tilt(kind):
     if kind == "clipping":
         assert (np.abs(f) >= RANGE_G).any(axis=-1).mean() > 0.02  # the case does clip
         assert np.all(comp.conf[(np.abs(f) >= RANGE_G).any(axis=-1)] == 0)
+
+
+TAKES = Path(__file__).resolve().parents[2] / "../shared/data/takes"
+
+
+@pytest.mark.skipif(not (TAKES / "board7_take_walk_slowwarp.wav").exists(), reason="../shared/data/takes not present")
+def test_compensation_never_worse_than_plain_tilt_through_the_hands_flicks():
+    """board7 walk_slowwarp, s3 (the right hand): two flicks (the elevation up 90 deg and back
+    within 0.3 s) that the low-passed direction cut short (3.40 deg against the plain 2.62)."""
+    import json
+    from processing.commands.calibrate_range import calibrate
+    from processing.core.decoder import DecoderSettings, decode
+    from processing.wav import read_wav
+
+    def frames(name):
+        fs, x = read_wav(TAKES / name)
+        return decode(x, DecoderSettings(sample_rate_hz=fs))
+
+    truth = json.loads((TAKES / "board7_take_walk_slowwarp.truth.json").read_text())
+    cal, fr = calibrate(frames("board7_range.wav")), frames("board7_take_walk_slowwarp.wav")
+    tt = np.array(truth["time_s"])
+    td = np.array([[[np.nan] * 3 if v is None else v for v in row] for row in truth["direction"]], float)
+
+    def rms(**kw):
+        d = orient_take(fr, cal, OrientSettings(smoothing=SMOOTH, **kw), truth["pose_a_s"], truth["pose_b_s"])[0]
+        j = np.clip(np.searchsorted(tt, d.time_s), 1, len(tt) - 1)  # the nearest truth sample
+        j = np.where(np.abs(tt[j - 1] - d.time_s) < np.abs(tt[j] - d.time_s), j - 1, j)
+        m = (np.abs(tt[j] - d.time_s) < 0.005) & (d.time_s > truth["motion_start_s"])
+        return np.sqrt(np.nanmean((elevation_deg(d.direction[m]) - elevation_deg(td[j[m]])) ** 2, axis=0))
+
+    plain, comp = rms(dynamic="none"), rms()
+    assert np.all(comp <= plain + SLACK_DEG), (comp.round(2), plain.round(2))
+    # the case does test the flick: without it the hand is worse than the plain tilt
+    assert rms(compensation=CompensationSettings(flick_r2=(1.0, 1.0)))[2] > plain[2] + 0.5

@@ -103,3 +103,35 @@ def test_bound_leaves_an_estimate_the_reading_points_away_from():
     assert ang(out[i, 0], g[i, 0]) < 1e-6  # without the rule: 90 deg from the reading, 78 from g
     assert abs(ang(out[j, 0], f[j, 0]) - 90.0) < 1e-6  # an ordinary far reading: still bounded
     assert ang(bound_tilt(t, f, g, CompensationSettings(antipodal_deg=180.0))[i, 0], g[i, 0]) > 45
+
+
+def _windmill(l_m, rev_hz, seconds=6.0, fs=60.0):
+    """A limb turning at a constant rate in elevation about a fixed joint (no angular
+    acceleration: the only swing term is the inward pull l w^2). t, reading, true gravity."""
+    from scipy.spatial.transform import Rotation
+    t = np.arange(0, seconds, 1 / fs)
+    w = 2 * np.pi * rev_hz
+    el = w * t
+    acc = -l_m * w ** 2 * np.column_stack([np.cos(el), np.zeros_like(t), np.sin(el)]) / 9.80665
+    R = Rotation.from_euler("y", -el[:, None])
+    return t, R.inv().apply(np.array([0, 0, 1.0]) + acc)[:, None, :], R.inv().apply([0, 0, 1.0])[:, None, :]
+
+
+def test_flick_weight_tells_the_limbs_own_turn_from_a_translation():
+    from processing.core.dynamic import flick_weight
+    s = CompensationSettings()
+    t, f, g = _windmill(0.3, 0.5)
+    inner = slice(30, -30)  # the fit needs its whole window
+    assert np.median(flick_weight(t, f, s)[inner]) > 0.9
+    # Leaning on the (swing-corrected) reading there is no worse than the plain reading.
+    on = compensate(t, np.arange(len(t)), f, s)[0]
+    el = lambda x: np.degrees(np.arctan2(x[..., 0], np.hypot(x[..., 1], x[..., 2])))  # noqa: E731
+    err = lambda x: np.sqrt(np.mean((el(x) - el(g))[inner] ** 2))  # noqa: E731
+    assert err(on) <= err(f)
+    # A translation without rotation, as strong: the magnitude changes, not as a turn would make it.
+    rng = np.random.default_rng(1)
+    for amp in (0.1, 0.3):
+        a = sum(amp * np.sin(2 * np.pi * rng.uniform(1, 3) * t[:, None] + rng.uniform(0, 2 * np.pi, 3))
+                for _ in range(2))
+        up = np.array([0.3, 0.2, 0.93]) / np.linalg.norm([0.3, 0.2, 0.93])
+        assert flick_weight(t, (up + a)[:, None, :], s).max() < 0.1
