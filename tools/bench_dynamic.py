@@ -8,7 +8,7 @@ smoothing (`--dynamic none --smooth 9,3`), the default compensation with the sam
 smoothing, and on broad the 2006 method; then the simulator cases of
 tests/processing/test_orient_dynamic.py (shaking, translation, clipping at 2 g).
 
-    .venv/bin/python tools/bench_dynamic.py [--quick]
+    .venv/bin/python tools/bench_dynamic.py [--quick] [--holdout]  # holdout: the held-out renders instead
     .venv/bin/python tools/bench_dynamic.py --joint   # `mocap process`, full_body, compensate vs joint
         [--holdout]  # the held-out renders (half speed, other boards) instead
         [--clipped]  # renders whose line-in clips (recorder gain 0.75 fs/V, boards 51-55) instead
@@ -42,8 +42,10 @@ from processing.core.dynamic import CompensationSettings  # noqa: E402
 from processing.smoothing import Smoothing  # noqa: E402
 
 SMOOTH = Smoothing(9, 3)
+NO_FLICK = CompensationSettings(flick_r2=(1.0, 1.0))  # the compensation before the flick test (18 Dec)
 VARIANTS = {"plain tilt + smoothing": OrientSettings(dynamic="none", smoothing=SMOOTH),
             "compensated + smoothing": OrientSettings(smoothing=SMOOTH)}
+MAIN_TABLE = {**VARIANTS, "compensated, no flick test": OrientSettings(smoothing=SMOOTH, compensation=NO_FLICK)}
 
 
 def _fmt(v):
@@ -283,7 +285,9 @@ TRIED = {"antipodal_deg 180 (before)": dict(antipodal_deg=180.0), "antipodal_deg
          "tilt_bound_k 3": dict(tilt_bound_k=3.0), "no tilt bound": dict(tilt_bound_k=0.0),
          "median_s 0": dict(median_s=0.0), "gravity_hz 2": dict(gravity_hz=2.0),
          "trust_g 0.2": dict(trust_g=0.2), "swing_window_s 0.3": dict(swing_window_s=0.3),
-         "joint_distance_m 0.2": dict(joint_distance_m=0.2)}
+         "joint_distance_m 0.2": dict(joint_distance_m=0.2), "no flick test": dict(flick_r2=(1.0, 1.0)),
+         "flick_window_s 0.4": dict(flick_window_s=0.4), "flick_window_s 0.6": dict(flick_window_s=0.6),
+         "flick_r2 (0.7, 0.95)": dict(flick_r2=(0.7, 0.95)), "flick_turn_s 0.15": dict(flick_turn_s=0.15)}
 
 
 def _frame_errors(tj, d):
@@ -369,7 +373,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="two BVH files only")
     ap.add_argument("--joint", action="store_true", help="the joint fit through mocap process")
-    ap.add_argument("--holdout", action="store_true", help="with --joint: the held-out renders")
+    ap.add_argument("--holdout", action="store_true", help="the held-out renders (with --joint or without)")
     ap.add_argument("--clipped", action="store_true", help="with --joint: renders whose line-in clips")
     ap.add_argument("--long", action="store_true", help="a 10-minute take's orient stage (timing)")
     ap.add_argument("--explain", action="store_true", help="what explains the walk's readings")
@@ -392,16 +396,16 @@ def main(argv=None):
         joint(work, a.quick, a.holdout, a.clipped)
         return 0
     t0 = time.time()
-    print("| take | " + " | ".join(VARIANTS) + " | 2006 | worst sensor, compensated - plain |")
-    print("|---|---|---|---|---|")
+    print("| take | " + " | ".join(MAIN_TABLE) + " | 2006 | worst sensor, compensated - plain |")
+    print("|---|---|---|---|---|---|")
     cals = {}
-    for name, rng, tk, tj in takes(work, a.quick):
+    for name, rng, tk, tj in held_out(work) if a.holdout else takes(work, a.quick):
         truth = json.loads(Path(tj).read_text())
         if rng not in cals:
             cals[rng] = calibrate(_decode_ours(rng))
         fr = _decode_ours(tk)
         res = []
-        for s in VARIANTS.values():
+        for s in MAIN_TABLE.values():
             d, _ = orient_take(fr, cals[rng], s, truth["pose_a_s"], truth["pose_b_s"])
             csv = work / "d.csv"
             write_directions(csv, d)
@@ -410,13 +414,14 @@ def main(argv=None):
         if name == "board7 broad":
             paper(rng, tk, truth, work / "p.csv")
             p06 = _fmt(score(tj, work / "p.csv")["elev_rms_per_sensor"])
-        print(f"| {name} | {_fmt(res[0])} | {_fmt(res[1])} | {p06} | {np.max(res[1] - res[0]):+.2f} |", flush=True)
+        print(f"| {name} | {_fmt(res[0])} | {_fmt(res[1])} | {_fmt(res[2])} | {p06} | {np.max(res[1] - res[0]):+.2f} |",
+              flush=True)
     from test_orient_dynamic import _rms, _take
     eye = np.tile(np.eye(3), (5, 1, 1))
     for kind in ("translation", "shaking", "clipping"):
         fr, cal, tru, _ = _take(kind)
-        res = [_rms(orient_take(fr, cal, s, mountings=eye)[0].direction, tru) for s in VARIANTS.values()]
-        print(f"| simulator: {kind} | {_fmt(res[0])} | {_fmt(res[1])} | | {np.max(res[1] - res[0]):+.2f} |")
+        res = [_rms(orient_take(fr, cal, s, mountings=eye)[0].direction, tru) for s in MAIN_TABLE.values()]
+        print(f"| simulator: {kind} | {_fmt(res[0])} | {_fmt(res[1])} | {_fmt(res[2])} | | {np.max(res[1] - res[0]):+.2f} |")
     print(f"\n{time.time() - t0:.0f} s; work dir {work}")
     return 0
 
