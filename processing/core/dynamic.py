@@ -90,6 +90,7 @@ class CompensationSettings:
     flick_r2: tuple = (0.7, 0.9)
     flick_min_g: float = 0.05
     flick_max_lever_m: float = 1.0  # no limb's sensor sits farther than this from the joint it turns about
+    flick_smooth_s: float = 0.15  # the reading leaned on, smoothed (cubic SG, 9 frames at 60 Hz)
 
 
 def _lowpass(x, fs, hz, order):
@@ -217,6 +218,17 @@ def flick_weight(time_s, f, s: CompensationSettings) -> np.ndarray:
     return np.clip((r2 - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
 
 
+def _flick_reading(time_s, fc, s: CompensationSettings):
+    """The swing-corrected reading's direction, smoothed over flick_smooth_s (cubic SG, which
+    keeps a flick's peak) of the frame-to-frame noise the estimate otherwise does not carry."""
+    from scipy.signal import savgol_filter
+
+    n = int(round(s.flick_smooth_s / float(np.median(np.diff(time_s))))) | 1
+    if n > 3 and len(fc) > n:
+        fc = savgol_filter(fc, n, 3, axis=0)
+    return fc / np.linalg.norm(fc, axis=-1, keepdims=True)
+
+
 def _segment_compensate(time_s, f, s: CompensationSettings):
     """One gap-free run, all sensors: (gravity estimate (n, k, 3), dynamic part (n, k), g)."""
     if len(time_s) < 2:
@@ -236,7 +248,8 @@ def _segment_compensate(time_s, f, s: CompensationSettings):
     g = bound_tilt(time_s, fc, g, s)
     # A flick: the turn is the limb's; the estimate leans back on the (swing-corrected) reading.
     w = flick_weight(time_s, f, s)[..., None]
-    g = (1 - w) * g + w * fc / np.linalg.norm(fc, axis=-1, keepdims=True)
+    if np.any(w > 0):
+        g = (1 - w) * g + w * _flick_reading(time_s, fc, s)
     g /= np.linalg.norm(g, axis=-1, keepdims=True)
     return g, np.linalg.norm(f - g, axis=-1)
 
