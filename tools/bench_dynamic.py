@@ -287,7 +287,8 @@ TRIED = {"antipodal_deg 180 (before)": dict(antipodal_deg=180.0), "antipodal_deg
          "trust_g 0.2": dict(trust_g=0.2), "swing_window_s 0.3": dict(swing_window_s=0.3),
          "joint_distance_m 0.2": dict(joint_distance_m=0.2), "no flick test": dict(flick_r2=(1.0, 1.0)),
          "flick_window_s 0.4": dict(flick_window_s=0.4), "flick_window_s 0.6": dict(flick_window_s=0.6),
-         "flick_r2 (0.7, 0.95)": dict(flick_r2=(0.7, 0.95)), "flick_turn_s 0.15": dict(flick_turn_s=0.15)}
+         "flick_r2 (0.7, 0.95)": dict(flick_r2=(0.7, 0.95)), "flick_turn_s 0.15": dict(flick_turn_s=0.15),
+         "flick_smooth_s 0": dict(flick_smooth_s=0.0)}
 
 
 def _frame_errors(tj, d):
