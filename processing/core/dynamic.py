@@ -248,9 +248,9 @@ def _segment_compensate(time_s, f, s: CompensationSettings):
     g = bound_tilt(time_s, fc, g, s)
     # A flick: the turn is the limb's; the estimate leans back on the (swing-corrected) reading.
     w = flick_weight(time_s, f, s)[..., None]
-    if np.any(w > 0):
+    if np.any(w > 0):  # (and no change at all where there is none: the joint fit's seed)
         g = (1 - w) * g + w * _flick_reading(time_s, fc, s)
-    g /= np.linalg.norm(g, axis=-1, keepdims=True)
+        g /= np.linalg.norm(g, axis=-1, keepdims=True)
     return g, np.linalg.norm(f - g, axis=-1)
 
 
