@@ -124,7 +124,8 @@ def test_a_clipped_cycle_gives_the_fit_its_sensors_not_at_the_rail():
         return Frames(np.arange(n)[keep], t[keep], v[keep], np.ones(keep.sum(), bool), clip[keep],
                       np.zeros(keep.sum(), bool))
 
-    seed, _ = orient_take(take(2.5), cal, OrientSettings(), mountings=eye)
+    from processing.take import JOINT_SEED  # the seed `mocap process` gives the fit
+    seed, _ = orient_take(take(2.5), cal, OrientSettings(compensation=JOINT_SEED), mountings=eye)
     out = fit_take(take(2.5), cal, eye, seed, rig)
     np.testing.assert_array_equal(out.seq, np.flatnonzero(~clip))
     # The railed sensor's value there is not used ...
