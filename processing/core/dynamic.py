@@ -179,7 +179,7 @@ def bound_tilt(time_s, f, g, s: CompensationSettings):
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
-def flick_weight(time_s, f, s: CompensationSettings) -> np.ndarray:
+def flick_weight(time_s, f, s: CompensationSettings, real: np.ndarray | None = None) -> np.ndarray:
     """(n, k) in [0, 1]: how far the reading's own turn explains its magnitude.
 
     A limb turning at w about a joint l along it pulls its sensor inward along the bone by
@@ -188,7 +188,9 @@ def flick_weight(time_s, f, s: CompensationSettings) -> np.ndarray:
     regardless of how the reading's direction turns. So the lever l is fitted by least
     squares to |f| - 1 over flick_window_s around each frame, on the running median's
     readings, and the frame weighs by the fit's R^2 (0 below flick_r2[0], 1 from
-    flick_r2[1]) where l > 0 and the rms departure is at least flick_min_g.
+    flick_r2[1]) where l > 0 and the rms departure is at least flick_min_g. real (n, k): the
+    frames that are readings (not bridged over a loss or a saturated axis); none is weighed
+    whose window holds one that is not.
     """
     from scipy.ndimage import median_filter, uniform_filter1d
 
@@ -212,8 +214,11 @@ def flick_weight(time_s, f, s: CompensationSettings) -> np.ndarray:
     pd, pp, dd = mean(pull * dev), mean(pull ** 2), mean(dev ** 2)
     lever = pd / np.maximum(pp, 1e-18)
     ok = (pd > 0) & (lever <= s.flick_max_lever_m) & (dd >= s.flick_min_g ** 2)
-    # The fit needs the whole window: none within half a window of the run's ends.
+    # The fit needs the whole window of readings: none within half a window of the run's ends,
+    # none where the window holds a bridged frame (a straight line, not a reading).
     ok[: w // 2] = ok[len(ok) - w // 2:] = False
+    if real is not None:
+        ok &= mean((~np.asarray(real, bool)).astype(float)) < 0.5 / w
     r2 = np.where(ok, pd ** 2 / np.maximum(pp * dd, 1e-18), 0.0)
     return np.clip((r2 - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
 
@@ -229,8 +234,9 @@ def _flick_reading(time_s, fc, s: CompensationSettings):
     return fc / np.linalg.norm(fc, axis=-1, keepdims=True)
 
 
-def _segment_compensate(time_s, f, s: CompensationSettings):
-    """One gap-free run, all sensors: (gravity estimate (n, k, 3), dynamic part (n, k), g)."""
+def _segment_compensate(time_s, f, s: CompensationSettings, real=None):
+    """One gap-free run, all sensors: (gravity estimate (n, k, 3), dynamic part (n, k), g).
+    real (n, k): the frames that are readings, not bridged (None: all)."""
     if len(time_s) < 2:
         n = np.linalg.norm(f, axis=-1, keepdims=True)
         return f / np.where(n > 0, n, 1), magnitude_deviation(f)
@@ -247,7 +253,7 @@ def _segment_compensate(time_s, f, s: CompensationSettings):
             g = _blend(time_s, fc, s)
     g = bound_tilt(time_s, fc, g, s)
     # A flick: the turn is the limb's; the estimate leans back on the (swing-corrected) reading.
-    w = flick_weight(time_s, f, s)[..., None]
+    w = flick_weight(time_s, f, s, real)[..., None]
     if np.any(w > 0):  # (and no change at all where there is none: the joint fit's seed)
         g = (1 - w) * g + w * _flick_reading(time_s, fc, s)
         g /= np.linalg.norm(g, axis=-1, keepdims=True)
@@ -285,7 +291,9 @@ def compensate(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray,
         fg = np.stack([[np.interp(grid, q[ok[:, k]], f[a:b, k, i][ok[:, k]]) if ok[:, k].any()
                         else np.full(len(grid), np.nan) for i in range(3)]
                        for k in range(f.shape[1])]).transpose(2, 0, 1)
-        g, d = _segment_compensate(tg, fg, s)
+        real = np.zeros((len(grid), f.shape[1]), bool)
+        real[q] = ok
+        g, d = _segment_compensate(tg, fg, s, real)
         out[a:b], dyn[a:b] = g[q], d[q]
     return out, dyn
 

@@ -123,6 +123,11 @@ def test_flick_weight_tells_the_limbs_own_turn_from_a_translation():
     t, f, g = _windmill(0.3, 0.5)
     inner = slice(30, -30)  # the fit needs its whole window
     assert np.median(flick_weight(t, f, s)[inner]) > 0.9
+    # ... but not over frames bridged across a loss: a straight line there is not a reading.
+    real = np.ones(f.shape[:2], bool)
+    real[150:156] = False
+    w = flick_weight(t, f, s, real)
+    assert np.all(w[150 - 14:156 + 14] == 0) and np.median(w[inner]) > 0.9
     # Leaning on the (swing-corrected) reading there is no worse than the plain reading.
     on = compensate(t, np.arange(len(t)), f, s)[0]
     el = lambda x: np.degrees(np.arctan2(x[..., 0], np.hypot(x[..., 1], x[..., 2])))  # noqa: E731
