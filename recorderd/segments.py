@@ -39,6 +39,8 @@ from .formats import FORMATS, SampleFormat
 from .sidecar import SIDECAR_VERSION, read_sidecar, sidecar_path, write_sidecar
 from .writer_state import Audio, DecodeState, Gap, Rotate, Stop, WriterFailure
 
+NEW_SUFFIX = ".new"  # a segment file being created, before its header is in place
+
 log = logging.getLogger("recorderd.segments")
 
 _SILENCE_CHUNK_FRAMES = 1 << 16  # a long gap is written in pieces of this many frames
@@ -303,15 +305,23 @@ class SegmentWriter(threading.Thread):
                "polarity": [self._polarity] if self._polarity else [],
                "frames": None, "complete": False}
         fd = None
+        new = part + NEW_SUFFIX
         try:
-            fd = os.open(part, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            # the header is written under another name and the file renamed: a kill between
+            # creating it and writing its header leaves no headerless segment, only a `.new`
+            # that never held audio (repair_dir removes it)
+            fd = os.open(new, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
             os.write(fd, self._header(0))
+            if os.path.exists(part):
+                raise FileExistsError(errno.EEXIST, "segment exists", part)
+            os.rename(new, part)
+            new = None
             cur = _Segment(part, fd, doc)
             write_sidecar(cur.sidecar, doc)
         except OSError as e:
             self._io_error("starting a segment", part, e)
             if fd is not None:  # no audio in it yet
-                for undo in (lambda: os.close(fd), lambda: os.unlink(part)):
+                for undo in (lambda: os.close(fd), lambda: os.unlink(new or part)):
                     try:
                         undo()
                     except OSError:
@@ -449,6 +459,16 @@ def repair_dir(d: str) -> list[str]:
         p = os.path.join(d, n)
         if n.endswith(".json.tmp"):
             os.unlink(p)
+        elif n.endswith(".wav.part" + NEW_SUFFIX):
+            if os.path.getsize(p) <= HEADER_BYTES:
+                os.unlink(p)  # killed before its header was in place: it never held audio
+                continue
+            p = p[: -len(NEW_SUFFIX)]  # (audio goes in only after the rename: never, but kept if so)
+            os.replace(p + NEW_SUFFIX, p)
+            a = _repair_one(d, p)
+            if a:
+                actions.append(a)
+                log.warning("%s", a)
         elif n.endswith(".wav.part") or n.endswith(".wav"):
             a = _repair_one(d, p)
             if a:

@@ -59,3 +59,14 @@ def test_stale_sidecar_temporaries_removed(tmp_path):
     (tmp_path / "x.json.tmp").write_text("{")
     repair_dir(str(tmp_path))
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_a_segment_killed_before_its_header_was_in_place_leaves_nothing_to_repair(tmp_path):
+    """A segment is created under `.wav.part.new`, its header written, then renamed: killed in
+    between, what is left never held audio and goes; one that somehow did is repaired as a part."""
+    (tmp_path / "d-0001.wav.part.new").write_bytes(b"")
+    (tmp_path / "d-0002.wav.part.new").write_bytes(wav_header(48000, 2, S16.bits, S16.wav_tag, 0))
+    _seg(tmp_path, "d-0003.wav.part.new", 0, 300)
+    actions = repair_dir(str(tmp_path))
+    assert sorted(p.name for p in tmp_path.glob("*.wav*")) == ["d-0003.wav"] and len(actions) == 1
+    assert read_info(tmp_path / "d-0003.wav").n_frames == 300
