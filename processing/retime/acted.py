@@ -143,3 +143,36 @@ def idle_spans(f_g: np.ndarray, t0: float, rate_hz: float,
         out.append((t0 + (lo + arrival) / rate_hz, t0 + (lo + onset) / rate_hz,
                     (arrival - last_above(level + SETTLE_G)) / rate_hz))
     return out
+
+
+FROZEN_WINDOW_S = 0.1  # a frozen limb: its readings' range over this short a window ...
+FROZEN_FACTOR = 3.0  # ... within this many times the take's own range while it held pose B,
+FROZEN_GROW = 6.0  # ... and around such a stretch, as far as it stays within this many times
+
+
+def window_range(f_g: np.ndarray, rate_hz: float, window_s: float = FROZEN_WINDOW_S) -> np.ndarray:
+    """(n,) the largest range of any channel of readings (n, ...) over window_s around each sample."""
+    x = f_g.reshape(len(f_g), -1)
+    k = max(2, int(round(window_s * rate_hz)))
+    return (maximum_filter1d(x, k, axis=0) - minimum_filter1d(x, k, axis=0)).max(axis=1)
+
+
+def frozen_spans(f_g: np.ndarray, t0: float, rate_hz: float, hold_range_g: float,
+                 min_s: float) -> list[tuple[float, float]]:
+    """(start, end) of each stretch where readings (n, k, 3) from time t0 hold as still as the
+    take's own pose hold (`hold_range_g`: FROZEN_FACTOR times its range for at least `min_s`,
+    grown while within FROZEN_GROW times): the actor holding still mid-motion, not a limb
+    moving slowly (a slowed raise's top, a wave's turn: 3-25 times the hold's range)."""
+    if hold_range_g <= 0:
+        return []
+    r = window_range(f_g, rate_hz)
+
+    def runs(mask):
+        e = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
+        return list(zip(e[::2], e[1::2]))
+
+    seeds = [(a, b) for a, b in runs(r <= FROZEN_FACTOR * hold_range_g) if b - a >= min_s * rate_hz]
+    grown = [(a, b) for a, b in runs(r <= FROZEN_GROW * hold_range_g)
+             if any(a <= sa and sb <= b for sa, sb in seeds)]
+    return [(t0 + a / rate_hz, t0 + b / rate_hz) for a, b in grown]
+

@@ -41,6 +41,9 @@ class SlowModel:
     # False: the dynamics there are the end sample's at the mapped pace (the keyed path's,
     # measured better there)
     rests_beyond: bool = True
+    # the readings' range over a short window (acted.FROZEN_WINDOW_S) while the slow take held
+    # its pose B, smoothed as f_g: the take's own floor for a limb held still (0: not known)
+    hold_range_g: float = 0.0
 
     @property
     def n(self) -> int:

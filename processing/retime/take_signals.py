@@ -88,9 +88,22 @@ def slow_side(sig: TakeSignals, pace: float = 1.0):
     slowdown against the natural take."""
     from .predict import slow_model
 
+    from dataclasses import replace
+
+    from scipy.signal import savgol_filter
+
+    from .acted import window_range
+    from .predict import READING_SMOOTH_S
     k = _acted_slice(sig)
     rd = sig.readings
-    return slow_model(rd.rate_hz, float(rd.time_s[k][0]), rd.f_g[k], sig.rot[k], sig.pos_m[k], pace)
+    model = slow_model(rd.rate_hz, float(rd.time_s[k][0]), rd.f_g[k], sig.rot[k], sig.pos_m[k], pace)
+    pb = sig.result.pose_table.get("pose_b_s") if isinstance(sig.result.pose_table, dict) else None
+    hold = (rd.time_s >= pb[0] + 0.2) & (rd.time_s <= pb[1] - 0.2) if pb else np.zeros(len(rd.time_s), bool)
+    w = max(5, int(round(READING_SMOOTH_S * rd.rate_hz)) | 1)
+    if hold.sum() > w:
+        f = savgol_filter(rd.f_g[hold], w, 3, axis=0, mode="interp")
+        model = replace(model, hold_range_g=float(np.median(window_range(f, rd.rate_hz))))
+    return model
 
 
 def overall_pace(slow: TakeSignals, natural: TakeSignals) -> float:

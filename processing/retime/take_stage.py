@@ -18,8 +18,9 @@ OUT_MAP = "retimed.timemap.csv"
 # The stage's own version (in its key): a change of the matching gives another map from the same
 # takes. 2 = a doubtful match aligned four ways; rows out of idles and through holds. 3 = a
 # match that put slow motion into the natural take's idle aligned again pinned there. 4 = a
-# slow take's still end at the map's pace up to the natural take's settling.
-RETIME_VERSION = 4
+# slow take's still end at the map's pace up to the natural take's settling. 5 = frozen
+# stretches of a slow still stretch one instant of its rows.
+RETIME_VERSION = 5
 
 
 def _slow_keys(slow_root) -> list[str]:

@@ -21,7 +21,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.signal import savgol_filter
 
 from ..errors import MocapError
-from .acted import SETTLE_G, STILL_WINDOW_S, idle_cut, idle_spans, settle_time, still_mask, stop_time
+from .acted import SETTLE_G, STILL_WINDOW_S, frozen_spans, idle_cut, idle_spans, settle_time, still_mask, stop_time
 from .dtw import (DtwSettings, align, corridor_from_path, decimate_features, dtw_in_band, goes_coarse,
                   with_free_ends)
 from .predict import SlowModel
@@ -75,6 +75,9 @@ SECOND_LOOK_MAX_S = 180.0
 # readings do not tell which stride is which (simulator walks: slipped ones 0.29-1.0 s apart,
 # good ones 0.1-0.18 s)
 AMBIGUOUS_S = 0.25
+# A still stretch of the slow take that is mostly frozen (acted.frozen_spans: as still as its
+# pose-B hold) is a pause however gently it was entered (a slowed wave stopping at its turn)
+FROZEN_PAUSE_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -309,8 +312,10 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
         pauses = idle_spans(model.f_g[:, sensors], model.u0_s, model.rate_hz, PAUSE_MIN_S)
     else:
         idles = [s for s in idles if s[0] <= float(t_nat[0]) + 1.0 / r]  # the idle before the motion
+    frozen = frozen_spans(model.f_g[:, sensors], model.u0_s, model.rate_hz, model.hold_range_g,
+                          PAUSE_MIN_S) if pauses else []
     tm = _time_map(fit, model, valid, y, r, *ends, stop=stop, idles=idles, pauses=pauses,
-                   nat_still=still_mask(y[:, sensors], r) if pauses else None)
+                   nat_still=still_mask(y[:, sensors], r) if pauses else None, frozen=frozen)
     misplaced = _misplaced_motion(model, fit, y[:, sensors], sensors, r)
     doubt = _doubt(fit.r2, misplaced)
     return TwoPassResult(tm, fit, t_nat, y, valid, before, fit.r2, bool(doubt), u_dtw, misplaced, doubt)
@@ -407,7 +412,17 @@ def _pace_between(udot: np.ndarray, t: np.ndarray, t0: float, t1: float) -> floa
     return float(np.median(udot[near])) if near.any() else 0.0
 
 
-def _through_pause(keys, dst, t, udot, p0, p1, entry_s, nat_still, holds: bool = False):
+def _unfrozen(k, frozen, p0, p1):
+    """Slow time k less the frozen time (stretches `frozen` within p0..p1) passed by then."""
+    out = np.asarray(k, float).copy()
+    for c0, c1 in frozen:
+        c0, c1 = max(c0, p0), min(c1, p1)
+        if c1 > c0:
+            out -= np.clip(k, c0, c1) - c0
+    return out
+
+
+def _through_pause(keys, dst, t, udot, p0, p1, entry_s, nat_still, holds: bool = False, frozen=()):
     """Rows dst (natural times) of slow times `keys` with the slow take's pause p0..p1 at one
     natural instant: the natural take does not pause, so the map jumps there, which the
     spline rounds (the simulator's arm-wave pairs, p95 5.7-8.0 frames, 3.9-5.2 pinned).
@@ -417,17 +432,26 @@ def _through_pause(keys, dst, t, udot, p0, p1, entry_s, nat_still, holds: bool =
     only looks still, is not one. `holds`: instead, the rows of a still stretch that is not
     such a pause run at one pace from its arrival to its onset (the readings do not place rows
     inside a hold in both takes, nor inside a slow stretch that only looks still: the fit
-    wanders there), and a pause's are left as they are."""
+    wanders there), and a pause's are left as they are. `frozen`: stretches where the slow take
+    held as still as in its pose-B hold (acted.frozen_spans); inside a hold they are one
+    instant of its one pace (a slow stretch that ends in a pause: the simulator's raises, p95
+    3.5-6.8 -> 1.8-3.7 frames), and a stretch mostly frozen is a pause, however gently entered."""
     a, b = STOP_PACE_WINDOW_S
     tb, ta = np.interp([p0, p1], keys, dst)
     over = (t >= tb) & (t <= ta)
     not_a_pause = dst
+    moving = float(_unfrozen(p1, frozen, p0, p1)) - p0  # slow time in it not frozen
+    mostly_frozen = moving < FROZEN_PAUSE_SHARE * (p1 - p0)
     if holds:
         inside = (keys > p0) & (keys < p1)
         not_a_pause = dst.copy()
-        not_a_pause[inside] = tb + (keys[inside] - p0) / (p1 - p0) * (ta - tb)
+        # at one pace through the slow time that is not frozen: a frozen stretch is one instant
+        k = keys[inside] if mostly_frozen else _unfrozen(keys[inside], frozen, p0, p1)
+        not_a_pause[inside] = tb + (k - p0) / ((p1 - p0) if mostly_frozen else moving) * (ta - tb)
     if over.any() and nat_still[over].mean() >= 0.5:
         return not_a_pause  # the natural take holds there too: not the slow take's pause alone
+    if mostly_frozen:
+        entry_s = 0.0  # the actor held still there: a pause, however gently entered
     pb, pa = _pace_between(udot, t, tb - a, tb - b), _pace_between(udot, t, ta + b, ta + a)
     if pb <= 0 or pa <= 0 or SETTLE_G * pb < PAUSE_ENTRY_G_S * max(entry_s, 1e-9):
         return not_a_pause
@@ -446,7 +470,7 @@ def _through_pause(keys, dst, t, udot, p0, p1, entry_s, nat_still, holds: bool =
 
 
 def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, nat_end_s=None, stop=None,
-              idles=(), pauses=(), nat_still=None) -> TimeMap:
+              idles=(), pauses=(), nat_still=None, frozen=()) -> TimeMap:
     """Slow time -> natural time, one row per slow sample the natural take reaches: each at
     the FIRST natural time the map reaches it (where the natural take idles, the slow pose
     waits, and the idle belongs after the motion it follows), with a confidence per natural
@@ -500,7 +524,7 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
         nat_still = still_mask(y, rate_hz)
     for holds in (True, False):  # the holds at one pace first, then the pauses at one instant
         for p0, p1, entry_s in pauses:
-            dst = _through_pause(keys, dst, t, fit.udot, p0, p1, entry_s, nat_still, holds)
+            dst = _through_pause(keys, dst, t, fit.udot, p0, p1, entry_s, nat_still, holds, frozen)
     if stop is not None:
         t_end = min(float(np.interp(stop[0], keys, dst)), stop[1])
         dst = np.where(keys > stop[0], t_end, np.minimum(dst, t_end))

@@ -447,6 +447,58 @@ def test_a_pause_of_the_slow_take_alone_is_one_natural_instant():
     assert np.allclose(held_even.dst_s[inside], even.dst_s[inside], atol=1e-9)
 
 
+
+def test_a_frozen_stretch_is_told_from_a_limb_moving_slowly():
+    """As still as the take's own pose hold (its readings' range over 0.1 s) is frozen; a limb
+    turning slowly (a few times that range), or a stretch too short, is not."""
+    from processing.retime.acted import frozen_spans
+    rate = 60.0
+    n = 600
+    rng = np.random.default_rng(3)
+    f = np.zeros((n, 5, 3))
+    f[..., 2] = 1.0
+    drift = np.r_[np.linspace(0, 0.2, 200), np.full(120, 0.2), np.linspace(0.2, 0.3, 160), np.full(12, 0.3),
+                  np.linspace(0.3, 0.4, 108)]  # slow, frozen 2 s, slow (0.004 g per 0.1 s), frozen 0.2 s, slow
+    f[:, 0, 0] = drift + 1e-4 * rng.standard_normal(n)
+    hold = 4e-4  # the pose hold's range over 0.1 s (the noise above)
+    spans = frozen_spans(f, 10.0, rate, hold, 0.3)
+    assert len(spans) == 1 and spans[0][0] == pytest.approx(10.0 + 200 / rate, abs=0.1)
+    assert spans[0][1] == pytest.approx(10.0 + 320 / rate, abs=0.1)
+    assert frozen_spans(f, 10.0, rate, 0.0, 0.3) == []  # no hold known: none looked for
+
+
+def test_a_frozen_part_of_a_still_stretch_is_one_instant_of_its_rows():
+    """A still stretch of the slow take (a slow stretch that only looks still) whose last part is
+    frozen: its rows run at one pace through the time that is not frozen, and the frozen part
+    is one instant; mostly frozen, the stretch is a pause of the slow take alone."""
+    from processing.retime.twopass import _through_pause
+    keys = np.arange(0.0, 20.0, 1 / 60)
+    dst = keys / 4.0  # a fit at 4x
+    t = np.arange(0.0, 5.0, 1 / 60)
+    udot = np.full(len(t), 4.0)
+    nat_still = np.zeros(len(t), bool)
+    p0, p1, frozen = 8.0, 12.0, [(10.0, 11.0)]
+    out = _through_pause(keys, dst, t, udot, p0, p1, 1.0, nat_still, holds=True, frozen=frozen)
+    tb, ta = p0 / 4, p1 / 4
+    core = (keys >= 10.0) & (keys <= 11.0)
+    assert np.ptp(out[core]) < 1e-9  # frozen: one instant
+    before = (keys > p0) & (keys < 10.0)
+    assert np.allclose(out[before], tb + (keys[before] - p0) / 3.0 * (ta - tb))  # one pace, 3 s moving
+    after = (keys > 11.0) & (keys < p1)
+    assert np.allclose(out[after], tb + (keys[after] - 1.0 - p0) / 3.0 * (ta - tb))
+    assert np.array_equal(out[keys <= p0], dst[keys <= p0]) and np.array_equal(out[keys >= p1], dst[keys >= p1])
+    # without the frozen part: the whole stretch at one pace, as before
+    plain = _through_pause(keys, dst, t, udot, p0, p1, 1.0, nat_still, holds=True)
+    inside = (keys > p0) & (keys < p1)
+    assert np.allclose(plain[inside], tb + (keys[inside] - p0) / 4.0 * (ta - tb))
+    # mostly frozen (3 of 4 s): a pause, at one natural instant, however gently entered
+    mostly = [(8.5, 11.5)]
+    held = _through_pause(keys, dst, t, udot, p0, p1, 1.0, nat_still, holds=True, frozen=mostly)
+    pause = _through_pause(keys, held, t, udot, p0, p1, 1.0, nat_still, holds=False, frozen=mostly)
+    assert np.ptp(pause[(keys >= p0) & (keys <= p1)]) < 1e-9
+    gentle = _through_pause(keys, held, t, udot, p0, p1, 1.0, nat_still, holds=False, frozen=frozen)
+    assert np.ptp(gentle[inside]) > 0.5  # not mostly frozen, gently entered: a hold, not a pause
+
 # ------------------------------------------------------------------ doubt: aligned again low-passed
 _T10 = np.arange(10) / 60.0  # a natural grid for the mocked alignments
 
