@@ -433,13 +433,18 @@ def _through_pause(keys, dst, t, udot, p0, p1, entry_s, nat_still, holds: bool =
     such a pause run at one pace from its arrival to its onset (the readings do not place rows
     inside a hold in both takes, nor inside a slow stretch that only looks still: the fit
     wanders there), and a pause's are left as they are. `frozen`: stretches where the slow take
-    held as still as in its pose-B hold (acted.frozen_spans); inside a hold they are one
-    instant of its one pace (a slow stretch that ends in a pause: the simulator's raises, p95
-    3.5-6.8 -> 1.8-3.7 frames), and a stretch mostly frozen is a pause, however gently entered."""
+    held as still as in its pose-B hold (acted.frozen_spans); where the natural take does not
+    hold at all over the stretch, they are one instant of its one pace (a slow stretch that
+    ends in a pause: the simulator's raises, p95 3.5-6.8 -> 1.8-3.7 frames), and a stretch
+    mostly frozen is a pause, however gently entered. Where the natural take holds somewhere
+    over it, the frozen part is the motion's own hold (the demo's reach), and the rows keep one
+    pace."""
     a, b = STOP_PACE_WINDOW_S
     tb, ta = np.interp([p0, p1], keys, dst)
     over = (t >= tb) & (t <= ta)
     not_a_pause = dst
+    if over.any() and nat_still[over].any():
+        frozen = ()  # the natural take holds there too: a hold in both, not one instant
     moving = float(_unfrozen(p1, frozen, p0, p1)) - p0  # slow time in it not frozen
     mostly_frozen = moving < FROZEN_PAUSE_SHARE * (p1 - p0)
     if holds:

@@ -491,6 +491,11 @@ def test_a_frozen_part_of_a_still_stretch_is_one_instant_of_its_rows():
     plain = _through_pause(keys, dst, t, udot, p0, p1, 1.0, nat_still, holds=True)
     inside = (keys > p0) & (keys < p1)
     assert np.allclose(plain[inside], tb + (keys[inside] - p0) / 4.0 * (ta - tb))
+    # the natural take holding somewhere over the stretch: the frozen part is the motion's own
+    # hold, in both takes, and the rows keep one pace
+    somewhat_still = (t > 2.3) & (t < 2.5)
+    both = _through_pause(keys, dst, t, udot, p0, p1, 1.0, somewhat_still, holds=True, frozen=frozen)
+    assert np.allclose(both[inside], plain[inside])
     # mostly frozen (3 of 4 s): a pause, at one natural instant, however gently entered
     mostly = [(8.5, 11.5)]
     held = _through_pause(keys, dst, t, udot, p0, p1, 1.0, nat_still, holds=True, frozen=mostly)
