@@ -21,7 +21,8 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.signal import savgol_filter
 
 from ..errors import MocapError
-from .acted import SETTLE_G, STILL_WINDOW_S, frozen_spans, idle_cut, idle_spans, settle_time, still_mask, stop_time
+from .acted import (SETTLE_G, STILL_WINDOW_S, frozen_spans, idle_cut, idle_spans, settle_time, still_mask,
+                    stop_time)
 from .dtw import (DtwSettings, align, corridor_from_path, decimate_features, dtw_in_band, goes_coarse,
                   with_free_ends)
 from .predict import SlowModel
@@ -484,9 +485,9 @@ def _time_map(fit: Fit, model: SlowModel, valid, y, rate_hz, slow_end_s=None, na
     the map reaches the slow one's still end, the slow take's rows from there follow the map's
     pace into it (STOP_PACE_WINDOW_S) up to where the natural take has settled, and are held
     there (the map through two still ends is arbitrary; spread over the natural take's rest it
-    would put the end of the motion late, at one instant early where a gentle end creeps on). A slow take that only looks still (a gentle end at
-    4x-8x) while the natural take still moves keeps its map, up to where the natural take
-    settles. A motion that stopped from speed (`stop`: its stop in both takes, _stop) is
+    would put the end of the motion late, at one instant early where a gentle end creeps on).
+    A slow take that only looks still (a gentle end at 4x-8x) while the natural take still
+    moves keeps its map, up to where the natural take settles. A motion that stopped from speed (`stop`: its stop in both takes, _stop) is
     pinned there instead: the slow take's rest is at the first of the natural stop and the
     time the map reaches the slow one (the spline rounds the stop's corner, late), and no
     row before it is later than the map's pace into the stop (STOP_PACE_WINDOW_S) allows.
