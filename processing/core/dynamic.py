@@ -103,14 +103,20 @@ def _lowpass(x, fs, hz, order):
     return sosfiltfilt(sos, x, axis=0)
 
 
-def _blend(time_s, f, s: CompensationSettings):
-    """Median, then raw vs low-passed direction by recent |f| deviation -> unit (n, k, 3)."""
+def _running_median(time_s, f, s: CompensationSettings):
+    """f (n, k, 3) through the running median over median_s (unchanged if the run is shorter)."""
     from scipy.ndimage import median_filter
 
     fs = 1.0 / float(np.median(np.diff(time_s)))
     w = int(round(s.median_s * fs)) | 1
-    if w > 1 and len(f) > w:
-        f = median_filter(f, size=(w, 1, 1), mode="nearest")
+    return median_filter(f, size=(w, 1, 1), mode="nearest") if w > 1 and len(f) > w else f
+
+
+def _blend(time_s, f, s: CompensationSettings, median=None):
+    """Median (`median`: f's, already taken), then raw vs low-passed direction by recent |f|
+    deviation -> unit (n, k, 3)."""
+    fs = 1.0 / float(np.median(np.diff(time_s)))
+    f = _running_median(time_s, f, s) if median is None else median
     n = np.linalg.norm(f, axis=-1, keepdims=True)
     u = f / np.where(n > 0, n, 1)
     slow = _lowpass(u, fs, s.gravity_hz, s.order)
@@ -179,7 +185,8 @@ def bound_tilt(time_s, f, g, s: CompensationSettings):
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
-def flick_weight(time_s, f, s: CompensationSettings, real: np.ndarray | None = None) -> np.ndarray:
+def flick_weight(time_s, f, s: CompensationSettings, real: np.ndarray | None = None,
+                 median: np.ndarray | None = None) -> np.ndarray:
     """(n, k) in [0, 1]: how far the reading's own turn explains its magnitude.
 
     A limb turning at w about a joint l along it pulls its sensor inward along the bone by
@@ -190,9 +197,9 @@ def flick_weight(time_s, f, s: CompensationSettings, real: np.ndarray | None = N
     readings, and the frame weighs by the fit's R^2 (0 below flick_r2[0], 1 from
     flick_r2[1]) where l > 0 and the rms departure is at least flick_min_g. real (n, k): the
     frames that are readings (not bridged over a loss or a saturated axis); none is weighed
-    whose window holds one that is not.
+    whose window holds one that is not. median: f's running median, already taken.
     """
-    from scipy.ndimage import median_filter, uniform_filter1d
+    from scipy.ndimage import uniform_filter1d
 
     lo, hi = s.flick_r2
     fs = 1.0 / float(np.median(np.diff(time_s)))
@@ -201,8 +208,7 @@ def flick_weight(time_s, f, s: CompensationSettings, real: np.ndarray | None = N
     zero = np.zeros(f.shape[:2])
     if lo >= 1 or len(f) <= max(w, m):
         return zero
-    if m > 1:
-        f = median_filter(f, size=(m, 1, 1), mode="nearest")
+    f = _running_median(time_s, f, s) if median is None else median
     mag = np.linalg.norm(f, axis=-1)
     t = _turn(time_s, f / mag[..., None], s.flick_turn_s, accel=False)
     if t is None:
@@ -240,7 +246,8 @@ def _segment_compensate(time_s, f, s: CompensationSettings, real=None):
     if len(time_s) < 2:
         n = np.linalg.norm(f, axis=-1, keepdims=True)
         return f / np.where(n > 0, n, 1), magnitude_deviation(f)
-    g = _blend(time_s, f, s)
+    fm = _running_median(time_s, f, s)  # (the blend's and the flick test's)
+    g = _blend(time_s, f, s, fm)
     fc = f  # the reading less the modelled swing
     dist = np.broadcast_to(np.asarray(s.joint_distance_m, float), f.shape[1:2])
     if np.any(dist > 0):
@@ -253,7 +260,7 @@ def _segment_compensate(time_s, f, s: CompensationSettings, real=None):
             g = _blend(time_s, fc, s)
     g = bound_tilt(time_s, fc, g, s)
     # A flick: the turn is the limb's; the estimate leans back on the (swing-corrected) reading.
-    w = flick_weight(time_s, f, s, real)[..., None]
+    w = flick_weight(time_s, f, s, real, fm)[..., None]
     if np.any(w > 0):  # (and no change at all where there is none: the joint fit's seed)
         g = (1 - w) * g + w * _flick_reading(time_s, fc, s)
         g /= np.linalg.norm(g, axis=-1, keepdims=True)
