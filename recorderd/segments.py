@@ -459,17 +459,15 @@ def repair_dir(d: str) -> list[str]:
         p = os.path.join(d, n)
         if n.endswith(".json.tmp"):
             os.unlink(p)
-        elif n.endswith(".wav.part" + NEW_SUFFIX):
+            continue
+        if n.endswith(".wav.part" + NEW_SUFFIX):
             if os.path.getsize(p) <= HEADER_BYTES:
                 os.unlink(p)  # killed before its header was in place: it never held audio
                 continue
-            p = p[: -len(NEW_SUFFIX)]  # (audio goes in only after the rename: never, but kept if so)
-            os.replace(p + NEW_SUFFIX, p)
-            a = _repair_one(d, p)
-            if a:
-                actions.append(a)
-                log.warning("%s", a)
-        elif n.endswith(".wav.part") or n.endswith(".wav"):
+            # audio goes in only after the rename (never here), but kept if so: repaired as a part
+            os.replace(p, p[: -len(NEW_SUFFIX)])
+            p, n = p[: -len(NEW_SUFFIX)], n[: -len(NEW_SUFFIX)]
+        if n.endswith(".wav.part") or n.endswith(".wav"):
             a = _repair_one(d, p)
             if a:
                 actions.append(a)

@@ -17,6 +17,7 @@ import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 from scipy.signal import savgol_filter
 
+from ..core.runs import true_runs
 from ..errors import MocapError
 
 SMOOTH_S = 0.2  # readings smoothed over this before judging stillness (sensor noise ~5 mg)
@@ -52,9 +53,8 @@ def idle_cut(f_g: np.ndarray, rate_hz: float, min_s: float = IDLE_MIN_S) -> np.n
     shortened to IDLE_KEEP_S (their middle part dropped)."""
     still = still_mask(f_g, rate_hz)
     keep = np.ones(len(f_g), bool)
-    edges = np.flatnonzero(np.diff(np.r_[0, still.astype(np.int8), 0]))
     half = int(round(IDLE_KEEP_S * rate_hz / 2))
-    for a, b in zip(edges[::2], edges[1::2]):  # runs of stillness [a, b)
+    for a, b in zip(*true_runs(still)):  # runs of stillness [a, b)
         if b - a > min_s * rate_hz:
             keep[a + half:b - half] = False
     return keep
@@ -118,10 +118,9 @@ def idle_spans(f_g: np.ndarray, t0: float, rate_hz: float,
     how long they took to come from 2 SETTLE_G to SETTLE_G (a stop from speed: a fraction of
     a sample). The still mask itself is half a still window inside the arrival and onset."""
     still = still_mask(f_g, rate_hz)
-    edges = np.flatnonzero(np.diff(np.r_[0, still.astype(np.int8), 0]))
     out = []
     reach = int(round(SPAN_REACH_S * rate_hz))
-    for a, b in zip(edges[::2], edges[1::2]):
+    for a, b in zip(*true_runs(still)):
         if b - a <= min_s * rate_hz or b >= len(f_g):
             continue
         lo, hi = max(0, a - reach), min(len(f_g), b + reach)
@@ -166,13 +165,7 @@ def frozen_spans(f_g: np.ndarray, t0: float, rate_hz: float, hold_range_g: float
     if hold_range_g <= 0:
         return []
     r = window_range(f_g, rate_hz)
-
-    def runs(mask):
-        e = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
-        return list(zip(e[::2], e[1::2]))
-
-    seeds = [(a, b) for a, b in runs(r <= FROZEN_FACTOR * hold_range_g) if b - a >= min_s * rate_hz]
-    grown = [(a, b) for a, b in runs(r <= FROZEN_GROW * hold_range_g)
+    seeds = [(a, b) for a, b in zip(*true_runs(r <= FROZEN_FACTOR * hold_range_g)) if b - a >= min_s * rate_hz]
+    grown = [(a, b) for a, b in zip(*true_runs(r <= FROZEN_GROW * hold_range_g))
              if any(a <= sa and sb <= b for sa, sb in seeds)]
     return [(t0 + a / rate_hz, t0 + b / rate_hz) for a, b in grown]
-

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import savgol_filter
 
-from .acted import STILL_WINDOW_S, still_mask
+from .acted import STILL_WINDOW_S, still_mask, window_range
 
 G_M_S2 = 9.80665
 POSITION_SMOOTH_S = 0.35  # slow-time Savitzky-Golay window for p', p'' at least (orientation noise)
@@ -163,13 +163,14 @@ def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, po
                pace: float = 1.0, reading_smooth_s: float = READING_SMOOTH_S,
                position_smooth_s: float = POSITION_SMOOTH_S,
                dynamic_smooth_s: float = DYNAMIC_SMOOTH_NATURAL_S, noisy_ends: bool = True,
-               rests_beyond: bool = True) -> SlowModel:
+               rests_beyond: bool = True, hold_g: np.ndarray | None = None) -> SlowModel:
     """From the slow take on its grid: readings (n, 5, 3), limb-to-world rotation matrices
     (n, 5, 3, 3) and the sensors' world positions (n, 5, 3); `pace`: its overall slowdown
     against the natural take (sets the smoothing of the dynamics); the smoothing windows
     default to a captured slow take's (noisy orientations), less for exact keys, whose
     dynamics are not shrunk where the take ends moving (`noisy_ends`, _end_trust), and
-    outside whose span the end pose is not held (`rests_beyond`, SlowModel)."""
+    outside whose span the end pose is not held (`rests_beyond`, SlowModel); `hold_g`: the
+    take's readings while it held a pose (pose B), for its floor of stillness (hold_range_g)."""
     dt = 1.0 / rate_hz
 
     largest = len(f_g) if len(f_g) % 2 else len(f_g) - 1
@@ -184,8 +185,11 @@ def slow_model(rate_hz: float, u0_s: float, f_g: np.ndarray, rot: np.ndarray, po
     ends_moving = noisy_ends and not still_mask(f_g[-int(4 * STILL_WINDOW_S * rate_hz):], rate_hz)[-1]
     dp, ddp = (savgol_filter(pos_m, wp, 3, deriv=d, delta=dt, axis=0, mode="interp")
                * (_end_trust(len(pos_m), wp, d) if ends_moving else 1.0) for d in (1, 2))
+    hold = 0.0
+    if hold_g is not None and len(hold_g) > wf:  # smoothed as f is
+        hold = float(np.median(window_range(savgol_filter(hold_g, wf, 3, axis=0, mode="interp"), rate_hz)))
     return SlowModel(rate_hz, u0_s, f, df, np.ascontiguousarray(np.swapaxes(rot, -1, -2)), dp, ddp,
-                     rests_beyond)
+                     rests_beyond, hold)
 
 
 def _end_trust(n: int, window: int, deriv: int) -> np.ndarray:

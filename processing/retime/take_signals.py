@@ -19,6 +19,7 @@ from .readings import Readings, from_frames
 
 RATE_HZ = 60.0
 SENSOR_FRACTION = 0.55  # where along its bone a sensor sits (worn mid-limb; unknown per actor)
+POSE_EDGE_S = 0.2  # the pose interval's edges left out of its hold (the move into and out of it)
 
 
 @dataclass(frozen=True)
@@ -88,22 +89,12 @@ def slow_side(sig: TakeSignals, pace: float = 1.0):
     slowdown against the natural take."""
     from .predict import slow_model
 
-    from dataclasses import replace
-
-    from scipy.signal import savgol_filter
-
-    from .acted import window_range
-    from .predict import READING_SMOOTH_S
     k = _acted_slice(sig)
     rd = sig.readings
-    model = slow_model(rd.rate_hz, float(rd.time_s[k][0]), rd.f_g[k], sig.rot[k], sig.pos_m[k], pace)
     pb = sig.result.pose_table.get("pose_b_s") if isinstance(sig.result.pose_table, dict) else None
-    hold = (rd.time_s >= pb[0] + 0.2) & (rd.time_s <= pb[1] - 0.2) if pb else np.zeros(len(rd.time_s), bool)
-    w = max(5, int(round(READING_SMOOTH_S * rd.rate_hz)) | 1)
-    if hold.sum() > w:
-        f = savgol_filter(rd.f_g[hold], w, 3, axis=0, mode="interp")
-        model = replace(model, hold_range_g=float(np.median(window_range(f, rd.rate_hz))))
-    return model
+    hold = (rd.time_s >= pb[0] + POSE_EDGE_S) & (rd.time_s <= pb[1] - POSE_EDGE_S) if pb else None
+    return slow_model(rd.rate_hz, float(rd.time_s[k][0]), rd.f_g[k], sig.rot[k], sig.pos_m[k], pace,
+                      hold_g=None if hold is None else rd.f_g[hold])
 
 
 def overall_pace(slow: TakeSignals, natural: TakeSignals) -> float:
