@@ -25,7 +25,8 @@ SENSORS = tuple(f"s{i + 1}" for i in range(N_SENSORS))
 UNSENSED_RULES = ("parent", "rest")  # follow the parent's rotation / keep the rest direction in the world
 ROOT = "root"  # the parent name of bones attached to the root joint
 
-_BONE_KEYS = {"name", "parent", "length_m", "rest", "sensor", "unsensed", "offset_m"}
+_BONE_KEYS = {"name", "parent", "length_m", "rest", "sensor", "unsensed", "offset_m", "joint"}
+JOINTS = ("ball", "hinge")  # the joint at a bone's start: any turn / about the limbs' y axis (a knee)
 _ROOT_KEYS = {"name", "position_m", "keys"}
 _EXPORT_KEYS = {"units_per_m", "x", "y", "z", "euler"}
 EULER_ORDERS = ("auto", "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
@@ -41,6 +42,7 @@ class Bone:
     sensor: str | None  # "s1".."s5", or None
     unsensed: str  # what an undriven bone does: "parent" or "rest"
     offset_m: np.ndarray  # (3,) start offset from the root joint (root children only)
+    joint: str = "ball"  # the joint at the bone's start: "ball" or "hinge" (hinge.py)
 
 
 @dataclass(frozen=True)
@@ -197,12 +199,19 @@ def parse_rig(data: dict, default_name: str = "rig") -> Rig:
         if rule not in UNSENSED_RULES:
             raise InputError(f"bone {n!r}: unsensed must be one of {', '.join(UNSENSED_RULES)}, got {rule!r}")
         parent = b.get("parent", ROOT)
+        joint = b.get("joint", "ball")
+        if joint not in JOINTS:
+            raise InputError(f"bone {n!r}: joint must be one of {', '.join(JOINTS)}, got {joint!r}")
+        if joint == "hinge" and not (sensor and parent != ROOT and by_name[parent].get("sensor")):
+            raise InputError(f"bone {n!r}: a hinge joint needs a sensor on the bone and on its parent "
+                             f"(it sets which way the bone leans from the two sensors' tilts)")
         if parent != ROOT and "offset_m" in b:
             raise InputError(f"bone {n!r}: offset_m is only for bones attached to the root "
                              f"(it starts where {parent!r} ends)")
         bones.append(Bone(name=n, parent=-1 if parent == ROOT else index[parent], length_m=float(length),
                           rest=_vec(b.get("rest"), f"bone {n!r}: rest", unit=True), sensor=sensor,
-                          unsensed=rule, offset_m=_vec(b.get("offset_m", [0, 0, 0]), f"bone {n!r}: offset_m")))
+                          unsensed=rule, offset_m=_vec(b.get("offset_m", [0, 0, 0]), f"bone {n!r}: offset_m"),
+                          joint=joint))
     used = [b.sensor for b in bones if b.sensor]
     dup = sorted({s for s in used if used.count(s) > 1})
     if dup:

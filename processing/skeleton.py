@@ -26,6 +26,7 @@ from scipy.spatial.transform import Rotation
 
 from .core.rotations import compose, quat_multiply, rotvec
 from .heading import HeadingCurve, heading_rotations
+from .hinge import behind_parent, half_turns
 from .rig import Rig
 
 X_AXIS = np.array([1.0, 0.0, 0.0])  # the limb frame's x: along the bone (SIGNAL.md)
@@ -181,10 +182,13 @@ def bone_starts(rig: Rig, joints: np.ndarray) -> np.ndarray:
 def solve_pose(rig: Rig, times_s: np.ndarray, directions: dict[str, np.ndarray],
                tilts: dict[str, np.ndarray] | None = None,
                headings: dict[str, HeadingCurve] | None = None,
-               warp: Warp | None = None) -> Pose:
+               warp: Warp | None = None, hinges: bool = True) -> Pose:
     """The rig posed by the sensors' directions ((n, 3) per sensor name, world frame, unit) and
     optionally their tilt quaternions ((n, 4) scalar-last, limb to world), with per-bone heading
-    curves (eq. 17) and then a warp of the bone directions (eq. 24–25) applied in that order."""
+    curves (eq. 17) and then a warp of the bone directions (eq. 24–25) applied in that order.
+    With tilts, a bone below a hinge (`joint = "hinge"`) is turned half round where it leans
+    behind its parent (hinge.py; `hinges=False`: every bone as its own tilt has it), and takes
+    its parent's heading curve unless it has its own."""
     t = np.asarray(times_s, float)
     n = len(t)
     rig.check_sensors(directions.keys(), "the directions")
@@ -199,12 +203,22 @@ def solve_pose(rig: Rig, times_s: np.ndarray, directions: dict[str, np.ndarray],
         return compose(heading_rotations(t, headings.get(bone.name)), base) if bone.name in headings else base
 
     first: list[Rotation] = []
+    leans: dict[int, Rotation] = {}  # each sensed bone's tilt, after its hinge's half turns
     for b, bone in enumerate(rig.bones):
         if bone.sensor:
-            turn = heading_rotations(t, headings.get(bone.name))
-            d = turn.apply(_unit(directions[bone.sensor]))
-            if tilts is not None and bone.sensor in tilts:
-                first.append(twisted_frames(d, bone.rest, compose(turn, Rotation.from_quat(tilts[bone.sensor]))))
+            tilt = Rotation.from_quat(tilts[bone.sensor]) if tilts is not None and bone.sensor in tilts else None
+            curve = headings.get(bone.name)
+            d = _unit(directions[bone.sensor])
+            if bone.joint == "hinge" and hinges and tilt is not None and bone.parent in leans:
+                curve = curve or headings.get(rig.bones[bone.parent].name)
+                half = half_turns(behind_parent(leans[bone.parent], tilt))
+                d, tilt = half.apply(d), compose(half, tilt)
+            if tilt is not None:
+                leans[b] = tilt
+            turn = heading_rotations(t, curve)
+            d = turn.apply(d)
+            if tilt is not None:
+                first.append(twisted_frames(d, bone.rest, compose(turn, tilt)))
             else:
                 first.append(aimed_frames(d, bone.rest))
         else:

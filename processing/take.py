@@ -34,8 +34,8 @@ CACHE_DIR = ".cache"
 OUT_DIR = "out"
 CACHE_VERSION = 1  # bump when a stage's output format or meaning changes
 # The export stage's own version (in its key only, so that no take has to be decoded again):
-# 2 = warp constraints solved at the BVH's frames.
-EXPORT_VERSION = 2
+# 2 = warp constraints solved at the BVH's frames; 3 = a hinge's child leans behind its parent.
+EXPORT_VERSION = 3
 # The orient stage's own version (in its key only, so that no take has to be decoded again):
 # 2 = the per-sensor tilt bound leaves an estimate the reading points away from (antipodal_deg);
 # the joint fit is seeded as before it (its walks measured worse seeded with the new bound).
@@ -183,11 +183,11 @@ def take_frames(path: str | os.PathLike, progress: Progress | None = None):
 
 
 def pose_from_directions(d: Directions, rig: Rig, edits: Edits | None = None,
-                         progress: Progress | None = None) -> tuple[Pose, np.ndarray]:
+                         progress: Progress | None = None, hinges: bool = True) -> tuple[Pose, np.ndarray]:
     """Heading (eq. 17), then warp (eq. 24), then the chain (eq. 16) for the directions; also
     each bone's flag per frame (its sensor's dynamic acceleration above the orient threshold).
     The warp's constraints hold at the capture frames nearest their times; `export_poses` makes
-    them hold at the BVH's frames instead."""
+    them hold at the BVH's frames instead. `hinges`: as solve_pose."""
     edits = edits or Edits()
     d = _usable(d, rig, edits, progress)
     constraints = edits.warp_constraints()
@@ -199,7 +199,7 @@ def pose_from_directions(d: Directions, rig: Rig, edits: Edits | None = None,
             out, notes = apply_warp(t, directions, rig.names, constraints, rig)
             _say_warp(notes, progress)
             return out
-    pose = solve_pose(rig, d.time_s, *_sensors(d), edits.headings, warp)
+    pose = solve_pose(rig, d.time_s, *_sensors(d), edits.headings, warp, hinges)
     return pose, _flags(d, rig)
 
 

@@ -3,7 +3,10 @@ positions on one uniform grid, and its acted part.
 
 The take is processed through its cache (`mocap process`), so an unprocessed take is
 processed first. Rotations are the orient stage's tilts (heading zero); positions
-come from the exported skeleton: the sensor sits SENSOR_FRACTION along its bone.
+come from the skeleton those tilts pose, without the take's edits and with every bone
+as its own tilt has it (no hinge turns: the exported knee leans its true way, and a
+prediction built on it measured worse: docs/BENCHMARKS.md): the sensor sits
+SENSOR_FRACTION along its bone.
 """
 from __future__ import annotations
 
@@ -63,8 +66,10 @@ def from_result(res, name: str) -> TakeSignals:
         raise InputError(f"take {name}: no oriented frames")
     qg = _on_grid(d.time_s[ok], q[ok], grid)
     rot = Rotation.from_quat(qg.reshape(-1, 4)).as_matrix().reshape(len(grid), N_SENSORS, 3, 3)
-    pos = sensor_positions(res.pose)
-    pos = _on_grid(res.pose.times_s, np.nan_to_num(pos), grid)
+    from ..take import pose_from_directions
+
+    pose, _ = pose_from_directions(d, res.pose.rig, hinges=False)
+    pos = _on_grid(pose.times_s, np.nan_to_num(sensor_positions(pose)), grid)
     pb = res.pose_table.get("pose_b_s") if isinstance(res.pose_table, dict) else None
     pose_b_end = float(pb[1]) if pb else float(grid[0])
     acted = (acted_start(grid, pose_b_end, RATE_HZ), float(grid[-1]))

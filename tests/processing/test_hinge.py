@@ -1,0 +1,142 @@
+"""Hinge joints (processing/hinge.py): the knee bends one way in the exported skeleton."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from processing.core.orientation import tilt
+from processing.errors import InputError
+from processing.rig import parse_rig
+from processing.skeleton import solve_pose
+
+TAKES = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "takes"
+
+
+def _leg(joint="hinge"):
+    shin = {"name": "shin", "parent": "thigh", "length_m": 0.42, "rest": [0, 0, -1], "sensor": "s5"}
+    if joint:
+        shin["joint"] = joint
+    return parse_rig({"bone": [{"name": "thigh", "length_m": 0.44, "rest": [0, 0, -1], "sensor": "s4"}, shin]})
+
+
+def _walking_leg(heading_deg, lean_deg, n=600):
+    """A thigh swinging in front of the hip and a knee bending about the thigh's own y axis (the
+    hinge) from straight to 70 degrees, so that the shin crosses the vertical both ways; the
+    whole leg turned by `heading_deg` about the vertical and leaning sideways by `lean_deg`."""
+    t = np.linspace(0, 4, n)
+    forward = np.radians(20 + 15 * np.sin(2 * np.pi * t / 2))  # thigh ahead of the vertical
+    knee = np.radians(35 - 35 * np.cos(2 * np.pi * t / 2 + 1.0))
+    turn = Rotation.from_euler("z", np.radians(heading_deg))
+    thigh = turn * Rotation.from_euler("x", np.radians(lean_deg)) * \
+        Rotation.from_euler("y", (np.pi / 2 - forward)[:, None])  # limb x from forward to down-and-ahead
+    shin = thigh * Rotation.from_euler("y", knee[:, None])  # about the shared hinge axis: the foot goes back
+    return t, thigh, shin
+
+
+def _captured(r: Rotation):
+    """What the orient stage writes: the tilt from the limb-frame gravity, heading zero."""
+    d, q = tilt(r.inv().apply([0.0, 0.0, 1.0]))
+    return d, q[:, [1, 2, 3, 0]]
+
+
+def _pose(rig, t, thigh, shin):
+    (dt, qt), (ds, qs) = _captured(thigh), _captured(shin)
+    return solve_pose(rig, t, {"s4": dt, "s5": ds}, {"s4": qt, "s5": qs})
+
+
+@settings(max_examples=25, deadline=None)
+@given(heading=st.floats(-180, 180))
+def test_the_shin_stands_where_the_knee_put_it_whatever_the_leg_heading(heading):
+    t, thigh, shin = _walking_leg(heading, 0.0)
+    got = _pose(_leg(), t, thigh, shin).directions[:, 1]
+    # The capture knows no heading: compare in the frame that turns the true thigh's horizontal
+    # part onto the facing, as the heading-zero tilt does.
+    d_thigh = thigh.apply([1.0, 0, 0])
+    back = Rotation.from_euler("z", -np.arctan2(d_thigh[:, 1], d_thigh[:, 0])[:, None])
+    np.testing.assert_allclose(got, back.apply(shin.apply([1.0, 0, 0])), atol=1e-9)
+
+
+@settings(max_examples=15, deadline=None)
+@given(heading=st.floats(-180, 180), lean=st.floats(-10, 10))
+def test_a_leg_leaning_sideways_turns_its_shin_once_per_crossing_near_it(heading, lean):
+    """Leaning sideways, the true shin passes beside the vertical, which a picture without
+    heading cannot show: it turns half round once, where it passes closest to the vertical."""
+    t, thigh, shin = _walking_leg(heading, lean)
+    got = _pose(_leg(), t, thigh, shin).directions[:, 1]
+    d_thigh, d_shin = thigh.apply([1.0, 0, 0]), shin.apply([1.0, 0, 0])
+    ahead = np.sign(np.einsum("ij,ij->i", d_thigh[:, :2], d_shin[:, :2]))
+    np.testing.assert_allclose(got[:, 2], d_shin[:, 2], atol=1e-9)  # the elevation, everywhere
+    inner = slice(60, len(t) - 60)  # away from the ends, where a crossing has no stretch before it
+    crossings = np.flatnonzero(np.diff(ahead[inner]))
+    turns = np.flatnonzero(np.diff(np.sign(got[inner, 0])))
+    assert len(turns) == len(crossings) > 0
+    assert np.all(np.abs(turns - crossings) * (t[1] - t[0]) <= 0.2)
+    far = np.ones(len(t), bool)
+    far[:60], far[-60:] = False, False
+    for c in crossings + 60:
+        far[max(c - 40, 0):c + 40] = False  # 0.26 s either side
+    assert np.all(np.sign(got[far, 0]) == ahead[far])
+
+
+@settings(max_examples=10, deadline=None)
+@given(heading=st.floats(-180, 180))
+def test_in_the_plane_of_the_hinge_the_exported_knee_only_flexes(heading):
+    pose = _pose(_leg(), *_walking_leg(heading, 0.0))
+    rel = (pose.rotation(0).inv() * pose.rotation(1)).as_rotvec()
+    assert np.all(np.abs(rel[:, [0, 2]]) < 1e-6)  # about the thigh's y axis only...
+    assert np.all(rel[:, 1] > -1e-6)  # ... and one way: the foot goes back
+
+
+def test_without_the_hinge_a_shin_behind_the_knee_is_drawn_in_front_of_it():
+    t, thigh, shin = _walking_leg(0.0, 0.0)
+    behind = shin.apply([1.0, 0, 0])[:, 0] < -0.05
+    assert behind.mean() > 0.3  # the premise: the shin spends a good part of the stride behind
+    ball, hinge = _pose(_leg(None), t, thigh, shin), _pose(_leg(), t, thigh, shin)
+    assert np.all(ball.directions[behind, 1, 0] > 0.05)
+    assert np.all(hinge.directions[behind, 1, 0] < -0.05)
+    np.testing.assert_allclose(hinge.directions[:, 1, 2], ball.directions[:, 1, 2], atol=1e-12)  # elevation
+    off = solve_pose(_leg(), t, *[{k: v for k, v in zip(("s4", "s5"), pair)}
+                                  for pair in zip(_captured(thigh), _captured(shin))], hinges=False)
+    np.testing.assert_allclose(off.rotations, ball.rotations, atol=1e-12)
+
+
+@pytest.mark.parametrize("bones, message", [
+    ([{"name": "a", "length_m": 0.3, "rest": [0, 0, -1], "sensor": "s4", "joint": "hinge"}],
+     "bone 'a': a hinge joint needs a sensor on the bone and on its parent"),
+    ([{"name": "a", "length_m": 0.3, "rest": [0, 0, -1]},
+      {"name": "b", "parent": "a", "length_m": 0.3, "rest": [0, 0, -1], "sensor": "s5", "joint": "hinge"}],
+     "bone 'b': a hinge joint needs a sensor on the bone and on its parent"),
+    ([{"name": "a", "length_m": 0.3, "rest": [0, 0, -1], "joint": "knee"}],
+     "bone 'a': joint must be one of ball, hinge, got 'knee'"),
+])
+def test_a_hinge_the_sensors_cannot_show_is_refused_in_one_line(bones, message):
+    with pytest.raises(InputError) as e:
+        parse_rig({"bone": bones})
+    assert message in str(e.value) and "\n" not in str(e.value)
+
+
+@pytest.mark.skipif(not (TAKES / "board7_take_walk_natural.wav").exists(), reason="../shared/data not present")
+def test_the_shared_walks_shin_leans_behind_the_knee_as_it_truly_does(tmp_path):
+    """The walk's true shin is behind its knee in 98 % of the walk; the heading-zero tilt alone
+    draws it in front every time (the knee bent backwards)."""
+    from processing.cli import main
+    from processing.take import process_take
+
+    assert main(["calibrate-range", str(TAKES / "board7_range.wav"), "-o", str(tmp_path / "b.toml")]) == 0
+    take = tmp_path / "walk"
+    take.mkdir()
+    (take / "take.toml").write_text(f'segments = ["{TAKES / "board7_take_walk_natural.wav"}"]\n'
+                                    'range = "../b.toml"\nrig = "arm_leg"\n')
+    pose = process_take(take).pose
+    truth = json.loads((TAKES / "board7_take_walk_natural.truth.json").read_text())
+    acted = pose.times_s > truth["motion_start_s"]
+    shin = pose.directions[acted, pose.rig.index("shin_r")]
+    true_x = np.interp(pose.times_s[acted], truth["time_s"], np.asarray(truth["direction"])[:, 4, 0])
+    clear = np.abs(true_x) > 0.1
+    assert np.mean(np.sign(shin[clear, 0]) == np.sign(true_x[clear])) >= 0.95
