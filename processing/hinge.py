@@ -5,11 +5,12 @@ zero: core/orientation.py) turns every bone's horizontal part towards the facing
 behind its knee, where a walking shin is most of the time, is drawn in front of it and the
 knee bends backwards.
 
-Both limbs of a hinge turn about the joint's axis, and in calibration pose A (both along
-x, z up, the joint straight) that axis is both limb frames' y. So the child leans the
-parent's way where its y axis, seen from above, points the way the parent's does; where it
-points the other way the child is turned half round about the vertical, which keeps its
-elevation and puts it behind the parent. A half turn moves the child's end by twice its
+The calibration poses are held with the joint straight, so the two limb frames agree there,
+and bending the hinge turns the child's frame about one axis across both bones. So the
+child leans the parent's way where its y axis, seen from above, points the way the parent's
+does; where it points the other way the child is turned half round about the vertical, which
+keeps its elevation and puts it behind the parent (whatever the frames' common roll about the
+bones: the hinge's axis need not be y; tests/processing/test_hinge.py). A half turn moves the child's end by twice its
 horizontal part, so the decision may change only where the child is near vertical, or
 passes closest to it (a leg leaning sideways never is: its shin then crosses from in front
 of the knee to behind it beside the vertical); between two such moments all frames vote,

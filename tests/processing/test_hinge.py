@@ -25,10 +25,12 @@ def _leg(joint="hinge"):
     return parse_rig({"bone": [{"name": "thigh", "length_m": 0.44, "rest": [0, 0, -1], "sensor": "s4"}, shin]})
 
 
-def _walking_leg(heading_deg, lean_deg, n=600):
+def _walking_leg(heading_deg, lean_deg, n=600, roll_deg=0.0):
     """A thigh swinging in front of the hip and a knee bending about the thigh's own y axis (the
     hinge) from straight to 70 degrees, so that the shin crosses the vertical both ways; the
-    whole leg turned by `heading_deg` about the vertical and leaning sideways by `lean_deg`."""
+    whole leg turned by `heading_deg` about the vertical and leaning sideways by `lean_deg`;
+    both limb frames rolled by `roll_deg` about their bones (the sensors' frames from the
+    calibration poses, held with the knee straight, agree with each other, not with the hinge)."""
     t = np.linspace(0, 4, n)
     forward = np.radians(20 + 15 * np.sin(2 * np.pi * t / 2))  # thigh ahead of the vertical
     knee = np.radians(35 - 35 * np.cos(2 * np.pi * t / 2 + 1.0))
@@ -36,7 +38,8 @@ def _walking_leg(heading_deg, lean_deg, n=600):
     thigh = turn * Rotation.from_euler("x", np.radians(lean_deg)) * \
         Rotation.from_euler("y", (np.pi / 2 - forward)[:, None])  # limb x from forward to down-and-ahead
     shin = thigh * Rotation.from_euler("y", knee[:, None])  # about the shared hinge axis: the foot goes back
-    return t, thigh, shin
+    roll = Rotation.from_euler("x", np.radians(roll_deg))
+    return t, thigh * roll, shin * roll
 
 
 def _captured(r: Rotation):
@@ -51,9 +54,9 @@ def _pose(rig, t, thigh, shin):
 
 
 @settings(max_examples=25, deadline=None)
-@given(heading=st.floats(-180, 180))
-def test_the_shin_stands_where_the_knee_put_it_whatever_the_leg_heading(heading):
-    t, thigh, shin = _walking_leg(heading, 0.0)
+@given(heading=st.floats(-180, 180), roll=st.floats(-180, 180))
+def test_the_shin_stands_where_the_knee_put_it_whatever_the_leg_heading(heading, roll):
+    t, thigh, shin = _walking_leg(heading, 0.0, roll_deg=roll)
     got = _pose(_leg(), t, thigh, shin).directions[:, 1]
     # The capture knows no heading: compare in the frame that turns the true thigh's horizontal
     # part onto the facing, as the heading-zero tilt does.
@@ -67,7 +70,7 @@ def test_the_shin_stands_where_the_knee_put_it_whatever_the_leg_heading(heading)
 def test_a_leg_leaning_sideways_turns_its_shin_once_per_crossing_near_it(heading, lean):
     """Leaning sideways, the true shin passes beside the vertical, which a picture without
     heading cannot show: it turns half round once, where it passes closest to the vertical."""
-    t, thigh, shin = _walking_leg(heading, lean)
+    t, thigh, shin = _walking_leg(heading, lean, roll_deg=37.0)
     got = _pose(_leg(), t, thigh, shin).directions[:, 1]
     d_thigh, d_shin = thigh.apply([1.0, 0, 0]), shin.apply([1.0, 0, 0])
     ahead = np.sign(np.einsum("ij,ij->i", d_thigh[:, :2], d_shin[:, :2]))
