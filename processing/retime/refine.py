@@ -60,6 +60,7 @@ class Fit:
     predicted: np.ndarray  # (m, 5, 3)
     rms_g: float  # rms residual over valid readings
     r2: float  # 1 - residual / measured variance (valid readings)
+    scale: np.ndarray | None = None  # the per-sensor dynamics factors fitted (None: not fitted, all 1)
 
 
 class _Spline:
@@ -332,7 +333,7 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
     res = (pred.reshape(m, -1) - y).ravel()[rows]
     yv = y.ravel()[rows]
     r2 = 1.0 - float(np.sum(res ** 2)) / max(float(np.sum((yv - yv.mean()) ** 2)), 1e-12)
-    return Fit(t_s, u, ud, pred, float(np.sqrt(np.mean(res ** 2))), r2)
+    return Fit(t_s, u, ud, pred, float(np.sqrt(np.mean(res ** 2))), r2, k)
 
 
 def evaluate(model: SlowModel, t_s, y_g, valid, u, udot, uddot) -> Fit:
