@@ -144,7 +144,7 @@ def main(argv=None):
         ax[1].set_xlabel("natural time (s)")
         ax[1].legend(fontsize=8, ncol=5)
         fig.tight_layout()
-        fig.savefig(args.plot, dpi=110)
+        fig.savefig(args.plot, dpi=72)
     return 0
 
 
