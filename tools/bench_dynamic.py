@@ -101,11 +101,12 @@ def clipping(work: Path):
         yield f"{path.stem}@1 board {seed} clipping", r["wav"], tk["wav"], tk["truth_json"]
 
 
-def joint(work: Path, quick: bool = False, holdout: bool = False, clipped: bool = False):
+def joint(work: Path, quick: bool = False, holdout: bool = False, clipped: bool = False,
+          rig: str = "full_body"):
     """The shared natural and slow takes, then the rendered takes of every BVH at natural
-    speed (boards 11-15, not tuned on), through `mocap process` (full_body rig, the truth's
-    pose intervals), [orient] dynamic = compensate and = joint: overall and per-sensor rms.
-    holdout: the takes of `held_out` instead; clipped: those of `clipping`."""
+    speed (boards 11-15, not tuned on), through `mocap process` (full_body rig, or `rig`; the
+    truth's pose intervals), [orient] dynamic = compensate and = joint: overall and per-sensor
+    rms. holdout: the takes of `held_out` instead; clipped: those of `clipping`."""
     from processing.calibfile import write_board
     from processing.take import process_take
 
@@ -128,7 +129,7 @@ def joint(work: Path, quick: bool = False, holdout: bool = False, clipped: bool 
             folder.mkdir()
             (folder / "take.wav").symlink_to(Path(tk).resolve())
             (folder / "take.toml").write_text(
-                f'range = "{boards[rng_wav]}"\nrig = "full_body"\npose_a = {list(truth["pose_a_s"])}\n'
+                f'range = "{boards[rng_wav]}"\nrig = "{rig}"\npose_a = {list(truth["pose_a_s"])}\n'
                 f'pose_b = {list(truth["pose_b_s"])}\n[orient]\ndynamic = "{mode}"\n')
             t0 = time.perf_counter()
             res = process_take(folder, progress=None)
@@ -376,6 +377,7 @@ def main(argv=None):
     ap.add_argument("--joint", action="store_true", help="the joint fit through mocap process")
     ap.add_argument("--holdout", action="store_true", help="the held-out renders (with --joint or without)")
     ap.add_argument("--clipped", action="store_true", help="with --joint: renders whose line-in clips")
+    ap.add_argument("--rig", default="full_body", help="with --joint: the rig the takes are processed with")
     ap.add_argument("--long", action="store_true", help="a 10-minute take's orient stage (timing)")
     ap.add_argument("--explain", action="store_true", help="what explains the walk's readings")
     ap.add_argument("--stretches", nargs=2, metavar=("TAKE", "SENSOR"),
@@ -394,7 +396,7 @@ def main(argv=None):
         return 0
     work = Path(tempfile.mkdtemp(prefix="bench_dynamic_"))
     if a.joint:
-        joint(work, a.quick, a.holdout, a.clipped)
+        joint(work, a.quick, a.holdout, a.clipped, a.rig)
         return 0
     t0 = time.time()
     print("| take | " + " | ".join(MAIN_TABLE) + " | 2006 | worst sensor, compensated - plain |")
