@@ -239,8 +239,38 @@ def two_passes(demo: Demo):
     err = np.abs(tm.dst_s[inside] - true) * 60
     demo.files["two_pass_bvh"] = out
     demo.files["two_pass_plot"] = d / "two-pass.png"
+    retimed, direct = _two_pass_elevations(pair, nt)
     demo.notes.append(f"two passes: slow take retimed onto the natural one, time map error median "
-                      f"{np.median(err):.2f} frames, p95 {np.percentile(err, 95):.2f} (60 fps)")
+                      f"{np.median(err):.2f} frames, p95 {np.percentile(err, 95):.2f} (60 fps); the arm's "
+                      f"elevations {retimed:.2f} deg rms from the truth, against {direct:.2f} captured at natural speed")
+
+
+def _two_pass_elevations(pair, nt) -> tuple[float, float]:
+    """Mean over the sensed arm bones of the elevation rms against the natural take's truth, over
+    its motion: the slow take retimed (as `mocap retime` does it) and the natural take itself."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation, Slerp
+
+    from processing.core.orientation import elevation_deg
+    from processing.retime import take_signals
+    from processing.retime.takes import retime_signals
+
+    slow, nat = take_signals.load(pair["slow"]), take_signals.load(pair["natural"])
+    tt, td = np.array(nt["time_s"]), np.array(nt["direction"], float)
+    times = tt[(tt >= nt["motion_start_s"]) & (tt <= nt.get("motion_end_s", tt[-1]))]
+
+    def rms(pose):
+        errs = []
+        for b, bone in enumerate(pose.rig.bones):
+            k = int(bone.sensor[1:]) - 1 if bone.sensor else -1
+            if k < 0 or np.ptp(elevation_deg(td[:, k])) < 1.0:
+                continue  # the bones that move (the reach moves one arm)
+            t = np.clip(times, pose.times_s[0], pose.times_s[-1])
+            got = elevation_deg(Slerp(pose.times_s, Rotation.from_quat(pose.rotations[:, b]))(t).apply(bone.rest))
+            errs.append(np.sqrt(np.mean((got - np.interp(times, tt, elevation_deg(td[:, k]))) ** 2)))
+        return float(np.mean(errs))
+
+    return rms(retime_signals(slow, nat).pose), rms(nat.result.pose)
 
 
 def main(argv=None) -> int:
