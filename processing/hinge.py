@@ -5,16 +5,19 @@ zero: core/orientation.py) turns every bone's horizontal part towards the facing
 behind its knee, where a walking shin is most of the time, is drawn in front of it and the
 knee bends backwards.
 
-The calibration poses are held with the joint straight, so the two limb frames agree there,
-and bending the hinge turns the child's frame about one axis across both bones. So the
-child leans the parent's way where its y axis, seen from above, points the way the parent's
-does; where it points the other way the child is turned half round about the vertical, which
-keeps its elevation and puts it behind the parent (whatever the frames' common roll about the
-bones: the hinge's axis need not be y; tests/processing/test_hinge.py). A half turn moves the child's end by twice its
-horizontal part, so the decision may change only where the child is near vertical, or
-passes closest to it (a leg leaning sideways never is: its shin then crosses from in front
-of the knee to behind it beside the vertical); between two such moments all frames vote,
-each by how clearly its axes agree or disagree.
+The child's tilt leaves two candidates that matter: as it is, or turned half round about the
+vertical (same elevation, the other side). The calibration poses are held with the joint
+straight, so the two limb frames agree there, and a hinge turns the child's frame about one
+axis across the bones: relative to its parent the child never twists about the parent's bone.
+So each frame prefers the candidate whose rotation relative to the parent twists less about
+the parent's bone (whatever the frames' common roll about the bones, and in any pose).
+
+A half turn moves the child's end by twice its horizontal part, and near the vertical the
+tilt's own roll is noise, so the decision changes only where the child is near vertical or
+passes closest to it (a leg leaning sideways never is: its shin then crosses beside the
+vertical). Between two such moments all frames vote, each by how clearly it prefers; through
+a near-vertical run between stretches that disagree the decision changes once, where the
+frames' preferences put the change best.
 """
 from __future__ import annotations
 
@@ -22,7 +25,9 @@ import numpy as np
 from scipy.signal import find_peaks
 from scipy.spatial.transform import Rotation
 
-EX, EY = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+from .core.runs import true_runs
+
+EX = np.array([1.0, 0.0, 0.0])
 # The child's horizontal part (unit bone) below which its half turn moves its end less
 # than 2 x 0.1 of its length (about 6 degrees of its direction): a turn may start or end there...
 FREE_HORIZONTAL = 0.1
@@ -30,23 +35,55 @@ FREE_HORIZONTAL = 0.1
 # noise) below this: a leg leaning up to about 14 degrees sideways (a jump below 30 degrees).
 PASS_HORIZONTAL = 0.25
 PASS_PROMINENCE = 0.02
-
-
-def behind_parent(parent: Rotation, child: Rotation) -> np.ndarray:
-    """(n,) True where the hinge's child (limb -> world tilts, heading zero) leans the other
-    way from its parent, i.e. needs a half turn about the vertical."""
-    yp = parent.apply(EY)[:, :2]
-    yc = child.apply(EY)[:, :2]
-    agree = np.nan_to_num(np.einsum("ij,ij->i", yp, yc))
-    d = child.apply(EX)
-    h = np.hypot(d[:, 0], d[:, 1])
-    free = h < FREE_HORIZONTAL
-    free[find_peaks(-h, height=-PASS_HORIZONTAL, prominence=PASS_PROMINENCE)[0]] = True
-    stretch = np.cumsum(free)  # a new stretch at every frame where the child may turn
-    vote = np.bincount(stretch, weights=agree)
-    return vote[stretch] < 0
+# A stretch away from the vertical shorter than this many frames (0.1 s of the board's ~60 Hz)
+# is noise lifting a near-vertical bone over FREE_HORIZONTAL, not a stretch of its own.
+MIN_STRETCH_FRAMES = 6
 
 
 def half_turns(behind: np.ndarray) -> Rotation:
     """Half turns about the world's vertical where `behind`, the identity elsewhere."""
     return Rotation.from_rotvec(np.outer(np.where(behind, np.pi, 0.0), [0.0, 0.0, 1.0]))
+
+
+def _twist(parent: Rotation, child: Rotation) -> np.ndarray:
+    """|angle| of the child's rotation relative to its parent about the parent's bone (x)."""
+    q = (parent.inv() * child).as_quat()  # scalar-last
+    return 2.0 * np.arctan2(np.abs(q[:, 0]), np.abs(q[:, 3]))
+
+
+def _split(pref: np.ndarray, before: bool, after: bool) -> tuple[int, float]:
+    """Where in a run of frame preferences (> 0: as it is) the decision best changes from
+    `before` to `after` (True: turned): the index of the first frame on the `after` side, and
+    the preferences that overrules."""
+    cost_before = np.concatenate([[0.0], np.cumsum(np.maximum(0.0, pref if before else -pref))])
+    cost_after = np.concatenate([np.cumsum(np.maximum(0.0, pref if after else -pref)[::-1])[::-1], [0.0]])
+    k = int(np.argmin(cost_before + cost_after))
+    return k, float(cost_before[k] + cost_after[k])
+
+
+def behind_parent(parent: Rotation, child: Rotation) -> np.ndarray:
+    """(n,) True where the hinge's child (limb -> world tilts, heading zero) leans the other
+    way from its parent, i.e. needs a half turn about the vertical."""
+    pref = np.nan_to_num(_twist(parent, half_turns(np.ones(len(child), bool)) * child) - _twist(parent, child))
+    d = child.apply(EX)
+    h = np.hypot(d[:, 0], d[:, 1])
+    free = h < FREE_HORIZONTAL
+    free[find_peaks(-h, height=-PASS_HORIZONTAL, prominence=PASS_PROMINENCE)[0]] = True
+    n = len(free)
+    starts, stops = true_runs(~free)
+    short = (stops - starts < MIN_STRETCH_FRAMES) & (starts > 0) & (stops < n)
+    edges = np.zeros(n + 1)
+    np.add.at(edges, starts[short], 1.0)
+    np.add.at(edges, stops[short], -1.0)
+    free |= np.cumsum(edges)[:n] > 0
+    if free.all():  # near vertical throughout: one vote
+        return np.full(n, pref.sum() < 0)
+    stretch = np.cumsum(free) * 2 + ~free  # an id per stretch away from the vertical (free frames: even ids)
+    vote = np.bincount(stretch, weights=pref)
+    out = vote[stretch] < 0  # each stretch by its frames' vote
+    for a, b in zip(*true_runs(free)):  # the near-vertical runs: one change at most
+        sides = [(out[a - 1], out[b])] if 0 < a and b < len(out) else \
+            [(v, out[b]) for v in (False, True)] if a == 0 else [(out[a - 1], v) for v in (False, True)]
+        before, after, k = min(((x, y, *_split(pref[a:b], x, y)) for x, y in sides), key=lambda c: c[3])[:3]
+        out[a:a + k], out[a + k:b] = before, after
+    return out

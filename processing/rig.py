@@ -26,7 +26,7 @@ UNSENSED_RULES = ("parent", "rest")  # follow the parent's rotation / keep the r
 ROOT = "root"  # the parent name of bones attached to the root joint
 
 _BONE_KEYS = {"name", "parent", "length_m", "rest", "sensor", "unsensed", "offset_m", "joint"}
-JOINTS = ("ball", "hinge")  # the joint at a bone's start: any turn / about the limbs' y axis (a knee)
+JOINTS = ("ball", "hinge")  # the joint at a bone's start: any turn / about one axis across the bones (a knee)
 _ROOT_KEYS = {"name", "position_m", "keys"}
 _EXPORT_KEYS = {"units_per_m", "x", "y", "z", "euler"}
 EULER_ORDERS = ("auto", "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")

@@ -204,17 +204,19 @@ def solve_pose(rig: Rig, times_s: np.ndarray, directions: dict[str, np.ndarray],
 
     first: list[Rotation] = []
     leans: dict[int, Rotation] = {}  # each sensed bone's tilt, after its hinge's half turns
+    curves: dict[int, HeadingCurve | None] = {}  # each sensed bone's heading (a hinge's: its parent's)
     for b, bone in enumerate(rig.bones):
         if bone.sensor:
             tilt = Rotation.from_quat(tilts[bone.sensor]) if tilts is not None and bone.sensor in tilts else None
             curve = headings.get(bone.name)
             d = _unit(directions[bone.sensor])
             if bone.joint == "hinge" and hinges and tilt is not None and bone.parent in leans:
-                curve = curve or headings.get(rig.bones[bone.parent].name)
+                curve = curve or curves[bone.parent]
                 half = half_turns(behind_parent(leans[bone.parent], tilt))
                 d, tilt = half.apply(d), compose(half, tilt)
             if tilt is not None:
                 leans[b] = tilt
+            curves[b] = curve
             turn = heading_rotations(t, curve)
             d = turn.apply(d)
             if tilt is not None:

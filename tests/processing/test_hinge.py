@@ -12,6 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from processing.core.orientation import tilt
 from processing.errors import InputError
+from processing.heading import HeadingCurve
 from processing.rig import parse_rig
 from processing.skeleton import solve_pose
 
@@ -23,6 +24,22 @@ def _leg(joint="hinge"):
     if joint:
         shin["joint"] = joint
     return parse_rig({"bone": [{"name": "thigh", "length_m": 0.44, "rest": [0, 0, -1], "sensor": "s4"}, shin]})
+
+
+def _leg_motion(forward_deg, knee_deg, heading_deg=0.0, lean_deg=0.0, roll_deg=0.0, n=600):
+    """A thigh swinging between forward_deg (lo, hi) from hanging straight down towards the
+    front and a knee bending between knee_deg (lo, hi) about the thigh's own y axis (the foot
+    goes back), out of phase; the leg turned by heading_deg, leaning sideways by lean_deg, both
+    limb frames rolled by roll_deg about their bones."""
+    t = np.linspace(0, 4, n)
+    (f0, f1), (k0, k1) = forward_deg, knee_deg
+    forward = np.radians(f0 + (f1 - f0) * (0.5 + 0.5 * np.sin(np.pi * t)))
+    knee = np.radians(k0 + (k1 - k0) * (0.5 - 0.5 * np.cos(np.pi * t + 1.0)))
+    thigh = Rotation.from_euler("z", np.radians(heading_deg)) * Rotation.from_euler("x", np.radians(lean_deg)) * \
+        Rotation.from_euler("y", (np.pi / 2 - forward)[:, None])
+    shin = thigh * Rotation.from_euler("y", knee[:, None])
+    roll = Rotation.from_euler("x", np.radians(roll_deg))
+    return t, thigh * roll, shin * roll
 
 
 def _walking_leg(heading_deg, lean_deg, n=600, roll_deg=0.0):
@@ -94,6 +111,56 @@ def test_in_the_plane_of_the_hinge_the_exported_knee_only_flexes(heading):
     rel = (pose.rotation(0).inv() * pose.rotation(1)).as_rotvec()
     assert np.all(np.abs(rel[:, [0, 2]]) < 1e-6)  # about the thigh's y axis only...
     assert np.all(rel[:, 1] > -1e-6)  # ... and one way: the foot goes back
+
+
+@pytest.mark.parametrize("roll", [0.0, 45.0, 90.0, 150.0])
+@pytest.mark.parametrize("pose, forward, knee", [
+    ("walking", (5, 35), (0, 70)), ("curling the heel up", (0, 10), (100, 150)),
+    ("sitting", (85, 95), (80, 100)), ("squatting", (100, 120), (130, 150)),
+    ("kicking high", (95, 110), (0, 20)), ("a low seat, the foot ahead", (60, 70), (30, 50))])
+def test_every_pose_of_the_leg_whatever_the_sensors_roll(pose, forward, knee, roll):
+    t, thigh, shin = _leg_motion(forward, knee, heading_deg=30.0, roll_deg=roll)
+    got = _pose(_leg(), t, thigh, shin).directions[:, 1]
+    d_thigh = thigh.apply([1.0, 0, 0])
+    back = Rotation.from_euler("z", -np.arctan2(d_thigh[:, 1], d_thigh[:, 0])[:, None])
+    want = back.apply(shin.apply([1.0, 0, 0]))
+    err = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", got, want), -1, 1)))
+    assert np.all(err < 1e-4), f"{pose}: {np.count_nonzero(err >= 1e-4)} frames on the wrong side"
+
+
+def test_a_shin_standing_near_vertical_does_not_flicker_in_noise():
+    """Two minutes standing, the thigh 2 degrees ahead of the hip and the shin 3 behind the
+    knee, readings with 0.02 g of noise: near vertical each frame's own roll is noise, so the
+    stretch decides once (behind), not frame by frame."""
+    n = 7200
+    t = np.arange(n) / 60.0
+    thigh = Rotation.from_euler("y", np.full((n, 1), np.radians(88.0)))
+    shin = Rotation.from_euler("y", np.full((n, 1), np.radians(93.0)))
+    rng = np.random.default_rng(3)
+
+    def noisy(r):
+        d, q = tilt(r.inv().apply([0.0, 0.0, 1.0]) + rng.normal(0, 0.02, (n, 3)))
+        return d, q[:, [1, 2, 3, 0]]
+
+    (dt, qt), (ds, qs) = noisy(thigh), noisy(shin)
+    got = solve_pose(_leg(), t, {"s4": dt, "s5": ds}, {"s4": qt, "s5": qs}).directions[:, 1]
+    assert np.all(got[:, 0] < 0)  # behind the knee, every frame
+
+
+def test_a_hinge_takes_its_parents_heading_down_the_chain():
+    t, thigh, shin = _walking_leg(0.0, 0.0)
+    foot = shin * Rotation.from_euler("y", np.full((len(t), 1), -np.pi / 2))  # the ankle: toes forward
+    rig = parse_rig({"bone": [
+        {"name": "thigh", "length_m": 0.44, "rest": [0, 0, -1], "sensor": "s4"},
+        {"name": "shin", "parent": "thigh", "length_m": 0.42, "rest": [0, 0, -1], "sensor": "s5", "joint": "hinge"},
+        {"name": "foot", "parent": "shin", "length_m": 0.15, "rest": [0, 0, -1], "sensor": "s3", "joint": "hinge"}]})
+    (dt, qt), (ds, qs), (df, qf) = _captured(thigh), _captured(shin), _captured(foot)
+    args = (rig, t, {"s4": dt, "s5": ds, "s3": df}, {"s4": qt, "s5": qs, "s3": qf})
+    plain = solve_pose(*args)
+    turned = solve_pose(*args, headings={"thigh": HeadingCurve("thigh", [[0.0, 90.0]], "linear")})
+    quarter = Rotation.from_euler("z", np.pi / 2)
+    np.testing.assert_allclose(turned.directions, quarter.apply(plain.directions.reshape(-1, 3)).reshape(
+        plain.directions.shape), atol=1e-9)
 
 
 def test_without_the_hinge_a_shin_behind_the_knee_is_drawn_in_front_of_it():
