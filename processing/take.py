@@ -182,6 +182,17 @@ def take_frames(path: str | os.PathLike, progress: Progress | None = None):
     return fr
 
 
+def orient_settings(cfg: TakeConfig, compensation: CompensationSettings | None = None):
+    """The orient stage's settings for a take's [orient] table (dynamic = "joint": its seed, the
+    per-sensor compensation), with `compensation` instead of the default."""
+    from .orient import OrientSettings
+    from .smoothing import Smoothing
+
+    dynamic = "compensate" if cfg.dynamic == "joint" else cfg.dynamic
+    return OrientSettings(method=cfg.method, dynamic=dynamic, smoothing=Smoothing(*cfg.smooth) if cfg.smooth else None,
+                          **({"compensation": compensation} if compensation is not None else {}))
+
+
 def pose_from_directions(d: Directions, rig: Rig, edits: Edits | None = None,
                          progress: Progress | None = None, hinges: bool = True) -> tuple[Pose, np.ndarray]:
     """Heading (eq. 17), then warp (eq. 24), then the chain (eq. 16) for the directions; also
@@ -293,8 +304,7 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     """Run the take's stages, reusing every cached result whose inputs did not change."""
     from .calibfile import read_range, read_session, write_session
     from .decode import blame_polarity
-    from .orient import OrientSettings, calibrate_poses, find_poses, orient_take
-    from .smoothing import Smoothing
+    from .orient import calibrate_poses, find_poses, orient_take
 
     cfg = load_take(path)
     rig = load_rig(cfg.rig)  # a bad rig or edits file fails before any stage runs
@@ -371,10 +381,7 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
                     [rig_fp, JOINT_VERSION] if joint else None)
 
     def do_orient():
-        sm = Smoothing(*cfg.smooth) if cfg.smooth else None
-        s = OrientSettings(method=cfg.method, dynamic="compensate" if joint else cfg.dynamic, smoothing=sm,
-                           **({"compensation": JOINT_SEED} if joint else {}))
-        d, _ = orient_take(frames, cal, s, mountings=mountings)
+        d, _ = orient_take(frames, cal, orient_settings(cfg, JOINT_SEED if joint else None), mountings=mountings)
         if joint:
             from .jointfit import fit_take
             t0 = time.perf_counter()

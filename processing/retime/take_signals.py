@@ -2,25 +2,33 @@
 positions on one uniform grid, and its acted part.
 
 The take is processed through its cache (`mocap process`), so an unprocessed take is
-processed first. Rotations are the orient stage's tilts (heading zero); positions
-come from the skeleton those tilts pose, without the take's edits and with every bone
-as its own tilt has it (no hinge turns: the exported knee leans its true way, and a
+processed first. The slow take's rotations for the prediction are its tilts (heading zero)
+oriented as its orient stage does but without the per-sensor flick test (PREDICTION_COMPENSATION);
+positions come from the skeleton those tilts pose, without the take's edits and with every
+bone as its own tilt has it (no hinge turns: the exported knee leans its true way, and a
 prediction built on it measured worse: docs/BENCHMARKS.md): the sensor sits
 SENSOR_FRACTION along its bone.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ..core.dynamic import CompensationSettings
 from ..core.layout import N_SENSORS
 from ..errors import InputError
 from .acted import acted_start
 from .readings import Readings, from_frames
 
 RATE_HZ = 60.0
+# The flick test (core/dynamic.py) leans a tilt on the reading where a flick's inward pull
+# explains its magnitude: right for the pose, but the reading's own dynamics then enter the
+# rotations the prediction adds the dynamics at the mapped pace to. Without it the maps came
+# out better on the benches (shared walk p95 6.51 -> 5.02 frames; docs/BENCHMARKS.md, "The slow
+# take's rotations without the flick test"); the retimed animation keeps the take's own poses.
+PREDICTION_COMPENSATION = replace(CompensationSettings(), flick_r2=(1.0, 1.0))
 SENSOR_FRACTION = 0.55  # where along its bone a sensor sits (worn mid-limb; unknown per actor)
 POSE_EDGE_S = 0.2  # the pose interval's edges left out of its hold (the move into and out of it)
 
@@ -29,8 +37,6 @@ POSE_EDGE_S = 0.2  # the pose interval's edges left out of its hold (the move in
 class TakeSignals:
     name: str
     readings: Readings  # the whole take
-    rot: np.ndarray  # (n, 5, 3, 3) limb -> world on the readings' grid
-    pos_m: np.ndarray  # (n, 5, 3) sensor positions, world, m
     acted_s: tuple[float, float]
     sensors: tuple[str, ...]  # the rig's sensors
     rig_name: str
@@ -56,24 +62,39 @@ def sensor_positions(pose, sensors=None) -> np.ndarray:
     return out
 
 
+def _oriented(q: np.ndarray) -> np.ndarray:
+    return np.isfinite(q).all(axis=(1, 2))
+
+
 def from_result(res, name: str) -> TakeSignals:
     rd = from_frames(res.frames, res.calibration, res.mountings, RATE_HZ)
-    d = res.directions
-    grid = rd.time_s
-    q = d.quat[..., [1, 2, 3, 0]]  # scalar first -> last
-    ok = np.isfinite(q).all(axis=(1, 2))
-    if ok.sum() < 2:
+    if _oriented(res.directions.quat).sum() < 2:
         raise InputError(f"take {name}: no oriented frames")
-    qg = _on_grid(d.time_s[ok], q[ok], grid)
-    rot = Rotation.from_quat(qg.reshape(-1, 4)).as_matrix().reshape(len(grid), N_SENSORS, 3, 3)
-    from ..take import pose_from_directions
-
-    pose, _ = pose_from_directions(d, res.pose.rig, hinges=False)
-    pos = _on_grid(pose.times_s, np.nan_to_num(sensor_positions(pose)), grid)
+    grid = rd.time_s
     pb = res.pose_table.get("pose_b_s") if isinstance(res.pose_table, dict) else None
     pose_b_end = float(pb[1]) if pb else float(grid[0])
     acted = (acted_start(grid, pose_b_end, RATE_HZ), float(grid[-1]))
-    return TakeSignals(name, rd, rot, pos, acted, tuple(res.pose.rig.sensors), res.pose.rig.name, res)
+    return TakeSignals(name, rd, acted, tuple(res.pose.rig.sensors), res.pose.rig.name, res)
+
+
+def limb_frames(sig: TakeSignals) -> tuple[np.ndarray, np.ndarray]:
+    """(rot (n, 5, 3, 3) limb -> world, pos (n, 5, 3) sensor positions in m) on the readings'
+    grid, as the prediction takes them (the module docstring)."""
+    from ..orient import orient_take
+    from ..take import orient_settings, pose_from_directions
+
+    res = sig.result
+    d = res.directions
+    if res.config.dynamic == "compensate":  # (the joint fit's seed has no flick test; "none" none)
+        d, _ = orient_take(res.frames, res.calibration, orient_settings(res.config, PREDICTION_COMPENSATION),
+                           mountings=res.mountings)
+    grid = sig.readings.time_s
+    q = d.quat[..., [1, 2, 3, 0]]  # scalar first -> last
+    ok = _oriented(q)
+    qg = _on_grid(d.time_s[ok], q[ok], grid)
+    rot = Rotation.from_quat(qg.reshape(-1, 4)).as_matrix().reshape(len(grid), N_SENSORS, 3, 3)
+    pose, _ = pose_from_directions(d, res.pose.rig, hinges=False)
+    return rot, _on_grid(pose.times_s, np.nan_to_num(sensor_positions(pose)), grid)
 
 
 def load(path, progress=None) -> TakeSignals:
@@ -98,7 +119,8 @@ def slow_side(sig: TakeSignals, pace: float = 1.0):
     rd = sig.readings
     pb = sig.result.pose_table.get("pose_b_s") if isinstance(sig.result.pose_table, dict) else None
     hold = (rd.time_s >= pb[0] + POSE_EDGE_S) & (rd.time_s <= pb[1] - POSE_EDGE_S) if pb else None
-    return slow_model(rd.rate_hz, float(rd.time_s[k][0]), rd.f_g[k], sig.rot[k], sig.pos_m[k], pace,
+    rot, pos = limb_frames(sig)
+    return slow_model(rd.rate_hz, float(rd.time_s[k][0]), rd.f_g[k], rot[k], pos[k], pace,
                       hold_g=None if hold is None else rd.f_g[hold])
 
 

@@ -19,8 +19,9 @@ OUT_MAP = "retimed.timemap.csv"
 # takes. 2 = a doubtful match aligned four ways; rows out of idles and through holds. 3 = a
 # match that put slow motion into the natural take's idle aligned again pinned there. 4 = a
 # slow take's still end at the map's pace up to the natural take's settling. 5 = frozen
-# stretches of a slow still stretch one instant of its rows.
-RETIME_VERSION = 5
+# stretches of a slow still stretch one instant of its rows. 6 = the slow take's tilts for the
+# prediction oriented without the flick test.
+RETIME_VERSION = 6
 
 
 def _slow_keys(slow_root) -> list[str]:

@@ -702,3 +702,43 @@ def test_a_walk_matched_a_stride_late_after_the_natural_idle_is_pinned_onto_the_
     p95, match = p95_frames(TwoPassSettings())
     assert p95 < 8.0 and match.misplaced < 0.015
     assert match.low_confidence  # still shown: a retried match's own signs do not prove it right
+
+
+SHARED = Path(__file__).resolve().parents[3] / ".." / "shared"
+
+
+@pytest.mark.skipif(not (SHARED / "data" / "takes" / "board7_take_walk_slowwarp.wav").exists(),
+                    reason="../shared/data not present")
+def test_the_shared_walk_retimes_on_the_slow_takes_tilts_without_the_flick_test(tmp_path):
+    """The flick test (core/dynamic.py) fires on the slow walk's hand; its tilts there follow the
+    reading's own dynamics, which the prediction then counts twice: p95 6.51 frames with them,
+    5.02 without (docs/BENCHMARKS.md)."""
+    import subprocess
+    import sys
+
+    from processing.commands._retime_twopass import write_map
+    from processing.retime import take_signals
+    from processing.retime.takes import retime_signals
+
+    takes = SHARED / "data" / "takes"
+    assert main(["calibrate-range", str(takes / "board7_range.wav"), "-o", str(tmp_path / "b.toml")]) == 0
+    for t in ("walk_slowwarp", "walk_natural"):
+        (tmp_path / t).mkdir()
+        (tmp_path / t / "take.toml").write_text(f'segments = ["{takes / f"board7_take_{t}.wav"}"]\n'
+                                                'range = "../b.toml"\nrig = "full_body"\n')
+    slow, nat = take_signals.load(tmp_path / "walk_slowwarp"), take_signals.load(tmp_path / "walk_natural")
+    rot, _ = take_signals.limb_frames(slow)
+    taken = slow.result.directions.quat[:, 2]  # s3, the hand, as the take's orient stage has it
+    grid = slow.readings.time_s
+    from scipy.spatial.transform import Rotation
+    cached = Rotation.from_quat(np.stack([np.interp(grid, slow.result.directions.time_s, taken[:, i])
+                                          for i in (1, 2, 3, 0)], 1)).as_matrix()
+    assert np.max(np.abs(rot[:, 2] - cached)) > 0.1  # the premise: the two tilts differ where it fires
+    res = retime_signals(slow, nat)
+    write_map(tmp_path / "walk.timemap.csv", res.match)
+    r = subprocess.run([sys.executable, str(SHARED / "tools" / "score_timemap.py"),
+                        str(takes / "board7_take_walk_slowwarp.truth.json"),
+                        str(takes / "board7_take_walk_natural.truth.json"), str(tmp_path / "walk.timemap.csv")],
+                       capture_output=True, text=True, check=True)
+    score = json.loads(r.stdout)
+    assert score["err_frames_median"] <= 1.0 and score["err_frames_p95"] <= 5.5
