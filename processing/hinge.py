@@ -22,7 +22,6 @@ frames' preferences put the change best.
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import find_peaks
 from scipy.spatial.transform import Rotation
 
 from .core.runs import true_runs
@@ -31,10 +30,12 @@ EX = np.array([1.0, 0.0, 0.0])
 # The child's horizontal part (unit bone) below which its half turn moves its end less
 # than 2 x 0.1 of its length (about 6 degrees of its direction): a turn may start or end there...
 FREE_HORIZONTAL = 0.1
-# ... or where the horizontal part passes through a minimum (by at least PASS_PROMINENCE, not
-# noise) below this: a leg leaning up to about 14 degrees sideways (a jump below 30 degrees).
+# ... or where the horizontal part passes through a minimum below this (a leg leaning up to
+# about 14 degrees sideways: a jump below 30 degrees) and rises from it by PASS_PROMINENCE on
+# both sides within PASS_WINDOW frames (half a stride at the board's ~60 Hz): not noise.
 PASS_HORIZONTAL = 0.25
 PASS_PROMINENCE = 0.02
+PASS_WINDOW = 30
 # A stretch away from the vertical shorter than this many frames (0.1 s of the board's ~60 Hz)
 # is noise lifting a near-vertical bone over FREE_HORIZONTAL, not a stretch of its own.
 MIN_STRETCH_FRAMES = 6
@@ -61,6 +62,19 @@ def _split(pref: np.ndarray, before: bool, after: bool) -> tuple[int, float]:
     return k, float(cost_before[k] + cost_after[k])
 
 
+def _passes(h: np.ndarray) -> np.ndarray:
+    """Frames where the horizontal part h passes through a minimum, as the constants above say
+    (numpy only: scipy.signal's import alone would double the export command's start-up)."""
+    if len(h) < 3:
+        return np.zeros(0, int)
+    i = np.flatnonzero((h[1:-1] < h[:-2]) & (h[1:-1] <= h[2:]) & (h[1:-1] < PASS_HORIZONTAL)) + 1
+    windows = np.lib.stride_tricks.sliding_window_view(np.pad(h, PASS_WINDOW, mode="edge"), PASS_WINDOW + 1)
+    highest, lowest = windows.max(axis=1), windows.min(axis=1)  # over h[j - W .. j] at index j
+    rise = np.minimum(highest[i], highest[i + PASS_WINDOW]) - h[i]  # the lower of the two sides' highest
+    deepest = np.minimum(lowest[i], lowest[i + PASS_WINDOW]) >= h[i]  # no lower frame within the window
+    return i[(rise >= PASS_PROMINENCE) & deepest]
+
+
 def behind_parent(parent: Rotation, child: Rotation) -> np.ndarray:
     """(n,) True where the hinge's child (limb -> world tilts, heading zero) leans the other
     way from its parent, i.e. needs a half turn about the vertical."""
@@ -68,7 +82,7 @@ def behind_parent(parent: Rotation, child: Rotation) -> np.ndarray:
     d = child.apply(EX)
     h = np.hypot(d[:, 0], d[:, 1])
     free = h < FREE_HORIZONTAL
-    free[find_peaks(-h, height=-PASS_HORIZONTAL, prominence=PASS_PROMINENCE)[0]] = True
+    free[_passes(h)] = True
     n = len(free)
     starts, stops = true_runs(~free)
     short = (stops - starts < MIN_STRETCH_FRAMES) & (starts > 0) & (stops < n)
