@@ -30,12 +30,12 @@ EX = np.array([1.0, 0.0, 0.0])
 # The child's horizontal part (unit bone) below which its half turn moves its end less
 # than 2 x 0.1 of its length (about 6 degrees of its direction): a turn may start or end there...
 FREE_HORIZONTAL = 0.1
-# ... or where the horizontal part passes through a minimum below this (a leg leaning up to
-# about 14 degrees sideways: a jump below 30 degrees) and rises from it by PASS_PROMINENCE on
-# both sides within PASS_WINDOW frames (half a stride at the board's ~60 Hz): not noise.
-PASS_HORIZONTAL = 0.25
+# ... or where the horizontal part passes through a minimum at or below this (a leg leaning up
+# to about 11 degrees sideways: a jump below 23 degrees) from which it rises by PASS_PROMINENCE
+# on both sides before it comes lower (a minimum's prominence, as scipy.signal.find_peaks has it):
+# not noise. 0.2, not 0.25: the shared natural walk has noise minima at 0.21 and 0.25.
+PASS_HORIZONTAL = 0.2
 PASS_PROMINENCE = 0.02
-PASS_WINDOW = 30
 # A stretch away from the vertical shorter than this many frames (0.1 s of the board's ~60 Hz)
 # is noise lifting a near-vertical bone over FREE_HORIZONTAL, not a stretch of its own.
 MIN_STRETCH_FRAMES = 6
@@ -62,17 +62,28 @@ def _split(pref: np.ndarray, before: bool, after: bool) -> tuple[int, float]:
     return k, float(cost_before[k] + cost_after[k])
 
 
+def _rises(h: np.ndarray, i: int, step: int) -> bool:
+    """Whether h, from frame i going `step` (+1 or -1), rises PASS_PROMINENCE above h[i] before
+    it comes below h[i] (looked at in growing chunks: it is usually decided within a few frames)."""
+    low, high = h[i], h[i] + PASS_PROMINENCE
+    j, chunk = i, 16
+    while 0 <= j + step < len(h):
+        idx = np.arange(j + step, j + step * (chunk + 1), step)
+        idx = idx[(idx >= 0) & (idx < len(h))]
+        up, down = h[idx] >= high, h[idx] < low
+        if up.any() or down.any():
+            return not down.any() or (up.any() and np.argmax(up) < np.argmax(down))
+        j, chunk = int(idx[-1]), 2 * chunk
+    return False
+
+
 def _passes(h: np.ndarray) -> np.ndarray:
     """Frames where the horizontal part h passes through a minimum, as the constants above say
-    (numpy only: scipy.signal's import alone would double the export command's start-up)."""
+    (numpy: scipy.signal's import alone would double the export command's start-up)."""
     if len(h) < 3:
         return np.zeros(0, int)
-    i = np.flatnonzero((h[1:-1] < h[:-2]) & (h[1:-1] <= h[2:]) & (h[1:-1] < PASS_HORIZONTAL)) + 1
-    windows = np.lib.stride_tricks.sliding_window_view(np.pad(h, PASS_WINDOW, mode="edge"), PASS_WINDOW + 1)
-    highest, lowest = windows.max(axis=1), windows.min(axis=1)  # over h[j - W .. j] at index j
-    rise = np.minimum(highest[i], highest[i + PASS_WINDOW]) - h[i]  # the lower of the two sides' highest
-    deepest = np.minimum(lowest[i], lowest[i + PASS_WINDOW]) >= h[i]  # no lower frame within the window
-    return i[(rise >= PASS_PROMINENCE) & deepest]
+    i = np.flatnonzero((h[1:-1] < h[:-2]) & (h[1:-1] <= h[2:]) & (h[1:-1] <= PASS_HORIZONTAL)) + 1
+    return np.array([k for k in i if _rises(h, k, -1) and _rises(h, k, 1)], int)
 
 
 def behind_parent(parent: Rotation, child: Rotation) -> np.ndarray:

@@ -34,8 +34,9 @@ CACHE_DIR = ".cache"
 OUT_DIR = "out"
 CACHE_VERSION = 1  # bump when a stage's output format or meaning changes
 # The export stage's own version (in its key only, so that no take has to be decoded again):
-# 2 = warp constraints solved at the BVH's frames; 3 = a hinge's child leans behind its parent; 4 = by its twist.
-EXPORT_VERSION = 4
+# 2 = warp constraints solved at the BVH's frames; 3 = a hinge's child leans behind its parent; 4 = by its twist;
+# 5 = where it may change side: minima by their prominence.
+EXPORT_VERSION = 5
 # The orient stage's own version (in its key only, so that no take has to be decoded again):
 # 2 = the per-sensor tilt bound leaves an estimate the reading points away from (antipodal_deg);
 # the joint fit is seeded as before it (its walks measured worse seeded with the new bound).

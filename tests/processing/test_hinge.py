@@ -26,15 +26,17 @@ def _leg(joint="hinge"):
     return parse_rig({"bone": [{"name": "thigh", "length_m": 0.44, "rest": [0, 0, -1], "sensor": "s4"}, shin]})
 
 
-def _leg_motion(forward_deg, knee_deg, heading_deg=0.0, lean_deg=0.0, roll_deg=0.0, n=600):
+def _leg_motion(forward_deg, knee_deg, heading_deg=0.0, lean_deg=0.0, roll_deg=0.0, n=600,
+                seconds=4.0, cycle_s=2.0):
     """A thigh swinging between forward_deg (lo, hi) from hanging straight down towards the
     front and a knee bending between knee_deg (lo, hi) about the thigh's own y axis (the foot
-    goes back), out of phase; the leg turned by heading_deg, leaning sideways by lean_deg, both
-    limb frames rolled by roll_deg about their bones."""
-    t = np.linspace(0, 4, n)
+    goes back), out of phase, once every cycle_s; the leg turned by heading_deg, leaning
+    sideways by lean_deg, both limb frames rolled by roll_deg about their bones."""
+    t = np.linspace(0, seconds, n)
     (f0, f1), (k0, k1) = forward_deg, knee_deg
-    forward = np.radians(f0 + (f1 - f0) * (0.5 + 0.5 * np.sin(np.pi * t)))
-    knee = np.radians(k0 + (k1 - k0) * (0.5 - 0.5 * np.cos(np.pi * t + 1.0)))
+    w = 2 * np.pi / cycle_s
+    forward = np.radians(f0 + (f1 - f0) * (0.5 + 0.5 * np.sin(w * t)))
+    knee = np.radians(k0 + (k1 - k0) * (0.5 - 0.5 * np.cos(w * t + 1.0)))
     thigh = Rotation.from_euler("z", np.radians(heading_deg)) * Rotation.from_euler("x", np.radians(lean_deg)) * \
         Rotation.from_euler("y", (np.pi / 2 - forward)[:, None])
     shin = thigh * Rotation.from_euler("y", knee[:, None])
@@ -126,6 +128,21 @@ def test_every_pose_of_the_leg_whatever_the_sensors_roll(pose, forward, knee, ro
     want = back.apply(shin.apply([1.0, 0, 0]))
     err = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", got, want), -1, 1)))
     assert np.all(err < 1e-4), f"{pose}: {np.count_nonzero(err >= 1e-4)} frames on the wrong side"
+
+
+@pytest.mark.parametrize("lean", [7.0, 10.0])
+def test_a_fast_stride_at_the_boards_rate_turns_the_shin_at_every_crossing(lean):
+    """60 Hz, a stride every 1.1 s, the leg leaning sideways: the shin crosses from in front of
+    its knee to behind it twice a stride, 25-45 frames apart, and turns at each crossing."""
+    t, thigh, shin = _leg_motion((5, 35), (0, 70), lean_deg=lean, roll_deg=20.0, n=600, seconds=10.0, cycle_s=1.1)
+    got = _pose(_leg(), t, thigh, shin).directions[:, 1]
+    d_thigh, d_shin = thigh.apply([1.0, 0, 0]), shin.apply([1.0, 0, 0])
+    ahead = np.sign(np.einsum("ij,ij->i", d_thigh[:, :2], d_shin[:, :2]))
+    inner = slice(30, len(t) - 30)
+    crossings = np.flatnonzero(np.diff(ahead[inner]))
+    turns = np.flatnonzero(np.diff(np.sign(got[inner, 0])))
+    assert len(crossings) >= 14 and len(turns) == len(crossings)
+    assert np.all(np.abs(turns - crossings) <= 6)  # 0.1 s
 
 
 def test_a_shin_standing_near_vertical_does_not_flicker_in_noise():
