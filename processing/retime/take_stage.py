@@ -20,8 +20,8 @@ OUT_MAP = "retimed.timemap.csv"
 # match that put slow motion into the natural take's idle aligned again pinned there. 4 = a
 # slow take's still end at the map's pace up to the natural take's settling. 5 = frozen
 # stretches of a slow still stretch one instant of its rows. 6 = the slow take's tilts for the
-# prediction oriented without the flick test.
-RETIME_VERSION = 6
+# prediction oriented without the flick test. 7 = a long natural take that repeats itself marked.
+RETIME_VERSION = 7
 
 
 def _slow_keys(slow_root) -> list[str]:

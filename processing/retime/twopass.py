@@ -76,6 +76,12 @@ SECOND_LOOK_MAX_S = 180.0
 # readings do not tell which stride is which (simulator walks: slipped ones 0.29-1.0 s apart,
 # good ones 0.1-0.18 s)
 AMBIGUOUS_S = 0.25
+# A natural take too long for a second look (SECOND_LOOK_MAX_S) whose readings correlate this
+# much with themselves one lag of REPEAT_LAG_S later repeats (a walk's strides): its map, shifted
+# by that lag, is checked against the readings (_if_repeating). The synthetic 10-minute walk of
+# the speed case (correlation about 0.9) slipped strides unseen: median 200 frames, r2 0.88.
+REPEAT_CORR = 0.5
+REPEAT_LAG_S = (0.4, 3.0)
 # A still stretch of the slow take that is mostly frozen (acted.frozen_spans: as still as its
 # pose-B hold) is a pause however gently it was entered (a slowed wave stopping at its turn)
 FROZEN_PAUSE_SHARE = 0.5
@@ -181,11 +187,14 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     again each of those ways from the natural take's first idle pinned too (_idle_pin). The first
     is kept unless others explain clearly more of the readings (RETRY_MARGIN_R2), then the best
     of those. One about as good as a kept first that places the motion far apart
-    leaves the match in doubt (_if_ambiguous)."""
+    leaves the match in doubt (_if_ambiguous); a natural take too long for a second look is
+    in doubt where it repeats itself and the map moved by one repeat fits as well (_if_repeating)."""
     first = _align_once(model, t_nat, y, valid, settings, sensors, u_start)
-    if u_start is not None or (first.confidence >= DOUBT_R2 and not first.low_confidence):
-        return first
     short = t_nat[-1] - t_nat[0] <= SECOND_LOOK_MAX_S
+    if u_start is not None:
+        return first
+    if first.confidence >= DOUBT_R2 and not first.low_confidence:
+        return first if short else _if_repeating(first, model, settings.rate_hz)
     used = list(range(first.measured.shape[1])) if sensors is None else list(sensors)
     left_out = []
     if settings.retry_without_worst and short and len(used) > 2 and not settings.dtw_left_out:
@@ -204,12 +213,57 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     if best is first and not first.low_confidence:
         rivals = [r for r in others if r.confidence >= first.confidence - RETRY_MARGIN_R2]
         best = _if_ambiguous(first, rivals, model.span)
+    if not short and not best.low_confidence:
+        best = _if_repeating(best, model, settings.rate_hz)
     if first.low_confidence and best is not first:
         # still marked: on other seeds the retries' maps range from 3 to 60 frames off and their
         # own signs (r², idle) do not tell those apart
         best = replace(best, low_confidence=True, doubt=f"{best.doubt or first.doubt}; matched again, which "
                        "explains more, but the match may still have slipped")
     return best
+
+
+def _period(y: np.ndarray, valid: np.ndarray, rate_hz: float) -> float | None:
+    """The lag (s, within REPEAT_LAG_S) at which readings (m, 5, 3) best come back to themselves
+    (the highest peak of their autocorrelation there), if they correlate at least REPEAT_CORR
+    with themselves at it; None otherwise."""
+    x = np.where(valid, y, 0.0).reshape(len(y), -1)
+    x = x - x.mean(axis=0)
+    n = len(x)
+    lo, hi = int(REPEAT_LAG_S[0] * rate_hz), min(int(REPEAT_LAG_S[1] * rate_hz), n - 1)
+    if hi <= lo:
+        return None
+    spec = np.fft.rfft(x, 1 << int(np.ceil(np.log2(2 * n))), axis=0)
+    ac = np.fft.irfft((spec * spec.conj()).real.sum(axis=1))[:n]
+    ac = ac / np.maximum(ac[0], 1e-12) * n / (n - np.arange(n))  # unbiased: each lag's own overlap
+    a = ac[lo - 1:hi + 1]
+    peaks = np.flatnonzero((a[1:-1] > a[:-2]) & (a[1:-1] >= a[2:])) + lo  # a lag the readings come back at
+    if not len(peaks):
+        return None
+    k = int(peaks[np.argmax(ac[peaks])])
+    return k / rate_hz if ac[k] >= REPEAT_CORR else None
+
+
+def _if_repeating(best: TwoPassResult, model: SlowModel, rate_hz: float) -> TwoPassResult:
+    """`best`, marked doubtful if its readings repeat (_period) and its map shifted by one
+    repeat either way explains them about as well (RETRY_MARGIN_R2): then the readings cannot
+    tell one repeat from the next, and a DTW over many of them may have slipped by whole ones."""
+    lag = _period(best.measured, best.valid, rate_hz)
+    if lag is None:
+        return best
+    t, u = best.fit.t_s, best.fit.u_s
+
+    def r2(v):
+        return evaluate(model, t, best.measured, best.valid, v, *_local_pace(v, rate_hz)).r2
+
+    own = r2(u)
+    shifted = max(r2(np.interp(t + s, t, u)) for s in (lag, -lag))
+    if shifted < own - RETRY_MARGIN_R2:
+        return best
+    return replace(best, low_confidence=True, doubt=(
+        f"the natural take repeats itself every {lag:.2f} s and the map moved by one repeat explains "
+        f"its readings about as well (fit r2 {shifted:.2f} against {own:.2f}): the match may have slipped "
+        "by whole repeats (steps, waves) somewhere"))
 
 
 def _if_ambiguous(best: TwoPassResult, rivals, span) -> TwoPassResult:

@@ -742,3 +742,27 @@ def test_the_shared_walk_retimes_on_the_slow_takes_tilts_without_the_flick_test(
                        capture_output=True, text=True, check=True)
     score = json.loads(r.stdout)
     assert score["err_frames_median"] <= 1.0 and score["err_frames_p95"] <= 5.5
+
+
+def test_a_long_take_that_repeats_itself_is_marked_where_a_moved_map_fits_as_well(pair, tmp_path, monkeypatch):
+    """A natural take too long for a second look gets no retries; where its readings repeat the
+    map moved by one repeat is tried against them: as good a fit leaves the match in doubt (the
+    speed case's 10-minute walk slipped strides unmarked). The built-in walk repeats its strides
+    exactly; the arm-wave pair's waves differ enough for a moved map to fit clearly worse; a reach
+    does not repeat."""
+    from processing.motions import builtin
+    from processing.retime import take_signals, twopass
+    from processing.retime.takes import retime_signals
+    from processing.simulate.pairs import PairSpec, write_pair
+
+    monkeypatch.setattr(twopass, "SECOND_LOOK_MAX_S", 1.0)  # every take here is "long"
+
+    def match(p):
+        return retime_signals(take_signals.load(p["slow"]), take_signals.load(p["natural"])).match
+
+    spec = PairSpec(slow_min=2.0, slow_max=4.0)
+    walk = match(write_pair(tmp_path / "walk", builtin("walk"), spec=spec, seed=3, board_seed=9, source="walk"))
+    assert walk.low_confidence and "repeats itself every 1.1" in walk.doubt
+    assert "repeats itself" not in match(pair).doubt
+    reach = match(write_pair(tmp_path / "reach", builtin("reach"), spec=spec, seed=3, board_seed=9, source="reach"))
+    assert "repeats itself" not in reach.doubt
