@@ -95,20 +95,18 @@ def behind_parent(parent: Rotation, child: Rotation) -> np.ndarray:
     free = h < FREE_HORIZONTAL
     free[_passes(h)] = True
     n = len(free)
-    starts, stops = true_runs(~free)
-    short = (stops - starts < MIN_STRETCH_FRAMES) & (starts > 0) & (stops < n)
-    edges = np.zeros(n + 1)
-    np.add.at(edges, starts[short], 1.0)
-    np.add.at(edges, stops[short], -1.0)
-    free |= np.cumsum(edges)[:n] > 0
+    for a, b in zip(*true_runs(~free)):
+        if b - a < MIN_STRETCH_FRAMES and 0 < a and b < n:
+            free[a:b] = True
     if free.all():  # near vertical throughout: one vote
         return np.full(n, pref.sum() < 0)
     stretch = np.cumsum(free) * 2 + ~free  # an id per stretch away from the vertical (free frames: even ids)
     vote = np.bincount(stretch, weights=pref)
     out = vote[stretch] < 0  # each stretch by its frames' vote
     for a, b in zip(*true_runs(free)):  # the near-vertical runs: one change at most
-        sides = [(out[a - 1], out[b])] if 0 < a and b < len(out) else \
-            [(v, out[b]) for v in (False, True)] if a == 0 else [(out[a - 1], v) for v in (False, True)]
-        before, after, k = min(((x, y, *_split(pref[a:b], x, y)) for x, y in sides), key=lambda c: c[3])[:3]
+        befores = [out[a - 1]] if a > 0 else [False, True]  # a run at an end of the take may start
+        afters = [out[b]] if b < n else [False, True]  # or end either way
+        before, after, k, _ = min(((x, y, *_split(pref[a:b], x, y)) for x in befores for y in afters),
+                                  key=lambda c: c[3])
         out[a:a + k], out[a + k:b] = before, after
     return out

@@ -189,9 +189,9 @@ def orient_settings(cfg: TakeConfig, compensation: CompensationSettings | None =
     from .orient import OrientSettings
     from .smoothing import Smoothing
 
-    dynamic = "compensate" if cfg.dynamic == "joint" else cfg.dynamic
-    return OrientSettings(method=cfg.method, dynamic=dynamic, smoothing=Smoothing(*cfg.smooth) if cfg.smooth else None,
-                          **({"compensation": compensation} if compensation is not None else {}))
+    return OrientSettings(method=cfg.method, dynamic="compensate" if cfg.dynamic == "joint" else cfg.dynamic,
+                          smoothing=Smoothing(*cfg.smooth) if cfg.smooth else None,
+                          compensation=compensation or CompensationSettings())
 
 
 def pose_from_directions(d: Directions, rig: Rig, edits: Edits | None = None,

@@ -11,7 +11,7 @@ SENSOR_FRACTION along its bone.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -28,7 +28,7 @@ RATE_HZ = 60.0
 # rotations the prediction adds the dynamics at the mapped pace to. Without it the maps came
 # out better on the benches (shared walk p95 6.51 -> 5.02 frames; docs/BENCHMARKS.md, "The slow
 # take's rotations without the flick test"); the retimed animation keeps the take's own poses.
-PREDICTION_COMPENSATION = replace(CompensationSettings(), flick_r2=(1.0, 1.0))
+PREDICTION_COMPENSATION = CompensationSettings(flick_r2=(1.0, 1.0))
 SENSOR_FRACTION = 0.55  # where along its bone a sensor sits (worn mid-limb; unknown per actor)
 POSE_EDGE_S = 0.2  # the pose interval's edges left out of its hold (the move into and out of it)
 
