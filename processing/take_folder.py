@@ -126,7 +126,7 @@ def load_take(path: str | os.PathLike) -> TakeConfig:
     return TakeConfig(root=root, segments=segments, range=rng, session=session, pose_a=pose_a, pose_b=pose_b,
                       pose_method=spec.get("pose_method", "wahba"),
                       rig=str(rig_path) if rig_path.exists() else rig,
-                      method=orient.get("method", "pitch-roll"), dynamic=orient.get("dynamic", "compensate"),
+                      method=orient.get("method", "pitch-roll"), dynamic=orient.get("dynamic", "joint"),
                       smooth=smooth, fps=fps, decode=decode, retime_slow=slow)
 
 

@@ -3,7 +3,8 @@ positions on one uniform grid, and its acted part.
 
 The take is processed through its cache (`mocap process`), so an unprocessed take is
 processed first. The slow take's rotations for the prediction are its tilts (heading zero)
-oriented as its orient stage does but without the per-sensor flick test (PREDICTION_COMPENSATION);
+from the per-sensor path as its orient stage runs it, but without the flick test
+(PREDICTION_COMPENSATION), whether the take is oriented per sensor or jointly (the default);
 positions come from the skeleton those tilts pose, without the take's edits and with every
 bone as its own tilt has it (no hinge turns: the exported knee leans its true way, and a
 prediction built on it measured worse: docs/BENCHMARKS.md): the sensor sits
@@ -85,7 +86,7 @@ def limb_frames(sig: TakeSignals) -> tuple[np.ndarray, np.ndarray]:
 
     res = sig.result
     d = res.directions
-    if res.config.dynamic == "compensate":  # (the joint fit's seed has no flick test; "none" none)
+    if res.config.dynamic != "none":  # the joint fit's output too: the per-sensor path again, no flick test
         d, _ = orient_take(res.frames, res.calibration, orient_settings(res.config, PREDICTION_COMPENSATION),
                            mountings=res.mountings)
     grid = sig.readings.time_s

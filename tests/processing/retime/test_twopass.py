@@ -106,6 +106,23 @@ def test_take_toml_names_its_slow_pass_and_process_writes_retimed_bvh(pair, tmp_
     assert slow.exists()
 
 
+def test_the_prediction_does_not_depend_on_the_slow_takes_orient_choice(pair, tmp_path):
+    """The joint fit (the take workflow's default) leans each tilt on the dynamics it models; the
+    prediction adds the dynamics at the mapped pace itself, so it takes the per-sensor tilts
+    without the flick test whether the take was oriented jointly or per sensor."""
+    from processing.retime import take_signals
+    slow = _copy_take(pair["slow"], tmp_path / "slow")
+    shutil.copy(pair["range"], tmp_path / pair["range"].name)
+    joint = take_signals.load(slow)
+    assert joint.result.directions.meta.get("dynamic") == "joint"  # the default
+    with open(slow / "take.toml", "a") as f:
+        f.write('\n[orient]\ndynamic = "compensate"\n')
+    per_sensor = take_signals.load(slow)
+    assert not np.allclose(joint.result.directions.quat, per_sensor.result.directions.quat, equal_nan=True)
+    for a, b in zip(take_signals.limb_frames(joint), take_signals.limb_frames(per_sensor)):
+        np.testing.assert_allclose(a, b, atol=1e-12)
+
+
 def test_takes_with_different_rigs_are_refused_in_one_line(pair, tmp_path, capsys):
     nat = _copy_take(pair["natural"], tmp_path / "nat")
     shutil.copy(pair["range"], tmp_path / pair["range"].name)
@@ -724,8 +741,10 @@ def test_the_shared_walk_retimes_on_the_slow_takes_tilts_without_the_flick_test(
     assert main(["calibrate-range", str(takes / "board7_range.wav"), "-o", str(tmp_path / "b.toml")]) == 0
     for t in ("walk_slowwarp", "walk_natural"):
         (tmp_path / t).mkdir()
+        # the per-sensor path as the take's own orientation: the premise below is about its flick test
         (tmp_path / t / "take.toml").write_text(f'segments = ["{takes / f"board7_take_{t}.wav"}"]\n'
-                                                'range = "../b.toml"\nrig = "full_body"\n')
+                                                'range = "../b.toml"\nrig = "full_body"\n'
+                                                '[orient]\ndynamic = "compensate"\n')
     slow, nat = take_signals.load(tmp_path / "walk_slowwarp"), take_signals.load(tmp_path / "walk_natural")
     rot, _ = take_signals.limb_frames(slow)
     taken = slow.result.directions.quat[:, 2]  # s3, the hand, as the take's orient stage has it
