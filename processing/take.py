@@ -67,6 +67,7 @@ class TakeResult:
     pose_table: dict = field(default_factory=dict)  # the pose calibration's record (pose_a_s, pose_b_s, ...)
     retimed_pose: Pose | None = None  # [retime] slow: the slow take's limbs at this take's timing
     retimed_directions: Directions | None = None
+    notes: list[str] = field(default_factory=list)  # what the user must hear even with -q (LOW CONFIDENCE...)
 
 
 # ------------------------------------------------------------------ cache

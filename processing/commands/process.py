@@ -21,6 +21,8 @@ def run(args) -> int:
     res = process_take(args.take, progress=None if args.quiet else _stderr)
     for name, path in res.outputs.items():
         print(f"{name}: {path}")
+    for note in res.notes:  # warnings, not progress: said with -q too
+        _stderr(note)
     return 0
 
 

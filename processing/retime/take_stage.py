@@ -28,6 +28,20 @@ def _slow_keys(slow_root) -> list[str]:
     return sorted(p.name for p in (slow_root / ".cache").glob("*.npz"))
 
 
+def _within(edits, span, where, notes: list[str]):
+    """The edits with only the warp constraints inside `span` (s); a note for each left out."""
+    from dataclasses import replace
+
+    inside = []
+    for i, (raw, c) in enumerate(zip(edits.warp, edits.warp_constraints()), 1):
+        if span[0] <= c.at_s <= span[1]:
+            inside.append(raw)
+        else:
+            notes.append(f"{where}: warp constraint {i} ({c.describe()}) is outside the retimed animation "
+                         f"({span[0]:.3f}-{span[1]:.3f} s) and acts on out/take.bvh only")
+    return replace(edits, warp=inside)
+
+
 def retime_stage(cfg, res, cache, key_of, say, export_key: str) -> None:
     """Run (or load) the retime stage for take result `res`; sets res.retimed_pose,
     res.retimed_directions and res.outputs['retimed']."""
@@ -56,6 +70,7 @@ def retime_stage(cfg, res, cache, key_of, say, export_key: str) -> None:
         try:
             d = Directions(hit["seq"], hit["time_s"], hit["direction"], hit["dyn"], hit["quat"],
                            json.loads(str(hit["meta"])))
+            doubt = str(hit["doubt"])
             res.cached.append("retime")
             say("[5/5] retime: cached")
         except KeyError:
@@ -71,15 +86,21 @@ def retime_stage(cfg, res, cache, key_of, say, export_key: str) -> None:
         from ..commands._retime_twopass import write_map
         write_map(paths["retimed_map"], match.match)
         tm = match.match.time_map
+        doubt = match.match.doubt if match.match.low_confidence else ""
         cache.save("retime", key, {"seq": d.seq, "time_s": d.time_s, "direction": d.direction, "dyn": d.dyn,
                                    "quat": d.quat, "meta": np.array(json.dumps(d.meta)),
-                                   "map_src": tm.src_s, "map_dst": tm.dst_s, "map_conf": tm.confidence})
+                                   "map_src": tm.src_s, "map_dst": tm.dst_s, "map_conf": tm.confidence,
+                                   "doubt": np.array(doubt)})
         res.ran.append("retime")
-        if match.match.low_confidence:
-            say(f"  LOW CONFIDENCE ({slow_cfg_root}): {match.match.doubt}")
+    if doubt:  # on every run, cached or not, and with -q: the result is written but in doubt
+        res.notes.append(f"{paths['retimed']}: LOW CONFIDENCE ({slow_cfg_root}): {doubt}; check the plot of "
+                         f"`mocap retime {slow_cfg_root} --take {cfg.root} -o check.bvh --plot retime.png`")
     rig = load_rig(cfg.rig)
-    # warp constraints are met at the BVH's own frames, as in the export stage
-    pose, uniform, _ = export_poses(d, rig, load_edits(cfg.edits_path), cfg.fps, say)
+    # warp constraints are met at the BVH's own frames, as in the export stage; the retimed
+    # animation spans the natural take's acted part only, so a constraint elsewhere in the take
+    # (valid for out/take.bvh) is left out of it, and said so
+    edits = _within(load_edits(cfg.edits_path), (d.time_s[0], d.time_s[-1]), paths["retimed"], res.notes)
+    pose, uniform, _ = export_poses(d, rig, edits, cfg.fps, say)
     if "retime" in res.ran or not paths["retimed"].exists():
         write_pose_bvh(paths["retimed"], uniform, cfg.fps)
     res.retimed_pose, res.retimed_directions = pose, d
