@@ -15,6 +15,11 @@ from . import take_signals
 from .twopass import TwoPassResult, TwoPassSettings, align_twopass
 
 GRAVITY_BAND_G = (0.6, 1.4)  # a working sensor's median |f|: gravity, give or take the body's acceleration
+# The slow pass acts the motion 2x-8x slower (docs/RETIMING.md); two passes at one speed read
+# about 1 (the shared walk onto itself 1.00). A slow take that acts it clearly faster than the
+# natural one is the natural pass: the takes are the wrong way round (the shared pairs swapped
+# read 0.26 and 0.40), and matched anyway they give the fast pass's poses without a word.
+MIN_OVERALL_PACE = 0.75
 
 
 @dataclass(frozen=True)
@@ -78,7 +83,14 @@ def retime_signals(slow: take_signals.TakeSignals, nat: take_signals.TakeSignals
     used = [k for k in range(5) if f"s{k + 1}" in slow.sensors and k not in dead]
     if not used:
         raise InputError(f"no sensor of the rig reads anything in both takes ({slow.name}, {nat.name})")
-    model = take_signals.slow_side(slow, take_signals.overall_pace(slow, nat))
+    pace = take_signals.overall_pace(slow, nat)
+    if pace < MIN_OVERALL_PACE:
+        acted = slow.acted_s[1] - slow.acted_s[0]
+        raise InputError(f"{slow.name} (the slow pass) acts its motion in {acted:.1f} s, {nat.name} (the natural "
+                         f"pass) in {acted / pace:.1f} s: the slow pass must be the slower one; are the takes "
+                         "the wrong way round? (mocap retime SLOW_TAKE --take NATURAL_TAKE; [retime] slow in the "
+                         "natural take's take.toml)")
+    model = take_signals.slow_side(slow, pace)
     t, y, v = take_signals.natural_side(nat)
     v = v.copy()
     v[:, [k for k in range(5) if k not in used]] = False

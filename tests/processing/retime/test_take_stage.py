@@ -1,0 +1,83 @@
+"""The take workflow's retime stage (`[retime] slow` in take.toml, processing/retime/take_stage.py)
+and the two-takes command, as a new user meets them: what `mocap process` says and refuses."""
+from __future__ import annotations
+
+import shutil
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from processing.cli import main
+from processing.motions import builtin
+
+
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory):
+    """A small arm-wave pair (slow 2x-4x, idle before and after the natural pass)."""
+    from processing.simulate.pairs import PairSpec, write_pair
+    d = tmp_path_factory.mktemp("stage_pair")
+    spec = PairSpec(slow_min=2.0, slow_max=4.0, pause_s=0.0, idle_before_s=1.5, idle_after_s=1.0)
+    return write_pair(d, builtin("arm-wave"), spec=spec, seed=11, board_seed=9, source="arm-wave")
+
+
+def _natural_naming(pair, tmp_path, slow=None):
+    nat = tmp_path / "natural"
+    shutil.copytree(pair["natural"], nat, ignore=shutil.ignore_patterns(".cache", "out"))
+    shutil.copy(pair["range"], tmp_path / pair["range"].name)
+    with open(nat / "take.toml", "a") as f:
+        f.write(f'\n[retime]\nslow = "{(slow or pair["slow"]).resolve()}"\n')
+    return nat
+
+
+def _one_line_error(capsys) -> str:
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    return err
+
+
+def test_a_warp_outside_the_retimed_span_acts_on_the_take_only_and_is_said(pair, tmp_path, capsys):
+    """The retimed animation covers the natural take's acted part; a constraint in its idle or poses
+    is valid for out/take.bvh and must not stop the take (it did: 'outside the take')."""
+    nat = _natural_naming(pair, tmp_path)
+    assert main(["warp", str(nat), "--bone", "forearm_r", "--at", "1.0", "--dir", "0,0,1", "--radius", "0.3"]) == 0
+    capsys.readouterr()
+    assert main(["process", "-q", str(nat)]) == 0
+    err = capsys.readouterr().err
+    assert "warp constraint 1" in err and "outside the retimed animation" in err and "out/take.bvh only" in err
+    from processing.bvh import bvh_to_world, read_bvh
+    m = read_bvh(nat / "out" / "take.bvh")
+    p, _ = m.world_transforms()
+    d = bvh_to_world(p[:, m.index("hand_r")] - p[:, m.index("forearm_r")])
+    t0 = float(np.loadtxt(nat / "out" / "positions.csv", delimiter=",", skiprows=1, max_rows=1)[0])
+    k = int(round((1.0 - t0) * 30))
+    assert d[k] / np.linalg.norm(d[k]) == pytest.approx([0, 0, 1], abs=1e-6)  # take.bvh meets it
+    assert (nat / "out" / "retimed.bvh").exists()
+
+
+def test_low_confidence_is_said_with_quiet_and_when_cached(pair, tmp_path, capsys, monkeypatch):
+    from processing.retime import takes
+
+    real = takes.align_twopass
+    monkeypatch.setattr(takes, "align_twopass", lambda *a, **k: replace(
+        real(*a, **k), low_confidence=True, doubt="a doubt made up for the test"))
+    nat = _natural_naming(pair, tmp_path)
+    for _ in range(2):  # computed, then cached
+        assert main(["process", "-q", str(nat)]) == 0
+        err = capsys.readouterr().err
+        assert "LOW CONFIDENCE" in err and "a doubt made up for the test" in err
+    assert (nat / "out" / "retimed.timemap.csv").read_text().startswith("# LOW CONFIDENCE")
+
+
+def test_slow_and_natural_swapped_are_refused_in_one_line(pair, tmp_path, capsys):
+    rc = main(["retime", str(pair["natural"]), "--take", str(pair["slow"]), "-o", str(tmp_path / "x.bvh")])
+    err = _one_line_error(capsys)
+    assert rc != 0 and "wrong way round" in err and "slower" in err
+    assert not (tmp_path / "x.bvh").exists()
+    slow = tmp_path / "slow"  # the slow take naming the natural one as its slow pass
+    shutil.copytree(pair["slow"], slow, ignore=shutil.ignore_patterns(".cache", "out"))
+    shutil.copy(pair["range"], tmp_path / pair["range"].name)
+    with open(slow / "take.toml", "a") as f:
+        f.write(f'\n[retime]\nslow = "{pair["natural"].resolve()}"\n')
+    assert main(["process", "-q", str(slow)]) != 0
+    assert "wrong way round" in _one_line_error(capsys)
