@@ -81,11 +81,34 @@ def wants_twopass(args) -> bool:
     return args.object is None and (src.is_dir() or src.suffix.lower() == ".bvh")
 
 
+# Options of the one-sensor path (`--object`), which every sensor's matching does not use: given
+# here they would be silently ignored (a --span the user trusts, a --method peaks never run)
+ONE_SENSOR_OPTIONS = ("calibration", "sensor", "span", "method", "peaks", "anchor_peaks", "pairing", "threshold",
+                      "epsilon", "band", "max_slope", "open")
+ONE_SENSOR = "the one-sensor path: --object NAME --sensor S"
+
+
+def refuse_unused(args, what: str, unused: tuple[str, ...], whose: str) -> None:
+    for name in unused:
+        if getattr(args, name) not in (None, False):
+            raise InputError(f"--{name.replace('_', '-')} is not used when {what} is retimed on every sensor "
+                             f"(it is for {whose})")
+
+
 def run(args) -> int:
     if not args.take:
         raise InputError("retiming onto every sensor needs the natural take: --take NATURAL_TAKE "
                          "(or give --object and --sensor for the one-sensor path)")
     if Path(args.keys).is_dir():
+        refuse_unused(args, "a slow take", ONE_SENSOR_OPTIONS, ONE_SENSOR)
+        refuse_unused(args, "a slow take", ("bones", "unit_m", "up"), "a keyed BVH")
         return run_takes(args)
+    refuse_unused(args, "a BVH", ONE_SENSOR_OPTIONS, ONE_SENSOR)
+    if args.fps is not None:
+        raise InputError(f"--fps: a keyed BVH retimed on every sensor keeps its own frame rate "
+                         f"(--fps is for a slow take's retimed skeleton)")
+    if args.up not in (None, "y"):
+        raise InputError(f"--up {args.up}: a keyed BVH retimed on every sensor is read Y up (the BVH "
+                         "convention); export it Y up, or retime one joint with --object NAME --sensor S")
     return run_bvh(args)
 

@@ -34,24 +34,29 @@ def add_parser(sub):
     p.add_argument("--span", type=_span, metavar="T0:T1",
                    help="the acted part of the performance, seconds (a take starts with its calibration poses)")
     p.add_argument("-o", "--output", required=True, help="retimed animation (.json for keys, .bvh for a BVH)")
-    p.add_argument("--method", choices=("dtw", "peaks"), default="dtw",
+    p.add_argument("--method", choices=("dtw", "peaks"),
                    help="dtw (default) or the thesis's paired peaks")
     p.add_argument("--peaks", help="peaks file: read if it exists (user-edited), else written")
     p.add_argument("--anchor-peaks", action="store_true", help="dtw: pass through the paired peaks")
-    p.add_argument("--pairing", choices=("strict", "in-order"), default="strict",
-                   help="peaks: strict = equal counts required; in-order = pair the first ones")
+    p.add_argument("--pairing", choices=("strict", "in-order"),
+                   help="peaks: strict = equal counts required (default); in-order = pair the first ones")
     p.add_argument("--threshold", type=float, help="peak threshold, g (default from the curve)")
     p.add_argument("--epsilon", type=float, help="peak slope-change threshold, g/s (default from the curve)")
-    p.add_argument("--band", type=float, default=0.3, help="dtw band half-width, fraction of the duration")
-    p.add_argument("--max-slope", type=int, default=2, help="dtw slope limit K: speed ratio within [1/K, K]")
-    p.add_argument("--open", type=float, default=0.5, help="dtw: the action may start/end this many s "
-                   "into the performance's start/end")
+    p.add_argument("--band", type=float, help="dtw band half-width, fraction of the duration (default 0.3)")
+    p.add_argument("--max-slope", type=int, help="dtw slope limit K: speed ratio within [1/K, K] (default 2)")
+    p.add_argument("--open", type=float, help="dtw: the action may start/end this many s "
+                   "into the performance's start/end (default 0.5)")
     p.add_argument("--unit-m", type=float, help="BVH: metres per file unit (default 0.01, cm; "
                    "every sensor: guessed from the figure's height)")
-    p.add_argument("--up", choices=("x", "y", "z"), default="y", help="BVH: the up axis (default y)")
+    p.add_argument("--up", choices=("x", "y", "z"), help="BVH: the up axis (default y; every sensor: y only)")
     p.add_argument("--map", help="time map CSV (default OUT.timemap.csv)")
     p.add_argument("--plot", help="write a PNG of both curves, peaks, pairs and the time map")
     p.set_defaults(func=run)
+
+
+# The one-sensor path's options with their defaults (None on the command line: given or not, the
+# every-sensor paths refuse what they would not use, _retime_twopass.refuse_one_sensor_options)
+ONE_SENSOR_DEFAULTS = {"method": "dtw", "pairing": "strict", "band": 0.3, "max_slope": 2, "open": 0.5, "up": "y"}
 
 
 def _span(text: str) -> tuple[float, float]:
@@ -87,6 +92,15 @@ def run(args) -> int:
         return run_twopass(args)
     if args.object is None or args.sensor is None:
         raise InputError("a key file retimes on one sensor: give --object NAME and --sensor s1..s5")
+    if args.fps is not None:
+        raise InputError("--fps is for a slow take retimed on every sensor; the one-sensor path keeps "
+                         "the animation's own frames")
+    if args.bones is not None:
+        raise InputError("--bones is for a BVH retimed on every sensor (without --object); the one-sensor "
+                         "path names its joint with --object")
+    for name, default in ONE_SENSOR_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, default)
     if args.unit_m is None:
         args.unit_m = 0.01
     src, out = Path(args.keys), Path(args.output)

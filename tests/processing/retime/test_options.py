@@ -1,0 +1,53 @@
+"""`mocap retime`'s three paths (a slow take, a keyed BVH on every sensor, one sensor) each refuse
+the options they would not use, in one line, before reading anything: silently ignored, a --span
+or --fps 0 the user typed looked accepted and the output was not what was asked for."""
+from __future__ import annotations
+
+import pytest
+
+from processing.cli import main
+
+
+@pytest.fixture
+def paths(tmp_path):
+    (tmp_path / "slow").mkdir()
+    (tmp_path / "natural").mkdir()
+    return tmp_path
+
+
+def _refused(capsys, argv, *words):
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc != 0 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    for w in words:
+        assert w in err, err
+
+
+@pytest.mark.parametrize("extra, word", [
+    (["--span", "6:8"], "--span"), (["--sensor", "s2"], "--sensor"), (["--method", "dtw"], "--method"),
+    (["--anchor-peaks"], "--anchor-peaks"), (["--open", "0.5"], "--open"), (["--max-slope", "3"], "--max-slope"),
+    (["--unit-m", "0.01"], "--unit-m"), (["--up", "y"], "--up"), (["--bones", "b.toml"], "--bones")])
+def test_a_slow_take_refuses_the_options_it_does_not_use(paths, capsys, extra, word):
+    _refused(capsys, ["retime", str(paths / "slow"), "--take", str(paths / "natural"), "-o",
+                      str(paths / "x.bvh"), *extra], word, "every sensor")
+
+
+@pytest.mark.parametrize("fps", ["0", "-30", "29"])
+def test_a_slow_takes_fps_must_be_an_export_rate(paths, capsys, fps):
+    _refused(capsys, ["retime", str(paths / "slow"), "--take", str(paths / "natural"), "-o",
+                      str(paths / "x.bvh"), f"--fps={fps}"], "--fps", fps)
+
+
+@pytest.mark.parametrize("extra, words", [
+    (["--fps", "0"], ("--fps", "own frame rate")), (["--fps=-30"], ("--fps",)), (["--fps", "60"], ("--fps",)),
+    (["--span", "1:2"], ("--span", "every sensor")), (["--method", "peaks"], ("--method",)),
+    (["--up", "z"], ("--up z", "Y up"))])
+def test_a_keyed_bvh_on_every_sensor_refuses_what_it_does_not_use(paths, capsys, extra, words):
+    _refused(capsys, ["retime", str(paths / "anim.bvh"), "--take", str(paths / "natural"), "-o",
+                      str(paths / "x.bvh"), *extra], *words)
+
+
+@pytest.mark.parametrize("extra, word", [(["--fps", "30"], "--fps"), (["--bones", "b.toml"], "--bones")])
+def test_the_one_sensor_path_refuses_every_sensors_options(paths, capsys, extra, word):
+    _refused(capsys, ["retime", str(paths / "anim.bvh"), "--object", "hand", "--take", str(paths / "natural"),
+                      "--sensor", "s2", "-o", str(paths / "x.bvh"), *extra], word)
