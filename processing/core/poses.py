@@ -21,6 +21,10 @@ class PoseError(ValueError):
 POSE_STILL = StillSettings(window_s=0.3, max_std=0.01, min_duration_s=0.5, trim_s=0.1)
 POSE_MAX_STD_G = 0.03  # a given pose interval whose readings wander more is not still
 POSE_MIN_APART_DEG = 45.0  # pose B must differ from pose A by this much on every sensor
+# |f| of a sensor held still: 1 g within the range calibration's few %, another board's calibration
+# within its +-10 % gains. Outside this the sensor reads no gravity at all (unplugged: about 0 g,
+# still and never turning, which the pose search would report as "no pose B"; shorted: a rail).
+POSE_GRAVITY_G = (0.5, 1.5)
 
 
 def find_poses(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray, s: StillSettings = POSE_STILL):
@@ -32,12 +36,23 @@ def find_poses(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray, s: StillSetti
                         f"each held for at least {s.min_duration_s} s (or give --pose-a/--pose-b)")
     a = found[0]
     ma = f[in_intervals(time_s, [a])].mean(0)
+    _reads_gravity(ma, f"pose A ({a[0]:.1f}-{a[1]:.1f} s)")
     for b in found[1:]:
         mb = f[in_intervals(time_s, [b])].mean(0)
         if np.all(angle_deg(ma, mb) > POSE_MIN_APART_DEG):
             return a, b
     raise PoseError(f"found pose A at {a[0]:.1f}-{a[1]:.1f} s but no later still pose that differs "
                     "from it on every sensor (pose B: limbs hanging); give --pose-a/--pose-b")
+
+
+def _reads_gravity(mean_f: np.ndarray, where: str) -> None:
+    """Every sensor held still reads about 1 g; one that does not is named, as the cause."""
+    g = np.linalg.norm(mean_f, axis=1)
+    bad = np.flatnonzero((g < POSE_GRAVITY_G[0]) | (g > POSE_GRAVITY_G[1]))
+    if bad.size:
+        k = int(bad[0])
+        raise PoseError(f"sensor {k + 1} reads {g[k]:.2f} g held still in {where}; at rest a sensor reads 1 g: "
+                        "is it plugged in and working, and is the range calibration this board's?")
 
 
 def _pose_mean(time_s, f, interval, name):
@@ -50,7 +65,9 @@ def _pose_mean(time_s, f, interval, name):
         k = int(np.argmax(sd))
         raise PoseError(f"pose {name} {interval[0]:g}:{interval[1]:g} s is not still: sensor {k + 1} "
                         f"varies by {sd[k]:.2f} g (at most {POSE_MAX_STD_G} g)")
-    return f[m].mean(0)
+    mean = f[m].mean(0)
+    _reads_gravity(mean, f"pose {name} ({interval[0]:g}-{interval[1]:g} s)")
+    return mean
 
 
 def calibrate_poses(time_s, f, pose_a, pose_b, method="wahba"):
