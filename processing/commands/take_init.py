@@ -23,6 +23,23 @@ def add_parser(sub):
     p.set_defaults(func=run)
 
 
+def _place(src: Path, root: Path, link: bool, made: list[tuple[Path, Path]]) -> None:
+    """Copy (or symlink) a file into the take folder; the same file already there stays."""
+    from ..errors import InputError
+
+    dst = root / src.name
+    if dst.exists() and dst.samefile(src):
+        return  # the recording (or rig) is in the take folder already
+    if dst.exists() or dst.is_symlink():
+        raise InputError(f"{dst}: another file of that name is in the take folder already; "
+                         f"remove it or choose another take folder")
+    made.append((dst, src))
+    if link:
+        dst.symlink_to(src.resolve())
+    else:
+        shutil.copy2(src, dst)
+
+
 def run(args) -> int:
     import tomli_w
 
@@ -48,29 +65,36 @@ def run(args) -> int:
     else:
         load_rig(rig)  # a preset name: fails with the list of presets if unknown
         rig_name = None
+    new_root = not root.exists()
     root.mkdir(parents=True, exist_ok=True)
-    names = []
-    for w in map(Path, args.wavs):
-        for src in (w, w.with_suffix(".json")):
-            if src.exists():
-                dst = root / src.name
-                if args.link:
-                    dst.symlink_to(src.resolve())
-                else:
-                    shutil.copy2(src, dst)
-        names.append(w.name)
-    if rig_name:
-        shutil.copy2(rig, root / rig_name)
-    spec = {"segments": names, "range": os.path.relpath(Path(args.range).resolve(), root.resolve()),
-            "rig": rig_name or rig, "export": {"fps": args.fps}}
-    if args.session:
-        spec["session"] = os.path.relpath(Path(args.session).resolve(), root.resolve())
-    with open(root / TAKE_FILE, "wb") as f:
-        tomli_w.dump(spec, f)
+    made: list[tuple[Path, Path]] = []  # (in the take, from): taken away again if the take does not check out
     try:
+        for w in map(Path, args.wavs):
+            for src in (w, w.with_suffix(".json")):
+                if src.exists():
+                    _place(src, root, args.link, made)
+        names = [Path(w).name for w in args.wavs]
+        if rig_name:
+            _place(Path(rig), root, False, made)
+        spec = {"segments": names, "range": os.path.relpath(Path(args.range).resolve(), root.resolve()),
+                "rig": rig_name or rig, "export": {"fps": args.fps}}
+        if args.session:
+            spec["session"] = os.path.relpath(Path(args.session).resolve(), root.resolve())
+        made.append((root / TAKE_FILE, None))
+        with open(root / TAKE_FILE, "wb") as f:
+            tomli_w.dump(spec, f)
         load_take(root)  # check what we made: sidecars against WAVs, files present
-    except InputError:
-        (root / TAKE_FILE).unlink()  # so that a corrected re-run is not refused
+    except BaseException as e:
+        # so that a corrected re-run starts from where the user was, not from a half-made take
+        for dst, _ in reversed(made):
+            dst.unlink(missing_ok=True)
+        if new_root and not any(root.iterdir()):
+            root.rmdir()
+        if isinstance(e, InputError):  # name the user's files, not the copies just taken away
+            msg = str(e)
+            for dst, src in made:
+                msg = msg.replace(str(dst), str(src)) if src is not None else msg
+            raise InputError(msg) from None
         raise
     print(f"{root}: take folder with {len(names)} segment(s); next: mocap process {root}")
     return 0

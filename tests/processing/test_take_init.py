@@ -1,0 +1,76 @@
+"""`mocap take-init` as a new user meets it: a failed run leaves nothing behind (so the corrected
+re-run is not refused by its leftovers), recordings already in the take folder are fine, and
+errors name the user's files, not copies taken away again."""
+from __future__ import annotations
+
+import wave
+
+import pytest
+
+from processing.cli import main
+
+
+def _wav(path, seconds=0.5, truncate_to=None):
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(2)
+        w.setsampwidth(2)
+        w.setframerate(48000)
+        w.writeframes(b"\x01\x00" * 2 * int(48000 * seconds))
+    if truncate_to is not None:
+        path.write_bytes(path.read_bytes()[:truncate_to])
+    return path
+
+
+@pytest.fixture
+def board(tmp_path):
+    p = tmp_path / "board.toml"
+    p.write_text("")  # take-init only checks that it is there
+    return p
+
+
+def _error(capsys) -> str:
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    return err
+
+
+@pytest.mark.parametrize("link", [False, True])
+def test_a_failed_take_init_leaves_nothing_and_the_corrected_rerun_works(tmp_path, board, capsys, link):
+    rec = _wav(tmp_path / "rec.wav", truncate_to=1000)
+    take = tmp_path / "take1"
+    flag = ["--link"] if link else []
+    assert main(["take-init", str(take), str(rec), "--range", str(board), *flag]) != 0
+    err = _error(capsys)
+    assert f"{rec}: truncated WAV data" in err  # the user's file, not take1/rec.wav
+    assert not take.exists()
+    _wav(rec)  # the recording fixed (a full copy from the recorder)
+    assert main(["take-init", str(take), str(rec), "--range", str(board), *flag]) == 0
+    assert (take / "take.toml").exists() and (take / "rec.wav").exists()
+
+
+def test_a_failed_take_init_in_an_existing_folder_keeps_what_was_there(tmp_path, board, capsys):
+    take = tmp_path / "take1"
+    take.mkdir()
+    (take / "notes.txt").write_text("mine")
+    bad = _wav(tmp_path / "rec.wav", truncate_to=1000)
+    assert main(["take-init", str(take), str(bad), "--range", str(board)]) != 0
+    _error(capsys)
+    assert sorted(p.name for p in take.iterdir()) == ["notes.txt"]
+
+
+def test_recordings_already_in_the_take_folder_are_used_in_place(tmp_path, board, capsys):
+    take = tmp_path / "take1"
+    take.mkdir()
+    rec = _wav(take / "rec-0001.wav")
+    assert main(["take-init", str(take), str(rec), "--range", str(board)]) == 0, capsys.readouterr().err
+    assert rec.exists() and (take / "take.toml").exists()
+
+
+def test_another_file_of_the_same_name_in_the_take_folder_is_refused_untouched(tmp_path, board, capsys):
+    take = tmp_path / "take1"
+    take.mkdir()
+    (take / "rec.wav").write_text("something else")
+    rec = _wav(tmp_path / "rec.wav")
+    assert main(["take-init", str(take), str(rec), "--range", str(board)]) != 0
+    assert "another file of that name" in _error(capsys)
+    assert (take / "rec.wav").read_text() == "something else" and not (take / "take.toml").exists()
