@@ -422,7 +422,9 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     res.outputs = outputs
     if cfg.retime_slow is not None:  # 5. the slow pass on this take's timing (retime/take_stage.py)
         from .retime.take_stage import retime_stage
-        retime_stage(cfg, res, cache, _key, say, k_export)
+        # the match reads the readings, orientations and rig, never edits.toml: a heading key or a
+        # warp constraint re-poses out/retimed.bvh without matching again (seconds on a long take)
+        retime_stage(cfg, res, cache, _key, say, _key("retime-inputs", k_orient, rig_fp, cfg.fps))
     say(f"{cfg.root}: {len(directions.time_s)} frames, {directions.time_s[-1] - directions.time_s[0]:.1f} s; "
         f"ran {', '.join(res.ran) or 'nothing (all cached)'} in {time.perf_counter() - t_all:.2f} s; "
         f"BVH: {outputs['bvh']}")

@@ -2,12 +2,15 @@
 (`[retime] slow = "../walk_slow"`) gets `out/retimed.bvh`, the slow take's limbs at this
 take's timing, with this take's heading and warp edits applied (docs/TAKE.md).
 
-Cached like the other stages: its key covers this take's export key, the slow take's
-orient and export results (their cache names are their keys) and RETIME_VERSION.
+Cached like the other stages: its key covers what the match reads, this take's orient key,
+rig and fps, the slow take's decode, calibrate and orient results (their cache names are their
+keys) and rig, and RETIME_VERSION; not edits.toml, which only poses the cached match again
+(out/retimed.bvh is rewritten whenever this take's export ran).
 """
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -24,8 +27,15 @@ OUT_MAP = "retimed.timemap.csv"
 RETIME_VERSION = 7
 
 
-def _slow_keys(slow_root) -> list[str]:
-    return sorted(p.name for p in (slow_root / ".cache").glob("*.npz"))
+def _slow_keys(slow_res) -> list:
+    """What of the slow take the match reads: its decode, calibrate and orient results (their
+    cache names are their keys) and its rig; not its export (edits.toml), which it never reads."""
+    from ..take import _fingerprint
+
+    root = slow_res.config.root
+    names = sorted(p.name for p in (root / ".cache").glob("*.npz") if not p.name.startswith("export-"))
+    rig = Path(slow_res.config.rig)
+    return [names, _fingerprint(rig) if rig.exists() else str(slow_res.config.rig)]
 
 
 def _within(edits, span, where, notes: list[str]):
@@ -42,7 +52,7 @@ def _within(edits, span, where, notes: list[str]):
     return replace(edits, warp=inside)
 
 
-def retime_stage(cfg, res, cache, key_of, say, export_key: str) -> None:
+def retime_stage(cfg, res, cache, key_of, say, inputs_key: str) -> None:
     """Run (or load) the retime stage for take result `res`; sets res.retimed_pose,
     res.retimed_directions and res.outputs['retimed']."""
     import time
@@ -62,7 +72,7 @@ def retime_stage(cfg, res, cache, key_of, say, export_key: str) -> None:
         raise InputError(f"{slow_cfg_root}: the slow take names a slow pass of its own ([retime]); "
                          "retime onto one natural take at a time")
     slow_res = process_take(slow_cfg_root, progress=None)
-    key = key_of("retime", export_key, _slow_keys(slow_cfg_root), RETIME_VERSION)
+    key = key_of("retime", inputs_key, _slow_keys(slow_res), RETIME_VERSION)
     out = cfg.root / "out"
     paths = {"retimed": out / OUT_BVH, "retimed_map": out / OUT_MAP}
     hit = cache.load("retime", key)
@@ -101,7 +111,7 @@ def retime_stage(cfg, res, cache, key_of, say, export_key: str) -> None:
     # (valid for out/take.bvh) is left out of it, and said so
     edits = _within(load_edits(cfg.edits_path), (d.time_s[0], d.time_s[-1]), paths["retimed"], res.notes)
     pose, uniform, _ = export_poses(d, rig, edits, cfg.fps, say)
-    if "retime" in res.ran or not paths["retimed"].exists():
+    if "retime" in res.ran or "export" in res.ran or not paths["retimed"].exists():  # edits re-pose it
         write_pose_bvh(paths["retimed"], uniform, cfg.fps)
     res.retimed_pose, res.retimed_directions = pose, d
     res.outputs.update(paths)

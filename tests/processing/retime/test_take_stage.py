@@ -81,3 +81,23 @@ def test_slow_and_natural_swapped_are_refused_in_one_line(pair, tmp_path, capsys
         f.write(f'\n[retime]\nslow = "{pair["natural"].resolve()}"\n')
     assert main(["process", "-q", str(slow)]) != 0
     assert "wrong way round" in _one_line_error(capsys)
+
+
+def test_an_edit_reposes_the_retimed_animation_without_matching_again(pair, tmp_path):
+    """edits.toml never enters the match: a warp constraint re-runs the export (which writes
+    out/retimed.bvh again, meeting it) and loads the match from the cache."""
+    from processing.bvh import bvh_to_world, read_bvh
+    from processing.take import process_take
+    nat = _natural_naming(pair, tmp_path)
+    first = process_take(nat, progress=None)
+    assert "retime" in first.ran
+    t0 = float(first.retimed_pose.times_s[0])
+    at = t0 + 1.0  # inside the retimed animation
+    assert main(["warp", str(nat), "--bone", "forearm_r", "--at", f"{at}", "--dir", "1,0,0", "--radius", "0.4"]) == 0
+    again = process_take(nat, progress=None)
+    assert "retime" in again.cached and "retime" not in again.ran and "export" in again.ran
+    m = read_bvh(nat / "out" / "retimed.bvh")
+    p, _ = m.world_transforms()
+    d = bvh_to_world(p[:, m.index("hand_r")] - p[:, m.index("forearm_r")])
+    k = int(round((at - t0) * 30))
+    assert d[k] / np.linalg.norm(d[k]) == pytest.approx([1, 0, 0], abs=1e-6)
