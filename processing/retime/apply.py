@@ -20,6 +20,7 @@ from ..bvh import ROTATION_CHANNELS, Motion
 from ..core.resample import lerp_many, slerp_many
 from ..core.rotations import euler_quat
 from ..errors import MocapError
+from ..export import continuous_euler
 from .keys import KeyedAnimation
 from .timemap import TimeMap
 
@@ -44,8 +45,9 @@ def retime_keys(anim: KeyedAnimation, tm: TimeMap, perf_span: tuple[float, float
 def resample_motion(motion: Motion, u: np.ndarray, frame_time: float | None = None) -> Motion:
     """A motion whose frame k shows `motion`'s pose at its time u[k] (clipped into its span),
     at `frame_time` (default the input's). Rotations: one batched slerp over every joint
-    (processing.core.resample), back to each joint's own Euler order, unwrapped so no
-    channel jumps by a turn, on the branch of the input's first frame; positions linearly."""
+    (processing.core.resample), back to each joint's own Euler order, continuous (no channel
+    jumps by a turn or a half turn, processing.export.continuous_euler), on the branch of the
+    input's first frame; positions linearly."""
     t_in = motion.times
     cols = motion_columns(motion)
     frames = np.empty((len(u), motion.frames.shape[1]))
@@ -54,8 +56,9 @@ def resample_motion(motion: Motion, u: np.ndarray, frame_time: float | None = No
     for order, group in rotation_groups(motion).items():
         idx = np.array([[cols[i][f"{a}rotation"] for a in order] for i in group])  # (g, 3) columns
         quats = slerp_many(t_in, euler_quat(order, np.radians(motion.frames[:, idx])), u)
-        new = Rotation.from_quat(quats.reshape(-1, 4)).as_euler(order, degrees=True)
-        new = np.unwrap(new.reshape(len(quats), len(group), 3), period=360.0, axis=0)
+        # per joint, continuous through the middle angle's +-90 deg and gimbal lock, as the export's
+        new = np.stack([continuous_euler(Rotation.from_quat(quats[:, g]), order) for g in range(len(group))],
+                       axis=1)
         new += 360.0 * np.round((motion.frames[0][idx] - new[0]) / 360.0)  # keep the input's branch
         frames[:, idx] = new
     return Motion(motion.joints, motion.frame_time if frame_time is None else frame_time, frames,
