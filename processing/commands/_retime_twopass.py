@@ -49,12 +49,13 @@ def run_takes(args) -> int:
 def run_bvh(args) -> int:
     from ..bvh import read_bvh, write_bvh
     from ..retime.apply import retime_bvh
-    from ..retime.keyed import retime_keyed_bvh
+    from ..retime.keyed import check_length, retime_keyed_bvh
 
     src, out = Path(args.keys), Path(args.output)
     if out.suffix.lower() != ".bvh":
         raise InputError(f"{out}: a BVH retimes to a .bvh output")
     motion = read_bvh(src)
+    check_length(motion, str(src))
     match, bones, span = retime_keyed_bvh(motion, args.take, bones_table=args.bones, unit_m=args.unit_m)
     used = sorted(bones)
     ends = match.time_map(motion.times[[0, -1]])

@@ -29,6 +29,8 @@ from .twopass import RETRY_MARGIN_R2, TwoPassSettings, align_twopass
 # accelerations (a slow take's POSITION_SMOOTH_S, 0.35 s, flattens a walk's steps and the
 # readings no longer match). Savitzky-Golay needs 5 frames at least: 0.04 s is 5 frames at 120 fps.
 KEY_SMOOTH_S = 0.04
+KEY_SMOOTH_ORDER = 3  # the Savitzky-Golay fit's order: accelerations need at least 5 frames
+KEYED_MIN_FRAMES = KEY_SMOOTH_ORDER + 2
 # The DTW on both sides low-passed (Gaussian sigma, 60 Hz samples): the keys' steps and claps
 # are sharp, and the take's saturate or fall between its cycles; left sharp, the DTW of a walk
 # or a dribble slips a step where those spikes line up better than the limbs' swing.
@@ -111,7 +113,7 @@ def keyed_model(motion, specs: dict[int, str], unit_m: float | None = None, smoo
     rot = Rotation.from_quat(limb.reshape(-1, 4)).as_matrix().reshape(*limb.shape[:2], 3, 3)
     w = max(5, int(round(smooth_s * rate)) | 1)
     w = min(w, len(pos) if len(pos) % 2 else len(pos) - 1)
-    acc = savgol_filter(pos, w, 3, deriv=2, delta=1 / rate, axis=0, mode="interp") / G_M_S2
+    acc = savgol_filter(pos, w, KEY_SMOOTH_ORDER, deriv=2, delta=1 / rate, axis=0, mode="interp") / G_M_S2
     f = np.einsum("nsji,nsj->nsi", rot, acc + np.array([0.0, 0.0, 1.0]))  # Rᵀ(e_z + a/g)
     # the keys play at about natural pace: no slowdown-squared noise to smooth in natural time
     return slow_model(rate, float(motion.times[0]), f, rot, pos, reading_smooth_s=smooth_s,
@@ -149,9 +151,16 @@ def _at_rail(y, mountings) -> np.ndarray:
     return binary_dilation(saturated(sensor_frame).any(axis=2), np.ones((3, 1), bool))
 
 
+def check_length(motion, where: str = "the BVH") -> None:
+    if motion.n_frames < KEYED_MIN_FRAMES:
+        raise InputError(f"{where}: {motion.n_frames} frame(s); a BVH retimed on every sensor needs at least "
+                         f"{KEYED_MIN_FRAMES} (its accelerations come from {KEYED_MIN_FRAMES} frames or more)")
+
+
 def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings: TwoPassSettings = KEYED_SETTINGS):
     """(TwoPassResult, {sensor index: the BVH bone it was matched on}, the natural recording's
     span) for a keyed BVH against a natural take."""
+    check_length(motion)
     nat = take_signals.load(take_path)
     specs = sensor_bones(motion, nat.result.pose.rig, bone_table(bones_table))
     used = sorted(specs)

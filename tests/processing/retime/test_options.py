@@ -51,3 +51,16 @@ def test_a_keyed_bvh_on_every_sensor_refuses_what_it_does_not_use(paths, capsys,
 def test_the_one_sensor_path_refuses_every_sensors_options(paths, capsys, extra, word):
     _refused(capsys, ["retime", str(paths / "anim.bvh"), "--object", "hand", "--take", str(paths / "natural"),
                       "--sensor", "s2", "-o", str(paths / "x.bvh"), *extra], word)
+
+
+@pytest.mark.parametrize("n", [0, 1, 4])
+def test_a_keyed_bvh_too_short_for_its_accelerations_is_refused_in_one_line(paths, capsys, n):
+    """(0-3 frames went to a traceback: savgol's 'polyorder must be less than window_length')"""
+    from dataclasses import replace
+
+    from processing.bvh import write_bvh
+    from processing.motions import builtin
+    m = builtin("arm-wave")
+    write_bvh(paths / "short.bvh", replace(m, frames=m.frames[:n]))
+    _refused(capsys, ["retime", str(paths / "short.bvh"), "--take", str(paths / "natural"), "-o",
+                      str(paths / "x.bvh")], "short.bvh", f"{n} frame(s)", "at least 5")
