@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from ..core.dynamic import CompensationSettings
 from ..core.layout import N_SENSORS
-from ..errors import InputError
+from ..errors import InputError, MocapError
 from .acted import acted_start
 from .readings import Readings, from_frames
 
@@ -73,7 +73,10 @@ def from_result(res, name: str) -> TakeSignals:
     grid = rd.time_s
     pb = res.pose_table.get("pose_b_s") if isinstance(res.pose_table, dict) else None
     pose_b_end = float(pb[1]) if pb else float(grid[0])
-    acted = (acted_start(grid, pose_b_end, RATE_HZ), float(grid[-1]))
+    try:
+        acted = (acted_start(grid, pose_b_end, RATE_HZ), float(grid[-1]))
+    except MocapError as e:  # which of the two takes
+        raise InputError(f"take {name}: {e}") from None
     return TakeSignals(name, rd, acted, tuple(res.pose.rig.sensors), res.pose.rig.name, res)
 
 

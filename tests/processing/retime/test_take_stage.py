@@ -101,3 +101,20 @@ def test_an_edit_reposes_the_retimed_animation_without_matching_again(pair, tmp_
     d = bvh_to_world(p[:, m.index("hand_r")] - p[:, m.index("forearm_r")])
     k = int(round((at - t0) * 30))
     assert d[k] / np.linalg.norm(d[k]) == pytest.approx([1, 0, 0], abs=1e-6)
+
+
+def test_a_take_with_nothing_after_pose_b_is_named_in_one_line(pair, tmp_path, capsys):
+    """Which of the two takes holds nothing acted (the message did not say)."""
+    import wave
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    with wave.open(str(pair["natural"] / "natural.wav")) as w:
+        params, frames = w.getparams(), w.readframes(int(5.2 * w.getframerate()))  # ends after pose B
+    with wave.open(str(cut / "cut.wav"), "wb") as o:
+        o.setparams(params)
+        o.writeframes(frames)
+    shutil.copy(pair["range"], tmp_path / pair["range"].name)
+    (cut / "take.toml").write_text(f'range = "../{pair["range"].name}"\n')
+    rc = main(["retime", str(pair["slow"]), "--take", str(cut), "-o", str(tmp_path / "x.bvh")])
+    err = _one_line_error(capsys)
+    assert rc != 0 and f"take {cut}" in err and "after pose B" in err
