@@ -25,6 +25,12 @@ def _report(out, map_path, match, first_s, extra="") -> None:
         print(f"retime: LOW CONFIDENCE: {match.doubt}. The result is written and marked.")
 
 
+def _plot_path(given: str) -> Path:
+    """The PNG the plot goes to (a name without a suffix gets .png, as matplotlib would add)."""
+    p = Path(given)
+    return p if p.suffix else p.with_name(p.name + ".png")
+
+
 def run_takes(args) -> int:
     from ..export import EXPORT_FPS, export_bvh
     from ..retime.takes import retime_takes
@@ -34,14 +40,19 @@ def run_takes(args) -> int:
         raise InputError(f"{out}: two takes retime to a .bvh output")
     if args.fps is not None and args.fps not in EXPORT_FPS:
         raise InputError(f"--fps must be one of {', '.join(map(str, EXPORT_FPS))}, got {args.fps:g}")
+    if Path(args.keys).resolve() == Path(args.take).resolve():
+        raise InputError(f"{args.keys}: the slow take and --take {args.take} are the same take; give the slow "
+                         "pass first and the natural pass as --take")
     res = retime_takes(args.keys, args.take, fps=args.fps)
     export_bvh(out, res.pose, res.fps)
     map_path = Path(args.map) if args.map else out.with_suffix(".timemap.csv")
     write_map(map_path, res.match)
+    extra = ""
     if args.plot:
         from ..plot.twopass import plot_twopass
-        plot_twopass(args.plot, res.match, title=f"{args.keys} -> {args.take}")
-    extra = f"; sensors left out (no signal): {', '.join(res.left_out)}" if res.left_out else ""
+        plot_twopass(_plot_path(args.plot), res.match, title=f"{args.keys} -> {args.take}")
+        extra = f"; plot {_plot_path(args.plot)}"
+    extra += f"; sensors left out (no signal): {', '.join(res.left_out)}" if res.left_out else ""
     _report(out, map_path, res.match, float(res.pose.times_s[0]), extra)
     return 0
 
@@ -69,9 +80,10 @@ def run_bvh(args) -> int:
     write_map(map_path, match)
     if args.plot:
         from ..plot.twopass import plot_twopass
-        plot_twopass(args.plot, match, sensors=used, title=f"{args.keys} -> {args.take}")
+        plot_twopass(_plot_path(args.plot), match, sensors=used, title=f"{args.keys} -> {args.take}")
     _report(out, map_path, match, start, f"; {new.n_frames} frames at {motion.fps:g} fps, "
-            f"sensors {', '.join(f's{k + 1} on {bones[k]}' for k in used)}")
+            f"sensors {', '.join(f's{k + 1} on {bones[k]}' for k in used)}"
+            + (f"; plot {_plot_path(args.plot)}" if args.plot else ""))
     return 0
 
 

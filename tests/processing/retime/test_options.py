@@ -64,3 +64,8 @@ def test_a_keyed_bvh_too_short_for_its_accelerations_is_refused_in_one_line(path
     write_bvh(paths / "short.bvh", replace(m, frames=m.frames[:n]))
     _refused(capsys, ["retime", str(paths / "short.bvh"), "--take", str(paths / "natural"), "-o",
                       str(paths / "x.bvh")], "short.bvh", f"{n} frame(s)", "at least 5")
+
+
+def test_the_same_take_as_slow_and_natural_is_refused(paths, capsys):
+    _refused(capsys, ["retime", str(paths / "natural"), "--take", str(paths / "natural") + "/", "-o",
+                      str(paths / "x.bvh")], "same take")

@@ -118,3 +118,10 @@ def test_a_take_with_nothing_after_pose_b_is_named_in_one_line(pair, tmp_path, c
     rc = main(["retime", str(pair["slow"]), "--take", str(cut), "-o", str(tmp_path / "x.bvh")])
     err = _one_line_error(capsys)
     assert rc != 0 and f"take {cut}" in err and "after pose B" in err
+
+
+def test_the_printed_line_names_the_plot_it_wrote(pair, tmp_path, capsys):
+    rc = main(["retime", str(pair["slow"]), "--take", str(pair["natural"]), "-o", str(tmp_path / "x.bvh"),
+               "--plot", str(tmp_path / "match")])
+    out = capsys.readouterr().out
+    assert rc == 0 and f"plot {tmp_path / 'match.png'}" in out and (tmp_path / "match.png").exists()
