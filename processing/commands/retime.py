@@ -55,7 +55,7 @@ def add_parser(sub):
 
 
 # The one-sensor path's options with their defaults (None on the command line: given or not, the
-# every-sensor paths refuse what they would not use, _retime_twopass.refuse_one_sensor_options)
+# every-sensor paths refuse what they would not use, _retime_twopass.refuse_unused)
 ONE_SENSOR_DEFAULTS = {"method": "dtw", "pairing": "strict", "band": 0.3, "max_slope": 2, "open": 0.5, "up": "y"}
 
 

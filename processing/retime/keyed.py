@@ -111,7 +111,7 @@ def keyed_model(motion, specs: dict[int, str], unit_m: float | None = None, smoo
     pos = joint + take_signals.SENSOR_FRACTION * bone
     rate = motion.fps
     rot = Rotation.from_quat(limb.reshape(-1, 4)).as_matrix().reshape(*limb.shape[:2], 3, 3)
-    w = max(5, int(round(smooth_s * rate)) | 1)
+    w = max(KEYED_MIN_FRAMES, int(round(smooth_s * rate)) | 1)
     w = min(w, len(pos) if len(pos) % 2 else len(pos) - 1)
     acc = savgol_filter(pos, w, KEY_SMOOTH_ORDER, deriv=2, delta=1 / rate, axis=0, mode="interp") / G_M_S2
     f = np.einsum("nsji,nsj->nsi", rot, acc + np.array([0.0, 0.0, 1.0]))  # Rᵀ(e_z + a/g)
