@@ -25,6 +25,12 @@ def _report(out, map_path, match, first_s, extra="") -> None:
         print(f"retime: LOW CONFIDENCE: {match.doubt}. The result is written and marked.")
 
 
+def _plot_path(given: str) -> Path:
+    """The PNG the plot goes to (a name without a suffix gets .png, as matplotlib would add)."""
+    p = Path(given)
+    return p if p.suffix else p.with_name(p.name + ".png")
+
+
 def run_takes(args) -> int:
     from ..export import EXPORT_FPS, export_bvh
     from ..retime.takes import retime_takes
@@ -34,14 +40,19 @@ def run_takes(args) -> int:
         raise InputError(f"{out}: two takes retime to a .bvh output")
     if args.fps is not None and args.fps not in EXPORT_FPS:
         raise InputError(f"--fps must be one of {', '.join(map(str, EXPORT_FPS))}, got {args.fps:g}")
+    if Path(args.keys).resolve() == Path(args.take).resolve():
+        raise InputError(f"{args.keys}: the slow take and --take {args.take} are the same take; give the slow "
+                         "pass first and the natural pass as --take")
     res = retime_takes(args.keys, args.take, fps=args.fps)
     export_bvh(out, res.pose, res.fps)
     map_path = Path(args.map) if args.map else out.with_suffix(".timemap.csv")
     write_map(map_path, res.match)
+    extra = ""
     if args.plot:
         from ..plot.twopass import plot_twopass
-        plot_twopass(args.plot, res.match, title=f"{args.keys} -> {args.take}")
-    extra = f"; sensors left out (no signal): {', '.join(res.left_out)}" if res.left_out else ""
+        plot_twopass(_plot_path(args.plot), res.match, title=f"{args.keys} -> {args.take}")
+        extra = f"; plot {_plot_path(args.plot)}"
+    extra += f"; sensors left out (no signal): {', '.join(res.left_out)}" if res.left_out else ""
     _report(out, map_path, res.match, float(res.pose.times_s[0]), extra)
     return 0
 
@@ -49,12 +60,13 @@ def run_takes(args) -> int:
 def run_bvh(args) -> int:
     from ..bvh import read_bvh, write_bvh
     from ..retime.apply import retime_bvh
-    from ..retime.keyed import retime_keyed_bvh
+    from ..retime.keyed import check_length, retime_keyed_bvh
 
     src, out = Path(args.keys), Path(args.output)
     if out.suffix.lower() != ".bvh":
         raise InputError(f"{out}: a BVH retimes to a .bvh output")
     motion = read_bvh(src)
+    check_length(motion, str(src))
     match, bones, span = retime_keyed_bvh(motion, args.take, bones_table=args.bones, unit_m=args.unit_m)
     used = sorted(bones)
     ends = match.time_map(motion.times[[0, -1]])
@@ -68,9 +80,10 @@ def run_bvh(args) -> int:
     write_map(map_path, match)
     if args.plot:
         from ..plot.twopass import plot_twopass
-        plot_twopass(args.plot, match, sensors=used, title=f"{args.keys} -> {args.take}")
+        plot_twopass(_plot_path(args.plot), match, sensors=used, title=f"{args.keys} -> {args.take}")
     _report(out, map_path, match, start, f"; {new.n_frames} frames at {motion.fps:g} fps, "
-            f"sensors {', '.join(f's{k + 1} on {bones[k]}' for k in used)}")
+            f"sensors {', '.join(f's{k + 1} on {bones[k]}' for k in used)}"
+            + (f"; plot {_plot_path(args.plot)}" if args.plot else ""))
     return 0
 
 
@@ -81,11 +94,34 @@ def wants_twopass(args) -> bool:
     return args.object is None and (src.is_dir() or src.suffix.lower() == ".bvh")
 
 
+# Options of the one-sensor path (`--object`), which every sensor's matching does not use: given
+# here they would be silently ignored (a --span the user trusts, a --method peaks never run)
+ONE_SENSOR_OPTIONS = ("calibration", "sensor", "span", "method", "peaks", "anchor_peaks", "pairing", "threshold",
+                      "epsilon", "band", "max_slope", "open")
+ONE_SENSOR = "the one-sensor path: --object NAME --sensor S"
+
+
+def refuse_unused(args, what: str, unused: tuple[str, ...], whose: str) -> None:
+    for name in unused:
+        if getattr(args, name) not in (None, False):
+            raise InputError(f"--{name.replace('_', '-')} is not used when {what} is retimed on every sensor "
+                             f"(it is for {whose})")
+
+
 def run(args) -> int:
     if not args.take:
         raise InputError("retiming onto every sensor needs the natural take: --take NATURAL_TAKE "
                          "(or give --object and --sensor for the one-sensor path)")
     if Path(args.keys).is_dir():
+        refuse_unused(args, "a slow take", ONE_SENSOR_OPTIONS, ONE_SENSOR)
+        refuse_unused(args, "a slow take", ("bones", "unit_m", "up"), "a keyed BVH")
         return run_takes(args)
+    refuse_unused(args, "a BVH", ONE_SENSOR_OPTIONS, ONE_SENSOR)
+    if args.fps is not None:
+        raise InputError(f"--fps: a keyed BVH retimed on every sensor keeps its own frame rate "
+                         f"(--fps is for a slow take's retimed skeleton)")
+    if args.up not in (None, "y"):
+        raise InputError(f"--up {args.up}: a keyed BVH retimed on every sensor is read Y up (the BVH "
+                         "convention); export it Y up, or retime one joint with --object NAME --sensor S")
     return run_bvh(args)
 
