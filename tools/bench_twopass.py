@@ -117,12 +117,14 @@ def shared_cases(work: Path):
     board = work / "board7.toml"
     if not board.exists():
         mocap(["calibrate-range", str(takes / "board7_range.wav"), "-o", str(board)])
-    for slow, nat in (("raise_slow", "raise_natural"), ("walk_slowwarp", "walk_natural")):
+    # each pair with the rig its sensors are worn as (the truth files' bones): the raises'
+    # third sensor on the left upper arm (full_body), the walks' on the right hand (arm_leg)
+    for slow, nat, rig in (("raise_slow", "raise_natural", "full_body"), ("walk_slowwarp", "walk_natural", "arm_leg")):
         for t in (slow, nat):
             d = work / t
             d.mkdir(exist_ok=True)
             (d / "take.toml").write_text(f'segments = ["{takes / f"board7_take_{t}.wav"}"]\nrange = "../board7.toml"\n'
-                                         'rig = "full_body"\n')
+                                         f'rig = "{rig}"\n')
         yield (f"shared {slow}->{nat}", work / slow, work / nat, takes / f"board7_take_{slow}.truth.json",
                takes / f"board7_take_{nat}.truth.json")
 

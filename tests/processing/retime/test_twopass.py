@@ -729,7 +729,8 @@ SHARED = Path(__file__).resolve().parents[3] / ".." / "shared"
 def test_the_shared_walk_retimes_on_the_slow_takes_tilts_without_the_flick_test(tmp_path):
     """The flick test (core/dynamic.py) fires on the slow walk's hand; its tilts there follow the
     reading's own dynamics, which the prediction then counts twice: p95 6.51 frames with them,
-    5.02 without (docs/BENCHMARKS.md)."""
+    5.02 without (docs/BENCHMARKS.md), with the full_body rig; with the rig the walk's sensors are
+    worn as (arm_leg: the third on the right hand), 0.69 / 2.82 frames."""
     import subprocess
     import sys
 
@@ -743,7 +744,7 @@ def test_the_shared_walk_retimes_on_the_slow_takes_tilts_without_the_flick_test(
         (tmp_path / t).mkdir()
         # the per-sensor path as the take's own orientation: the premise below is about its flick test
         (tmp_path / t / "take.toml").write_text(f'segments = ["{takes / f"board7_take_{t}.wav"}"]\n'
-                                                'range = "../b.toml"\nrig = "full_body"\n'
+                                                'range = "../b.toml"\nrig = "arm_leg"\n'
                                                 '[orient]\ndynamic = "compensate"\n')
     slow, nat = take_signals.load(tmp_path / "walk_slowwarp"), take_signals.load(tmp_path / "walk_natural")
     rot, _ = take_signals.limb_frames(slow)
@@ -760,7 +761,7 @@ def test_the_shared_walk_retimes_on_the_slow_takes_tilts_without_the_flick_test(
                         str(takes / "board7_take_walk_natural.truth.json"), str(tmp_path / "walk.timemap.csv")],
                        capture_output=True, text=True, check=True)
     score = json.loads(r.stdout)
-    assert score["err_frames_median"] <= 1.0 and score["err_frames_p95"] <= 5.5
+    assert score["err_frames_median"] <= 0.8 and score["err_frames_p95"] <= 3.5, score
 
 
 def test_a_long_take_that_repeats_itself_is_marked_where_a_moved_map_fits_as_well(pair, tmp_path, monkeypatch):
