@@ -81,7 +81,7 @@ def run_bvh(args) -> int:
     if args.plot:
         from ..plot.twopass import plot_twopass
         plot_twopass(_plot_path(args.plot), match, sensors=used, title=f"{args.keys} -> {args.take}")
-    _report(out, map_path, match, start, f"; {new.n_frames} frames at {motion.fps:g} fps, "
+    _report(out, map_path, match, start, f"; {new.n_frames} frames at {motion.fps:.4g} fps, "
             f"sensors {', '.join(f's{k + 1} on {bones[k]}' for k in used)}"
             + (f"; plot {_plot_path(args.plot)}" if args.plot else ""))
     return 0

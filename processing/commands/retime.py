@@ -140,7 +140,7 @@ def run(args) -> int:
     if is_bvh:
         new, start = apply.retime_bvh(motion, tm, perf.span)
         write_bvh(out, new)
-        what = f"{new.n_frames} frames at {motion.fps:g} fps from {start:.3f} s of the performance"
+        what = f"{new.n_frames} frames at {motion.fps:.4g} fps from {start:.3f} s of the performance"
     else:
         keys.write_keys(out, apply.retime_keys(anim, tm, perf.span))
         what = f"{anim.key_times().size} key times moved"

@@ -23,7 +23,7 @@ from scipy.signal import savgol_filter
 from ..errors import InputError, MocapError
 from . import take_signals
 from .predict import G_M_S2, SlowModel, slow_model
-from .twopass import RETRY_MARGIN_R2, TwoPassSettings, align_twopass
+from .twopass import MIN_SAMPLES, RETRY_MARGIN_R2, TwoPassSettings, align_twopass
 
 # The keys are the motion itself, not a capture: no orientation noise to smooth out of their
 # accelerations (a slow take's POSITION_SMOOTH_S, 0.35 s, flattens a walk's steps and the
@@ -152,9 +152,10 @@ def _at_rail(y, mountings) -> np.ndarray:
 
 
 def check_length(motion, where: str = "the BVH") -> None:
-    if motion.n_frames < KEYED_MIN_FRAMES:
+    need = max(KEYED_MIN_FRAMES, MIN_SAMPLES)  # its accelerations need 5; the alignment 16 samples a side
+    if motion.n_frames < need:
         raise InputError(f"{where}: {motion.n_frames} frame(s); a BVH retimed on every sensor needs at least "
-                         f"{KEYED_MIN_FRAMES} (its accelerations come from {KEYED_MIN_FRAMES} frames or more)")
+                         f"{need} (the match aligns its frames with the take's readings)")
 
 
 def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings: TwoPassSettings = KEYED_SETTINGS):

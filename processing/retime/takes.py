@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from ..errors import InputError
+from ..errors import InputError, MocapError
 from ..skeleton import Pose
 from . import take_signals
 from .twopass import TwoPassResult, TwoPassSettings, align_twopass
@@ -94,7 +94,10 @@ def retime_signals(slow: take_signals.TakeSignals, nat: take_signals.TakeSignals
     t, y, v = take_signals.natural_side(nat)
     v = v.copy()
     v[:, [k for k in range(5) if k not in used]] = False
-    match = align_twopass(model, t, y, v, settings, sensors=used)
+    try:
+        match = align_twopass(model, t, y, v, settings, sensors=used)
+    except MocapError as e:  # which two takes
+        raise InputError(f"{slow.name} onto {nat.name}: {e}") from None
     fps = fps or nat.result.config.fps
     pose = pose_on_map(slow.result.pose, match.fit.t_s, match.fit.u_s, fps)
     return TakesResult(match, pose, fps, slow, nat, tuple(f"s{k + 1}" for k in sorted(dead)))

@@ -298,7 +298,9 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
     seen = [k for k in sensors if k not in settings.dtw_left_out]  # what the DTW passes match
     r = settings.rate_hz
     if len(t_nat) < MIN_SAMPLES or model.n < MIN_SAMPLES:
-        raise MocapError(f"too little to align: {len(t_nat)} natural and {model.n} slow samples")
+        raise MocapError(f"too little to align: {len(t_nat)} samples of the natural take's acted part and "
+                         f"{model.n} of the slow side's; each needs at least {MIN_SAMPLES} "
+                         f"({MIN_SAMPLES / r:.2f} s at {r:g} Hz)")
     keep = idle_cut(y[:, sensors], r)
     jn = np.flatnonzero(keep)  # natural samples the DTW sees
     m = len(jn)

@@ -53,9 +53,10 @@ def test_the_one_sensor_path_refuses_every_sensors_options(paths, capsys, extra,
                       "--sensor", "s2", "-o", str(paths / "x.bvh"), *extra], word)
 
 
-@pytest.mark.parametrize("n", [0, 1, 4])
+@pytest.mark.parametrize("n", [0, 1, 4, 8, 15])
 def test_a_keyed_bvh_too_short_for_its_accelerations_is_refused_in_one_line(paths, capsys, n):
-    """(0-3 frames went to a traceback: savgol's 'polyorder must be less than window_length')"""
+    """(0-3 frames went to a traceback: savgol's 'polyorder must be less than window_length'; 5-15
+    to 'too little to align: 157 natural and 5 slow samples', naming neither file nor minimum)"""
     from dataclasses import replace
 
     from processing.bvh import write_bvh
@@ -63,7 +64,7 @@ def test_a_keyed_bvh_too_short_for_its_accelerations_is_refused_in_one_line(path
     m = builtin("arm-wave")
     write_bvh(paths / "short.bvh", replace(m, frames=m.frames[:n]))
     _refused(capsys, ["retime", str(paths / "short.bvh"), "--take", str(paths / "natural"), "-o",
-                      str(paths / "x.bvh")], "short.bvh", f"{n} frame(s)", "at least 5")
+                      str(paths / "x.bvh")], "short.bvh", f"{n} frame(s)", "at least 16")
 
 
 def test_the_same_take_as_slow_and_natural_is_refused(paths, capsys):

@@ -530,6 +530,14 @@ def _model_40s():
     return SlowModel(60.0, 0.0, np.zeros((2401, 5, 3)), None, None, None, None)  # span 0-40 s
 
 
+def test_too_short_a_natural_part_says_how_much_is_needed():
+    from processing.errors import MocapError
+    from processing.retime.twopass import align_twopass
+    y = np.zeros((10, 5, 3))
+    with pytest.raises(MocapError, match=r"10 samples of the natural take's acted part and 2401 .* at least 16 \(0\.27 s at 60 Hz\)"):
+        align_twopass(_model_40s(), _T10, y, np.ones(y.shape, bool))
+
+
 def _result(r2, doubt="", worst=4, lag_s=0.0):
     """A match whose fit explains sensor `worst` least (readings of unit variance, residual
     0.1 g on every sensor but 0.9 g on that one); its map u(t) = 4 (t - lag_s) on a 10 s take."""
