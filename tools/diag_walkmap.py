@@ -72,19 +72,25 @@ def main(argv=None):
     st, nt = (json.loads(Path(p).read_text()) for p in (st_path, nt_path))
     slow, nat = take_signals.load(slow_dir), take_signals.load(nat_dir)
 
-    stages = []
-    real_refine = twopass.refine
+    stages = []  # per alignment tried: (its refinement stages, its result)
+    real_refine, real_once = twopass.refine, twopass._align_once
 
     def recording(*a, **k):
         fit = real_refine(*a, **k)
-        stages.append(fit.u_s.copy())
+        stages[-1][0].append(fit.u_s.copy())
         return fit
 
-    twopass.refine = recording
+    def once(*a, **k):
+        stages.append(([], None))
+        r = real_once(*a, **k)
+        stages[-1] = (stages[-1][0], r)
+        return r
+
+    twopass.refine, twopass._align_once = recording, once
     try:
         res = retime_signals(slow, nat)
     finally:
-        twopass.refine = real_refine
+        twopass.refine, twopass._align_once = real_refine, real_once
     m = res.match
     t = m.t_nat
     model = take_signals.slow_side(slow, take_signals.overall_pace(slow, nat))
@@ -92,8 +98,9 @@ def main(argv=None):
     end = nt.get("motion_end_s", t[-1])
     lo, hi = model.span
     inside = (t >= nt["motion_start_s"]) & (t <= end) & (u_true > lo) & (u_true < hi)
-    # the kept alignment's stages are the last three recorded
-    curves = {"dtw": m.dtw_u, **{f"stage{i + 1}": s for i, s in enumerate(stages[-3:])}}
+    # the kept alignment's stages (a doubtful match is aligned again several ways; one of them is kept)
+    kept = next(st_ for st_, r in stages if r is not None and r.fit is m.fit)
+    curves = {"dtw": m.dtw_u, **{f"stage{i + 1}": s for i, s in enumerate(kept)}}
     err = {k: nat_error(v, u_true, t) for k, v in curves.items()}
     # the time map's rows (what score_timemap scores), against the true natural time of each row
     keys, dst = m.time_map.src_s, m.time_map.dst_s
