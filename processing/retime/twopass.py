@@ -61,6 +61,12 @@ RETRY_LOWPASS = 3.0
 # Two fits of about the same map differ by less than this in the share of the readings'
 # variance they explain (the cmu walk: 0.837 both ways); fits closer than this are as good
 RETRY_MARGIN_R2 = 0.005
+# ... but between the first alignment and one started elsewhere (a sensor left out of the DTW,
+# the DTW low-passed) the better fit is kept from this margin on: both are refined on every
+# sensor, so the one that explains more sits nearer the objective's minimum (the kinds' cmu
+# walks: 0.797 against 0.795, 2.6 frames p95 against 12.6; no bench row the other way), and the
+# match stays in doubt if the two place the motion far apart (_if_ambiguous)
+KEEP_MARGIN_R2 = 0.002
 # A match explaining less than this share of the readings is aligned again, also with the sensor
 # its fit explains worst left out of the DTW (and only there: the refinement uses every sensor).
 # A walk's shin, which the skeleton predicts worst (with every heading zero it leans forward
@@ -185,8 +191,8 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     worst-explained sensor left out of the DTW, with the DTW low-passed (RETRY_LOWPASS), and
     both; one that put slow motion where the natural take idles (MISPLACED_SHARE) is aligned
     again each of those ways from the natural take's first idle pinned too (_idle_pin). The first
-    is kept unless others explain clearly more of the readings (RETRY_MARGIN_R2), then the best
-    of those. One about as good as a kept first that places the motion far apart
+    is kept unless others explain more of the readings (KEEP_MARGIN_R2), then the best
+    of those. One about as good as the kept one (not clearly better than the first) that places the motion far apart
     leaves the match in doubt (_if_ambiguous); a natural take too long for a second look is
     in doubt where it repeats itself and the map moved by one repeat fits as well (_if_repeating)."""
     first = _align_once(model, t_nat, y, valid, settings, sensors, u_start)
@@ -207,12 +213,14 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
         # slow motion mapped where the natural take idles: each of them again with the idle pinned
         tries += [replace(s, pin_idle=True) for s in [settings] + tries]
     others = [_align_once(model, t_nat, y, valid, s, sensors, None) for s in tries]
-    # the first alignment unless others explain clearly more; then the best of those
-    better = [r for r in others if r.confidence > first.confidence + RETRY_MARGIN_R2]
+    # the first alignment unless others explain more; then the best of those
+    better = [r for r in others if r.confidence > first.confidence + KEEP_MARGIN_R2]
     best = max(better, key=lambda r: r.confidence) if better else first
-    if best is first and not first.low_confidence:
-        rivals = [r for r in others if r.confidence >= first.confidence - RETRY_MARGIN_R2]
-        best = _if_ambiguous(first, rivals, model.span)
+    if not best.low_confidence and best.confidence <= first.confidence + RETRY_MARGIN_R2:
+        # not clearly better than the first: any about as good that places the motion elsewhere
+        # (the first among them) leaves the match in doubt
+        rivals = [r for r in [first] + others if r is not best and r.confidence >= best.confidence - RETRY_MARGIN_R2]
+        best = _if_ambiguous(best, rivals, model.span)
     if not short and not best.low_confidence:
         best = _if_repeating(best, model, settings.rate_hz)
     if first.low_confidence and best is not first:

@@ -580,12 +580,13 @@ def test_a_confident_match_is_not_aligned_again(monkeypatch):
 
 
 @pytest.mark.parametrize("gains, kept", [((0.03, 0.0, 0.0), 1), ((0.0, 0.03, 0.031), 3), ((0.0, 0.02, 0.02), 2),
-                                         ((0.0, 0.0, 0.0), 0), ((0.003, 0.004, 0.0), 0), ((0.004, 0.03, 0.0), 2)])
+                                         ((0.0, 0.0, 0.0), 0), ((0.001, 0.0015, 0.0), 0), ((0.003, 0.004, 0.0), 2),
+                                         ((0.004, 0.03, 0.0), 2)])
 def test_a_doubtful_match_is_aligned_again_without_its_worst_sensor_and_low_passed(monkeypatch, gains, kept):
     """A walk's shin, which the fixed-root skeleton predicts worst, and its sharp steps made the
     DTW slip a stride: a match below DOUBT_R2 is aligned again with the sensor its fit explains
     least left out of the DTW, with the DTW low-passed, and both. The first is kept unless others
-    explain clearly more of the readings (by the margin), then the best of those (the earliest
+    explain more of the readings (by KEEP_MARGIN_R2), then the best of those (the earliest
     of equals)."""
     from processing.retime import twopass
     seen = []
@@ -615,18 +616,20 @@ def test_a_doubtful_match_is_aligned_again_without_its_worst_sensor_and_low_pass
     assert seen == [((), 0.0)]
 
 
+@pytest.mark.parametrize("gain", [0.0, 0.004])
 @pytest.mark.parametrize("lag_s, doubtful", [(0.5, True), (0.05, False)])
-def test_two_equally_good_matches_far_apart_leave_the_match_in_doubt(monkeypatch, lag_s, doubtful):
+def test_two_equally_good_matches_far_apart_leave_the_match_in_doubt(monkeypatch, lag_s, doubtful, gain):
     """A second alignment explains the readings as well as the first (within the margin) but
     puts the motion half a second elsewhere: the readings cannot tell the strides apart, and the
-    result says so."""
+    result says so, whichever of the two is kept (gain 0.004: the second, as KEEP_MARGIN_R2 has it)."""
     from processing.retime import twopass
 
     def once(model, t, y, valid, settings, sensors, u_start):
-        return _result(0.80, lag_s=lag_s if settings.dtw_left_out else 0.0)
+        return _result(0.80 + gain, lag_s=lag_s) if settings.dtw_left_out else _result(0.80)
 
     monkeypatch.setattr(twopass, "_align_once", once)
     res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
+    assert res.confidence == pytest.approx(0.80 + gain)
     assert res.low_confidence == doubtful
     assert ("two matches" in res.doubt) == doubtful
 
