@@ -59,10 +59,11 @@ def frame_times(t0: float, t_last: float, fps: float) -> np.ndarray:
     return t0 + np.arange(int(np.floor((t_last - t0) * fps + END_SLACK)) + 1) / fps
 
 
-def continuous_euler(rot: Rotation, order: str = EULER_ORDER) -> np.ndarray:
+def continuous_euler(rot: Rotation, order: str = EULER_ORDER, start_near: np.ndarray | None = None) -> np.ndarray:
     """(n, 3) Euler degrees for the rotations, continuous from frame to frame:
     1. per frame, of the two equivalent Tait–Bryan solutions (a, b, c) and
-       (a + 180°, 180° - b, c + 180°), the one nearer the previous frame's choice;
+       (a + 180°, 180° - b, c + 180°), the one nearer the previous frame's choice (the first
+       frame's: the one nearer `start_near`, degrees, if given; else scipy's);
     2. at gimbal lock (middle angle ±90°, where only the sum or difference of the outer two is
        defined) the first angle is held at its last unlocked value and the third takes the rest;
     3. each angle unwrapped (no ±360° jumps)."""
@@ -83,12 +84,17 @@ def continuous_euler(rot: Rotation, order: str = EULER_ORDER) -> np.ndarray:
     # after step i is the last constant's value flipped once per swap since: no loop over frames.
     to0 = dist(a, b) < dist(a, a)  # the step's image of state 0 (True: 1)
     to1 = dist(b, b) < dist(b, a)  # ... of state 1
+    s0 = False  # frame 0's solution (True: b)
+    if start_near is not None:
+        ref = np.radians(np.asarray(start_near, float))
+        near = lambda x: np.abs((x - ref + np.pi) % (2 * np.pi) - np.pi).sum()  # noqa: E731
+        s0 = bool(near(b[0]) < near(a[0]))
     const = to0 == to1
     swap_count = np.cumsum(to0 & ~to1)
     last = np.maximum.accumulate(np.where(const, np.arange(n - 1), -1))
     since = np.where(last >= 0, swap_count - swap_count[np.maximum(last, 0)], swap_count)
-    start = np.where(last >= 0, to0[np.maximum(last, 0)], False)
-    pick = np.concatenate([[False], start ^ (since % 2 == 1)])
+    start = np.where(last >= 0, to0[np.maximum(last, 0)], s0)
+    pick = np.concatenate([[s0], start ^ (since % 2 == 1)])
     out = np.where(pick[:, None], b, a)
     if locked.any():
         free = np.where(~locked, np.arange(n), -1)

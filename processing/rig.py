@@ -97,7 +97,7 @@ class Rig:
 def load_rig(source: str | os.PathLike) -> Rig:
     """A rig from a TOML file, or a preset by name (`arm`, `arm_leg`, `full_body`)."""
     path = Path(source)
-    if not path.exists() and (PRESET_DIR / f"{source}.toml").exists():
+    if not path.is_file() and (PRESET_DIR / f"{source}.toml").exists():  # (a folder named so is not a rig)
         path = PRESET_DIR / f"{source}.toml"
     if not path.exists():
         raise InputError(f"{path}: no such rig file (presets: {', '.join(presets())})")

@@ -378,7 +378,7 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     # 3. orient (with smoothing)
     # dynamic = "joint": the per-sensor compensation, then all bones fitted jointly with the rig
     joint = cfg.dynamic == "joint"
-    rig_fp = _fingerprint(Path(cfg.rig)) if Path(cfg.rig).exists() else cfg.rig
+    rig_fp = _fingerprint(Path(cfg.rig)) if Path(cfg.rig).is_file() else cfg.rig
     k_orient = _key("orient", k_cal, cfg.method, cfg.dynamic, cfg.smooth, ORIENT_VERSION,
                     [rig_fp, JOINT_VERSION] if joint else None)
 

@@ -125,7 +125,7 @@ def load_take(path: str | os.PathLike) -> TakeConfig:
     rig_path = root / rig
     return TakeConfig(root=root, segments=segments, range=rng, session=session, pose_a=pose_a, pose_b=pose_b,
                       pose_method=spec.get("pose_method", "wahba"),
-                      rig=str(rig_path) if rig_path.exists() else rig,
+                      rig=str(rig_path) if rig_path.is_file() else rig,
                       method=orient.get("method", "pitch-roll"), dynamic=orient.get("dynamic", "joint"),
                       smooth=smooth, fps=fps, decode=decode, retime_slow=slow)
 

@@ -103,7 +103,8 @@ ONE_SENSOR = "the one-sensor path: --object NAME --sensor S"
 
 def refuse_unused(args, what: str, unused: tuple[str, ...], whose: str) -> None:
     for name in unused:
-        if getattr(args, name) not in (None, False):
+        value = getattr(args, name)
+        if value is not None and value is not False:  # 0 is given (0 == False)
             raise InputError(f"--{name.replace('_', '-')} is not used when {what} is retimed on every sensor "
                              f"(it is for {whose})")
 

@@ -57,8 +57,8 @@ def resample_motion(motion: Motion, u: np.ndarray, frame_time: float | None = No
         idx = np.array([[cols[i][f"{a}rotation"] for a in order] for i in group])  # (g, 3) columns
         quats = slerp_many(t_in, euler_quat(order, np.radians(motion.frames[:, idx])), u)
         # per joint, continuous through the middle angle's +-90 deg and gimbal lock, as the export's
-        new = np.stack([continuous_euler(Rotation.from_quat(quats[:, g]), order) for g in range(len(group))],
-                       axis=1)
+        new = np.stack([continuous_euler(Rotation.from_quat(quats[:, g]), order, motion.frames[0][idx[g]])
+                        for g in range(len(group))], axis=1)  # each from the input's own first solution
         new += 360.0 * np.round((motion.frames[0][idx] - new[0]) / 360.0)  # keep the input's branch
         frames[:, idx] = new
     return Motion(motion.joints, motion.frame_time if frame_time is None else frame_time, frames,

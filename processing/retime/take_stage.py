@@ -5,7 +5,7 @@ take's timing, with this take's heading and warp edits applied (docs/TAKE.md).
 Cached like the other stages: its key covers what the match reads, this take's orient key,
 rig and fps, the slow take's decode, calibrate and orient results (their cache names are their
 keys) and rig, and RETIME_VERSION; not edits.toml, which only poses the cached match again
-(out/retimed.bvh is rewritten whenever this take's export ran).
+(out/retimed.bvh is posed from the cached match and written on every run).
 """
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def _slow_keys(slow_res) -> list:
     root = slow_res.config.root
     names = sorted(p.name for p in (root / ".cache").glob("*.npz") if not p.name.startswith("export-"))
     rig = Path(slow_res.config.rig)
-    return [names, _fingerprint(rig) if rig.exists() else str(slow_res.config.rig)]
+    return [names, _fingerprint(rig) if rig.is_file() else str(slow_res.config.rig)]
 
 
 def _within(edits, span, where, notes: list[str]):
@@ -111,8 +111,9 @@ def retime_stage(cfg, res, cache, key_of, say, inputs_key: str) -> None:
     # (valid for out/take.bvh) is left out of it, and said so
     edits = _within(load_edits(cfg.edits_path), (d.time_s[0], d.time_s[-1]), paths["retimed"], res.notes)
     pose, uniform, _ = export_poses(d, rig, edits, cfg.fps, say)
-    if "retime" in res.ran or "export" in res.ran or not paths["retimed"].exists():  # edits re-pose it
-        write_pose_bvh(paths["retimed"], uniform, cfg.fps)
+    # written on every run: posed from the cached match with today's edits, it is never stale (an
+    # export that ran in an earlier run, one that stopped before this stage, leaves no other trace)
+    write_pose_bvh(paths["retimed"], uniform, cfg.fps)
     res.retimed_pose, res.retimed_directions = pose, d
     res.outputs.update(paths)
     if "retime" in res.ran:

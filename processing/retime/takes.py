@@ -89,7 +89,8 @@ def retime_signals(slow: take_signals.TakeSignals, nat: take_signals.TakeSignals
         raise InputError(f"{slow.name} (the slow pass) acts its motion in {acted:.1f} s, {nat.name} (the natural "
                          f"pass) in {acted / pace:.1f} s: the slow pass must be the slower one; are the takes "
                          "the wrong way round (mocap retime SLOW_TAKE --take NATURAL_TAKE; [retime] slow in the "
-                         "natural take's take.toml), or the slow recording cut short?")
+                         "natural take's take.toml), the slow recording cut short, or the natural take holding "
+                         "long idle that is not still (it counts as acted)?")
     model = take_signals.slow_side(slow, pace)
     t, y, v = take_signals.natural_side(nat)
     v = v.copy()

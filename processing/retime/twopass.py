@@ -32,6 +32,7 @@ from .timemap import TimeMap, strictly_increasing
 
 MAX_SLOWDOWN = 8.0  # the slow pass is at most this much slower locally (and at least 1x) ...
 MIN_SLOWDOWN = 1.0
+DTW_MAX_STEP = 127  # the DTW's step codes are int8: no slope limit above this
 DTW_PENALTY = 0.002  # per non-diagonal step, g^2: keeps the pace where the readings say nothing
 CORRIDOR = 12  # samples either side of the first path for the second DTW pass
 PACE_SMOOTH_S = 0.5  # the first map's local pace, smoothed over this (natural seconds)
@@ -315,6 +316,10 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
     u0, u1 = model.span
     pace = (u1 - u0) * r / max(m - 1, 1)  # overall slowdown over the non-idle natural time
     K = _slope_limit(pace)
+    if K > DTW_MAX_STEP:
+        raise MocapError(f"the two acted parts differ too much in length to be one motion: {u1 - u0:.1f} s of the "
+                         f"slow side (slow take or keyed BVH) against {(m - 1) / r:.1f} s of natural motion "
+                         f"without its idle; the match follows local slowdowns of {MIN_SLOWDOWN:g}x-{MAX_SLOWDOWN:g}x")
     # slow side resampled to the natural rate at the overall pace ("prescaled")
     u_i = np.linspace(u0, u1, m)
     ones = np.full(m, pace if settings.dtw_dynamics and settings.first_pass_dynamics else 1.0)

@@ -88,3 +88,12 @@ def test_rig_file_errors_name_the_file(tmp_path):
     p.write_text("[[bone]\n")
     with pytest.raises(InputError, match="not valid TOML"):
         load_rig(p)
+
+
+def test_a_folder_named_like_a_preset_does_not_hide_it(tmp_path, monkeypatch):
+    """A take folder `arm/` processed from its parent with `rig = "arm"`: the name is the preset
+    (it was read as the folder: "arm: is a directory, expected a rig file")."""
+    from processing.rig import load_rig
+    (tmp_path / "arm").mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert load_rig("arm").name == "arm"

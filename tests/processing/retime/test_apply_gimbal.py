@@ -34,3 +34,14 @@ def test_resampling_through_gimbal_lock_is_continuous_and_silent(frac):
     between = [want[i] * Rotation.from_rotvec((want[i].inv() * want[i + 1]).as_rotvec() * frac) for i in k]
     for i in k:
         assert (between[i].inv() * got[i]).magnitude() < 1e-6
+
+
+@pytest.mark.parametrize("first", [(30.0, 100.0, 10.0), (30.0, -120.0, 10.0), (-150.0, 80.0, -170.0)])
+def test_an_identity_retime_keeps_the_inputs_own_euler_solution(first):
+    """A joint whose middle angle starts beyond +-90 deg: the same rotation has another Euler
+    solution (scipy's); the retimed channels stay on the input's ((30, 100, 10) came out as
+    (-150, 80, -170): the same rotation, other F-curves)."""
+    frames = np.array(first) + np.linspace(0.0, 5.0, 11)[:, None]
+    m = Motion([Joint("arm", -1, np.zeros(3), ("Zrotation", "Xrotation", "Yrotation"))], 1 / 30, frames)
+    out = resample_motion(m, m.times)
+    assert np.abs(out.frames - frames).max() < 1e-9

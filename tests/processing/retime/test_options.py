@@ -26,6 +26,7 @@ def _refused(capsys, argv, *words):
 @pytest.mark.parametrize("extra, word", [
     (["--span", "6:8"], "--span"), (["--sensor", "s2"], "--sensor"), (["--method", "dtw"], "--method"),
     (["--anchor-peaks"], "--anchor-peaks"), (["--open", "0.5"], "--open"), (["--max-slope", "3"], "--max-slope"),
+    (["--open", "0"], "--open"), (["--band", "0"], "--band"), (["--threshold", "0"], "--threshold"),
     (["--unit-m", "0.01"], "--unit-m"), (["--up", "y"], "--up"), (["--bones", "b.toml"], "--bones")])
 def test_a_slow_take_refuses_the_options_it_does_not_use(paths, capsys, extra, word):
     _refused(capsys, ["retime", str(paths / "slow"), "--take", str(paths / "natural"), "-o",

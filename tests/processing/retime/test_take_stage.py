@@ -103,6 +103,30 @@ def test_an_edit_reposes_the_retimed_animation_without_matching_again(pair, tmp_
     assert d[k] / np.linalg.norm(d[k]) == pytest.approx([1, 0, 0], abs=1e-6)
 
 
+def test_an_edit_made_while_the_retime_stage_did_not_run_reaches_the_retimed_animation(pair, tmp_path):
+    """The export ran in a run that stopped short of the retime stage (here: [retime] taken out for
+    it); the next run, with the match cached, still writes out/retimed.bvh with the edit (it was
+    served stale: it was written only when the export or the match ran in the same run)."""
+    from processing.bvh import bvh_to_world, read_bvh
+    from processing.take import process_take
+    nat = _natural_naming(pair, tmp_path)
+    first = process_take(nat, progress=None)
+    t0 = float(first.retimed_pose.times_s[0])
+    at = t0 + 1.0
+    toml = (nat / "take.toml").read_text()
+    (nat / "take.toml").write_text(toml[:toml.index("[retime]")])
+    assert main(["warp", str(nat), "--bone", "forearm_r", "--at", f"{at}", "--dir", "1,0,0", "--radius", "0.4"]) == 0
+    assert "export" in process_take(nat, progress=None).ran  # the edit exported, no retime stage
+    (nat / "take.toml").write_text(toml)
+    again = process_take(nat, progress=None)
+    assert "retime" in again.cached and "export" not in again.ran
+    m = read_bvh(nat / "out" / "retimed.bvh")
+    p, _ = m.world_transforms()
+    d = bvh_to_world(p[:, m.index("hand_r")] - p[:, m.index("forearm_r")])
+    k = int(round((at - t0) * 30))
+    assert d[k] / np.linalg.norm(d[k]) == pytest.approx([1, 0, 0], abs=1e-6)
+
+
 def test_a_take_with_nothing_after_pose_b_is_named_in_one_line(pair, tmp_path, capsys):
     """Which of the two takes holds nothing acted (the message did not say)."""
     import wave

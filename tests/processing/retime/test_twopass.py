@@ -194,6 +194,19 @@ def test_a_keyed_bvh_is_retimed_on_every_mapped_sensor(pair, tmp_path, capsys):
     assert np.median(err[moving]) <= 1.0, np.median(err[moving])
 
 
+def test_a_keyed_bvh_far_shorter_than_the_performance_is_refused_in_one_line(pair, tmp_path, capsys):
+    """16 frames against the natural take's motion (an OverflowError in the DTW's int8 step codes before)."""
+    from dataclasses import replace
+
+    from processing.bvh import write_bvh
+    m = builtin("arm-wave")
+    write_bvh(tmp_path / "short.bvh", replace(m, frames=m.frames[:16]))
+    rc = main(["retime", str(tmp_path / "short.bvh"), "--take", str(pair["natural"]), "-o", str(tmp_path / "x.bvh")])
+    err = capsys.readouterr().err
+    assert rc != 0 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert "differ too much in length" in err and not (tmp_path / "x.bvh").exists()
+
+
 def test_a_keyed_bvh_without_the_rigs_bones_asks_for_a_table(pair, tmp_path, capsys):
     """Joints named neither as the rig's bones nor by any usual convention."""
     from dataclasses import replace
