@@ -64,9 +64,10 @@ RETRY_LOWPASS = 3.0
 RETRY_MARGIN_R2 = 0.005
 # ... but between the first alignment and one started elsewhere (a sensor left out of the DTW,
 # the DTW low-passed) the better fit is kept from this margin on: both are refined on every
-# sensor, so the one that explains more sits nearer the objective's minimum (the kinds' cmu
-# walks: 0.797 against 0.795, 2.6 frames p95 against 12.6; no bench row the other way), and the
-# match stays in doubt if the two place the motion far apart (_if_ambiguous)
+# sensor against the same readings, a different start only (78 bench rows: such a candidate was
+# the better map each time it occurred, e.g. a kinds cmu walk 0.797 against 0.795, 2.6 frames p95
+# against 12.6; none the other way), and the match stays in doubt if the two place the motion
+# far apart (_if_ambiguous)
 KEEP_MARGIN_R2 = 0.002
 # A match explaining less than this share of the readings is aligned again, also with the sensor
 # its fit explains worst left out of the DTW (and only there: the refinement uses every sensor).
@@ -192,10 +193,11 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     worst-explained sensor left out of the DTW, with the DTW low-passed (RETRY_LOWPASS), and
     both; one that put slow motion where the natural take idles (MISPLACED_SHARE) is aligned
     again each of those ways from the natural take's first idle pinned too (_idle_pin). The first
-    is kept unless others explain more of the readings (KEEP_MARGIN_R2), then the best
-    of those. One about as good as the kept one (not clearly better than the first) that places the motion far apart
-    leaves the match in doubt (_if_ambiguous); a natural take too long for a second look is
-    in doubt where it repeats itself and the map moved by one repeat fits as well (_if_repeating)."""
+    is kept unless others explain more of the readings (KEEP_MARGIN_R2), then the best of those.
+    One about as good as the kept one (when that is not clearly better than the first) that
+    places the motion far apart leaves the match in doubt (_if_ambiguous); a natural take too
+    long for a second look is in doubt where it repeats itself and the map moved by one repeat
+    fits as well (_if_repeating)."""
     first = _align_once(model, t_nat, y, valid, settings, sensors, u_start)
     short = t_nat[-1] - t_nat[0] <= SECOND_LOOK_MAX_S
     if u_start is not None:
