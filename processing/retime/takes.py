@@ -4,7 +4,7 @@ the slow skeleton on the map.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
@@ -17,8 +17,9 @@ from .twopass import TwoPassResult, TwoPassSettings, align_twopass
 GRAVITY_BAND_G = (0.6, 1.4)  # a working sensor's median |f|: gravity, give or take the body's acceleration
 # The slow pass acts the motion 2x-8x slower (docs/RETIMING.md); two passes at one speed read
 # about 1 (the shared walk onto itself 1.00). A slow take that acts it clearly faster than the
-# natural one is the natural pass: the takes are the wrong way round (the shared pairs swapped
-# read 0.26 and 0.40), and matched anyway they give the fast pass's poses without a word.
+# natural one is the natural pass (the takes the wrong way round: the shared pairs swapped read
+# 0.26 and 0.40) or another motion (the shared raise_slow onto walk_natural: 0.67); matched
+# anyway it gives the fast pass's poses, so the result is marked LOW CONFIDENCE with that cause.
 MIN_OVERALL_PACE = 0.75
 
 
@@ -84,13 +85,6 @@ def retime_signals(slow: take_signals.TakeSignals, nat: take_signals.TakeSignals
     if not used:
         raise InputError(f"no sensor of the rig reads anything in both takes ({slow.name}, {nat.name})")
     pace = take_signals.overall_pace(slow, nat)
-    if pace < MIN_OVERALL_PACE:
-        acted = slow.acted_s[1] - slow.acted_s[0]
-        raise InputError(f"{slow.name} (the slow pass) acts its motion in {acted:.1f} s, {nat.name} (the natural "
-                         f"pass) in {acted / pace:.1f} s: the slow pass must be the slower one; are the takes "
-                         "the wrong way round (mocap retime SLOW_TAKE --take NATURAL_TAKE; [retime] slow in the "
-                         "natural take's take.toml), the slow recording cut short, or the natural take holding "
-                         "long idle that is not still (it counts as acted)?")
     model = take_signals.slow_side(slow, pace)
     t, y, v = take_signals.natural_side(nat)
     v = v.copy()
@@ -99,6 +93,14 @@ def retime_signals(slow: take_signals.TakeSignals, nat: take_signals.TakeSignals
         match = align_twopass(model, t, y, v, settings, sensors=used)
     except MocapError as e:  # which two takes
         raise InputError(f"{slow.name} onto {nat.name}: {e}") from None
+    if pace < MIN_OVERALL_PACE:  # written, as any doubtful match, and marked with the likely cause
+        acted = slow.acted_s[1] - slow.acted_s[0]
+        why = (f"{slow.name} (the slow pass) acts its motion in {acted:.1f} s, {nat.name} (the natural pass) in "
+               f"{acted / pace:.1f} s, but the slow pass is the slower one: the takes may be the wrong way round "
+               "(mocap retime SLOW_TAKE --take NATURAL_TAKE; [retime] slow in the natural take's take.toml) "
+               "or of different motions, the slow recording cut short, or the natural take holding long idle "
+               "that is not still (it counts as acted)")
+        match = replace(match, low_confidence=True, doubt=why + (f"; {match.doubt}" if match.doubt else ""))
     fps = fps or nat.result.config.fps
     pose = pose_on_map(slow.result.pose, match.fit.t_s, match.fit.u_s, fps)
     return TakesResult(match, pose, fps, slow, nat, tuple(f"s{k + 1}" for k in sorted(dead)))

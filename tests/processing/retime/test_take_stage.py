@@ -69,18 +69,23 @@ def test_low_confidence_is_said_with_quiet_and_when_cached(pair, tmp_path, capsy
     assert (nat / "out" / "retimed.timemap.csv").read_text().startswith("# LOW CONFIDENCE")
 
 
-def test_slow_and_natural_swapped_are_refused_in_one_line(pair, tmp_path, capsys):
+def test_slow_and_natural_swapped_are_written_and_marked_with_the_cause(pair, tmp_path, capsys):
+    """A slow take that acts its motion faster than the natural one: the takes the wrong way round,
+    or of different motions (issue 12: such a result is still written, marked). It was matched
+    without a word (r2 0.98 on this pair)."""
     rc = main(["retime", str(pair["natural"]), "--take", str(pair["slow"]), "-o", str(tmp_path / "x.bvh")])
-    err = _one_line_error(capsys)
-    assert rc != 0 and "wrong way round" in err and "slower" in err
-    assert not (tmp_path / "x.bvh").exists()
+    out = capsys.readouterr().out
+    assert rc == 0 and (tmp_path / "x.bvh").exists()
+    assert "LOW CONFIDENCE" in out and "wrong way round" in out and "slower" in out
+    assert (tmp_path / "x.timemap.csv").read_text().startswith("# LOW CONFIDENCE")
     slow = tmp_path / "slow"  # the slow take naming the natural one as its slow pass
     shutil.copytree(pair["slow"], slow, ignore=shutil.ignore_patterns(".cache", "out"))
     shutil.copy(pair["range"], tmp_path / pair["range"].name)
     with open(slow / "take.toml", "a") as f:
         f.write(f'\n[retime]\nslow = "{pair["natural"].resolve()}"\n')
-    assert main(["process", "-q", str(slow)]) != 0
-    assert "wrong way round" in _one_line_error(capsys)
+    assert main(["process", "-q", str(slow)]) == 0
+    err = capsys.readouterr().err
+    assert "LOW CONFIDENCE" in err and "wrong way round" in err
 
 
 def test_an_edit_reposes_the_retimed_animation_without_matching_again(pair, tmp_path):
