@@ -50,8 +50,9 @@ def run_takes(args) -> int:
     extra = ""
     if args.plot:
         from ..plot.twopass import plot_twopass
-        plot_twopass(_plot_path(args.plot), res.match, title=f"{args.keys} -> {args.take}")
-        extra = f"; plot {_plot_path(args.plot)}"
+        png = _plot_path(args.plot)
+        plot_twopass(png, res.match, title=f"{args.keys} -> {args.take}")
+        extra = f"; plot {png}"
     extra += f"; sensors left out (no signal): {', '.join(res.left_out)}" if res.left_out else ""
     _report(out, map_path, res.match, float(res.pose.times_s[0]), extra)
     return 0
@@ -60,14 +61,14 @@ def run_takes(args) -> int:
 def run_bvh(args) -> int:
     from ..bvh import read_bvh, write_bvh
     from ..retime.apply import retime_bvh
-    from ..retime.keyed import check_length, retime_keyed_bvh
+    from ..retime.keyed import retime_keyed_bvh
 
     src, out = Path(args.keys), Path(args.output)
     if out.suffix.lower() != ".bvh":
         raise InputError(f"{out}: a BVH retimes to a .bvh output")
     motion = read_bvh(src)
-    check_length(motion, str(src))
-    match, bones, span = retime_keyed_bvh(motion, args.take, bones_table=args.bones, unit_m=args.unit_m)
+    match, bones, span = retime_keyed_bvh(motion, args.take, bones_table=args.bones, unit_m=args.unit_m,
+                                          where=str(src))
     used = sorted(bones)
     ends = match.time_map(motion.times[[0, -1]])
     new, start = retime_bvh(motion, match.time_map, span, crop=True)
@@ -78,12 +79,14 @@ def run_bvh(args) -> int:
     write_bvh(out, new)
     map_path = Path(args.map) if args.map else out.with_suffix(".timemap.csv")
     write_map(map_path, match)
+    extra = ""
     if args.plot:
         from ..plot.twopass import plot_twopass
-        plot_twopass(_plot_path(args.plot), match, sensors=used, title=f"{args.keys} -> {args.take}")
+        png = _plot_path(args.plot)
+        plot_twopass(png, match, sensors=used, title=f"{args.keys} -> {args.take}")
+        extra = f"; plot {png}"
     _report(out, map_path, match, start, f"; {new.n_frames} frames at {motion.fps:.4g} fps, "
-            f"sensors {', '.join(f's{k + 1} on {bones[k]}' for k in used)}"
-            + (f"; plot {_plot_path(args.plot)}" if args.plot else ""))
+            f"sensors {', '.join(f's{k + 1} on {bones[k]}' for k in used)}{extra}")
     return 0
 
 

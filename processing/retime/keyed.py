@@ -158,10 +158,11 @@ def check_length(motion, where: str = "the BVH") -> None:
                          f"{need} (the match aligns its frames with the take's readings)")
 
 
-def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings: TwoPassSettings = KEYED_SETTINGS):
+def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings: TwoPassSettings = KEYED_SETTINGS,
+                     where: str = "the BVH"):
     """(TwoPassResult, {sensor index: the BVH bone it was matched on}, the natural recording's
-    span) for a keyed BVH against a natural take."""
-    check_length(motion)
+    span) for a keyed BVH (named `where` in messages) against a natural take."""
+    check_length(motion, where)
     nat = take_signals.load(take_path)
     specs = sensor_bones(motion, nat.result.pose.rig, bone_table(bones_table))
     used = sorted(specs)
