@@ -111,7 +111,7 @@ class TwoPassSettings:
     dtw_left_out: tuple = ()  # sensor indices the DTW passes do not see (the refinement still does)
     retry_without_worst: bool = True  # a doubtful match (DOUBT_R2) tried again without its worst sensor
     pin_idle: bool = False  # the DTW starts from the natural take's first idle, pinned (_idle_pin)
-    retry_pinned: bool = True  # a match that put slow motion into idle (MISPLACED_SHARE) tried again pinned
+    retry_pinned: bool = True  # a doubtful match tried again pinned too where the natural take idles
     still_body: bool = True  # a sensor held still: the body did not accelerate, none is taken out in the fit
     # both takes ending still: the slow take's still end is held from where the natural take
     # has settled (_time_map). Right for a slow take, whose output is posed at natural frames;
@@ -191,8 +191,8 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     `u_start`: a map u(t) on t_nat already close (an earlier alignment): the DTW passes are skipped.
     A doubtful match (below DOUBT_R2, or marked low confidence) is aligned again: with its
     worst-explained sensor left out of the DTW, with the DTW low-passed (RETRY_LOWPASS), and
-    both; one that put slow motion where the natural take idles (MISPLACED_SHARE) is aligned
-    again each of those ways from the natural take's first idle pinned too (_idle_pin). The first
+    both; where the natural take idles, each of those ways from its first idle pinned too
+    (_idle_pin). The first
     is kept unless others explain more of the readings (KEEP_MARGIN_R2), then the best of those.
     One about as good as the kept one (when that is not clearly better than the first) that
     places the motion far apart leaves the match in doubt (_if_ambiguous); a natural take too
@@ -212,8 +212,12 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     lp = settings.retry_lowpass
     if lp > 0 and lp != settings.dtw_lowpass and (short or first.low_confidence):
         tries += [replace(settings, dtw_lowpass=lp, dtw_left_out=k) for k in [settings.dtw_left_out] + left_out]
-    if settings.retry_pinned and short and first.misplaced > MISPLACED_SHARE and not settings.pin_idle:
-        # slow motion mapped where the natural take idles: each of them again with the idle pinned
+    idles = settings.retry_pinned and short and not settings.pin_idle and \
+        idle_spans(y[:, used], float(t_nat[0]), settings.rate_hz)
+    if idles:
+        # the natural take idles: each of them again from its first idle pinned, which a match
+        # that slipped there need not show (a slip into the move out of pose B can spend little
+        # slow motion in the idle itself: MISPLACED_SHARE then misses it, BENCHMARKS.md)
         tries += [replace(s, pin_idle=True) for s in [settings] + tries]
     others = [_align_once(model, t_nat, y, valid, s, sensors, None) for s in tries]
     # the first alignment unless others explain more; then the best of those

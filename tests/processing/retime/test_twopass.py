@@ -681,41 +681,47 @@ def test_a_walk_that_slips_a_stride_at_its_start_is_aligned_again_onto_the_right
     assert p95_frames(TwoPassSettings()) < 6.0
 
 
-def test_a_match_that_put_slow_motion_into_idle_is_aligned_again_pinned(monkeypatch):
-    """A first match that ran the slow take's motion through the natural take's idle is aligned
-    again each way (worst sensor out, low-passed, both, as is) from the natural take's first
-    idle pinned; one that did not, is not."""
+def test_a_doubtful_match_is_aligned_again_pinned_where_the_natural_take_idles(monkeypatch):
+    """A doubtful first match is aligned again each way (worst sensor out, low-passed, both, as
+    is) from the natural take's first idle pinned when the natural take idles, whether or not
+    the first match put slow motion into that idle (a slip into the move out of pose B need not,
+    BENCHMARKS.md); a natural take without idle is not pinned."""
     from processing.retime import twopass
     seen = []
 
     def once(model, t, y, valid, settings, sensors, u_start):
         seen.append((settings.pin_idle, settings.dtw_left_out, settings.dtw_lowpass))
-        res = _result(0.80 + (0.02 if settings.pin_idle and settings.dtw_lowpass else 0.0), worst=2)
-        return replace(res, misplaced=0.0 if settings.pin_idle else misplaced)
+        return _result(0.80 + (0.02 if settings.pin_idle and settings.dtw_lowpass else 0.0), worst=2)
 
     monkeypatch.setattr(twopass, "_align_once", once)
     lp = twopass.RETRY_LOWPASS
-    for misplaced, pinned in ((2 * twopass.MISPLACED_SHARE, True), (0.5 * twopass.MISPLACED_SHARE, False)):
+    t = np.arange(600) / 60.0
+    moving = np.sin(2 * np.pi * 1.3 * t)[:, None, None] * np.ones((1, 5, 3))
+    idle = np.where((t > 2.0) & (t < 5.0), 0.0, 1.0)[:, None, None] * moving  # still for 3 s, then moving
+    unpinned = [(False, (), 0.0), (False, (2,), 0.0), (False, (), lp), (False, (2,), lp)]
+    for y, pinned in ((idle, True), (moving, False)):
         seen.clear()
-        res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
-        unpinned = [(False, (), 0.0), (False, (2,), 0.0), (False, (), lp), (False, (2,), lp)]
-        assert seen == unpinned + ([(True, *k[1:]) for k in [unpinned[0]] + unpinned[1:]] if pinned else [])
+        res = twopass.align_twopass(_model_40s(), t, y, None)
+        assert seen == unpinned + ([(True, *k[1:]) for k in unpinned] if pinned else [])
         assert res.confidence == pytest.approx(0.82 if pinned else 0.80)
     # not asked for: never pinned
     seen.clear()
-    misplaced = 2 * twopass.MISPLACED_SHARE
-    twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None, twopass.TwoPassSettings(retry_pinned=False))
+    twopass.align_twopass(_model_40s(), t, idle, None, twopass.TwoPassSettings(retry_pinned=False))
     assert not any(p for p, *_ in seen)
 
 
-def test_a_walk_matched_a_stride_late_after_the_natural_idle_is_pinned_onto_the_right_one(tmp_path):
+@pytest.mark.parametrize("seed, slip_marked, p95_max", [(25, True, 8.0), (325, False, 20.0)])
+def test_a_walk_matched_a_stride_late_after_the_natural_idle_is_pinned_onto_the_right_one(tmp_path, seed, slip_marked,
+                                                                                          p95_max):
     """A simulator pair (a cmu walk slowed 2x-8x, wandering, a pause in the slow take, idle before
     the natural one's motion): aligned without the pin, the DTW puts the slow take's first
     strides into the natural take's move out of pose B and matches a stride late after the idle
-    (the map ~150 frames off there, marked: motion where the natural take stands still); pinned
-    at the idle, it lands within a few frames."""
+    (the map ~150 frames off there); pinned at the idle, it lands within a fraction of a stride
+    (p95 on the time map's rows 4.9 and 10.9 frames, tools/bench_twopass.py). Seed 25's
+    first match runs slow motion through the idle (more than MISPLACED_SHARE), seed 325's hardly
+    (1.3 % of the slow motion): pinned all the same."""
     from processing.bvh import Motion, read_bvh
-    from processing.retime import take_signals
+    from processing.retime import take_signals, twopass
     from processing.retime.takes import retime_signals
     from processing.retime.twopass import TwoPassSettings
     from processing.simulate.pairs import PairSpec, write_pair
@@ -725,7 +731,7 @@ def test_a_walk_matched_a_stride_late_after_the_natural_idle_is_pinned_onto_the_
     motion = Motion(m.joints, m.frame_time, m.frames[a:b], m.root_position)
     bones = ["RightShoulder->RightElbow", "RightElbow->RightWrist", "LeftShoulder->LeftElbow",
              "RightHip->RightKnee", "RightKnee->RightAnkle"]
-    write_pair(tmp_path, motion, bones, PairSpec(wander_s=1.5), seed=25, board_seed=25, source="cmu_131_02")
+    write_pair(tmp_path, motion, bones, PairSpec(wander_s=1.5), seed=seed, board_seed=seed, source="cmu_131_02")
     slow, nat = take_signals.load(tmp_path / "slow"), take_signals.load(tmp_path / "natural")
     st_, nt = (json.loads((tmp_path / k / f"{k}.truth.json").read_text()) for k in ("slow", "natural"))
 
@@ -737,12 +743,16 @@ def test_a_walk_matched_a_stride_late_after_the_natural_idle_is_pinned_onto_the_
         rate = np.gradient(true_u, fit.t_s)
         return float(np.percentile(np.abs(fit.u_s - true_u)[inside] / rate[inside] * 60.0, 95)), match
 
-    # the premise: unpinned, the match slips and says where (if it no longer does, this tests nothing)
+    # the premise: unpinned, the match slips (if it no longer does, this tests nothing) ...
     p95, match = p95_frames(TwoPassSettings(retry_pinned=False))
-    assert p95 > 30.0 and "stands still" in match.doubt
+    assert p95 > 30.0
+    # ... and seed 325's first match hardly runs slow motion through the idle
+    first = p95_frames(TwoPassSettings(retry_pinned=False, retry_without_worst=False, retry_lowpass=0.0))[1]
+    assert (first.misplaced > twopass.MISPLACED_SHARE) == slip_marked
     p95, match = p95_frames(TwoPassSettings())
-    assert p95 < 8.0 and match.misplaced < 0.015
-    assert match.low_confidence  # still shown: a retried match's own signs do not prove it right
+    assert p95 < p95_max and match.misplaced < 0.015  # a stride is ~60 frames
+    if slip_marked:
+        assert match.low_confidence  # still shown: a retried match's own signs do not prove it right
 
 
 SHARED = Path(__file__).resolve().parents[3] / ".." / "shared"
