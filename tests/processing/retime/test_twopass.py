@@ -576,7 +576,7 @@ def test_a_doubtful_match_is_aligned_again_low_passed_and_stays_marked(monkeypat
         return _result(0.40, "slipped") if settings.dtw_lowpass == 0 else _result(0.40 + gain)
 
     monkeypatch.setattr(twopass, "_align_once", once)
-    res = twopass.align_twopass(_model_40s(), _T10, None, None, twopass.TwoPassSettings(retry_without_worst=False))
+    res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None, twopass.TwoPassSettings(retry_without_worst=False))
     assert seen == [0.0, twopass.RETRY_LOWPASS]
     assert res.confidence == pytest.approx(0.40 + gain if retried_wins else 0.40)
     # a retried match is still shown as doubtful: its own r² and idle share do not prove it right
