@@ -192,10 +192,11 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     A doubtful match (below DOUBT_R2, or marked low confidence) is aligned again: with its
     worst-explained sensor left out of the DTW, with the DTW low-passed (RETRY_LOWPASS), and
     both; where the natural take idles, each of those ways from its first idle pinned too
-    (_idle_pin). The first
-    is kept unless others explain more of the readings (KEEP_MARGIN_R2), then the best of those.
-    One about as good as the kept one (when that is not clearly better than the first) that
-    places the motion far apart leaves the match in doubt (_if_ambiguous); a natural take too
+    (_idle_pin). The first is kept unless others explain more of the readings (KEEP_MARGIN_R2),
+    then the best of those; if that one is marked low confidence, the best unmarked one within
+    RETRY_MARGIN_R2 of it, if any. One about as good as the kept one (when that is not clearly
+    better than the first, or was chosen unmarked) that places the motion far apart leaves the
+    match in doubt (_if_ambiguous); a natural take too
     long for a second look is in doubt where it repeats itself and the map moved by one repeat
     fits as well (_if_repeating)."""
     first = _align_once(model, t_nat, y, valid, settings, sensors, u_start)
@@ -223,9 +224,15 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     # the first alignment unless others explain more; then the best of those
     better = [r for r in others if r.confidence > first.confidence + KEEP_MARGIN_R2]
     best = max(better, key=lambda r: r.confidence) if better else first
-    if not best.low_confidence and best.confidence <= first.confidence + RETRY_MARGIN_R2:
-        # not clearly better than the first: any about as good that places the motion elsewhere
-        # (the first among them) leaves the match in doubt
+    clean = [r for r in [first] + others if not r.low_confidence and r.confidence >= best.confidence - RETRY_MARGIN_R2]
+    by_sign = best.low_confidence and bool(clean)
+    if by_sign:
+        # a fit as good (within the margin) that shows no sign of a slip is the better map: the
+        # sign (slow motion in the idle) is what the readings' fit cannot see (BENCHMARKS.md)
+        best = max(clean, key=lambda r: r.confidence)
+    if not best.low_confidence and (by_sign or best.confidence <= first.confidence + RETRY_MARGIN_R2):
+        # not clearly better than the first, or chosen by its sign: any about as good that
+        # places the motion elsewhere (the first among them) leaves the match in doubt
         rivals = [r for r in [first] + others if r is not best and r.confidence >= best.confidence - RETRY_MARGIN_R2]
         best = _if_ambiguous(best, rivals, model.span)
     if not short and not best.low_confidence:

@@ -629,6 +629,29 @@ def test_a_doubtful_match_is_aligned_again_without_its_worst_sensor_and_low_pass
     assert seen == [((), 0.0)]
 
 
+@pytest.mark.parametrize("clean_r2, kept_clean", [(0.8265, True), (0.8245, False)])
+def test_a_marked_best_gives_way_to_an_unmarked_one_about_as_good(monkeypatch, clean_r2, kept_clean):
+    """The candidate that explains most of the readings is marked (it runs slow motion through
+    the natural take's idle: a slipped stride); one within RETRY_MARGIN_R2 of it that is not
+    marked is kept instead (a held-out cmuiclone walk: 197 frames p95 against 9.6), still in
+    doubt if the two place the motion far apart; one further below is not."""
+    from processing.retime import twopass
+
+    def once(model, t, y, valid, settings, sensors, u_start):
+        if settings.dtw_lowpass and settings.dtw_left_out:
+            return _result(0.83, "slow motion in the idle", worst=2, lag_s=0.5)
+        if settings.dtw_lowpass:
+            return _result(clean_r2, worst=2)
+        return _result(0.80, "slow motion in the idle", worst=2)
+
+    monkeypatch.setattr(twopass, "_align_once", once)
+    res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
+    assert res.confidence == pytest.approx(clean_r2 if kept_clean else 0.83)
+    assert res.low_confidence  # either way: the first was marked, and the two lie far apart
+    if kept_clean:
+        assert "two matches" in res.doubt
+
+
 @pytest.mark.parametrize("gain", [0.0, 0.004])
 @pytest.mark.parametrize("lag_s, doubtful", [(0.5, True), (0.05, False)])
 def test_two_equally_good_matches_far_apart_leave_the_match_in_doubt(monkeypatch, lag_s, doubtful, gain):
