@@ -64,12 +64,22 @@ class Fit:
 
 
 class _Spline:
-    def __init__(self, t: np.ndarray, knot_s: float):
+    def __init__(self, t: np.ndarray, knot_s: float, corners_s=()):
         t0, t1 = float(t[0]), float(t[-1])
         k = max(2, int(np.ceil((t1 - t0) / knot_s)))
         inner = np.linspace(t0, t1, k + 1)
+        # a corner (the pace jumps: a motion leaving or reaching rest) is a knot of multiplicity
+        # DEGREE, where the map stays continuous but its slope may jump; knots nearer than half
+        # a spacing give way to it, and none comes within a spacing of the ends
+        b = np.unique([x for x in corners_s if t0 + knot_s < x < t1 - knot_s])
+        if len(b):
+            near = np.min(np.abs(inner[:, None] - b[None, :]), axis=1) < knot_s / 2
+            near[[0, -1]] = False
+            inner = np.sort(np.r_[inner[~near], np.repeat(b, DEGREE)])
         self.knots = np.r_[[t0] * DEGREE, inner, [t1] * DEGREE]
         self.n = len(self.knots) - DEGREE - 1
+        # the coefficient that is the map's value at each corner (knots[j + 1..j + DEGREE] = corner)
+        self.corner = [int(np.searchsorted(self.knots, x, "left")) - 1 for x in b]
         x = np.clip(t, t0, t1)
         # design matrices of the value and two derivatives (a few non-zeros per row)
         self.B = [BSpline.design_matrix(x, self.knots, DEGREE).tocsr()]
@@ -150,10 +160,19 @@ class _Groups:
         return self._pairs[bw]
 
 
-def _smooth_penalty(n: int, lam: float) -> np.ndarray:
-    """Upper banded form (4, n) of lam² D3ᵀD3: the increments' second difference."""
-    D3 = sparse.diags([-1.0, 3.0, -3.0, 1.0], [0, 1, 2, 3], shape=(max(n - 3, 0), n))
+def _smooth_penalty(n: int, lam: float, rows: np.ndarray) -> np.ndarray:
+    """lam² D3ᵀD3 over the increments' second differences `rows` (a mask, n - 3) keeps."""
+    D3 = sparse.diags(rows.astype(float)) @ sparse.diags([-1.0, 3.0, -3.0, 1.0], [0, 1, 2, 3], shape=(max(n - 3, 0), n))
     return (lam ** 2) * (D3.T @ D3).toarray() if n < 8 else (lam ** 2) * (D3.T @ D3)
+
+
+def _smoothed_rows(sp: _Spline) -> np.ndarray:
+    """(n - 3,) the increments' second differences the penalty keeps: all but those across a
+    corner (the increments on either side of its coefficient j: rows j - 2 and j - 1)."""
+    rows = np.ones(max(sp.n - 3, 0), bool)
+    for j in sp.corner:
+        rows[max(j - 2, 0):max(j, 0)] = False
+    return rows
 
 
 def _to_banded(A, bw: int, n: int) -> np.ndarray:
@@ -166,10 +185,12 @@ def _to_banded(A, bw: int, n: int) -> np.ndarray:
 
 
 def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray, u_init: np.ndarray,
-           settings: RefineSettings = RefineSettings()) -> Fit:
+           settings: RefineSettings = RefineSettings(), corners_s=()) -> Fit:
     """u(t) on the natural grid t_s (m,), from a first guess u_init (m,), fitted to the
-    measured readings y_g (m, 5, 3) where `valid`."""
-    sp = _Spline(t_s, settings.knot_s)
+    measured readings y_g (m, 5, 3) where `valid`; at `corners_s` (natural times) the map's
+    pace may jump (the natural take leaving or reaching rest)."""
+    sp = _Spline(t_s, settings.knot_s, corners_s)
+    smoothed = _smoothed_rows(sp)
     B0, B1, B2 = sp.B
     nk = sp.n
     m = len(t_s)
@@ -181,7 +202,7 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
     reach = int(FILTER_TRUNCATE * sigma + 0.5) if sigma > 0 else 0
     groups = _Groups(sp, m, reach)
     bw = max(groups.bw, 3)
-    smooth_ab = _to_banded(_smooth_penalty(nk, settings.smooth), bw, nk)
+    smooth_ab = _to_banded(_smooth_penalty(nk, settings.smooth, smoothed), bw, nk)
     scales = settings.fit_dynamic_scale
     ws = valid.all(axis=2).astype(float)  # (m, 5) sensors with all three axes
     nvalid = np.maximum(ws.sum(1), 1.0)[:, None, None]
@@ -228,7 +249,7 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
         return f2 * float(np.sum(np.sqrt(1.0 + r * r / f2) - 1.0))
 
     def smooth_cost(c):
-        d3 = np.diff(c, 3)
+        d3 = np.diff(c, 3) * smoothed
         return 0.5 * settings.smooth ** 2 * float(d3 @ d3)
 
     def state(c, k):
@@ -263,7 +284,7 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
         OA = [om * a for a in A]
         ab = smooth_ab.copy()
         g = np.zeros(nk)
-        sm = np.diff(c, 3) * settings.smooth ** 2
+        sm = np.diff(c, 3) * smoothed * settings.smooth ** 2
         g[:-3] -= sm
         g[1:-2] += 3 * sm
         g[2:-1] -= 3 * sm

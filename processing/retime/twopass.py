@@ -113,6 +113,7 @@ class TwoPassSettings:
     pin_idle: bool = False  # the DTW starts from the natural take's first idle, pinned (_idle_pin)
     retry_pinned: bool = True  # a doubtful match tried again pinned too where the natural take idles
     still_body: bool = True  # a sensor held still: the body did not accelerate, none is taken out in the fit
+    corners: bool = True  # the refined map may turn a corner where the natural take leaves an idle
     # both takes ending still: the slow take's still end is held from where the natural take
     # has settled (_time_map). Right for a slow take, whose output is posed at natural frames;
     # keys keep theirs (a key file's final rest would otherwise be squeezed and its keys dropped)
@@ -378,18 +379,22 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
     common = settings.refine.common
     if settings.still_body and _a_sensor_held_still(y[jn][:, sensors]):
         common = "none"
+    stop = _stop(model.f_g[:, sensors], model.u0_s, y[:, sensors], float(t_nat[0]), r) \
+        if settings.still_end_as_one else None
+    idles = idle_spans(y[:, sensors], float(t_nat[0]), r)
+    # where the natural take leaves an idle the map's pace jumps from the hold to the motion's:
+    # a smooth map rounds that corner and runs ahead of the motion's start (BENCHMARKS.md,
+    # "A corner at the onset"; corners at arrivals and stops too made more maps worse than better)
+    corners = [onset for _, onset, _ in idles] if settings.corners else []
     for knot_s, lowpass_s, scales in settings.stages:  # coarse to fine: a wide basin first, then detail
         rs = RefineSettings(**{**settings.refine.__dict__, "knot_s": knot_s, "lowpass_s": lowpass_s,
                                "fit_dynamic_scale": scales and settings.refine.fit_dynamic_scale,
                                "common": common})
-        fit = refine(model, t_nat, y, valid, fit.u_s, rs)
+        fit = refine(model, t_nat, y, valid, fit.u_s, rs, corners)
     before = model.predict(np.interp(t_nat, [t_nat[0], t_nat[-1]], [u0, u1]), np.full(len(t_nat), pace),
                            np.zeros(len(t_nat)))
     ends = ((_still_end(model.f_g[:, sensors], model.u0_s, r), _still_end(y[:, sensors], float(t_nat[0]), r))
             if settings.still_end_as_one else (None, None))
-    stop = _stop(model.f_g[:, sensors], model.u0_s, y[:, sensors], float(t_nat[0]), r) \
-        if settings.still_end_as_one else None
-    idles = idle_spans(y[:, sensors], float(t_nat[0]), r)
     pauses = []
     if settings.holds_as_one:
         pauses = idle_spans(model.f_g[:, sensors], model.u0_s, model.rate_hz, PAUSE_MIN_S)
