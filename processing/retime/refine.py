@@ -188,7 +188,7 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
            settings: RefineSettings = RefineSettings(), corners_s=()) -> Fit:
     """u(t) on the natural grid t_s (m,), from a first guess u_init (m,), fitted to the
     measured readings y_g (m, 5, 3) where `valid`; at `corners_s` (natural times) the map's
-    pace may jump (the natural take leaving or reaching rest)."""
+    pace may jump (the natural take leaving an idle)."""
     sp = _Spline(t_s, settings.knot_s, corners_s)
     smoothed = _smoothed_rows(sp)
     B0, B1, B2 = sp.B

@@ -379,8 +379,6 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
     common = settings.refine.common
     if settings.still_body and _a_sensor_held_still(y[jn][:, sensors]):
         common = "none"
-    stop = _stop(model.f_g[:, sensors], model.u0_s, y[:, sensors], float(t_nat[0]), r) \
-        if settings.still_end_as_one else None
     idles = idle_spans(y[:, sensors], float(t_nat[0]), r)
     # where the natural take leaves an idle the map's pace jumps from the hold to the motion's:
     # a smooth map rounds that corner and runs ahead of the motion's start (BENCHMARKS.md,
@@ -395,6 +393,8 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
                            np.zeros(len(t_nat)))
     ends = ((_still_end(model.f_g[:, sensors], model.u0_s, r), _still_end(y[:, sensors], float(t_nat[0]), r))
             if settings.still_end_as_one else (None, None))
+    stop = _stop(model.f_g[:, sensors], model.u0_s, y[:, sensors], float(t_nat[0]), r) \
+        if settings.still_end_as_one else None
     pauses = []
     if settings.holds_as_one:
         pauses = idle_spans(model.f_g[:, sensors], model.u0_s, model.rate_hz, PAUSE_MIN_S)
