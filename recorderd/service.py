@@ -189,9 +189,13 @@ class Service:
                 self.writer.rotate()
         if self._reload:
             self._reload = False
-            self.notifier.send("RELOADING=1", f"MONOTONIC_USEC={int(time.monotonic() * 1e6)}")
+            # Before READY (waiting for the sound card) a reload is not announced: READY=1
+            # after it would tell systemd the service is up while nothing records.
+            if self._ready_sent:
+                self.notifier.send("RELOADING=1", f"MONOTONIC_USEC={int(time.monotonic() * 1e6)}")
             self._reload_config()
-            self.notifier.send("READY=1")
+            if self._ready_sent:
+                self.notifier.send("READY=1")
 
     def _notify_ready(self) -> None:
         """READY=1 once the first period is durable, or audio arrives on a disk that is full

@@ -61,3 +61,24 @@ def test_notify_abstract_socket_and_no_socket():
     assert Notifier({}).send("READY=1") is False
     assert Notifier({"WATCHDOG_USEC": "2000000"}).watchdog_interval_s == 1.0
     assert Notifier({"WATCHDOG_USEC": "2000000", "WATCHDOG_PID": "1"}).watchdog_interval_s is None
+
+
+def test_reload_while_waiting_for_the_card_does_not_send_ready(notify_socket, make_config):
+    """SIGHUP before the first audio (no sound card yet): the reload happens, but READY=1 is
+    not sent, which would tell systemd the service is up while nothing records."""
+    opened = []
+
+    def absent(cfg):
+        opened.append(1)
+        if len(opened) == 2:
+            svc.request_reload()  # as SIGHUP would, between two attempts to open
+        if len(opened) == 4:
+            svc.request_stop()
+        raise CaptureError("capture device absent")
+    cfg = make_config(capture={"reopen_max_s": 0.1})
+    svc = Service(cfg, pcm_factory=absent)
+    svc._reload_config = lambda: opened.append("reloaded")
+    assert svc.run() == 0
+    msgs = notify_socket()
+    assert "reloaded" in opened
+    assert not [m for m in msgs if m.startswith(("READY=1", "RELOADING=1"))], msgs
