@@ -226,9 +226,10 @@ class SegmentWriter(threading.Thread):
                 log.error("DISK FULL: %s failed: %s: %s; recording resumes when space returns",
                           what, path, e.strerror)
             return
-        self._fail.io_error(f"{path}: {e.strerror or e}")
+        msg = f"{path}: {e.strerror or e}"
+        self._fail.io_error(msg)
         if self._fail.first_report((what, e.errno)):
-            log.error("%s failed: %s", what, self._fail.error)
+            log.error("%s failed: %s", what, msg)
 
     def _resumed(self, cur: _Segment) -> None:
         log.warning("recording resumed: %s written and synced (after: %s)",
@@ -289,13 +290,18 @@ class SegmentWriter(threading.Thread):
         if not self._fail.may_start_segment:
             return False  # _sync re-checks the disk once per interval, not per period
         self._fail.segment_started()
+        try:  # removed while recording (a clean-up gone too far): made again, as at start
+            os.makedirs(self.cfg.dir, exist_ok=True)
+        except OSError as e:
+            self._io_error("making the segment directory", self.cfg.dir, e)
+            return False
         if not self._may_write():
             return False
-        self._index += 1
-        part = os.path.join(self.cfg.dir, f"{self.stream}-{self._index:04d}.wav.part")
+        index = self._index + 1  # taken only by a segment that starts: no gaps in the numbers
+        part = os.path.join(self.cfg.dir, f"{self.stream}-{index:04d}.wav.part")
         g = self.granted
         doc = {"version": SIDECAR_VERSION, "segment": os.path.basename(part[:-5]),
-               "stream": self.stream, "index": self._index, "first_frame": self._stream_frame,
+               "stream": self.stream, "index": index, "first_frame": self._stream_frame,
                "monotonic_s": round(t_mono, 6), "wall_time_s": round(t_wall, 6),
                "wall_time": time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(t_wall))
                + f".{int(t_wall % 1 * 1e6):06d}Z",
@@ -327,7 +333,7 @@ class SegmentWriter(threading.Thread):
                     except OSError:
                         pass
             return False
-        self._cur = cur
+        self._cur, self._index = cur, index
         log.info("segment %s started at stream frame %d", doc["segment"], self._stream_frame)
         return True
 
@@ -346,6 +352,8 @@ class SegmentWriter(threading.Thread):
             try:
                 os.fdatasync(cur.fd)  # the data first ...
                 self._patch(cur)  # ... then a header that claims no more than is durable
+                if os.fstat(cur.fd).st_nlink == 0:  # writing on would go nowhere, unnoticed
+                    raise OSError(errno.ENOENT, "deleted while being written; its audio is lost")
             except OSError as e:  # what the kernel could not write back is gone: end here
                 self._io_error("sync", cur.part, e)
                 cur.failed = True

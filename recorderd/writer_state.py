@@ -27,14 +27,15 @@ class Io(Enum):
 @dataclass
 class WriterFailure:
     io: Io = Io.OK
-    error: str = ""  # the I/O error writing fails with ("" when it works)
+    error: str = ""  # the I/O error writing fails with: the first of its run ("" when it works)
     errors: int = 0  # I/O errors so far (not full-disk ones)
     disk_full: bool = False
     _logged: set = field(default_factory=set)  # (what, errno) logged since writing last worked
 
     # --- transitions ------------------------------------------------------------------
     def io_error(self, message: str) -> None:
-        self.error = message
+        if self.io in (Io.OK, Io.RETRYING):  # the cause; what closing the segment hits after
+            self.error = message  # it (a failed rename...) is only its consequence
         self.errors += 1
         self.io = Io.HELD if self.io in (Io.RETRYING, Io.HELD) else Io.FAILING
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import errno
 import logging
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -194,6 +195,7 @@ def _check_files(d, total, dropped):
         spans.append((doc["first_frame"], doc["first_frame"] + len(idx)))
     assert spans[0][0] == 0 and spans[-1][1] == total
     assert sum(b[0] - a[1] for a, b in zip(spans, spans[1:])) == dropped
+    assert [doc["index"] for doc in docs] == list(range(1, len(docs) + 1))  # no number skipped
     return spans
 
 
@@ -257,6 +259,33 @@ def test_read_only_card_does_not_spin(tmp_path, monkeypatch, caplog):
     assert repair_dir(str(d)) == []
     _check_files(d, 150 * P, st.frames_dropped)
     assert len([r for r in caplog.records if r.levelno >= logging.ERROR]) == 1  # logged once
+
+
+@pytest.mark.parametrize("what", ["directory", "segment"])
+def test_a_segment_deleted_while_written_is_noticed_and_recording_goes_on(tmp_path, caplog, what):
+    """Someone deletes the segment directory, or the segment being written, mid-take: the
+    writer says so at the next sync (writing on into a deleted file would lose the rest of the
+    segment unnoticed, health 'recording'), makes the directory again and records on."""
+    d = tmp_path / "seg"
+    w = _writer(d)
+    i = _feed(w, 0, 12)  # two segments closed, the third under way
+    _synced(w, 12 * P)
+    assert _until(lambda: w._last_sync == w.clock.t) and w.status().error == ""
+    if what == "directory":
+        shutil.rmtree(d)
+    else:
+        next(d.glob("*.wav.part")).unlink()
+    w.clock.t += 0.06  # the next sync (no audio needed: the writer's own timeout) sees it
+    assert _until(lambda: "deleted while being written" in w.status().error)
+    assert w.is_alive()
+    i = _feed(w, i, 30)
+    _synced(w, i * P)
+    assert _until(lambda: w.status().error == "")  # a new segment written and synced
+    w.close()
+    assert d.is_dir()
+    later = [doc for doc in sidecars(d) if doc["first_frame"] >= 13 * P]
+    assert later and later[-1]["first_frame"] + later[-1]["frames"] == i * P
+    assert any("recording resumed" in r.getMessage() for r in caplog.records)
 
 
 def test_unexpected_error_does_not_end_the_thread(tmp_path, caplog):
