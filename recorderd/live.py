@@ -61,6 +61,10 @@ QUEUE_S = 2.0  # audio the decoder may fall behind by before periods are skipped
 POSE_WINDOW_S = 60.0  # after a calibrate request, poses A then B must be held within this long
 POSE_TRY_S = 1.0  # how often the buffered frames are searched for the two poses
 RATE_WINDOW_S = 5.0  # decoded-frame rate in the status, over this many seconds
+# No locked frame out of this much decoded audio (beyond the decoder's own latency: a period, or
+# batch_s) is no sync: the jack out, the board off. The decoder's own state keeps its last
+# lock through silence, since nothing in it contradicts the lock.
+SYNC_LOST_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -204,6 +208,7 @@ class LiveDecoder(threading.Thread):
         self.frames_late = 0  # decoded too late to be live: not sent (see the module docstring)
         self._fed = 0  # stream frames given to the decoder, gaps included
         self._arrived = time.monotonic()  # when the newest period given to the decoder was read
+        self._unlocked_s = 0.0  # audio decoded since the newest locked frame came out
         self._batch_s = cfg.decode.batch_s  # the decoder's, fixed at start (a reload keeps it)
         self._late_run = False
         self._times: list[float] = []
@@ -257,7 +262,9 @@ class LiveDecoder(threading.Thread):
         st = self.decoder.status()
         # While it acquires (the first seconds) the decoder has no verdict on
         # the sync yet: that is not "no sync" for the LED and the status.
-        locked = None if st.state == "acquiring" else bool(st.locked)
+        latency_s = max(self.g.period_frames / self.g.rate_hz, self._batch_s)
+        locked = None if st.state == "acquiring" else \
+            bool(st.locked) and self._unlocked_s <= latency_s + SYNC_LOST_S
         return LiveStatus(locked, len(recent) / span if span else 0.0,
                           self.frames_sent, self.periods_skipped, self.cal.payload, self.cal.identity)
 
@@ -287,6 +294,10 @@ class LiveDecoder(threading.Thread):
             elif kind == "stop":
                 frames.append(self.decoder.flush())
             fr = Frames.concat(frames)
+            if fr.locked.any():
+                self._unlocked_s = 0.0
+            elif kind == "data":
+                self._unlocked_s += len(x) / self.g.rate_hz
             # the decoder's status costs about 0.15 ms: read once, and only when there is
             # news (frames, or the end); the polarity is decided as the first frames come
             st = self.decoder.status() if len(fr) or kind != "data" else None

@@ -438,3 +438,40 @@ def test_no_device_and_no_segments_dir_yet_keeps_retrying(make_config, tmp_path,
     threading.Timer(1.5, svc.request_stop).start()
     assert svc.run() == 0
     assert seen and 'capture device "nosuchcard"' in seen[0].error and seen[0].free_mb > 0
+
+
+def test_no_sync_while_the_signal_is_gone(make_config):
+    """The jack pulled mid-take (silence on both channels): the decoder's own state keeps its
+    last lock through the silence, but no locked frame comes out, so the status says no sync
+    (the LED's 'no sync' blink, health no_sync) until the board's signal is back."""
+    from recorderd.capture import Granted
+    from recorderd.live import LiveDecoder
+    if not TAKE.is_file():
+        pytest.skip("../shared/data/takes not present")
+    period, fb = 4096, 4
+    _, raw = _take(48000 * 10)
+
+    class Sink:
+        def send_many(self, wires):
+            pass
+
+        def close(self):
+            pass
+    lv = LiveDecoder(make_config(decode={"enabled": True}), Granted("x", 48000, 2, "S16_LE", period,
+                                                                     4 * period), outputs=Sink())
+    lv.start()
+
+    def play(data):  # one period at a time, each decoded before the next (nothing skipped)
+        for i in range(0, len(data) - period * fb + 1, period * fb):
+            fed = lv._fed
+            lv.put(data[i:i + period * fb])
+            end = time.monotonic() + 10
+            while lv._fed == fed and time.monotonic() < end:
+                time.sleep(0.001)
+        return lv.status().locked
+    try:
+        assert play(raw[:48000 * 6 * fb]) is True  # acquired and locked
+        assert play(bytes(48000 * 3 * fb)) is False  # 3 s of nothing on the line-in
+        assert play(raw[48000 * 6 * fb:]) is True  # the signal is back
+    finally:
+        lv.close()
