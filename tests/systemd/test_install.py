@@ -150,6 +150,31 @@ def test_drop_ins_follow_the_config(root):
     assert not dropin.exists()
 
 
+@pytest.mark.parametrize("bad,error", [
+    ('[led]\nname = 5\n', "led.name = 5: expected a string"),
+    ('[output\nudp = ["10.0.0.2:9000"]\n', "not valid TOML"),
+    ('output = 5\n', "output = 5: expected a table [output]"),
+])
+def test_a_broken_config_stops_the_install_before_any_drop_in(root, bad, error):
+    """The daemon's one-line error, no traceback, and no drop-in derived from what it refuses
+    (a wrong-typed led.name wrote an LED drop-in and tmpfiles rule before the check failed)."""
+    root, _ = root
+    config = root / "etc/recorderd/recorderd.toml"
+    default = config.read_text()
+    before = snapshot(root / "etc")
+    try:
+        config.write_text(bad)
+        r = subprocess.run([str(SRC / "tools" / "install-device"), "--root", str(root)],
+                           capture_output=True, text=True, timeout=600)
+    finally:
+        config.write_text(default)
+    assert r.returncode != 0 and error in r.stderr and "Traceback" not in r.stderr, r.stderr
+    after = snapshot(root / "etc")
+    assert {k for k in after if "recorderd.toml" not in k} == \
+        {k for k in before if "recorderd.toml" not in k}  # nothing added, nothing removed
+    assert not (root / "etc/tmpfiles.d/recorderd-led.conf").exists()
+
+
 def test_uninstall_removes_it_and_keeps_the_recordings(root):
     root, _ = root
     take = root / "var/lib/recorderd/segments/take-20261213-0001.wav"
