@@ -3,13 +3,17 @@
 Listens to a running recorderd (docs/PROTOCOL.md), checks every message's CRC
 and schema, and writes the good frames: directions frames as the CSV `mocap
 orient` writes, raw values frames as the capture CSV `mocap decode` writes.
-Stops after --duration, --count, --idle seconds without data, or Ctrl-C; then
-prints how many frames arrived, were lost (gaps in seq) and were corrupt.
+Stops after --duration, --count, --idle seconds without data, Ctrl-C or SIGTERM;
+then prints how many frames arrived, were lost (gaps in seq) and were corrupt.
+A serial port that goes away (the adapter pulled) ends it too: the frames
+received until then are written, and the exit status is non-zero.
 """
 from __future__ import annotations
 
 import os
+import signal
 import socket
+import threading
 
 from ..errors import InputError
 
@@ -56,21 +60,39 @@ def run(args) -> int:
         from ..receive import LiveView  # matplotlib, only when asked
 
         view = LiveView()
+    src = args.udp or args.serial
+    gone = ""  # why receiving stopped early: the frames until then are still written
+    main = threading.current_thread() is threading.main_thread()  # signals: main thread only
+    old_term = signal.signal(signal.SIGTERM, _interrupt) if main else None  # `timeout`: as Ctrl-C
     try:
         run_receiver(rx, read, duration_s=args.duration, count=args.count, idle_s=args.idle,
                      on_frames=view.update if view else None)
     except KeyboardInterrupt:
         pass
+    except OSError as e:  # the USB serial adapter pulled (pyserial's SerialException)
+        gone = f"{src}: the port went away ({e})"
     finally:
-        close()
+        if main:
+            signal.signal(signal.SIGTERM, old_term)
+        try:
+            close()
+        except OSError:
+            pass
     st = rx.stats()
     if not st.frames:
-        src = args.udp or args.serial
+        if gone:
+            raise InputError(f"{gone}: nothing received before")
         raise InputError(f"nothing received from {src}: no frames ({st.hellos} hellos, "
                          f"{st.corrupt} corrupt messages); is recorderd decoding and sending here?")
     _write(args.out, rx)
     print(f"{args.out}: {st.line()}")
+    if gone:
+        raise InputError(f"{gone}: stopped receiving; the frames before are in {args.out}")
     return 0
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def _check_writable(path) -> None:

@@ -121,3 +121,26 @@ def test_live_view_plots_the_elevation_of_good_frames_over_a_window(monkeypatch)
     x, y = view.lines[0].get_data()
     assert len(x) == 601 and abs(x[-1] - 898 / 60) < 1e-9 and x[-1] - x[0] <= view.WINDOW_S
     assert np.allclose(y, 30.0)
+
+
+def test_cli_serial_port_that_goes_away_keeps_what_was_received(tmp_path, capsys):
+    """The USB serial adapter pulled mid-take: the frames received until then are written,
+    and a one-line error names the port (pyserial's 'device reports readiness to read but
+    returned no data' ended the command and lost them all)."""
+    import os
+    master, slave = os.openpty()
+    out = tmp_path / "f.csv"
+    rc = []
+    t = threading.Thread(target=lambda: rc.append(mocap(
+        ["receive", "--serial", os.ttyname(slave), "--duration", "20", "-o", str(out)])))
+    t.start()
+    time.sleep(0.3)  # the receiver opens its port
+    os.write(master, b"\0" + ENC.encode(HELLO) + b"".join(ENC.encode(directions_frame(s))
+                                                            for s in range(12)))
+    time.sleep(1.0)  # the receiver reads them (it polls every 0.1 s) ...
+    os.close(master)  # ... then the cable is pulled
+    os.close(slave)
+    t.join(15)
+    err = capsys.readouterr().err
+    assert rc == [2] and "went away" in err and "Traceback" not in err, err
+    assert list(read_directions(out).seq) == list(range(12))
