@@ -7,6 +7,7 @@ blocking or tearing them (the receiver sees a gap in `seq`).
 """
 from __future__ import annotations
 
+import errno
 import logging
 import socket
 import time
@@ -21,6 +22,10 @@ log = logging.getLogger("recorderd.sinks")
 
 SERIAL_BACKLOG_BYTES = 4096  # queued beyond what the OS took; more than this drops messages
 REOPEN_MAX_S = 10.0  # longest wait between attempts to reopen a port or resolve a name
+UDP_REPORT_S = 60.0  # a destination whose sends keep failing is logged at most this often
+# systemd's IPAddressDeny= refuses a send with EPERM: the destination was added to the config
+# without re-running the installer, which writes its IPAddressAllow= (docs/DEPLOY.md)
+EPERM_HINT = ": not allowed by the unit's IPAddressAllow=; re-run tools/install-device"
 
 
 @dataclass(frozen=True)
@@ -121,8 +126,9 @@ class UdpSink:
                 try:
                     self.bytes += d.sock.sendto(wire, d.addr)
                     self.sent += 1
-                except OSError:  # refused, unreachable, buffer full: count it, carry on
+                except OSError as e:  # refused, unreachable, buffer full: count it, carry on
                     self.errors += 1
+                    d.failed(e)
 
     def close(self) -> None:
         for d in self._dest:
@@ -138,6 +144,19 @@ class _UdpDestination:
         self.host, self.port = split_host_port(spec)  # checked when the config was read
         self.sock, self.addr = None, None
         self._retry = Backoff(REOPEN_MAX_S, clock)
+        self._clock = clock
+        self._failures, self._reported = 0, None  # failed sends since the last log line
+
+    def failed(self, e: OSError) -> None:
+        """A send failed: said at the first failure, then at most every UDP_REPORT_S (a
+        receiver not listening fails every other send: one line per frame would flood)."""
+        self._failures += 1
+        now = self._clock()
+        if self._reported is None or now - self._reported >= UDP_REPORT_S:
+            hint = EPERM_HINT if e.errno == errno.EPERM else ""
+            log.warning('output.udp "%s": %d send(s) failed (%s%s); frames to it are lost while '
+                        "it fails", self.spec, self._failures, e.strerror or e, hint)
+            self._reported, self._failures = now, 0
 
     def resolve(self) -> bool:
         if not self._retry.due():

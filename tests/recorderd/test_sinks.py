@@ -110,3 +110,24 @@ def test_serial_sink_reopens_a_replugged_adapter(tmp_path):
     sink.close()
     os.close(s2)
     os.close(m2)
+
+
+def test_udp_destination_that_fails_is_logged_not_flooded(caplog):
+    """Every send to a destination fails (here the broadcast address without SO_BROADCAST; on
+    the device, a destination the unit's IPAddressAllow= lacks): said in the log, once, then
+    at most once a minute (it was only counted, where nobody could see it)."""
+    from pcm_doubles import FakeClock
+    clock = FakeClock()
+    sink = UdpSink(("255.255.255.255:9",), clock=clock)
+    for i in range(40):
+        sink.send(ENC.encode(directions_frame(i)))
+    assert sink.errors == 40
+
+    def said():
+        return [r.getMessage() for r in caplog.records if "failed" in r.getMessage()]
+    assert len(said()) == 1 and '"255.255.255.255:9": 1 send(s) failed' in said()[0], said()
+    clock.t += 61
+    for i in range(40):
+        sink.send(ENC.encode(directions_frame(i)))
+    assert len(said()) == 2 and "40 send(s) failed" in said()[1]
+    sink.close()
