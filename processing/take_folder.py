@@ -18,6 +18,10 @@ _DECODE_KEYS = ("inverted", "sync_channel")
 _ORIENT_KEYS = {"method", "dynamic", "smooth"}
 _EXPORT_KEYS = {"fps"}
 _RETIME_KEYS = {"slow"}
+# Values a key may take, checked when the take is loaded (a typo would otherwise surface after
+# decoding, or as a traceback, without naming the file).
+_CHOICES = {"pose_method": ("wahba", "two"), "method": ("pitch-roll", "paper"),
+            "dynamic": ("joint", "compensate", "none")}
 
 
 @dataclass(frozen=True)
@@ -54,7 +58,22 @@ def load_take(path: str | os.PathLike) -> TakeConfig:
     extra = sorted(set(spec) - _TAKE_KEYS)
     if extra:
         raise InputError(f"{where}: unknown key {extra[0]!r} (expected {', '.join(sorted(_TAKE_KEYS))})")
+    for name in ("orient", "export", "retime", "decode"):
+        if not isinstance(spec.get(name, {}), dict):
+            raise InputError(f"{where}: {name} must be a table [{name}], got {spec[name]!r}")
+    for name in ("range", "session", "rig", "pose_method"):
+        if name in spec and not isinstance(spec[name], str):
+            raise InputError(f"{where}: {name} must be a string, got {spec[name]!r}")
+    if "segments" in spec and not (isinstance(spec["segments"], list)
+                                   and all(isinstance(s, str) for s in spec["segments"])):
+        raise InputError(f"{where}: segments must be a list of WAV names, e.g. [\"rec-0001.wav\"], "
+                         f"got {spec['segments']!r}")
     orient, export, retime = spec.get("orient", {}), spec.get("export", {}), spec.get("retime", {})
+    for name, table in (("pose_method", spec), ("method", orient), ("dynamic", orient)):
+        if name in table and table[name] not in _CHOICES[name]:
+            where_key = name if table is spec else f"[orient] {name}"
+            raise InputError(f"{where}: {where_key} = {table[name]!r}; expected "
+                             + " or ".join(f'"{c}"' for c in _CHOICES[name]))
     for table, keys, name in ((orient, _ORIENT_KEYS, "[orient]"), (export, _EXPORT_KEYS, "[export]"),
                               (retime, _RETIME_KEYS, "[retime]")):
         bad = sorted(set(table) - keys)

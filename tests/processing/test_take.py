@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import numpy as np
@@ -215,6 +216,28 @@ def test_bad_take_files_give_one_line(tmp_path):
         load_take(t)
     (t / "take.toml").write_text('range = "../board.toml"\n[orient]\nsmooth = [4, 3]\n')
     with pytest.raises(InputError, match="smoothing width must be an odd number"):
+        load_take(t)
+
+
+@pytest.mark.parametrize("text, says", [
+    ('[orient]\nmethod = "pich-roll"\n', "[orient] method = 'pich-roll'; expected \"pitch-roll\" or \"paper\""),
+    ('[orient]\ndynamic = "compensated"\n', "[orient] dynamic = 'compensated'; expected \"joint\" or"),
+    ('pose_method = "tow"\n', "pose_method = 'tow'; expected \"wahba\" or \"two\""),
+    ('rig = 5\n', "rig must be a string, got 5"),
+    ('session = 4\n', "session must be a string, got 4"),
+    ('segments = "a.wav"\n', "segments must be a list of WAV names"),
+    ('orient = 3\n', "orient must be a table [orient], got 3"),
+])
+def test_a_wrong_value_in_take_toml_is_named_when_the_take_loads(tmp_path, text, says):
+    """Each was a traceback or an unnamed error after decoding (or, for a string of segments,
+    'a: segment listed in take.toml is missing')."""
+    t = _folder(tmp_path)
+    _wav(t / "a.wav")
+    (t / "take.toml").write_text('range = "../board.toml"\n' + text)
+    with pytest.raises(InputError, match="take.toml: " + re.escape(says)):
+        load_take(t)
+    (t / "take.toml").write_text("range = 3\n")
+    with pytest.raises(InputError, match="take.toml: range must be a string, got 3"):
         load_take(t)
 
 
