@@ -96,7 +96,7 @@ def retime_signals(slow: take_signals.TakeSignals, nat: take_signals.TakeSignals
     if pace < MIN_OVERALL_PACE:  # written, as any doubtful match, and marked with the likely cause
         acted = slow.acted_s[1] - slow.acted_s[0]
         why = (f"{slow.name} (the slow pass) acts its motion in {acted:.1f} s, {nat.name} (the natural pass) in "
-               f"{acted / pace:.1f} s, but the slow pass is the slower one: the takes may be the wrong way round "
+               f"{acted / pace:.1f} s, but the slow pass should be the slower one: the takes may be the wrong way round "
                "(mocap retime SLOW_TAKE --take NATURAL_TAKE; [retime] slow in the natural take's take.toml) "
                "or of different motions, the slow recording cut short, or the natural take holding long idle "
                "that is not still (it counts as acted)")

@@ -76,7 +76,7 @@ def test_slow_and_natural_swapped_are_written_and_marked_with_the_cause(pair, tm
     rc = main(["retime", str(pair["natural"]), "--take", str(pair["slow"]), "-o", str(tmp_path / "x.bvh")])
     out = capsys.readouterr().out
     assert rc == 0 and (tmp_path / "x.bvh").exists()
-    assert "LOW CONFIDENCE" in out and "wrong way round" in out and "slower" in out
+    assert "LOW CONFIDENCE" in out and "wrong way round" in out and "the slow pass should be the slower one" in out
     assert (tmp_path / "x.timemap.csv").read_text().startswith("# LOW CONFIDENCE")
     slow = tmp_path / "slow"  # the slow take naming the natural one as its slow pass
     shutil.copytree(pair["slow"], slow, ignore=shutil.ignore_patterns(".cache", "out"))
