@@ -136,6 +136,9 @@ class _TakeContext:
         self.rig.index(c.bone)
         if self.times is not None and not self.times[0] <= c.at_s <= self.times[-1]:
             raise InputError(f"--at {c.at_s:g}: outside the take ({self.times[0]:.3f}–{self.times[-1]:.3f} s)")
+        if c.radius_s is not None and c.radius_s < 1.0 / self.fps:  # as processing.warp refuses it
+            raise InputError(f"--radius {c.radius_s:g}: shorter than one BVH frame ({1.0 / self.fps:.4f} s at "
+                             f"{self.fps} fps); give at least that, or leave it out for the whole take")
         frame = self.bvh_frame(c.at_s)
         for i, other in enumerate(existing, 1):
             if other.bone == c.bone and self.bvh_frame(other.at_s) == frame:

@@ -140,6 +140,18 @@ def test_frame_option_needs_the_processed_take(tmp_path, capsys):
     assert not (tmp_path / "edits.toml").exists()
 
 
+def test_a_radius_shorter_than_a_bvh_frame_is_refused_when_added(tmp_path, capsys):
+    """It was stored, and `mocap process` then stopped on it (docs/WARPING.md: a radius is at least
+    one BVH frame); the take's [export] fps sets the frame."""
+    (tmp_path / "take.toml").write_text('rig = "arm"\n[export]\nfps = 60\n')
+    base = ["warp", str(tmp_path), "--bone", "hand_r", "--at", "1", "--dir", "0,0,1", "--radius"]
+    assert main([*base, "0.01"]) == 2
+    err = capsys.readouterr().err
+    assert "--radius 0.01: shorter than one BVH frame (0.0167 s at 60 fps)" in err and err.count("\n") == 1
+    assert not (tmp_path / "edits.toml").exists()
+    assert main([*base, "0.02"]) == 0
+
+
 @pytest.mark.parametrize("second", [["--at", "{t1}"], ["--frame", "30"], ["--at", "{t2}"]])
 def test_a_second_constraint_on_the_same_bone_and_frame_is_refused(processed, capsys, second):
     """Same BVH frame (30 at 30 fps: t0 + 1 s), by time a little off or by frame number."""
