@@ -37,18 +37,20 @@ class OrientSettings:
     compensation: CompensationSettings = CompensationSettings()
 
 
-def find_poses(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray, s: StillSettings = POSE_STILL):
-    """The first still interval (pose A) and the next one that differs on every sensor (B)."""
+def find_poses(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray, s: StillSettings = POSE_STILL,
+               sensors=range(N_SENSORS)):
+    """The first still interval (pose A) and the next one that differs on every sensor worn (B)."""
     try:
-        return poses.find_poses(time_s, seq, f, s)
+        return poses.find_poses(time_s, seq, f, s, sensors)
     except poses.PoseError as e:
         raise InputError(str(e)) from None
 
 
-def calibrate_poses(time_s, f, pose_a, pose_b, method="wahba"):
-    """Mountings (5, 3, 3) and the per-sensor report table for the session file."""
+def calibrate_poses(time_s, f, pose_a, pose_b, method="wahba", sensors=range(N_SENSORS)):
+    """Mountings (5, 3, 3) and the per-sensor report table for the session file (sensors: the
+    indices worn; the others keep the identity)."""
     try:
-        return poses.calibrate_poses(time_s, f, pose_a, pose_b, method)
+        return poses.calibrate_poses(time_s, f, pose_a, pose_b, method, sensors)
     except poses.PoseError as e:
         raise InputError(str(e)) from None
 

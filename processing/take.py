@@ -23,6 +23,8 @@ from typing import Callable
 import numpy as np
 
 from .core.dynamic import CompensationSettings
+from .core.layout import N_SENSORS
+from .core.poses import GIVE_POSES
 from .directions import Directions, write_directions
 from .edits import Edits, load_edits
 from .errors import InputError
@@ -352,21 +354,31 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     res.frames = frames
 
     # 2. calibrate: the board's range calibration and the session's pose calibration (mountings)
+    # only the rig's sensors need be worn (the arm rig's three: the others may lie on the table)
+    worn = [int(n[1:]) - 1 for n in rig.sensors] or list(range(N_SENSORS))
     k_cal = _key("calibrate", k_decode, _fingerprint(cfg.range),
-                 _fingerprint(cfg.session) if cfg.session else None, cfg.pose_a, cfg.pose_b, cfg.pose_method)
+                 _fingerprint(cfg.session) if cfg.session else None, cfg.pose_a, cfg.pose_b, cfg.pose_method,
+                 *([worn] if len(worn) < N_SENSORS else []))  # five worn: the key as before
 
     def do_calibrate():
         if cfg.session is not None:
             _, mountings, pose = read_session(cfg.session)
+            unused = [k + 1 for k in worn if pose["sensor"][k].get("unused")]
+            if unused:
+                raise InputError(f"{cfg.session}: sensor {unused[0]} was not calibrated in that session "
+                                 f"(its rig did not use it), but this take's rig {rig.name!r} does")
         else:
             fr = frames[frames.good]
             f = cal.apply(fr.values)
             pa, pb = cfg.pose_a, cfg.pose_b
             try:
                 if pa is None:
-                    pa, pb = find_poses(fr.time_s, fr.seq, f)
-                mountings, rows = calibrate_poses(fr.time_s, f, pa, pb, cfg.pose_method)
+                    pa, pb = find_poses(fr.time_s, fr.seq, f, sensors=worn)
+                mountings, rows = calibrate_poses(fr.time_s, f, pa, pb, cfg.pose_method, worn)
             except InputError as e:
+                # the take's own way to give the poses, not mocap orient's options
+                e = InputError(str(e).replace(GIVE_POSES, f"give pose_a = [t0, t1] and pose_b = [t0, t1] "
+                                                          f"(seconds) in {cfg.root / 'take.toml'}"))
                 raise blame_polarity(frames, e) from None
             pose = {"method": cfg.pose_method, "pose_a_s": list(pa), "pose_b_s": list(pb), "sensor": rows}
         return (mountings, pose), {"mountings": mountings, "pose": np.array(json.dumps(pose))}

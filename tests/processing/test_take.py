@@ -327,3 +327,37 @@ def test_take_frames_shares_the_decode_cache(take):
     res = process_take(take, progress=None)
     assert "decode" in res.cached and res.frames.equals(fr)
     assert take_frames(take).equals(fr)
+
+
+def test_a_take_wears_only_its_rigs_sensors(rendered, tmp_path, capsys):
+    """The arm rig's three sensors worn, s4 and s5 left lying on the table: the take processes
+    (every sensor had to do the poses); a rig that uses them is refused, with the take's own way
+    to give the poses (take.toml's pose_a/pose_b, not mocap orient's --pose-a/--pose-b)."""
+    from dataclasses import replace
+
+    from processing.simulate import render as sim
+    from processing.simulate.scenes import take_trajectory
+
+    traj = take_trajectory(builtin("reach"), list(DEFAULT_BONES), 1.0)
+    limb, pos = traj.limb.copy(), traj.position_m.copy()
+    limb[:, 3:], pos[:, 3:] = limb[0, 3:], pos[0, 3:]
+    traj = replace(traj, limb=limb, position_m=pos)
+    st = replace(sim.LineInSettings(), duration_s=traj.duration_s)
+    audio, truth = sim.render_linein(st, traj, sim.make_board(7))
+    t = tmp_path / "arm3"
+    t.mkdir()
+    write_wav(t / "rec.wav", st.fs, audio)
+    shutil.copy(rendered / "board.toml", tmp_path / "board.toml")
+    (t / "take.toml").write_text('range = "../board.toml"\nrig = "arm"\n')
+    assert main(["process", "-q", str(t)]) == 0
+    (t / "take.toml").write_text('range = "../board.toml"\nrig = "full_body"\n')
+    capsys.readouterr()
+    assert main(["process", "-q", str(t)]) == 2
+    err = capsys.readouterr().err
+    assert "no later still pose that differs from it on every sensor" in err and "--pose-a" not in err
+    assert f"give pose_a = [t0, t1] and pose_b = [t0, t1] (seconds) in {t / 'take.toml'}" in err
+    # its session reused by a take whose rig uses s4: refused, not s4 at the identity mounting
+    shutil.copy(t / "out" / "session.toml", tmp_path / "session.toml")
+    (t / "take.toml").write_text('range = "../board.toml"\nrig = "full_body"\nsession = "../session.toml"\n')
+    assert main(["process", "-q", str(t)]) == 2
+    assert "session.toml: sensor 4 was not calibrated in that session" in capsys.readouterr().err
