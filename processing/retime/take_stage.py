@@ -72,6 +72,12 @@ def retime_stage(cfg, res, cache, key_of, say, inputs_key: str) -> None:
         raise InputError(f"{slow_cfg_root}: the slow take names a slow pass of its own ([retime]); "
                          "retime onto one natural take at a time")
     slow_res = process_take(slow_cfg_root, progress=None)
+    slow_edits = load_edits(slow_res.config.edits_path)
+    if slow_edits.headings or slow_edits.warp:  # on the slow take's clock; the retimed animation
+        # takes this take's edits (natural-take seconds), so those would be lost without a word
+        res.notes.append(f"{slow_res.config.edits_path}: its heading keys and warp constraints act on the "
+                         f"slow take's own out/take.bvh, not on {cfg.root / 'out' / OUT_BVH}; give them in "
+                         f"{cfg.edits_path} (natural-take seconds)")
     key = key_of("retime", inputs_key, _slow_keys(slow_res), RETIME_VERSION)
     out = cfg.root / "out"
     paths = {"retimed": out / OUT_BVH, "retimed_map": out / OUT_MAP}

@@ -55,6 +55,22 @@ def test_a_warp_outside_the_retimed_span_acts_on_the_take_only_and_is_said(pair,
     assert (nat / "out" / "retimed.bvh").exists()
 
 
+def test_the_slow_takes_own_edits_are_said_not_to_reach_the_retimed_animation(pair, tmp_path, capsys):
+    """A heading key in the slow take's edits.toml left out/retimed.bvh byte for byte as it was,
+    without a word (the retimed animation takes the natural take's edits)."""
+    slow = tmp_path / "slow"
+    shutil.copytree(pair["slow"], slow, ignore=shutil.ignore_patterns(".cache", "out"))
+    nat = _natural_naming(pair, tmp_path, slow=slow)
+    assert main(["process", "-q", str(nat)]) == 0
+    assert "edits.toml" not in capsys.readouterr().err
+    assert main(["heading", str(slow), "--bone", "upper_arm_r", "--key", "0:0", "--key", "9:-60"]) == 0
+    capsys.readouterr()
+    assert main(["process", "-q", str(nat)]) == 0
+    err = capsys.readouterr().err
+    assert f"{slow / 'edits.toml'}: its heading keys and warp constraints act on the slow take's own" in err
+    assert f"give them in {nat / 'edits.toml'}" in err
+
+
 def test_low_confidence_is_said_with_quiet_and_when_cached(pair, tmp_path, capsys, monkeypatch):
     from processing.retime import takes
 
