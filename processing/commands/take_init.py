@@ -59,6 +59,15 @@ def run(args) -> int:
     for name, path in (("range", args.range), ("session", args.session)):
         if path and not Path(path).is_file():
             raise InputError(f"{path}: no such {name} calibration file")
+    # before anything is copied: a WAV that is not one (its ".json" would be taken for a sidecar),
+    # or a calibration that does not read (the range recording given for its board file)
+    from ..calibfile import read_range, read_session
+    from ..wav import read_info
+    for w in args.wavs:
+        read_info(w)
+    read_range(args.range)
+    if args.session:
+        read_session(args.session)
     rig = args.rig
     if Path(rig).is_file():
         rig_name = Path(rig).name

@@ -15,6 +15,7 @@ from processing.errors import InputError
 from processing.motions import builtin, DEFAULT_BONES
 from processing.take import load_take, process_take
 from processing.wav import write_wav
+from test_take_init import write_board  # noqa: E402
 
 SPEED = 0.25  # slow-motion acting
 
@@ -166,7 +167,7 @@ def _sidecar(path, **kw):
 def _folder(tmp_path):
     t = tmp_path / "bad"
     t.mkdir()
-    (tmp_path / "board.toml").write_text("")
+    write_board(tmp_path / "board.toml")
     (t / "take.toml").write_text('range = "../board.toml"\n')
     return t
 
@@ -266,7 +267,7 @@ def test_take_init_makes_a_loadable_take_folder(tmp_path, capsys):
     src.mkdir()
     _wav(src / "s-0001.wav")
     _sidecar(src / "s-0001.wav")
-    (tmp_path / "board.toml").write_text("")
+    write_board(tmp_path / "board.toml")
     t = tmp_path / "take"
     assert main(["take-init", str(t), str(src / "s-0001.wav"), "--range", str(tmp_path / "board.toml"),
                  "--rig", "arm", "--fps", "25"]) == 0

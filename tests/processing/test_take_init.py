@@ -21,11 +21,35 @@ def _wav(path, seconds=0.5, truncate_to=None):
     return path
 
 
+def write_board(p):
+    import numpy as np
+
+    from processing.calibfile import write_board as write
+    from processing.core.calibration import RangeCalibration
+    write(p, RangeCalibration(offset=np.zeros(15), gain=np.full(15, 0.1), method="ellipsoid"), "range.wav")
+    return p
+
+
 @pytest.fixture
 def board(tmp_path):
-    p = tmp_path / "board.toml"
-    p.write_text("")  # take-init only checks that it is there
-    return p
+    return write_board(tmp_path / "board.toml")  # take-init reads it
+
+
+def test_what_is_not_a_wav_or_not_a_calibration_is_refused_before_copying(tmp_path, board, capsys):
+    """The range recording given for its board file was accepted (mocap process then said 'not a
+    TOML calibration file'); a JSON file given as a recording was copied as its own sidecar and
+    refused as 'another file of that name is in the take folder already'."""
+    rec = _wav(tmp_path / "rec.wav")
+    take = tmp_path / "take1"
+    assert main(["take-init", str(take), str(rec), "--range", str(rec)]) == 2
+    assert f"{rec}: not a TOML calibration file" in _error(capsys) and not take.exists()
+    note = tmp_path / "rec.truth.json"
+    note.write_text("{}")
+    assert main(["take-init", str(take), str(note), "--range", str(board)]) == 2
+    assert f"{note}: not a WAV file" in _error(capsys) and not take.exists()
+    assert main(["take-init", str(take), str(rec), "--range", str(board), "--session", str(board)]) == 2
+    assert "expected 'linein-mocap session'" in _error(capsys) and not take.exists()
+    assert main(["take-init", str(take), str(rec), "--range", str(board)]) == 0
 
 
 def _error(capsys) -> str:
