@@ -28,8 +28,20 @@ def write_board(path, cal: RangeCalibration, source: str, decode: DecodeTable | 
 
 
 def write_session(path, cal: RangeCalibration, range_source: str, pose: dict,
-                  decode: DecodeTable | None = None) -> None:
-    _write(path, fmt.session_doc(cal, range_source, pose, _now(), decode))
+                  decode: DecodeTable | None = None, *, keep_same: bool = False) -> None:
+    """keep_same: a file already holding this calibration is left as it is, its creation time
+    too (a take reusing it fingerprints its content: rewritten, it would decode again)."""
+    doc = fmt.session_doc(cal, range_source, pose, _now(), decode)
+    if keep_same and os.path.isfile(path):
+        try:
+            with open(path, "rb") as f:
+                raw = f.read()
+            old = fmt.loads(os.fspath(path), raw)
+        except (OSError, fmt.CalibrationFileError):
+            old = None
+        if isinstance(old, dict) and fmt.dumps({**doc, "created_utc": old.get("created_utc")}) == raw:
+            return
+    _write(path, doc)
 
 
 def _load(path) -> dict:

@@ -426,7 +426,7 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
         write_positions_csv(outputs["positions"], pose)
         write_bones_csv(outputs["bones"], pose, flags)
         write_directions(outputs["directions"], directions)
-        write_session(outputs["session"], cal, source or cfg.range.name, pose_table)
+        write_session(outputs["session"], cal, source or cfg.range.name, pose_table, keep_same=True)
         return pose, {"times_s": pose.times_s, "rotations": pose.rotations, "root_m": pose.root_m}
 
     res.pose = stage(4, "export", k_export, do_export,

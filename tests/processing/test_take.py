@@ -94,6 +94,30 @@ def test_rerun_uses_the_cache_and_heading_edits_recompute_only_the_export(take):
     assert motion.frame_time == pytest.approx(1 / 30)
 
 
+def test_a_take_reusing_another_takes_session_is_not_redone_by_that_takes_edits(take, tmp_path, monkeypatch):
+    """out/session.toml was rewritten (a new created_utc) on every export, so a heading key on the
+    take whose session another take reuses made that one decode, calibrate, orient and export again."""
+    process_take(take, progress=None)
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "rec.wav").symlink_to((take / "rec.wav").resolve())
+    (other / "take.toml").write_text('range = "../board.toml"\nsession = "../take/out/session.toml"\n')
+    assert process_take(other, progress=None).ran == ["decode", "calibrate", "orient", "export"]
+    session = (take / "out" / "session.toml").read_bytes()
+    edits = load_edits(take / "edits.toml")
+    edits.set_heading("upper_arm_r", [[0.0, 30.0]], "linear")
+    save_edits(take / "edits.toml", edits)
+    import processing.calibfile
+    monkeypatch.setattr(processing.calibfile, "_now", lambda: "2031-01-01T00:00:00Z")  # a later run
+    assert process_take(take, progress=None).ran == ["export"]
+    assert (take / "out" / "session.toml").read_bytes() == session
+    assert process_take(other, progress=None).ran == []
+    (take / "take.toml").write_text('range = "../board.toml"\npose_method = "two"\n')
+    process_take(take, progress=None)  # another calibration: the file follows it
+    assert (take / "out" / "session.toml").read_bytes() != session
+    assert "calibrate" in process_take(other, progress=None).ran
+
+
 def test_a_deleted_cache_entry_or_output_is_recomputed_alone(take):
     process_take(take, progress=None)
     for p in (take / ".cache").glob("orient-*.npz"):
