@@ -139,6 +139,20 @@ def decode_settings(cfg: TakeConfig) -> dict:
     return resolve_settings(tables, read_range(cfg.range)[0])
 
 
+def _blame_forced_polarity(cfg: TakeConfig, error: InputError) -> InputError:
+    """A pose calibration that fails under a polarity the user set ([decode] inverted): that
+    setting, told wrong, reads every sensor wrong ("reads 2.21 g held still"), so it leads."""
+    from .calibfile import read_decode
+
+    files = [(cfg.root / TAKE_FILE, cfg.decode)] + ([(cfg.session, read_decode(cfg.session))] if cfg.session else [])
+    for path, table in files + [(cfg.range, read_decode(cfg.range))]:
+        if table.inverted is not None:
+            said = "yes" if table.inverted else "no"
+            return InputError(f'{path}: [decode] inverted = "{said}" is set; told the wrong polarity, every '
+                              f'sensor reads wrong: try "auto" (then: {error})')
+    return error
+
+
 def _frames_arrays(fr) -> dict:
     return {"seq": fr.seq, "time_s": fr.time_s, "values": fr.values, "locked": fr.locked,
             "clipped": fr.clipped, "suspect": fr.suspect, "polarity_uncertain": fr.polarity_uncertain}
@@ -379,7 +393,7 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
                 # the take's own way to give the poses, not mocap orient's options
                 e = InputError(str(e).replace(GIVE_POSES, f"give pose_a = [t0, t1] and pose_b = [t0, t1] "
                                                           f"(seconds) in {cfg.root / 'take.toml'}"))
-                raise blame_polarity(frames, e) from None
+                raise blame_polarity(frames, _blame_forced_polarity(cfg, e)) from None
             pose = {"method": cfg.pose_method, "pose_a_s": list(pa), "pose_b_s": list(pb), "sensor": rows}
         return (mountings, pose), {"mountings": mountings, "pose": np.array(json.dumps(pose))}
 

@@ -49,6 +49,16 @@ def test_take_folder_told_inverted_yes_processes(inverted_take, tmp_path):
     assert not np.allclose(wrong.values[:50], res.frames.values[:50], atol=1e-3)
 
 
+def test_a_wrong_forced_polarity_leads_the_pose_calibrations_error(inverted_take, tmp_path, capsys):
+    """The inverting recorder's take with [decode] inverted = "no": the pose calibration failed with
+    'sensor 1 reads 2.2 g held still ... is it plugged in and working', not naming the setting."""
+    t = _folder(inverted_take, tmp_path, '[decode]\ninverted = "no"\n')
+    assert main(["process", "-q", str(t)]) == 2
+    err = capsys.readouterr().err
+    assert f'{t / "take.toml"}: [decode] inverted = "no" is set; told the wrong polarity' in err
+    assert 'try "auto" (then: ' in err and err.count("\n") == 1
+
+
 def test_take_folder_auto_decides_from_the_range_calibration(inverted_take, tmp_path):
     t = _folder(inverted_take, tmp_path, "")
     fr = take_frames(t)
