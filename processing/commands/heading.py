@@ -44,6 +44,8 @@ def run(args) -> int:
         for c in edits.headings.values():
             keys = ", ".join(f"{t:g} s: {d:g} deg" for t, d in c.keys)
             print(f"{c.bone} ({c.interp}): {keys}")
+        if not edits.headings:
+            print(f"{path}: no heading keys")
         return 0
     if not args.bone:
         raise InputError("give --bone (and --key T:DEG, or --clear), or --list")

@@ -343,6 +343,9 @@ def test_heading_command_keys_edits_and_keeps_other_sections(tmp_path, capsys):
     assert "--key expects TIME:DEGREES" in capsys.readouterr().err
     assert main(["heading", str(t), "--bone", "forearm_r", "--clear"]) == 0
     assert load_edits(t / "edits.toml").headings == {}
+    capsys.readouterr()
+    assert main(["heading", str(t), "--list"]) == 0  # printed nothing at all
+    assert capsys.readouterr().out == f"{t / 'edits.toml'}: no heading keys\n"
 
 
 def test_take_frames_shares_the_decode_cache(take):
