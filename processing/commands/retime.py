@@ -88,6 +88,10 @@ def run(args) -> int:
 
     from ._retime_twopass import run as run_twopass, wants_twopass
 
+    # before the match (tens of seconds on a long take), not after it: where the results go
+    for opt, given in (("-o", args.output), ("--map", args.map), ("--plot", args.plot), ("--peaks", args.peaks)):
+        if given and not Path(given).resolve().parent.is_dir():
+            raise InputError(f"{opt} {given}: no folder {Path(given).parent} to write it in")
     if wants_twopass(args):
         return run_twopass(args)
     if args.object is None or args.sensor is None:

@@ -71,3 +71,14 @@ def test_a_keyed_bvh_too_short_for_its_accelerations_is_refused_in_one_line(path
 def test_the_same_take_as_slow_and_natural_is_refused(paths, capsys):
     _refused(capsys, ["retime", str(paths / "natural"), "--take", str(paths / "natural") + "/", "-o",
                       str(paths / "x.bvh")], "same take")
+
+
+@pytest.mark.parametrize("opt", ["-o", "--map", "--plot"])
+def test_an_output_in_a_missing_folder_is_refused_before_the_match(paths, capsys, opt):
+    """It was refused after the match ('nodir/x.bvh: No such file or directory'), and a --plot there
+    after the BVH and the map were written."""
+    argv = ["retime", str(paths / "slow"), "--take", str(paths / "natural"), "-o", str(paths / "x.bvh")]
+    argv += [] if opt == "-o" else [opt, str(paths / "nodir" / "p")]
+    if opt == "-o":
+        argv[-1] = str(paths / "nodir" / "x.bvh")
+    _refused(capsys, argv, f"{opt} {paths / 'nodir'}", f"no folder {paths / 'nodir'} to write it in")
