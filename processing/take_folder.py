@@ -182,6 +182,10 @@ def check_segments(segments, root: Path) -> None:
             raise InputError(f"{root / seg}: segment missing (its sidecar {side.name} is in the take)")
     # Consecutive segments of one stream: indices and first frames must join up.
     docs = [(w, d) for w, d in docs if isinstance(d.get("index"), int)]
+    for (w0, d0), (w1, d1) in zip(docs, docs[1:]):  # as listed: decoded in that order
+        if d0.get("stream") == d1.get("stream") and d1["index"] < d0["index"]:
+            raise InputError(f"{Path(w1).name} (segment {d1['index']}) is listed after {Path(w0).name} "
+                             f"(segment {d0['index']}): give the segments in recording order")
     docs.sort(key=lambda wd: (str(wd[1].get("stream")), wd[1]["index"]))
     for (w0, d0), (w1, d1) in zip(docs, docs[1:]):
         if d0.get("stream") != d1.get("stream"):

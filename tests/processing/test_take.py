@@ -228,6 +228,11 @@ def test_a_missing_segment_is_named(tmp_path, capsys):
     assert main(["process", str(t)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.endswith("s-0009.wav: segment listed in take.toml is missing") and "\n" not in err
+    # listed out of order: was 's-0001.json: first_frame 0 overlaps the previous segment' when decoding
+    (t / "take.toml").write_text('range = "../board.toml"\nsegments = ["s-0003.wav", "s-0001.wav"]\n')
+    with pytest.raises(InputError, match=r"s-0001.wav \(segment 1\) is listed after s-0003.wav \(segment 2\): "
+                                         "give the segments in recording order"):
+        load_take(t)
 
 
 def test_bad_take_files_give_one_line(tmp_path):
