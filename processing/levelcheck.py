@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -259,7 +259,14 @@ def level_check_file(path: str | os.PathLike, seconds: float = 5.0) -> LevelRepo
     if len(x) < info.rate * 0.5:
         raise InputError(f"{path}: {len(x) / info.rate:.2f} s of audio; expected at least "
                          "0.5 s (better 5)")
-    return check_levels(x, info.rate, path=os.fspath(path), fmt=info.format_name)
+    r = check_levels(x, info.rate, path=os.fspath(path), fmt=info.format_name)
+    try:  # a file shorter than its header says reads here, but `mocap decode` refuses it: say so
+        read_info(path)
+    except InputError as e:
+        cut = str(e).split(": ", 1)[-1]
+        r = replace(r, problems=(*r.problems, f"{cut}: still being written, or cut short (a copy, or a "
+                                              "recorder that stopped mid-take); mocap decode refuses it"))
+    return r
 
 
 def _fmt_corner(v: float | None) -> str:

@@ -161,3 +161,14 @@ def test_refusals_are_one_line(tmp_path, capsys):
         level_check_file(short, -1.0)
     assert main(["level-check", str(tmp_path / "nope.wav")]) == 2
     assert capsys.readouterr().err.strip() == f"mocap level-check: error: {tmp_path / 'nope.wav'}: no such file"
+
+
+@pytest.mark.skipif(not (RECORDINGS / "r01_dc_48k16.wav").exists(), reason="../shared/data not present")
+def test_a_wav_shorter_than_its_header_is_a_problem(tmp_path):
+    """It read 'ok: levels and sync look right' on a file mocap decode then refuses."""
+    cut = tmp_path / "cut.wav"
+    cut.write_bytes((RECORDINGS / "r01_dc_48k16.wav").read_bytes()[:600_000])
+    r = level_check_file(cut)
+    assert not r.ok and len(r.problems) == 1
+    assert r.problems[0].startswith("truncated WAV data (header claims") and "mocap decode refuses it" in r.problems[0]
+    assert level_check_file(RECORDINGS / "r01_dc_48k16.wav").ok
