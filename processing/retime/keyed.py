@@ -63,17 +63,18 @@ def bone_table(path) -> dict[str, str]:
     return data
 
 
-def sensor_bones(motion, rig, table: dict[str, str]) -> dict[int, str]:
+def sensor_bones(motion, rig, table: dict[str, str], where: str = "bone table") -> dict[int, str]:
     """Sensor index -> BVH bone spec, for every sensed rig bone the BVH has: named by the
-    table, else a joint of the rig bone's own name, else found by the usual naming
-    conventions (bone_names.py: CMU, Mixamo, Unity-style, Character Creator, Blender)."""
+    table (a name it does not have is refused, not dropped), else a joint of the rig bone's own
+    name, else found by the usual naming conventions (bone_names.py: CMU, Mixamo, Unity-style,
+    Character Creator, Blender)."""
     from ..bone_names import guess_bone
     from ..simulate.scenes import resolve_bone
 
     known = {b.name for b in rig.bones} | set(rig.sensors)
     extra = sorted(set(table) - known)
     if extra:
-        raise InputError(f"bone table: {extra[0]!r} is not a sensed bone or sensor of rig {rig.name!r} "
+        raise InputError(f"{where}: {extra[0]!r} is not a sensed bone or sensor of rig {rig.name!r} "
                          f"(bones: {', '.join(b.name for b in rig.bones if b.sensor)})")
     out = {}
     for b in rig.bones:
@@ -85,7 +86,10 @@ def sensor_bones(motion, rig, table: dict[str, str]) -> dict[int, str]:
                 continue
             try:
                 resolve_bone(motion, spec)
-            except MocapError:
+            except MocapError as e:
+                if given is not None:  # the user's own name: say so, do not match without the sensor
+                    key = b.name if b.name in table else b.sensor
+                    raise InputError(f"{where}: {key} = {given!r}: {e}") from None
                 continue
             out[int(b.sensor[1:]) - 1] = spec
             break
@@ -164,7 +168,7 @@ def retime_keyed_bvh(motion, take_path, bones_table=None, unit_m=None, settings:
     span) for a keyed BVH (named `where` in messages) against a natural take."""
     check_length(motion, where)
     nat = take_signals.load(take_path)
-    specs = sensor_bones(motion, nat.result.pose.rig, bone_table(bones_table))
+    specs = sensor_bones(motion, nat.result.pose.rig, bone_table(bones_table), str(bones_table))
     used = sorted(specs)
     model = keyed_model(motion, specs, unit_m)
     t, y, v = take_signals.natural_side(nat)

@@ -130,3 +130,19 @@ def test_the_shared_walks_own_bvh_lands_on_its_take_within_a_fraction_of_a_frame
     rows = tm.src_s > motion.times[0] + 0.05
     err = (tm.dst_s - (truth["motion_start_s"] + tm.src_s))[rows] * 60.0
     assert abs(np.median(err)) <= 0.2 and np.median(np.abs(err)) <= 0.5 and np.percentile(np.abs(err), 95) <= 2.0
+
+
+def test_a_joint_the_bone_table_names_wrongly_is_refused_not_dropped():
+    """forearm_r = "NoSuch" in --bones: the match went on without that sensor, without a word."""
+    from processing.errors import InputError
+    from processing.motions import builtin
+    from processing.retime.keyed import sensor_bones
+    from processing.rig import load_rig
+
+    motion, rig = builtin("reach"), load_rig("full_body")
+    assert len(sensor_bones(motion, rig, {"s2": DEFAULT_BONES[1]})) == 5
+    for key in ("forearm_r", "s2"):
+        with pytest.raises(InputError, match=rf"^b.toml: {key} = 'NoSuch': no joint named 'NoSuch'"):
+            sensor_bones(motion, rig, {key: "NoSuch"}, "b.toml")
+    with pytest.raises(InputError, match=r"^b.toml: 'forarm_r' is not a sensed bone"):
+        sensor_bones(motion, rig, {"forarm_r": "NoSuch"}, "b.toml")
