@@ -91,6 +91,9 @@ def take_info(take: Path) -> dict:
 
 
 def run(args) -> int:
+    from ..errors import InputError
+    if not args.output.resolve().parent.is_dir():  # before processing; and named, not its .tmp
+        raise InputError(f"{args.output}: no folder {args.output.parent} to write it in")
     info = take_info(args.take)
     tmp = args.output.with_name(args.output.name + ".tmp")
     tmp.write_text(json.dumps(info) + "\n")

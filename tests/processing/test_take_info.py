@@ -71,3 +71,11 @@ def test_not_a_take_folder(tmp_path, capsys):
     assert main(["take-info", str(tmp_path / "nope"), "-o", str(tmp_path / "i.json")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not a take folder" in err[0] and not (tmp_path / "i.json").exists()
+
+
+def test_an_output_in_a_missing_folder_is_named_before_processing(tmp_path, capsys):
+    """It processed the take, then said 'nodir/i.json.tmp: No such file or directory'."""
+    out = tmp_path / "nodir" / "i.json"
+    assert main(["take-info", str(tmp_path / "nope"), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{out}: no folder {out.parent} to write it in" in err and ".tmp" not in err
