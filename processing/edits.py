@@ -96,6 +96,9 @@ def parse_edits(data: dict, where: str = "edits") -> Edits:
     retime = data.get("retime")
     if retime is not None and not isinstance(retime, dict):
         raise InputError(f"{where}: [retime] must be a table")
+    if retime is not None and "slow" in retime:  # take.toml's key, ignored here without a word
+        raise InputError(f"{where}: [retime] slow names the slow pass in the take's take.toml, not in its "
+                         f"edits (this [retime] holds retiming peak edits); move it there")
     e.retime = retime
     return e
 

@@ -286,6 +286,9 @@ def test_edits_file_validation(tmp_path):
                  '[[warp]]\nbone = "a"\nat = 1.0\ndir = [0, 0, 1]\n[mine]\nx = 1\n')
     e = load_edits(p)
     save_edits(p, e)
+    p.with_name("x.toml").write_text('[retime]\nslow = "../walk_slow"\n')  # take.toml's key: was ignored
+    with pytest.raises(InputError, match=r"x.toml: \[retime\] slow names the slow pass in the take's take.toml"):
+        load_edits(p.with_name("x.toml"))
     again = load_edits(p)
     assert again.retime == {"peaks": [1.0, 2.0]} and again.other == {"mine": {"x": 1}}
     assert again.warp == e.warp and list(again.headings) == ["a"]
