@@ -47,10 +47,9 @@ class TakeConfig:
 
 
 
-def load_take(path: str | os.PathLike) -> TakeConfig:
-    root = Path(path)
-    if not root.is_dir():
-        raise InputError(f"{root}: not a take folder (expected a directory with the recording's WAVs)")
+def read_take_spec(root: Path) -> dict:
+    """take.toml's tables, every key and value checked (one line naming the file); {} without
+    the file. Needs no recording (`mocap warp` edits a take folder holding only take.toml)."""
     spec: dict = {}
     if (root / TAKE_FILE).exists():
         spec = read_toml(root / TAKE_FILE, "a take file (TOML)")
@@ -79,7 +78,20 @@ def load_take(path: str | os.PathLike) -> TakeConfig:
         bad = sorted(set(table) - keys)
         if bad:
             raise InputError(f"{where}: {name}: unknown key {bad[0]!r} (expected {', '.join(sorted(keys))})")
+    from .export import EXPORT_FPS
+    if export.get("fps", 30) not in EXPORT_FPS:
+        raise InputError(f"{where}: [export] fps must be one of {', '.join(map(str, EXPORT_FPS))}, "
+                         f"got {export['fps']!r}")
+    return spec
 
+
+def load_take(path: str | os.PathLike) -> TakeConfig:
+    root = Path(path)
+    if not root.is_dir():
+        raise InputError(f"{root}: not a take folder (expected a directory with the recording's WAVs)")
+    spec = read_take_spec(root)
+    where = root / TAKE_FILE
+    orient, export, retime = spec.get("orient", {}), spec.get("export", {}), spec.get("retime", {})
     if "segments" in spec:
         segments = tuple(root / s for s in spec["segments"])
         for s in segments:
@@ -125,9 +137,6 @@ def load_take(path: str | os.PathLike) -> TakeConfig:
             raise InputError(f"{where}: [orient] smooth: {e}") from None
         smooth = tuple(smooth)
     fps = export.get("fps", 30)
-    from .export import EXPORT_FPS
-    if fps not in EXPORT_FPS:
-        raise InputError(f"{where}: [export] fps must be one of {', '.join(map(str, EXPORT_FPS))}, got {fps!r}")
     try:
         decode = parse_decode(str(where), spec.get("decode"), keys=_DECODE_KEYS)
     except CalibrationFileError as e:

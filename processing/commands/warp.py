@@ -12,10 +12,11 @@ import numpy as np
 
 from ..directions import read_directions
 from ..edits import load_edits, save_edits
-from ..errors import InputError, read_toml
+from ..errors import InputError
 from ..rig import load_rig
-from ..export import EXPORT_FPS, frame_times
-from ..take import EDITS_FILE, OUT_DIR, TAKE_FILE, bvh_frame, posed_directions
+from ..export import frame_times
+from ..take import EDITS_FILE, OUT_DIR, bvh_frame, posed_directions
+from ..take_folder import read_take_spec
 from ..warp import MODES, WarpConstraint
 
 DEFAULT_RIG = "full_body"  # the rig a take without `rig` in take.toml uses (processing.take.load_take)
@@ -101,16 +102,10 @@ class _TakeContext:
 
     @classmethod
     def of(cls, take: Path) -> "_TakeContext":
-        spec = {}
-        if (take / TAKE_FILE).exists():
-            spec = read_toml(take / TAKE_FILE, "a take file (TOML)")
+        spec = read_take_spec(take)  # every key checked, as mocap process will
         rig_name = spec.get("rig", DEFAULT_RIG)
         rig = load_rig(take / rig_name if (take / rig_name).exists() else rig_name)
-        export = spec.get("export", {})
-        fps = export.get("fps", 30) if isinstance(export, dict) else None
-        if fps not in EXPORT_FPS:
-            raise InputError(f"{take / TAKE_FILE}: [export] fps must be one of "
-                             f"{', '.join(map(str, EXPORT_FPS))}, got {fps!r}")
+        fps = spec.get("export", {}).get("fps", 30)
         done = take / OUT_DIR / "directions.csv"
         times = posed_directions(read_directions(done), rig).time_s if done.exists() else None
         return cls(take, rig, fps, times if times is not None and len(times) else None)

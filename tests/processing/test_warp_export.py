@@ -190,3 +190,14 @@ def test_the_reported_walk_take_meets_its_constraint_at_bvh_frame_150(tmp_path):
     rig = load_rig("full_body")
     m = read_bvh(tmp_path / "T" / "out" / "take.bvh")
     assert angle(bvh_direction(m, rig, "forearm_r", 150), [1, 0, 0]) <= 1e-6
+
+
+@pytest.mark.parametrize("toml, says", [('rig = 5\n', "rig must be a string, got 5"),
+                                        ('rgi = "arm"\n', "unknown key 'rgi'")])
+def test_warp_checks_take_toml_as_process_does(tmp_path, capsys, toml, says):
+    """rig = 5 was a TypeError traceback; a misspelt key added the constraint on the default rig."""
+    (tmp_path / "take.toml").write_text(toml)
+    assert main(["warp", str(tmp_path), "--bone", "hand_r", "--at", "1", "--dir", "0,0,1"]) == 2
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'take.toml'}: {says}" in err and err.count("\n") == 1
+    assert not (tmp_path / "edits.toml").exists()
