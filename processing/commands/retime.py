@@ -131,6 +131,14 @@ def run(args) -> int:
             else performance.from_capture(args.capture, args.calibration, args.sensor))
     if args.span:
         perf = perf.cut(*args.span)
+    elif args.take:  # a take begins with its calibration poses, which keys never match: start
+        # --open before where the actor leaves pose B (the still test sees a gentle start late;
+        # the match may begin up to --open inside the span), and say so
+        from .take_info import take_info
+        start = max(take_info(Path(args.take))["markers"]["motion_start"] - args.open, perf.span[0])
+        perf = perf.cut(start, perf.span[1])
+        print(f"retime: no --span: the take from {start:.2f} s ({args.open:g} s before the actor leaves pose B) "
+              f"to its end, {perf.span[1]:.2f} s")
     curves = curves_for(path, perf, settings)
     store = peak_store(out, args.take, args.peaks, settings.method == "peaks" or settings.anchor_peaks)
     chosen = choose_peaks(store, curves, settings, args.object, perf.sensor)

@@ -50,6 +50,22 @@ def test_retimes_to_a_rendered_take(take):
     assert np.median(err) < 2 and np.percentile(err, 95) < 8
 
 
+def test_without_a_span_the_take_is_matched_from_its_motions_start(take, capsys):
+    """No --span matched the keys across the calibration poses too (a simulated bandai2 take: 125
+    frames median off); from --open before where the actor leaves pose B (here the arm-wave starts
+    from pose B itself, and the still test sees it leave at 6.55 s)."""
+    d, truth, _ = take
+    assert main(["retime", str(d / "keys.json"), "--object", "hand", "--take", str(d), "--sensor", "forearm_r",
+                 "-o", str(d / "nospan.json")]) == 0
+    said = capsys.readouterr().out
+    moved = read_keys(d / "nospan.json").objects["hand"]["location_x"].times
+    err = np.abs(moved - truth) * 60
+    # the take's 1 s still tail is in the default span, and sparse keys are not held there
+    # (docs/RETIMING.md, Ends): their last keys drift into it; the rest is as with a span
+    assert np.median(err) < 2 and np.percentile(err[: len(err) * 3 // 4], 95) < 8
+    assert "retime: no --span: the take from 6.05 s (0.5 s before the actor leaves pose B) to its end" in said
+
+
 def test_a_sensor_the_take_does_not_have(take, capsys):
     d, _, span = take
     assert main(["retime", str(d / "keys.json"), "--object", "hand", "--take", str(d), "--sensor", "hand_r",
