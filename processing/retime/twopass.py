@@ -451,7 +451,7 @@ def _doubt(r2: float, misplaced: float) -> str:
     """Why the match is doubtful, in a sentence for the user (empty when it is not)."""
     if r2 < LOW_CONFIDENCE_R2:
         return (f"the slow side explains only {100 * max(r2, 0):.0f} % of the natural take's readings "
-                f"(fit r2 {r2:.2f}): another motion, or another rig")
+                f"(fit r2 {r2:.2f}): not the same motion, or not the rig the sensors were worn as")
     if misplaced > MISPLACED_SHARE:
         return (f"the map puts {100 * misplaced:.0f} % of the slow take's motion where the natural take stands "
                 "still; the match has probably slipped (a repeated step or wave) near there")
