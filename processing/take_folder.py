@@ -95,6 +95,9 @@ def load_take(path: str | os.PathLike) -> TakeConfig:
     if "segments" in spec:
         segments = tuple(root / s for s in spec["segments"])
         for s in segments:
+            if s.is_symlink() and not s.exists():  # take-init --link, and the recording moved since
+                raise InputError(f"{s}: a link to {os.readlink(s)}, which is not there any more (the "
+                                 f"recording moved or was deleted?); link it again or copy it in")
             if not s.exists():
                 raise InputError(f"{s}: segment listed in {TAKE_FILE} is missing")
     else:

@@ -98,3 +98,15 @@ def test_another_file_of_the_same_name_in_the_take_folder_is_refused_untouched(t
     assert main(["take-init", str(take), str(rec), "--range", str(board)]) != 0
     assert "another file of that name" in _error(capsys)
     assert (take / "rec.wav").read_text() == "something else" and not (take / "take.toml").exists()
+
+
+def test_a_linked_recording_that_moved_is_named_as_such(tmp_path, board, capsys):
+    """It was 'take1/rec.wav: segment listed in take.toml is missing', though the take's link is there."""
+    from processing.errors import InputError
+    from processing.take import load_take
+    rec = _wav(tmp_path / "rec.wav")
+    take = tmp_path / "take1"
+    assert main(["take-init", str(take), str(rec), "--range", str(board), "--link"]) == 0
+    rec.rename(tmp_path / "moved.wav")
+    with pytest.raises(InputError, match=rf"take1/rec.wav: a link to {rec}, which is not there any more"):
+        load_take(take)
