@@ -23,6 +23,8 @@ from typing import Callable
 import numpy as np
 
 from .core.dynamic import CompensationSettings
+from .core.layout import N_SENSORS
+from .core.poses import GIVE_POSES
 from .directions import Directions, write_directions
 from .edits import Edits, load_edits
 from .errors import InputError
@@ -135,6 +137,20 @@ def decode_settings(cfg: TakeConfig) -> dict:
 
     tables = [cfg.decode] + ([read_decode(cfg.session)] if cfg.session else []) + [read_decode(cfg.range)]
     return resolve_settings(tables, read_range(cfg.range)[0])
+
+
+def _blame_forced_polarity(cfg: TakeConfig, error: InputError) -> InputError:
+    """A pose calibration that fails under a polarity the user set ([decode] inverted): that
+    setting, told wrong, reads every sensor wrong ("reads 2.21 g held still"), so it leads."""
+    from .calibfile import read_decode
+
+    files = [(cfg.root / TAKE_FILE, cfg.decode)] + ([(cfg.session, read_decode(cfg.session))] if cfg.session else [])
+    for path, table in files + [(cfg.range, read_decode(cfg.range))]:
+        if table.inverted is not None:
+            said = "yes" if table.inverted else "no"
+            return InputError(f'{path}: [decode] inverted = "{said}" is set; told the wrong polarity, every '
+                              f'sensor reads wrong: try "auto" (then: {error})')
+    return error
 
 
 def _frames_arrays(fr) -> dict:
@@ -352,22 +368,32 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     res.frames = frames
 
     # 2. calibrate: the board's range calibration and the session's pose calibration (mountings)
+    # only the rig's sensors need be worn (the arm rig's three: the others may lie on the table)
+    worn = [int(n[1:]) - 1 for n in rig.sensors] or list(range(N_SENSORS))
     k_cal = _key("calibrate", k_decode, _fingerprint(cfg.range),
-                 _fingerprint(cfg.session) if cfg.session else None, cfg.pose_a, cfg.pose_b, cfg.pose_method)
+                 _fingerprint(cfg.session) if cfg.session else None, cfg.pose_a, cfg.pose_b, cfg.pose_method,
+                 *([worn] if len(worn) < N_SENSORS else []))  # five worn: the key as before
 
     def do_calibrate():
         if cfg.session is not None:
             _, mountings, pose = read_session(cfg.session)
+            unused = [k + 1 for k in worn if pose["sensor"][k].get("unused")]
+            if unused:
+                raise InputError(f"{cfg.session}: sensor {unused[0]} was not calibrated in that session "
+                                 f"(its rig did not use it), but this take's rig {rig.name!r} does")
         else:
             fr = frames[frames.good]
             f = cal.apply(fr.values)
             pa, pb = cfg.pose_a, cfg.pose_b
             try:
                 if pa is None:
-                    pa, pb = find_poses(fr.time_s, fr.seq, f)
-                mountings, rows = calibrate_poses(fr.time_s, f, pa, pb, cfg.pose_method)
+                    pa, pb = find_poses(fr.time_s, fr.seq, f, sensors=worn)
+                mountings, rows = calibrate_poses(fr.time_s, f, pa, pb, cfg.pose_method, worn)
             except InputError as e:
-                raise blame_polarity(frames, e) from None
+                # the take's own way to give the poses, not mocap orient's options
+                e = InputError(str(e).replace(GIVE_POSES, f"give pose_a = [t0, t1] and pose_b = [t0, t1] "
+                                                          f"(seconds) in {cfg.root / 'take.toml'}"))
+                raise blame_polarity(frames, _blame_forced_polarity(cfg, e)) from None
             pose = {"method": cfg.pose_method, "pose_a_s": list(pa), "pose_b_s": list(pb), "sensor": rows}
         return (mountings, pose), {"mountings": mountings, "pose": np.array(json.dumps(pose))}
 
@@ -414,12 +440,21 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
         write_positions_csv(outputs["positions"], pose)
         write_bones_csv(outputs["bones"], pose, flags)
         write_directions(outputs["directions"], directions)
-        write_session(outputs["session"], cal, source or cfg.range.name, pose_table)
+        write_session(outputs["session"], cal, source or cfg.range.name, pose_table, keep_same=True)
         return pose, {"times_s": pose.times_s, "rotations": pose.rotations, "root_m": pose.root_m}
 
     res.pose = stage(4, "export", k_export, do_export,
                      lambda a: Pose(rig, a["times_s"], a["rotations"], a["root_m"]))
     res.outputs = outputs
+    made = list(cache.dir.glob("retime-*.npz"))  # the retime stage ran here once
+    if cfg.retime_slow is None and made:  # [retime] slow taken out: its outputs would go stale unseen
+        from .retime.take_stage import OUT_BVH, OUT_MAP
+        gone = [p for p in (out / OUT_BVH, out / OUT_MAP) if p.exists()]
+        for p in gone + made:
+            p.unlink()
+        if gone:
+            res.notes.append(f"{gone[0]}: removed, with the take's [retime] slow (it would no longer follow "
+                             "its edits)")
     if cfg.retime_slow is not None:  # 5. the slow pass on this take's timing (retime/take_stage.py)
         from .retime.take_stage import retime_stage
         # the match reads the readings, orientations and rig, never edits.toml: a heading key or a

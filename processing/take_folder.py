@@ -18,6 +18,10 @@ _DECODE_KEYS = ("inverted", "sync_channel")
 _ORIENT_KEYS = {"method", "dynamic", "smooth"}
 _EXPORT_KEYS = {"fps"}
 _RETIME_KEYS = {"slow"}
+# Values a key may take, checked when the take is loaded (a typo would otherwise surface after
+# decoding, or as a traceback, without naming the file).
+_CHOICES = {"pose_method": ("wahba", "two"), "method": ("pitch-roll", "paper"),
+            "dynamic": ("joint", "compensate", "none")}
 
 
 @dataclass(frozen=True)
@@ -43,10 +47,9 @@ class TakeConfig:
 
 
 
-def load_take(path: str | os.PathLike) -> TakeConfig:
-    root = Path(path)
-    if not root.is_dir():
-        raise InputError(f"{root}: not a take folder (expected a directory with the recording's WAVs)")
+def read_take_spec(root: Path) -> dict:
+    """take.toml's tables, every key and value checked (one line naming the file); {} without
+    the file. Needs no recording (`mocap warp` edits a take folder holding only take.toml)."""
     spec: dict = {}
     if (root / TAKE_FILE).exists():
         spec = read_toml(root / TAKE_FILE, "a take file (TOML)")
@@ -54,16 +57,47 @@ def load_take(path: str | os.PathLike) -> TakeConfig:
     extra = sorted(set(spec) - _TAKE_KEYS)
     if extra:
         raise InputError(f"{where}: unknown key {extra[0]!r} (expected {', '.join(sorted(_TAKE_KEYS))})")
+    for name in ("orient", "export", "retime", "decode"):
+        if not isinstance(spec.get(name, {}), dict):
+            raise InputError(f"{where}: {name} must be a table [{name}], got {spec[name]!r}")
+    for name in ("range", "session", "rig", "pose_method"):
+        if name in spec and not isinstance(spec[name], str):
+            raise InputError(f"{where}: {name} must be a string, got {spec[name]!r}")
+    if "segments" in spec and not (isinstance(spec["segments"], list)
+                                   and all(isinstance(s, str) for s in spec["segments"])):
+        raise InputError(f"{where}: segments must be a list of WAV names, e.g. [\"rec-0001.wav\"], "
+                         f"got {spec['segments']!r}")
     orient, export, retime = spec.get("orient", {}), spec.get("export", {}), spec.get("retime", {})
+    for name, table in (("pose_method", spec), ("method", orient), ("dynamic", orient)):
+        if name in table and table[name] not in _CHOICES[name]:
+            where_key = name if table is spec else f"[orient] {name}"
+            raise InputError(f"{where}: {where_key} = {table[name]!r}; expected "
+                             + " or ".join(f'"{c}"' for c in _CHOICES[name]))
     for table, keys, name in ((orient, _ORIENT_KEYS, "[orient]"), (export, _EXPORT_KEYS, "[export]"),
                               (retime, _RETIME_KEYS, "[retime]")):
         bad = sorted(set(table) - keys)
         if bad:
             raise InputError(f"{where}: {name}: unknown key {bad[0]!r} (expected {', '.join(sorted(keys))})")
+    from .export import EXPORT_FPS
+    if export.get("fps", 30) not in EXPORT_FPS:
+        raise InputError(f"{where}: [export] fps must be one of {', '.join(map(str, EXPORT_FPS))}, "
+                         f"got {export['fps']!r}")
+    return spec
 
+
+def load_take(path: str | os.PathLike) -> TakeConfig:
+    root = Path(path)
+    if not root.is_dir():
+        raise InputError(f"{root}: not a take folder (expected a directory with the recording's WAVs)")
+    spec = read_take_spec(root)
+    where = root / TAKE_FILE
+    orient, export, retime = spec.get("orient", {}), spec.get("export", {}), spec.get("retime", {})
     if "segments" in spec:
         segments = tuple(root / s for s in spec["segments"])
         for s in segments:
+            if s.is_symlink() and not s.exists():  # take-init --link, and the recording moved since
+                raise InputError(f"{s}: a link to {os.readlink(s)}, which is not there any more (the "
+                                 f"recording moved or was deleted?); link it again or copy it in")
             if not s.exists():
                 raise InputError(f"{s}: segment listed in {TAKE_FILE} is missing")
     else:
@@ -106,9 +140,6 @@ def load_take(path: str | os.PathLike) -> TakeConfig:
             raise InputError(f"{where}: [orient] smooth: {e}") from None
         smooth = tuple(smooth)
     fps = export.get("fps", 30)
-    from .export import EXPORT_FPS
-    if fps not in EXPORT_FPS:
-        raise InputError(f"{where}: [export] fps must be one of {', '.join(map(str, EXPORT_FPS))}, got {fps!r}")
     try:
         decode = parse_decode(str(where), spec.get("decode"), keys=_DECODE_KEYS)
     except CalibrationFileError as e:
@@ -163,6 +194,10 @@ def check_segments(segments, root: Path) -> None:
             raise InputError(f"{root / seg}: segment missing (its sidecar {side.name} is in the take)")
     # Consecutive segments of one stream: indices and first frames must join up.
     docs = [(w, d) for w, d in docs if isinstance(d.get("index"), int)]
+    for (w0, d0), (w1, d1) in zip(docs, docs[1:]):  # as listed: decoded in that order
+        if d0.get("stream") == d1.get("stream") and d1["index"] < d0["index"]:
+            raise InputError(f"{Path(w1).name} (segment {d1['index']}) is listed after {Path(w0).name} "
+                             f"(segment {d0['index']}): give the segments in recording order")
     docs.sort(key=lambda wd: (str(wd[1].get("stream")), wd[1]["index"]))
     for (w0, d0), (w1, d1) in zip(docs, docs[1:]):
         if d0.get("stream") != d1.get("stream"):

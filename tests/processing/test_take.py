@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import numpy as np
@@ -14,6 +15,7 @@ from processing.errors import InputError
 from processing.motions import builtin, DEFAULT_BONES
 from processing.take import load_take, process_take
 from processing.wav import write_wav
+from test_take_init import write_board  # noqa: E402
 
 SPEED = 0.25  # slow-motion acting
 
@@ -92,6 +94,30 @@ def test_rerun_uses_the_cache_and_heading_edits_recompute_only_the_export(take):
     assert motion.frame_time == pytest.approx(1 / 30)
 
 
+def test_a_take_reusing_another_takes_session_is_not_redone_by_that_takes_edits(take, tmp_path, monkeypatch):
+    """out/session.toml was rewritten (a new created_utc) on every export, so a heading key on the
+    take whose session another take reuses made that one decode, calibrate, orient and export again."""
+    process_take(take, progress=None)
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "rec.wav").symlink_to((take / "rec.wav").resolve())
+    (other / "take.toml").write_text('range = "../board.toml"\nsession = "../take/out/session.toml"\n')
+    assert process_take(other, progress=None).ran == ["decode", "calibrate", "orient", "export"]
+    session = (take / "out" / "session.toml").read_bytes()
+    edits = load_edits(take / "edits.toml")
+    edits.set_heading("upper_arm_r", [[0.0, 30.0]], "linear")
+    save_edits(take / "edits.toml", edits)
+    import processing.calibfile
+    monkeypatch.setattr(processing.calibfile, "_now", lambda: "2031-01-01T00:00:00Z")  # a later run
+    assert process_take(take, progress=None).ran == ["export"]
+    assert (take / "out" / "session.toml").read_bytes() == session
+    assert process_take(other, progress=None).ran == []
+    (take / "take.toml").write_text('range = "../board.toml"\npose_method = "two"\n')
+    process_take(take, progress=None)  # another calibration: the file follows it
+    assert (take / "out" / "session.toml").read_bytes() != session
+    assert "calibrate" in process_take(other, progress=None).ran
+
+
 def test_a_deleted_cache_entry_or_output_is_recomputed_alone(take):
     process_take(take, progress=None)
     for p in (take / ".cache").glob("orient-*.npz"):
@@ -165,7 +191,7 @@ def _sidecar(path, **kw):
 def _folder(tmp_path):
     t = tmp_path / "bad"
     t.mkdir()
-    (tmp_path / "board.toml").write_text("")
+    write_board(tmp_path / "board.toml")
     (t / "take.toml").write_text('range = "../board.toml"\n')
     return t
 
@@ -202,6 +228,11 @@ def test_a_missing_segment_is_named(tmp_path, capsys):
     assert main(["process", str(t)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.endswith("s-0009.wav: segment listed in take.toml is missing") and "\n" not in err
+    # listed out of order: was 's-0001.json: first_frame 0 overlaps the previous segment' when decoding
+    (t / "take.toml").write_text('range = "../board.toml"\nsegments = ["s-0003.wav", "s-0001.wav"]\n')
+    with pytest.raises(InputError, match=r"s-0001.wav \(segment 1\) is listed after s-0003.wav \(segment 2\): "
+                                         "give the segments in recording order"):
+        load_take(t)
 
 
 def test_bad_take_files_give_one_line(tmp_path):
@@ -215,6 +246,28 @@ def test_bad_take_files_give_one_line(tmp_path):
         load_take(t)
     (t / "take.toml").write_text('range = "../board.toml"\n[orient]\nsmooth = [4, 3]\n')
     with pytest.raises(InputError, match="smoothing width must be an odd number"):
+        load_take(t)
+
+
+@pytest.mark.parametrize("text, says", [
+    ('[orient]\nmethod = "pich-roll"\n', "[orient] method = 'pich-roll'; expected \"pitch-roll\" or \"paper\""),
+    ('[orient]\ndynamic = "compensated"\n', "[orient] dynamic = 'compensated'; expected \"joint\" or"),
+    ('pose_method = "tow"\n', "pose_method = 'tow'; expected \"wahba\" or \"two\""),
+    ('rig = 5\n', "rig must be a string, got 5"),
+    ('session = 4\n', "session must be a string, got 4"),
+    ('segments = "a.wav"\n', "segments must be a list of WAV names"),
+    ('orient = 3\n', "orient must be a table [orient], got 3"),
+])
+def test_a_wrong_value_in_take_toml_is_named_when_the_take_loads(tmp_path, text, says):
+    """Each was a traceback or an unnamed error after decoding (or, for a string of segments,
+    'a: segment listed in take.toml is missing')."""
+    t = _folder(tmp_path)
+    _wav(t / "a.wav")
+    (t / "take.toml").write_text('range = "../board.toml"\n' + text)
+    with pytest.raises(InputError, match="take.toml: " + re.escape(says)):
+        load_take(t)
+    (t / "take.toml").write_text("range = 3\n")
+    with pytest.raises(InputError, match="take.toml: range must be a string, got 3"):
         load_take(t)
 
 
@@ -233,6 +286,9 @@ def test_edits_file_validation(tmp_path):
                  '[[warp]]\nbone = "a"\nat = 1.0\ndir = [0, 0, 1]\n[mine]\nx = 1\n')
     e = load_edits(p)
     save_edits(p, e)
+    p.with_name("x.toml").write_text('[retime]\nslow = "../walk_slow"\n')  # take.toml's key: was ignored
+    with pytest.raises(InputError, match=r"x.toml: \[retime\] slow names the slow pass in the take's take.toml"):
+        load_edits(p.with_name("x.toml"))
     again = load_edits(p)
     assert again.retime == {"peaks": [1.0, 2.0]} and again.other == {"mine": {"x": 1}}
     assert again.warp == e.warp and list(again.headings) == ["a"]
@@ -243,7 +299,7 @@ def test_take_init_makes_a_loadable_take_folder(tmp_path, capsys):
     src.mkdir()
     _wav(src / "s-0001.wav")
     _sidecar(src / "s-0001.wav")
-    (tmp_path / "board.toml").write_text("")
+    write_board(tmp_path / "board.toml")
     t = tmp_path / "take"
     assert main(["take-init", str(t), str(src / "s-0001.wav"), "--range", str(tmp_path / "board.toml"),
                  "--rig", "arm", "--fps", "25"]) == 0
@@ -295,6 +351,9 @@ def test_heading_command_keys_edits_and_keeps_other_sections(tmp_path, capsys):
     assert "--key expects TIME:DEGREES" in capsys.readouterr().err
     assert main(["heading", str(t), "--bone", "forearm_r", "--clear"]) == 0
     assert load_edits(t / "edits.toml").headings == {}
+    capsys.readouterr()
+    assert main(["heading", str(t), "--list"]) == 0  # printed nothing at all
+    assert capsys.readouterr().out == f"{t / 'edits.toml'}: no heading keys\n"
 
 
 def test_take_frames_shares_the_decode_cache(take):
@@ -304,3 +363,37 @@ def test_take_frames_shares_the_decode_cache(take):
     res = process_take(take, progress=None)
     assert "decode" in res.cached and res.frames.equals(fr)
     assert take_frames(take).equals(fr)
+
+
+def test_a_take_wears_only_its_rigs_sensors(rendered, tmp_path, capsys):
+    """The arm rig's three sensors worn, s4 and s5 left lying on the table: the take processes
+    (every sensor had to do the poses); a rig that uses them is refused, with the take's own way
+    to give the poses (take.toml's pose_a/pose_b, not mocap orient's --pose-a/--pose-b)."""
+    from dataclasses import replace
+
+    from processing.simulate import render as sim
+    from processing.simulate.scenes import take_trajectory
+
+    traj = take_trajectory(builtin("reach"), list(DEFAULT_BONES), 1.0)
+    limb, pos = traj.limb.copy(), traj.position_m.copy()
+    limb[:, 3:], pos[:, 3:] = limb[0, 3:], pos[0, 3:]
+    traj = replace(traj, limb=limb, position_m=pos)
+    st = replace(sim.LineInSettings(), duration_s=traj.duration_s)
+    audio, truth = sim.render_linein(st, traj, sim.make_board(7))
+    t = tmp_path / "arm3"
+    t.mkdir()
+    write_wav(t / "rec.wav", st.fs, audio)
+    shutil.copy(rendered / "board.toml", tmp_path / "board.toml")
+    (t / "take.toml").write_text('range = "../board.toml"\nrig = "arm"\n')
+    assert main(["process", "-q", str(t)]) == 0
+    (t / "take.toml").write_text('range = "../board.toml"\nrig = "full_body"\n')
+    capsys.readouterr()
+    assert main(["process", "-q", str(t)]) == 2
+    err = capsys.readouterr().err
+    assert "no later still pose that differs from it on every sensor" in err and "--pose-a" not in err
+    assert f"give pose_a = [t0, t1] and pose_b = [t0, t1] (seconds) in {t / 'take.toml'}" in err
+    # its session reused by a take whose rig uses s4: refused, not s4 at the identity mounting
+    shutil.copy(t / "out" / "session.toml", tmp_path / "session.toml")
+    (t / "take.toml").write_text('range = "../board.toml"\nrig = "full_body"\nsession = "../session.toml"\n')
+    assert main(["process", "-q", str(t)]) == 2
+    assert "session.toml: sensor 4 was not calibrated in that session" in capsys.readouterr().err

@@ -140,6 +140,18 @@ def test_frame_option_needs_the_processed_take(tmp_path, capsys):
     assert not (tmp_path / "edits.toml").exists()
 
 
+def test_a_radius_shorter_than_a_bvh_frame_is_refused_when_added(tmp_path, capsys):
+    """It was stored, and `mocap process` then stopped on it (docs/WARPING.md: a radius is at least
+    one BVH frame); the take's [export] fps sets the frame."""
+    (tmp_path / "take.toml").write_text('rig = "arm"\n[export]\nfps = 60\n')
+    base = ["warp", str(tmp_path), "--bone", "hand_r", "--at", "1", "--dir", "0,0,1", "--radius"]
+    assert main([*base, "0.01"]) == 2
+    err = capsys.readouterr().err
+    assert "--radius 0.01: shorter than one BVH frame (0.0167 s at 60 fps)" in err and err.count("\n") == 1
+    assert not (tmp_path / "edits.toml").exists()
+    assert main([*base, "0.02"]) == 0
+
+
 @pytest.mark.parametrize("second", [["--at", "{t1}"], ["--frame", "30"], ["--at", "{t2}"]])
 def test_a_second_constraint_on_the_same_bone_and_frame_is_refused(processed, capsys, second):
     """Same BVH frame (30 at 30 fps: t0 + 1 s), by time a little off or by frame number."""
@@ -178,3 +190,14 @@ def test_the_reported_walk_take_meets_its_constraint_at_bvh_frame_150(tmp_path):
     rig = load_rig("full_body")
     m = read_bvh(tmp_path / "T" / "out" / "take.bvh")
     assert angle(bvh_direction(m, rig, "forearm_r", 150), [1, 0, 0]) <= 1e-6
+
+
+@pytest.mark.parametrize("toml, says", [('rig = 5\n', "rig must be a string, got 5"),
+                                        ('rgi = "arm"\n', "unknown key 'rgi'")])
+def test_warp_checks_take_toml_as_process_does(tmp_path, capsys, toml, says):
+    """rig = 5 was a TypeError traceback; a misspelt key added the constraint on the default rig."""
+    (tmp_path / "take.toml").write_text(toml)
+    assert main(["warp", str(tmp_path), "--bone", "hand_r", "--at", "1", "--dir", "0,0,1"]) == 2
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'take.toml'}: {says}" in err and err.count("\n") == 1
+    assert not (tmp_path / "edits.toml").exists()

@@ -55,6 +55,37 @@ def test_a_warp_outside_the_retimed_span_acts_on_the_take_only_and_is_said(pair,
     assert (nat / "out" / "retimed.bvh").exists()
 
 
+def test_the_slow_takes_own_edits_are_said_not_to_reach_the_retimed_animation(pair, tmp_path, capsys):
+    """A heading key in the slow take's edits.toml left out/retimed.bvh byte for byte as it was,
+    without a word (the retimed animation takes the natural take's edits)."""
+    slow = tmp_path / "slow"
+    shutil.copytree(pair["slow"], slow, ignore=shutil.ignore_patterns(".cache", "out"))
+    nat = _natural_naming(pair, tmp_path, slow=slow)
+    assert main(["process", "-q", str(nat)]) == 0
+    assert "edits.toml" not in capsys.readouterr().err
+    assert main(["heading", str(slow), "--bone", "upper_arm_r", "--key", "0:0", "--key", "9:-60"]) == 0
+    capsys.readouterr()
+    assert main(["process", "-q", str(nat)]) == 0
+    err = capsys.readouterr().err
+    assert f"{slow / 'edits.toml'}: its heading keys and warp constraints act on the slow take's own" in err
+    assert f"give them in {nat / 'edits.toml'}" in err
+
+
+def test_taking_the_slow_pass_out_of_take_toml_removes_its_outputs(pair, tmp_path, capsys):
+    """out/retimed.bvh stayed after [retime] slow was taken out, never again following the take's
+    edits (TAKE.md: it is posed anew on every run, so never stale)."""
+    nat = _natural_naming(pair, tmp_path)
+    assert main(["process", "-q", str(nat)]) == 0
+    assert (nat / "out" / "retimed.bvh").exists()
+    text = (nat / "take.toml").read_text()
+    (nat / "take.toml").write_text(text[:text.index("[retime]")])
+    capsys.readouterr()
+    assert main(["process", "-q", str(nat)]) == 0
+    assert f"{nat / 'out' / 'retimed.bvh'}: removed, with the take's [retime] slow" in capsys.readouterr().err
+    assert not (nat / "out" / "retimed.bvh").exists() and not (nat / "out" / "retimed.timemap.csv").exists()
+    assert (nat / "out" / "take.bvh").exists()
+
+
 def test_low_confidence_is_said_with_quiet_and_when_cached(pair, tmp_path, capsys, monkeypatch):
     from processing.retime import takes
 
@@ -76,7 +107,7 @@ def test_slow_and_natural_swapped_are_written_and_marked_with_the_cause(pair, tm
     rc = main(["retime", str(pair["natural"]), "--take", str(pair["slow"]), "-o", str(tmp_path / "x.bvh")])
     out = capsys.readouterr().out
     assert rc == 0 and (tmp_path / "x.bvh").exists()
-    assert "LOW CONFIDENCE" in out and "wrong way round" in out and "slower" in out
+    assert "LOW CONFIDENCE" in out and "wrong way round" in out and "the slow pass should be the slower one" in out
     assert (tmp_path / "x.timemap.csv").read_text().startswith("# LOW CONFIDENCE")
     slow = tmp_path / "slow"  # the slow take naming the natural one as its slow pass
     shutil.copytree(pair["slow"], slow, ignore=shutil.ignore_patterns(".cache", "out"))
