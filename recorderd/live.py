@@ -65,6 +65,7 @@ RATE_WINDOW_S = 5.0  # decoded-frame rate in the status, over this many seconds
 # batch_s) is no sync: the jack out, the board off. The decoder's own state keeps its last
 # lock through silence, since nothing in it contradicts the lock.
 SYNC_LOST_S = 1.0
+STATUS_REFRESH_S = 0.5  # the decoder's status is read at least this often (while it acquires)
 
 
 @dataclass(frozen=True)
@@ -209,6 +210,10 @@ class LiveDecoder(threading.Thread):
         self._fed = 0  # stream frames given to the decoder, gaps included
         self._arrived = time.monotonic()  # when the newest period given to the decoder was read
         self._unlocked_s = 0.0  # audio decoded since the newest locked frame came out
+        # the decoder's status as this thread last read it: status() is called from other
+        # threads, and the decoder is not to be read while it decodes (it is mid-change then:
+        # the lock measured but no track yet, a track not yet locked)
+        self._decoder_status, self._status_at = self.decoder.status(), time.monotonic()
         self._batch_s = cfg.decode.batch_s  # the decoder's, fixed at start (a reload keeps it)
         self._late_run = False
         self._times: list[float] = []
@@ -259,7 +264,7 @@ class LiveDecoder(threading.Thread):
         now = time.monotonic()
         recent = [t for t in self._times if now - t < RATE_WINDOW_S]
         span = min(RATE_WINDOW_S, now - recent[0]) if len(recent) > 1 else 0
-        st = self.decoder.status()
+        st = self._decoder_status
         # While it acquires (the first seconds) the decoder has no verdict on
         # the sync yet: that is not "no sync" for the LED and the status.
         latency_s = max(self.g.period_frames / self.g.rate_hz, self._batch_s)
@@ -299,9 +304,13 @@ class LiveDecoder(threading.Thread):
             elif kind == "data":
                 self._unlocked_s += len(x) / self.g.rate_hz
             # the decoder's status costs about 0.15 ms: read once, and only when there is
-            # news (frames, or the end); the polarity is decided as the first frames come
-            st = self.decoder.status() if len(fr) or kind != "data" else None
-            if st is not None:
+            # news (frames, or the end) or for status(); the polarity is decided as the first
+            # frames come
+            now = time.monotonic()
+            st = None
+            if len(fr) or kind != "data" or now - self._status_at >= STATUS_REFRESH_S:
+                st = self.decoder.status()
+                self._decoder_status, self._status_at = st, now
                 self._follow_polarity(st)
             self._emit(fr, st)
             if self._pose is not None:

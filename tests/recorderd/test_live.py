@@ -440,6 +440,14 @@ def test_no_device_and_no_segments_dir_yet_keeps_retrying(make_config, tmp_path,
     assert seen and 'capture device "nosuchcard"' in seen[0].error and seen[0].free_mb > 0
 
 
+class _NoOutputs:
+    def send_many(self, wires):
+        pass
+
+    def close(self):
+        pass
+
+
 def test_no_sync_while_the_signal_is_gone(make_config):
     """The jack pulled mid-take (silence on both channels): the decoder's own state keeps its
     last lock through the silence, but no locked frame comes out, so the status says no sync
@@ -451,14 +459,8 @@ def test_no_sync_while_the_signal_is_gone(make_config):
     period, fb = 4096, 4
     _, raw = _take(48000 * 10)
 
-    class Sink:
-        def send_many(self, wires):
-            pass
-
-        def close(self):
-            pass
     lv = LiveDecoder(make_config(decode={"enabled": True}), Granted("x", 48000, 2, "S16_LE", period,
-                                                                     4 * period), outputs=Sink())
+                                                                     4 * period), outputs=_NoOutputs())
     lv.start()
 
     def play(data):  # one period at a time, each decoded before the next (nothing skipped)
@@ -475,3 +477,25 @@ def test_no_sync_while_the_signal_is_gone(make_config):
         assert play(raw[48000 * 6 * fb:]) is True  # the signal is back
     finally:
         lv.close()
+
+
+def test_status_never_reads_the_decoder_from_another_thread(make_config):
+    """The service asks for the status from its own thread while the decoder's thread decodes:
+    read mid-change, the decoder's state had the lock measured but no track yet (status()
+    raised AttributeError) or a track not yet locked (a false 'no sync' at every start)."""
+    from recorderd.capture import Granted
+    from recorderd.live import LiveDecoder
+    lv = LiveDecoder(make_config(decode={"enabled": True}), Granted("x", 48000, 2, "S16_LE", 4096,
+                                                                     16384), outputs=_NoOutputs())
+    mine = threading.get_ident()
+    real = lv.decoder.status
+
+    def only_from_the_decoders_thread():
+        assert threading.get_ident() != mine, "decoder read from the caller's thread"
+        return real()
+    lv.decoder.status = only_from_the_decoders_thread
+    assert lv.status().locked is None  # acquiring
+    lv.start()
+    lv.put(bytes(4096 * 4))
+    lv.close()  # the decoder's thread reads it at the end: silence, no sync found
+    assert lv.status().locked is False
