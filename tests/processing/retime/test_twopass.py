@@ -269,6 +269,25 @@ def test_non_negative_increments_give_a_non_decreasing_map(increments, start):
     assert np.all(np.diff(u) >= -1e-9)
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-0.5, 2.5), max_size=4), st.lists(st.floats(0, 5), min_size=30, max_size=30))
+def test_corners_anywhere_keep_the_map_spline_valid_and_non_decreasing(corners, increments):
+    """Corners anywhere (outside the take, at its ends, on a knot, twice, close together) give a
+    spline whose derivative matrices are still scipy's and whose non-negative increments still
+    make a non-decreasing map."""
+    from scipy.interpolate import BSpline
+
+    from processing.retime.refine import _smoothed_rows, _Spline
+    t = np.linspace(0, 2, 121)
+    sp = _Spline(t, 0.2, corners + corners[:1])
+    assert np.all(np.diff(sp.knots) >= 0) and len(_smoothed_rows(sp)) == sp.n - 3
+    theta = np.r_[0.0, increments[:sp.n - 1]]
+    c = sp.coefs(theta)
+    assert np.all(np.diff(sp.B[0] @ c) >= -1e-9)
+    b = BSpline(sp.knots, c, 3)
+    assert np.allclose(sp.B[1] @ c, b.derivative(1)(t), atol=1e-6 * (1 + np.abs(c).max()))
+
+
 # ------------------------------------------------------------------ doubt: motion mapped onto idle
 def test_slow_motion_mapped_where_the_natural_take_idles_makes_the_match_doubtful():
     from processing.retime.predict import SlowModel
