@@ -446,15 +446,12 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
     res.pose = stage(4, "export", k_export, do_export,
                      lambda a: Pose(rig, a["times_s"], a["rotations"], a["root_m"]))
     res.outputs = outputs
-    made = list(cache.dir.glob("retime-*.npz"))  # the retime stage ran here once
-    if cfg.retime_slow is None and made:  # [retime] slow taken out: its outputs would go stale unseen
-        from .retime.take_stage import OUT_BVH, OUT_MAP
-        gone = [p for p in (out / OUT_BVH, out / OUT_MAP) if p.exists()]
-        for p in gone + made:
-            p.unlink()
-        if gone:
-            res.notes.append(f"{gone[0]}: removed, with the take's [retime] slow (it would no longer follow "
-                             "its edits)")
+    # [retime] slow taken out: the retimed animation would go stale unseen (not following the
+    # edits); the match (its cache, its map) stays for when the slow pass is named again
+    stale = out / "retimed.bvh"
+    if cfg.retime_slow is None and stale.exists() and any(cache.dir.glob("retime-*.npz")):
+        stale.unlink()
+        res.notes.append(f"{stale}: removed, with the take's [retime] slow (it would no longer follow its edits)")
     if cfg.retime_slow is not None:  # 5. the slow pass on this take's timing (retime/take_stage.py)
         from .retime.take_stage import retime_stage
         # the match reads the readings, orientations and rig, never edits.toml: a heading key or a

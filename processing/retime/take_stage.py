@@ -82,7 +82,8 @@ def retime_stage(cfg, res, cache, key_of, say, inputs_key: str) -> None:
     out = cfg.root / "out"
     paths = {"retimed": out / OUT_BVH, "retimed_map": out / OUT_MAP}
     hit = cache.load("retime", key)
-    if hit is not None and all(p.exists() for p in paths.values()):
+    # the map is written by the match only; out/retimed.bvh is posed from the cache on every run
+    if hit is not None and paths["retimed_map"].exists():
         try:
             d = Directions(hit["seq"], hit["time_s"], hit["direction"], hit["dyn"], hit["quat"],
                            json.loads(str(hit["meta"])))

@@ -71,7 +71,7 @@ def test_the_slow_takes_own_edits_are_said_not_to_reach_the_retimed_animation(pa
     assert f"give them in {nat / 'edits.toml'}" in err
 
 
-def test_taking_the_slow_pass_out_of_take_toml_removes_its_outputs(pair, tmp_path, capsys):
+def test_taking_the_slow_pass_out_of_take_toml_removes_the_retimed_animation(pair, tmp_path, capsys):
     """out/retimed.bvh stayed after [retime] slow was taken out, never again following the take's
     edits (TAKE.md: it is posed anew on every run, so never stale)."""
     nat = _natural_naming(pair, tmp_path)
@@ -82,8 +82,7 @@ def test_taking_the_slow_pass_out_of_take_toml_removes_its_outputs(pair, tmp_pat
     capsys.readouterr()
     assert main(["process", "-q", str(nat)]) == 0
     assert f"{nat / 'out' / 'retimed.bvh'}: removed, with the take's [retime] slow" in capsys.readouterr().err
-    assert not (nat / "out" / "retimed.bvh").exists() and not (nat / "out" / "retimed.timemap.csv").exists()
-    assert (nat / "out" / "take.bvh").exists()
+    assert not (nat / "out" / "retimed.bvh").exists() and (nat / "out" / "take.bvh").exists()
 
 
 def test_low_confidence_is_said_with_quiet_and_when_cached(pair, tmp_path, capsys, monkeypatch):
