@@ -2,7 +2,10 @@
 
 Processes the take first when needed (cached otherwise, as `mocap process`). The file holds:
 - `bvh`, `fps`, `frames`, `bvh_t0_s`: out/take.bvh and its clock: frame k is at
-  bvh_t0_s + k/fps seconds on the take's clock (the first captured frame's time);
+  bvh_t0_s + k/fps seconds on the take's clock (the first captured frame's time); for a
+  natural take that names its slow pass (`[retime] slow`), out/retimed.bvh instead, the take's
+  animation (`animation`: "retimed", else "take"), its clock starting where the retimed
+  animation starts;
 - `units_per_m`, `world_to_export`: the BVH's length unit and axes (3×3, world vector -> BVH
   vector; world: x facing, y left, z up);
 - `markers`: `pose_a` and `pose_b` (intervals, s; null when the take reuses another session's
@@ -61,10 +64,15 @@ def take_info(take: Path) -> dict:
     from ..take import process_take
 
     res = process_take(take, progress=None)
-    cfg, d = res.config, res.directions
-    rig = res.pose.rig
-    motion = read_bvh(res.outputs["bvh"])
-    t0 = float(res.pose.times_s[0])
+    cfg = res.config
+    # a natural take with its slow pass: the retimed animation is the take's (export, plots and
+    # warp edits act on it), so an animation package imports that one, on its own clock
+    retimed = res.retimed_pose is not None and "retimed" in res.outputs
+    pose, d = (res.retimed_pose, res.retimed_directions) if retimed else (res.pose, res.directions)
+    bvh = res.outputs["retimed" if retimed else "bvh"]
+    rig = pose.rig
+    motion = read_bvh(bvh)
+    t0 = float(pose.times_s[0])
     frame_t = t0 + np.arange(motion.n_frames) / cfg.fps
     cal, _ = read_range(cfg.range)
     frames = res.frames[res.frames.good]
@@ -83,8 +91,8 @@ def take_info(take: Path) -> dict:
                 "accel_minus_1g": np.round(np.interp(frame_t, ft, magnitude[:, k]), 6).tolist(),
                 "elevation_deg": np.round(np.interp(frame_t, d.time_s, elevation[:, k]), 5).tolist()}
                for k, s in enumerate(SENSORS)]
-    return {"format": FORMAT, "version": VERSION, "take": str(Path(take).resolve()), "bvh": str(Path(res.outputs["bvh"]).resolve()),
-            "fps": cfg.fps, "frames": motion.n_frames, "bvh_t0_s": t0,
+    return {"format": FORMAT, "version": VERSION, "take": str(Path(take).resolve()), "bvh": str(Path(bvh).resolve()),
+            "animation": "retimed" if retimed else "take", "fps": cfg.fps, "frames": motion.n_frames, "bvh_t0_s": t0,
             "units_per_m": rig.units_per_m, "world_to_export": rig.export_axes.tolist(),
             "markers": {"pose_a": pose_a, "pose_b": pose_b, "motion_start": start},
             "sensors": sensors, "warp": [c.to_dict() for c in load_edits(cfg.edits_path).warp_constraints()]}
@@ -99,6 +107,7 @@ def run(args) -> int:
     tmp.write_text(json.dumps(info) + "\n")
     tmp.replace(args.output)
     m = info["markers"]
-    print(f"take-info: {info['frames']} frames at {info['fps']} fps from {info['bvh_t0_s']:.4f} s, "
+    print(f"take-info: {info['frames']} frames{' (retimed)' if info['animation'] == 'retimed' else ''} at "
+          f"{info['fps']} fps from {info['bvh_t0_s']:.4f} s, "
           f"motion start {m['motion_start']:.2f} s -> {args.output}")
     return 0

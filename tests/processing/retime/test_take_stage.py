@@ -184,3 +184,28 @@ def test_the_printed_line_names_the_plot_it_wrote(pair, tmp_path, capsys):
                "--plot", str(tmp_path / "match")])
     out = capsys.readouterr().out
     assert rc == 0 and f"plot {tmp_path / 'match.png'}" in out and (tmp_path / "match.png").exists()
+
+
+def test_take_info_of_a_natural_take_with_its_slow_pass_gives_the_retimed_animation(pair, tmp_path):
+    """The Blender add-on imports what `mocap take-info` names: for a natural take naming its
+    slow pass that is out/retimed.bvh, the take's animation, with its own clock and the sensor
+    curves on its frames (it named out/take.bvh, the direct capture, and the two-pass result
+    could not be imported)."""
+    import json
+
+    from processing.bvh import read_bvh
+    from processing.take import process_take
+    nat = _natural_naming(pair, tmp_path)
+    assert main(["take-info", str(nat), "-o", str(tmp_path / "info.json")]) == 0
+    info = json.loads((tmp_path / "info.json").read_text())
+    res = process_take(nat, progress=None)
+    assert info["animation"] == "retimed" and info["bvh"] == str((nat / "out" / "retimed.bvh").resolve())
+    assert info["bvh_t0_s"] == pytest.approx(float(res.retimed_pose.times_s[0]))
+    assert info["bvh_t0_s"] > float(res.pose.times_s[0]) + 1.0  # not take.bvh's clock
+    n = read_bvh(nat / "out" / "retimed.bvh").n_frames
+    assert info["frames"] == n and all(len(s["elevation_deg"]) == n for s in info["sensors"])
+    # a take without a slow pass: its own BVH, as before
+    plain = tmp_path / "plain"
+    shutil.copytree(pair["natural"], plain, ignore=shutil.ignore_patterns(".cache", "out"))
+    assert main(["take-info", str(plain), "-o", str(tmp_path / "plain.json")]) == 0
+    assert json.loads((tmp_path / "plain.json").read_text())["animation"] == "take"
