@@ -88,3 +88,35 @@ def test_a_mocap_path_that_does_not_exist(scene, addon, take):
         addon.mocap_path = keep
     assert "mocap command not found: /nowhere/bin/mocap" in msg and "preferences" in msg
     assert not [o for o in bpy.data.objects if o.type == "ARMATURE"]
+
+
+PAIR = """
+import sys
+from pathlib import Path
+from processing.motions import builtin
+from processing.simulate.pairs import PairSpec, write_pair
+d = Path(sys.argv[1])
+write_pair(d, builtin("arm-wave"), spec=PairSpec(slow_min=2.0, slow_max=4.0, pause_s=0.0, idle_before_s=1.5,
+                                                   idle_after_s=1.0), seed=11, board_seed=9, source="arm-wave")
+with open(d / "natural" / "take.toml", "a") as f:
+    f.write('\\n[retime]\\nslow = "../slow"\\n')
+"""
+
+
+def test_a_natural_take_with_its_slow_pass_imports_the_retimed_animation(scene, tmp_path):
+    """The two-pass workflow's result in Blender: Import take on a natural take that names its
+    slow pass brings in out/retimed.bvh on its own clock (it brought in out/take.bvh, the direct
+    capture at natural speed, and the retimed animation could not be imported at all)."""
+    subprocess.run([str(REPO / ".venv" / "bin" / "python"), "-c", PAIR, str(tmp_path / "pair")], check=True)
+    nat = tmp_path / "pair" / "natural"
+    scene.linein.take_dir = str(nat)
+    assert bpy.ops.linein.import_take() == {"FINISHED"}
+    mocap("take-info", nat, "-o", tmp_path / "info.json")
+    info = json.loads((tmp_path / "info.json").read_text())
+    assert info["animation"] == "retimed" and Path(info["bvh"]) == (nat / "out" / "retimed.bvh").resolve()
+    arm = bpy.context.active_object
+    lo, hi = arm.animation_data.action.frame_range
+    assert (round(lo), round(hi)) == (1, info["frames"])
+    assert (scene.frame_start, scene.frame_end) == (1, info["frames"])
+    with open(nat / "out" / "retimed.bvh") as f:
+        assert f"Frames: {info['frames']}" in f.read()
