@@ -37,6 +37,7 @@ def run(args) -> int:
     from ..errors import InputError
     from ..rig import load_rig
     from ..take_folder import EDITS_FILE, load_take
+    from .warp import TakeContext
 
     path = args.take / EDITS_FILE
     edits = load_edits(path)
@@ -57,6 +58,11 @@ def run(args) -> int:
     else:
         if not args.key:
             raise InputError("give at least one --key T:DEG (or --clear)")
+        times = TakeContext.of(args.take).times  # None before the take is processed
+        for text in args.key:
+            t = _key(text)[0]
+            if times is not None and not 0.0 <= t <= times[-1]:  # a slip (ms for s), not a key
+                raise InputError(f"--key {text}: {t:g} s is outside the take (0–{times[-1]:.3f} s on its clock)")
         old = edits.headings.get(args.bone)
         keys = {} if old is None else {float(t): float(d) for t, d in old.keys}
         keys.update(_key(k) for k in args.key)

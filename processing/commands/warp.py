@@ -81,7 +81,7 @@ def run(args) -> int:
     if args.bone is None or (args.at is None and args.frame is None) or (args.dir is None and args.pos is None):
         raise InputError("give --bone, --at and --dir or --pos to add a constraint "
                          "(--frame F instead of --at; or --list, --remove N)")
-    ctx = _TakeContext.of(args.take)
+    ctx = TakeContext.of(args.take)
     at = args.at if args.frame is None else ctx.frame_time(args.frame)
     c = WarpConstraint(args.bone, at, direction=args.dir, position=args.pos, mode=args.mode, radius_s=args.radius)
     ctx.check(c, constraints)
@@ -91,7 +91,7 @@ def run(args) -> int:
     return 0
 
 
-class _TakeContext:
+class TakeContext:
     """What a new constraint is checked against: the take's rig (take.toml's `rig`, default as
     processing.take), its BVH rate, and once it has been processed (out/directions.csv) its span
     and the BVH's frame 0 (t0, the first posed frame). A take not yet processed is checked again
@@ -101,7 +101,7 @@ class _TakeContext:
         self.take, self.rig, self.fps, self.times = take, rig, fps, times
 
     @classmethod
-    def of(cls, take: Path) -> "_TakeContext":
+    def of(cls, take: Path) -> "TakeContext":
         spec = read_take_spec(take)  # every key checked, as mocap process will
         rig_name = spec.get("rig", DEFAULT_RIG)
         rig = load_rig(take / rig_name if (take / rig_name).exists() else rig_name)

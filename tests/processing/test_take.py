@@ -397,3 +397,18 @@ def test_a_take_wears_only_its_rigs_sensors(rendered, tmp_path, capsys):
     (t / "take.toml").write_text('range = "../board.toml"\nrig = "full_body"\nsession = "../session.toml"\n')
     assert main(["process", "-q", str(t)]) == 2
     assert "session.toml: sensor 4 was not calibrated in that session" in capsys.readouterr().err
+
+
+def test_a_heading_key_outside_the_take_is_refused_once_it_is_processed(take, capsys):
+    """`--key 999:30` (seconds for milliseconds, or another take's time) was stored and turned the
+    whole take 30 degrees (a heading curve holds its end keys outside them); once the take is
+    processed its clock is known, and such a key is one line, edits.toml untouched. A key at
+    0 s, the recording's start, stays valid."""
+    process_take(take, progress=None)
+    before = (take / "edits.toml").read_text() if (take / "edits.toml").exists() else None
+    capsys.readouterr()
+    assert main(["heading", str(take), "--bone", "forearm_r", "--key", "999:30"]) == 2
+    err = capsys.readouterr().err
+    assert "--key 999:30" in err and "outside the take" in err and len(err.strip().splitlines()) == 1
+    assert ((take / "edits.toml").read_text() if (take / "edits.toml").exists() else None) == before
+    assert main(["heading", str(take), "--bone", "forearm_r", "--key", "0:90"]) == 0
