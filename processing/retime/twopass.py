@@ -241,8 +241,12 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     if first.low_confidence and best is not first:
         # still marked: on other seeds the retries' maps range from 3 to 60 frames off and their
         # own signs (r², idle) do not tell those apart
-        best = replace(best, low_confidence=True, doubt=f"{best.doubt or first.doubt}; matched again, which "
-                       "explains more, but the match may still have slipped")
+        # one kept for showing no slip's sign (by_sign) may explain a little less than the first
+        # (which was then marked for that sign: a lower r² than LOW_CONFIDENCE_R2 is below any unmarked one)
+        how = ("which explains more" if best.confidence > first.confidence else
+               "which explains about as much without slow motion where the natural take stands still")
+        best = replace(best, low_confidence=True, doubt=f"{best.doubt or first.doubt}; matched again, {how}, "
+                       "but the match may still have slipped")
     return best
 
 

@@ -673,6 +673,25 @@ def test_a_doubtful_match_is_aligned_again_without_its_worst_sensor_and_low_pass
     assert seen == [((), 0.0)]
 
 
+def test_a_marked_first_given_way_to_one_explaining_less_does_not_say_it_explains_more(monkeypatch):
+    """The first match is marked (slow motion in the idle) and kept on r² (no retry explains
+    KEEP_MARGIN_R2 more); an unmarked retry a little below it, placing the motion alike, is
+    kept for its sign. Still marked, but the reason must not claim the kept match explains
+    more of the readings than the first: it explains less."""
+    from processing.retime import twopass
+
+    def once(model, t, y, valid, settings, sensors, u_start):
+        if settings.dtw_lowpass and not settings.dtw_left_out:
+            return _result(0.798, worst=2)
+        return _result(0.80 if not settings.dtw_lowpass else 0.79, "slow motion in the idle", worst=2)
+
+    monkeypatch.setattr(twopass, "_align_once", once)
+    res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
+    assert res.confidence == pytest.approx(0.798)  # the unmarked one, given way to
+    assert res.low_confidence and "slow motion in the idle" in res.doubt
+    assert "explains more" not in res.doubt
+
+
 @pytest.mark.parametrize("clean_r2, kept_clean", [(0.8265, True), (0.8245, False)])
 def test_a_marked_best_gives_way_to_an_unmarked_one_about_as_good(monkeypatch, clean_r2, kept_clean):
     """The candidate that explains most of the readings is marked (it runs slow motion through
