@@ -617,7 +617,9 @@ def test_a_doubtful_match_is_aligned_again_low_passed_and_stays_marked(monkeypat
 
     def once(model, t, y, valid, settings, sensors, u_start):
         seen.append(settings.dtw_lowpass)
-        return _result(0.40, "slipped") if settings.dtw_lowpass == 0 else _result(0.40 + gain)
+        # no gain: the retry marked too, else it would win by its sign alone (by_sign; the
+        # next tests) and this would no longer show that a first is kept when none explains more
+        return _result(0.40, "slipped") if settings.dtw_lowpass == 0 else _result(0.40 + gain, "" if gain else "slipped too")
 
     monkeypatch.setattr(twopass, "_align_once", once)
     res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None, twopass.TwoPassSettings(retry_without_worst=False))
@@ -625,6 +627,7 @@ def test_a_doubtful_match_is_aligned_again_low_passed_and_stays_marked(monkeypat
     assert res.confidence == pytest.approx(0.40 + gain if retried_wins else 0.40)
     # a retried match is still shown as doubtful: its own r² and idle share do not prove it right
     assert res.low_confidence and "slipped" in res.doubt
+    assert ("matched again" in res.doubt) == retried_wins and ("slipped too" not in res.doubt)
 
 
 def test_a_confident_match_is_not_aligned_again(monkeypatch):
