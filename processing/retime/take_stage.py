@@ -24,7 +24,9 @@ OUT_MAP = "retimed.timemap.csv"
 # slow take's still end at the map's pace up to the natural take's settling. 5 = frozen
 # stretches of a slow still stretch one instant of its rows. 6 = the slow take's tilts for the
 # prediction oriented without the flick test. 7 = a long natural take that repeats itself marked.
-RETIME_VERSION = 7
+# 8 = a doubtful match tried pinned whenever the natural take idles; a marked best giving way to
+# an unmarked one as good; the map's corner where the natural take leaves an idle.
+RETIME_VERSION = 8
 
 
 def _slow_keys(slow_res) -> list:
