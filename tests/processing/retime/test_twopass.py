@@ -617,7 +617,9 @@ def test_a_doubtful_match_is_aligned_again_low_passed_and_stays_marked(monkeypat
 
     def once(model, t, y, valid, settings, sensors, u_start):
         seen.append(settings.dtw_lowpass)
-        return _result(0.40, "slipped") if settings.dtw_lowpass == 0 else _result(0.40 + gain)
+        # no gain: the retry marked too, else it would win by its sign alone (by_sign; the
+        # next tests) and this would no longer show that a first is kept when none explains more
+        return _result(0.40, "slipped") if settings.dtw_lowpass == 0 else _result(0.40 + gain, "" if gain else "slipped too")
 
     monkeypatch.setattr(twopass, "_align_once", once)
     res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None, twopass.TwoPassSettings(retry_without_worst=False))
@@ -625,6 +627,7 @@ def test_a_doubtful_match_is_aligned_again_low_passed_and_stays_marked(monkeypat
     assert res.confidence == pytest.approx(0.40 + gain if retried_wins else 0.40)
     # a retried match is still shown as doubtful: its own r² and idle share do not prove it right
     assert res.low_confidence and "slipped" in res.doubt
+    assert ("matched again" in res.doubt) == retried_wins and ("slipped too" not in res.doubt)
 
 
 def test_a_confident_match_is_not_aligned_again(monkeypatch):
@@ -671,6 +674,25 @@ def test_a_doubtful_match_is_aligned_again_without_its_worst_sensor_and_low_pass
     long_t = np.array([0.0, twopass.SECOND_LOOK_MAX_S + 1.0])
     twopass.align_twopass(_model_40s(), long_t, np.zeros((2, 5, 3)), None)
     assert seen == [((), 0.0)]
+
+
+def test_a_marked_first_given_way_to_one_explaining_less_does_not_say_it_explains_more(monkeypatch):
+    """The first match is marked (slow motion in the idle) and kept on r² (no retry explains
+    KEEP_MARGIN_R2 more); an unmarked retry a little below it, placing the motion alike, is
+    kept for its sign. Still marked, but the reason must not claim the kept match explains
+    more of the readings than the first: it explains less."""
+    from processing.retime import twopass
+
+    def once(model, t, y, valid, settings, sensors, u_start):
+        if settings.dtw_lowpass and not settings.dtw_left_out:
+            return _result(0.798, worst=2)
+        return _result(0.80 if not settings.dtw_lowpass else 0.79, "slow motion in the idle", worst=2)
+
+    monkeypatch.setattr(twopass, "_align_once", once)
+    res = twopass.align_twopass(_model_40s(), _T10, np.zeros((10, 5, 3)), None)
+    assert res.confidence == pytest.approx(0.798)  # the unmarked one, given way to
+    assert res.low_confidence and "slow motion in the idle" in res.doubt
+    assert "explains more" not in res.doubt
 
 
 @pytest.mark.parametrize("clean_r2, kept_clean", [(0.8265, True), (0.8245, False)])
