@@ -235,7 +235,7 @@ def test_spline_derivative_matrices_match_scipy():
 
 @settings(max_examples=30, deadline=None)
 @given(st.floats(0.5, 2.5), st.floats(0.5, 8.0))
-def test_a_corner_lets_the_spline_turn_from_a_hold_to_a_pace_unpenalised(corner, pace):
+def test_a_corner_lets_the_spline_turn_from_a_hold_to_a_pace_with_its_penalty_rows_left_out(corner, pace):
     """A map held still up to a corner and running at a pace after it (a motion leaving an
     idle) is a spline with a triple knot there, its derivative matrices still scipy's; the
     smoothness penalty leaves out the two second differences of increments across the corner
