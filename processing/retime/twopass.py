@@ -200,7 +200,8 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
     match in doubt (_if_ambiguous); a natural take too
     long for a second look is in doubt where it repeats itself and the map moved by one repeat
     fits as well (_if_repeating)."""
-    first = _align_once(model, t_nat, y, valid, settings, sensors, u_start)
+    first = _align_once(model, t_nat, y, valid, settings, sensors, u_start) or \
+        _align_once(model, t_nat, y, valid, replace(settings, pin_idle=False), sensors, u_start)
     short = t_nat[-1] - t_nat[0] <= SECOND_LOOK_MAX_S
     if u_start is not None:
         return first
@@ -221,7 +222,7 @@ def align_twopass(model: SlowModel, t_nat: np.ndarray, y: np.ndarray, valid: np.
         # that slipped there need not show (a slip into the move out of pose B can spend little
         # slow motion in the idle itself: MISPLACED_SHARE then misses it, BENCHMARKS.md)
         tries += [replace(s, pin_idle=True) for s in [settings] + tries]
-    others = [_align_once(model, t_nat, y, valid, s, sensors, None) for s in tries]
+    others = [r for r in (_align_once(model, t_nat, y, valid, s, sensors, None) for s in tries) if r is not None]
     # the first alignment unless others explain more; then the best of those
     better = [r for r in others if r.confidence > first.confidence + KEEP_MARGIN_R2]
     best = max(better, key=lambda r: r.confidence) if better else first
@@ -320,7 +321,9 @@ def _worst_explained(res: TwoPassResult, sensors) -> int:
     return int(max(sensors, key=lambda k: share[k]))
 
 
-def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, sensors, u_start) -> TwoPassResult:
+def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, sensors, u_start) -> TwoPassResult | None:
+    """One alignment (DTW passes, refinement, time map); None when asked to pin (`pin_idle`) and
+    there is nothing to pin (_idle_pin), which would only repeat the unpinned one."""
     sensors = list(range(y.shape[1])) if sensors is None else list(sensors)
     seen = [k for k in sensors if k not in settings.dtw_left_out]  # what the DTW passes match
     r = settings.rate_hz
@@ -340,13 +343,18 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
                          f"without its idle; the match follows local slowdowns of {MIN_SLOWDOWN:g}x-{MAX_SLOWDOWN:g}x")
     # slow side resampled to the natural rate at the overall pace ("prescaled")
     u_i = np.linspace(u0, u1, m)
+    dtw = DtwSettings(band=settings.band, max_slope=K, penalty=DTW_PENALTY,
+                      open_ends=int(round(settings.open_s * r)))
+    ia = ja = 0  # where the DTW starts: (0, 0), or a pin (_idle_pin) with a straight line before it
+    if settings.pin_idle and u_start is None:
+        pin = None if settings.second_pass and goes_coarse(dtw, m, m) else _idle_pin(model, t_nat, y, sensors, jn, u_i, r)
+        if pin is None:
+            return None  # nothing to pin: the unpinned alignment, already tried
+        ia, ja = pin
     ones = np.full(m, pace if settings.dtw_dynamics and settings.first_pass_dynamics else 1.0)
     x = _features(model.predict(u_i, ones, np.zeros(m)), settings.channels, seen, settings.dtw_lowpass)
     yk = _features(y[jn], settings.channels, seen, settings.dtw_lowpass)
-    dtw = DtwSettings(band=settings.band, max_slope=K, penalty=DTW_PENALTY,
-                      open_ends=int(round(settings.open_s * r)))
     o = int(round(settings.open_s * r))
-    ia = ja = 0  # where the DTW starts: (0, 0), or a pin (_idle_pin) with a straight line before it
     if u_start is not None:
         u_k = np.asarray(u_start, float)[jn]
     elif settings.second_pass and goes_coarse(dtw, m, m):
@@ -361,8 +369,6 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
                         _path_to_u(cpath, decimate_features(u_i[:, None], f)[:, 0], mc))
         lo, hi = corridor_from_path(cpath, f, m, m, max(settings.corridor, dtw.corridor))
     else:
-        if settings.pin_idle:
-            ia, ja = _idle_pin(model, t_nat, y, sensors, jn, u_i, r) or (0, 0)
         path, _ = align(x[ia:], yk[ja:], dtw)
         u_k = _path_to_u(_headed(path, ia, ja), u_i, m)
         lo, hi = corridor_from_path(path, 1, m - ia, m - ja, settings.corridor)

@@ -799,6 +799,17 @@ def test_a_doubtful_match_is_aligned_again_pinned_where_the_natural_take_idles(m
     assert not any(p for p, *_ in seen)
 
 
+def test_a_pinned_alignment_with_nothing_to_pin_is_not_run_again(monkeypatch):
+    """Asked to pin where _idle_pin finds nothing (an idle too near the end, none of it kept),
+    the alignment would only repeat the unpinned one: it is skipped (None), before any DTW."""
+    from processing.retime import twopass
+    monkeypatch.setattr(twopass, "_idle_pin", lambda *a: None)
+    monkeypatch.setattr(twopass, "align", lambda *a: pytest.fail("a DTW ran"))
+    t = np.arange(600) / 60.0
+    y = np.random.default_rng(3).normal(size=(600, 5, 3))
+    assert twopass._align_once(_model_40s(), t, y, None, twopass.TwoPassSettings(pin_idle=True), None, None) is None
+
+
 @pytest.mark.parametrize("seed, p95_max", [(25, 8.0), (325, 20.0)])
 def test_a_walk_matched_a_stride_late_after_the_natural_idle_is_pinned_onto_the_right_one(tmp_path, seed, p95_max):
     """A simulator pair (a cmu walk slowed 2x-8x, wandering, a pause in the slow take, idle before
