@@ -130,7 +130,11 @@ def run(args) -> int:
     perf = (performance.from_take(args.take, args.sensor) if args.take
             else performance.from_capture(args.capture, args.calibration, args.sensor))
     if args.span:
+        whole = perf.span
         perf = perf.cut(*args.span)
+        if args.span[0] < whole[0] - 1e-6 or args.span[1] > whole[1] + 1e-6:  # said, not clamped unseen
+            print(f"retime: --span {args.span[0]:g}:{args.span[1]:g} reaches past the performance "
+                  f"({whole[0]:.2f}-{whole[1]:.2f} s); matched over {perf.span[0]:.2f}-{perf.span[1]:.2f} s")
     elif args.take:  # a take begins with its calibration poses, which keys never match: start
         # --open before where the actor leaves pose B (the still test sees a gentle start late;
         # the match may begin up to --open inside the span), and say so

@@ -95,3 +95,18 @@ def test_peaks_of_a_take_live_in_its_edits_file(take, capsys):
     moved = read_keys(d / "p.json").objects["hand"]["location_x"].times
     orig = read_keys(d / "keys.json").objects["hand"]["location_x"].times
     assert np.allclose(moved - orig, sen - obj, atol=1e-6)
+
+
+def test_a_span_reaching_past_the_take_is_said(take, capsys):
+    """`--span 6:99` on a take that ends near 12 s was cut to the take without a word; the match
+    runs over what there is and the line says so."""
+    d, _, span = take
+    t0 = float(span.split(":")[0])
+    assert main(["retime", str(d / "keys.json"), "--object", "hand", "--take", str(d), "--sensor", "forearm_r",
+                 "--span", f"{t0:g}:99", "-o", str(d / "long.json")]) == 0
+    said = capsys.readouterr().out
+    assert f"retime: --span {t0:g}:99 reaches past the performance" in said and "matched over" in said
+    capsys.readouterr()
+    assert main(["retime", str(d / "keys.json"), "--object", "hand", "--take", str(d), "--sensor", "forearm_r",
+                 "--span", span, "-o", str(d / "inside.json")]) == 0
+    assert "reaches past" not in capsys.readouterr().out
