@@ -56,11 +56,13 @@ def calibrate_poses(time_s, f, pose_a, pose_b, method="wahba", sensors=range(N_S
 
 
 def orient_take(frames: Frames, cal: RangeCalibration, s: OrientSettings = OrientSettings(),
-                pose_a=None, pose_b=None, mountings=None, yaw_rad=0.0) -> tuple[Directions, dict]:
+                pose_a=None, pose_b=None, mountings=None, yaw_rad=0.0,
+                sensors=range(N_SENSORS)) -> tuple[Directions, dict]:
     """Directions of the good frames and the pose table for the session file.
 
     mountings: (5, 3, 3) from an earlier session instead of the poses; yaw_rad: each
-    limb's heading about world z, scalar or (n_good, 5) (method "pitch-roll" only).
+    limb's heading about world z, scalar or (n_good, 5) (method "pitch-roll" only);
+    sensors: the indices worn, which the poses calibrate (the others keep the identity).
     """
     fr = frames[frames.good]
     if len(fr) < 3:
@@ -68,8 +70,8 @@ def orient_take(frames: Frames, cal: RangeCalibration, s: OrientSettings = Orien
     f = cal.apply(fr.values)
     if mountings is None:
         if pose_a is None or pose_b is None:
-            pose_a, pose_b = find_poses(fr.time_s, fr.seq, f, s.still)
-        mountings, rows = calibrate_poses(fr.time_s, f, pose_a, pose_b, s.pose_method)
+            pose_a, pose_b = find_poses(fr.time_s, fr.seq, f, s.still, sensors)
+        mountings, rows = calibrate_poses(fr.time_s, f, pose_a, pose_b, s.pose_method, sensors)
         pose = {"method": s.pose_method, "pose_a_s": list(pose_a), "pose_b_s": list(pose_b), "sensor": rows}
     else:
         pose = {"method": "given"}

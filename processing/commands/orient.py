@@ -19,6 +19,16 @@ from ..smoothing import Smoothing
 from ._load import load_capture, recorded_polarity
 
 
+def _sensors(text: str) -> list[int]:
+    """'s1,s2,s3' -> [0, 1, 2]."""
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    known = [f"s{k + 1}" for k in range(5)]
+    bad = [x for x in names if x not in known]
+    if bad or not names or len(set(names)) != len(names):
+        raise InputError(f"--sensors {text!r}: expected distinct names from {', '.join(known)}, comma-separated")
+    return sorted(known.index(x) for x in names)
+
+
 def _interval(text: str, name: str):
     try:
         a, b = (float(x) for x in text.split(":"))
@@ -37,6 +47,8 @@ def add_parser(sub):
     p.add_argument("--pose-a", help="pose A interval T0:T1 (s); default: found")
     p.add_argument("--pose-b", help="pose B interval T0:T1 (s); default: found")
     p.add_argument("--session", help="reuse this session calibration instead of the poses")
+    p.add_argument("--sensors", metavar="LIST", help="the sensors worn, e.g. s1,s2,s3 (default: all five); "
+                   "the others may lie anywhere and are not calibrated")
     p.add_argument("--method", choices=METHODS, default="pitch-roll")
     p.add_argument("--pose-method", choices=("wahba", "two"), default="wahba")
     p.add_argument("--dynamic", choices=("compensate", "none"), default="compensate",
@@ -55,6 +67,10 @@ def run(args) -> int:
         raise InputError(str(e)) from None
     if (args.pose_a is None) != (args.pose_b is None):
         raise InputError("give both --pose-a and --pose-b, or neither")
+    worn = _sensors(args.sensors) if args.sensors else list(range(5))
+    if args.sensors and args.session:
+        raise InputError("--sensors chooses which sensors the poses calibrate; with --session the mountings "
+                         "come from that session: give one or the other")
     pa = _interval(args.pose_a, "pose-a") if args.pose_a else None
     pb = _interval(args.pose_b, "pose-b") if args.pose_b else None
     mountings = read_session(args.session)[1] if args.session else None
@@ -62,7 +78,7 @@ def run(args) -> int:
     frames, meta = load_capture(args.capture, resolve_settings(tables, cal))
     s = OrientSettings(method=args.method, pose_method=args.pose_method, dynamic=args.dynamic, smoothing=sm)
     try:
-        d, pose = orient_take(frames, cal, s, pa, pb, mountings)
+        d, pose = orient_take(frames, cal, s, pa, pb, mountings, sensors=worn)
     except InputError as e:
         raise blame_polarity(frames, e) from None
     d.meta["source"] = os.path.basename(args.capture)
@@ -71,7 +87,7 @@ def run(args) -> int:
     if mountings is None:
         write_session(sess, cal, source or os.path.basename(args.range), pose, recorded_polarity(frames, meta))
         per = " ".join(f"s{k + 1} {r['angle_deg']:.1f}/{r['residual_deg']:.2f}"
-                       for k, r in enumerate(pose["sensor"]))
+                       for k, r in enumerate(pose["sensor"]) if not r.get("unused"))
         print(f"{args.out}: {len(d.seq)} frames; poses A {pose['pose_a_s'][0]:.2f}-{pose['pose_a_s'][1]:.2f} s, "
               f"B {pose['pose_b_s'][0]:.2f}-{pose['pose_b_s'][1]:.2f} s; A-B angle/residual deg: {per}; "
               f"session: {sess}")

@@ -397,6 +397,14 @@ def test_a_take_wears_only_its_rigs_sensors(rendered, tmp_path, capsys):
     (t / "take.toml").write_text('range = "../board.toml"\nrig = "full_body"\nsession = "../session.toml"\n')
     assert main(["process", "-q", str(t)]) == 2
     assert "session.toml: sensor 4 was not calibrated in that session" in capsys.readouterr().err
+    # mocap orient, which has no rig: told which sensors are worn, as the take's rig tells it
+    orient = ["orient", str(t / "rec.wav"), "--range", str(tmp_path / "board.toml"), "-o", str(tmp_path / "d.csv")]
+    assert main(orient) == 2 and "--pose-a/--pose-b" in capsys.readouterr().err
+    assert main(orient + ["--sensors", "s1,s2,s3"]) == 0
+    out = capsys.readouterr().out
+    assert "s1 " in out and "s3 " in out and "s4 " not in out
+    assert main(orient + ["--sensors", "s1,s9"]) == 2
+    assert "--sensors 's1,s9': expected distinct names from s1, s2, s3, s4, s5" in capsys.readouterr().err
 
 
 def test_a_heading_key_outside_the_take_is_refused_once_it_is_processed(take, capsys):
