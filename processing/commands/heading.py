@@ -58,14 +58,14 @@ def run(args) -> int:
     else:
         if not args.key:
             raise InputError("give at least one --key T:DEG (or --clear)")
+        given = [_key(k) for k in args.key]
         times = TakeContext.of(args.take).times  # None before the take is processed
-        for text in args.key:
-            t = _key(text)[0]
+        for text, (t, _) in zip(args.key, given):
             if times is not None and not 0.0 <= t <= times[-1]:  # a slip (ms for s), not a key
                 raise InputError(f"--key {text}: {t:g} s is outside the take (0–{times[-1]:.3f} s on its clock)")
         old = edits.headings.get(args.bone)
         keys = {} if old is None else {float(t): float(d) for t, d in old.keys}
-        keys.update(_key(k) for k in args.key)
+        keys.update(given)
         interp = args.interp or (old.interp if old is not None else "cubic")
         edits.set_heading(args.bone, sorted(keys.items()), interp)
     save_edits(path, edits)

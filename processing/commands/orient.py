@@ -11,6 +11,7 @@ import os
 
 from ..calibfile import read_decode, read_range, read_session, write_session
 from ..decode import blame_polarity, resolve_settings
+from ..core.layout import N_SENSORS
 from ..core.orientation import METHODS
 from ..directions import write_directions
 from ..errors import InputError
@@ -21,12 +22,11 @@ from ._load import load_capture, recorded_polarity
 
 def _sensors(text: str) -> list[int]:
     """'s1,s2,s3' -> [0, 1, 2]."""
+    from ..rig import SENSORS
     names = [x.strip() for x in text.split(",") if x.strip()]
-    known = [f"s{k + 1}" for k in range(5)]
-    bad = [x for x in names if x not in known]
-    if bad or not names or len(set(names)) != len(names):
-        raise InputError(f"--sensors {text!r}: expected distinct names from {', '.join(known)}, comma-separated")
-    return sorted(known.index(x) for x in names)
+    if not names or len(set(names)) != len(names) or any(x not in SENSORS for x in names):
+        raise InputError(f"--sensors {text!r}: expected distinct names from {', '.join(SENSORS)}, comma-separated")
+    return sorted(SENSORS.index(x) for x in names)
 
 
 def _interval(text: str, name: str):
@@ -67,7 +67,7 @@ def run(args) -> int:
         raise InputError(str(e)) from None
     if (args.pose_a is None) != (args.pose_b is None):
         raise InputError("give both --pose-a and --pose-b, or neither")
-    worn = _sensors(args.sensors) if args.sensors else list(range(5))
+    worn = _sensors(args.sensors) if args.sensors else list(range(N_SENSORS))
     if args.sensors and args.session:
         raise InputError("--sensors chooses which sensors the poses calibrate; with --session the mountings "
                          "come from that session: give one or the other")
