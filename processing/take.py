@@ -28,6 +28,7 @@ from .core.poses import GIVE_POSES
 from .directions import Directions, write_directions
 from .edits import Edits, load_edits
 from .errors import InputError
+from .gaps import gap_notes
 from .rig import Rig, load_rig
 from .skeleton import Pose, solve_pose
 from .take_folder import EDITS_FILE, TAKE_FILE, TakeConfig, check_segments, load_take  # noqa: F401
@@ -366,6 +367,7 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
 
     frames = stage(1, "decode", k_decode, do_decode, _frames_from)
     res.frames = frames
+    res.notes.extend(gap_notes(frames, str(cfg.root)))  # every run: the BVH bridges them unseen
 
     # 2. calibrate: the board's range calibration and the session's pose calibration (mountings)
     # only the rig's sensors need be worn (the arm rig's three: the others may lie on the table)
