@@ -225,7 +225,7 @@ def refine(model: SlowModel, t_s: np.ndarray, y_g: np.ndarray, valid: np.ndarray
             a = np.einsum("msi,msi->m", g, e3)[:, None, None] / nvalid
             out = e3 - a * g
         else:
-            a = np.einsum("msji,msi->mj", fr, e3)[:, None, :] / nvalid  # mean of R e: world frame
+            a = np.einsum("msij,msi->mj", fr, e3)[:, None, :] / nvalid  # mean of R e (fr is Rᵀ): world frame
             out = e3 - np.einsum("msij,mj->msi", fr, a[:, 0])
         return (out * ws[:, :, None]).reshape(m, -1)
 
