@@ -16,8 +16,8 @@ from pathlib import Path
 
 from .core.decoder import DecoderSettings, DecoderStatus, StreamDecoder
 from .core.frames import Frames
-from .errors import InputError
-from .wav import WavInfo, iter_blocks, read_info
+from .errors import InputError, warn
+from .wav import WavInfo, iter_blocks, read_salvaged
 
 BLOCK_FRAMES = 1 << 18  # 5.5 s at 48 kHz: few calls, a few MB
 
@@ -43,11 +43,12 @@ def _first_frame(path) -> int | None:
     return v
 
 
-def open_segments(paths) -> list[WavInfo]:
-    """Check that the files can be decoded as one stereo stream."""
+def open_segments(paths, warn=warn) -> list[WavInfo]:
+    """Check that the files can be decoded as one stereo stream; a file cut short is decoded as
+    far as it goes, `warn` told (one line per file)."""
     if not paths:
         raise InputError("no input files given")
-    infos = [read_info(p) for p in paths]
+    infos = [read_salvaged(p, warn) for p in paths]
     for info in infos:
         if info.channels != 2:
             raise InputError(f"{info.path}: {info.channels} channel(s); expected a stereo "
@@ -80,12 +81,13 @@ class Progress:
             self.stream.flush()
 
 
-def decode_files(paths, settings: dict | None = None, progress: bool = False):
+def decode_files(paths, settings: dict | None = None, progress: bool = False, warn=warn):
     """Decode WAV segments in order; returns (frames, status, meta).
 
     Files are decoded offline: the polarity is settled on the whole recording
-    (in the same pass) unless the evidence is overwhelming sooner."""
-    infos = open_segments(paths)
+    (in the same pass) unless the evidence is overwhelming sooner. A file holding fewer samples
+    than its header claims is decoded as far as it goes, and `warn` told in one line."""
+    infos = open_segments(paths, warn)
     d = StreamDecoder(DecoderSettings(sample_rate_hz=infos[0].rate, **{"offline": True, **(settings or {})}))
     parts: list[Frames] = []
     bar = Progress(sum(i.n_frames for i in infos)) if progress else None

@@ -14,6 +14,12 @@ class InputError(MocapError):
     """A file or argument is not what the command expects."""
 
 
+def warn(msg: str) -> None:
+    """Something the user must hear that does not stop the command (a file cut short): one line."""
+    import sys
+    print(f"warning: {msg}", file=sys.stderr, flush=True)
+
+
 def open_input(path, what: str, mode: str = "rb"):
     """Open a file the user named; a missing file, a folder or a refusal is one InputError
     line naming the path (`what` says what kind of file was expected, e.g. "a WAV file").

@@ -260,12 +260,10 @@ def level_check_file(path: str | os.PathLike, seconds: float = 5.0) -> LevelRepo
         raise InputError(f"{path}: {len(x) / info.rate:.2f} s of audio; expected at least "
                          "0.5 s (better 5)")
     r = check_levels(x, info.rate, path=os.fspath(path), fmt=info.format_name)
-    try:  # a file shorter than its header says reads here, but `mocap decode` refuses it: say so
-        read_info(path)
-    except InputError as e:
-        cut = str(e).split(": ", 1)[-1]
-        r = replace(r, problems=(*r.problems, f"{cut}: still being written, or cut short (a copy, or a "
-                                              "recorder that stopped mid-take); mocap decode refuses it"))
+    if info.truncation:  # a file shorter than its header says: what was recorded is not all there
+        r = replace(r, problems=(*r.problems, f"{info.truncation}: still being written, or cut short (a copy, "
+                                              "or a recorder that stopped mid-take); mocap decode decodes "
+                                              "only what is there"))
     return r
 
 

@@ -42,8 +42,18 @@ def find_poses(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray, s: StillSetti
     """The first still interval (pose A) and the next one that differs on every sensor worn (B)."""
     try:
         return poses.find_poses(time_s, seq, f, s, sensors)
+    except poses.RangeRecordingError as e:
+        raise RangeRecording(e.reason) from None
     except poses.PoseError as e:
         raise InputError(str(e)) from None
+
+
+class RangeRecording(InputError):
+    """The capture is a range recording, not a take: the caller names the file before `reason`."""
+
+    def __init__(self, reason: str):
+        super().__init__(f"the recording {reason}")
+        self.reason = reason
 
 
 def calibrate_poses(time_s, f, pose_a, pose_b, method="wahba", sensors=range(N_SENSORS)):

@@ -24,10 +24,10 @@ import numpy as np
 
 from .core.dynamic import CompensationSettings
 from .core.layout import N_SENSORS
-from .core.poses import GIVE_POSES
+from .core.poses import GIVE_POSES, RangeRecordingError, check_not_range
 from .directions import Directions, write_directions
 from .edits import Edits, load_edits
-from .errors import InputError
+from .errors import InputError, warn
 from .rig import Rig, load_rig
 from .skeleton import Pose, solve_pose
 from .take_folder import EDITS_FILE, TAKE_FILE, TakeConfig, check_segments, load_take  # noqa: F401
@@ -125,8 +125,17 @@ def decode_segments(segments, progress: Progress | None = None, settings: dict |
     from .decode import decode_files
 
     frames, _, _ = decode_files([str(s) for s in segments], settings,
-                                progress=progress is not None and sys.stderr.isatty())
+                                progress=progress is not None and sys.stderr.isatty(),
+                                warn=lambda msg: None)  # said by say_truncated, cached or not
     return frames
+
+
+def say_truncated(cfg: TakeConfig, warn: Callable[[str], None]) -> None:
+    """One line per segment cut short (it is decoded as far as it goes): on every run, the decode
+    cached or not, since the take is short of what was recorded."""
+    from .wav import read_salvaged
+    for seg in cfg.segments:
+        read_salvaged(seg, warn)
 
 
 def decode_settings(cfg: TakeConfig) -> dict:
@@ -185,6 +194,7 @@ def take_frames(path: str | os.PathLike, progress: Progress | None = None):
     """The take's decoded frames, from the cache `mocap process` keeps (decoded and cached if
     absent): for commands that need only the frames, e.g. retiming."""
     cfg = load_take(path)
+    say_truncated(cfg, warn)
     cache = _Cache(cfg.root)
     settings = decode_settings(cfg)
     key = _decode_key(cfg, settings)
@@ -318,13 +328,16 @@ def _flags(d: Directions, rig: Rig) -> np.ndarray:
     return flags
 
 
-def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -> TakeResult:
-    """Run the take's stages, reusing every cached result whose inputs did not change."""
+def process_take(path: str | os.PathLike, progress: Progress | None = _stderr,
+                 warn: Callable[[str], None] = warn) -> TakeResult:
+    """Run the take's stages, reusing every cached result whose inputs did not change. `warn`:
+    what must be said even without progress (a segment cut short)."""
     from .calibfile import read_range, read_session, write_session
     from .decode import blame_polarity
     from .orient import calibrate_poses, find_poses, orient_take
 
     cfg = load_take(path)
+    say_truncated(cfg, warn)
     rig = load_rig(cfg.rig)  # a bad rig or edits file fails before any stage runs
     load_edits(cfg.edits_path).check(rig)
     cal, source = read_range(cfg.range)  # and the calibration files, before an hour's decoding
@@ -375,6 +388,12 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
                  *([worn] if len(worn) < N_SENSORS else []))  # five worn: the key as before
 
     def do_calibrate():
+        fr = frames[frames.good]
+        f = cal.apply(fr.values)
+        try:  # before any pose: a range recording's holds would pass for poses A and B
+            check_not_range(fr.time_s, fr.seq, f, worn)
+        except RangeRecordingError as e:
+            raise InputError(f"{cfg.root.name}: {', '.join(p.name for p in cfg.segments)} {e.reason}") from None
         if cfg.session is not None:
             _, mountings, pose = read_session(cfg.session)
             unused = [k + 1 for k in worn if pose["sensor"][k].get("unused")]
@@ -382,8 +401,6 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
                 raise InputError(f"{cfg.session}: sensor {unused[0]} was not calibrated in that session "
                                  f"(its rig did not use it), but this take's rig {rig.name!r} does")
         else:
-            fr = frames[frames.good]
-            f = cal.apply(fr.values)
             pa, pb = cfg.pose_a, cfg.pose_b
             try:
                 if pa is None:

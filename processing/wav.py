@@ -26,8 +26,9 @@ class WavInfo:
     channels: int
     bits: int
     is_float: bool
-    n_frames: int  # sample frames (one sample per channel)
+    n_frames: int  # sample frames (one sample per channel): the whole ones the file holds
     data_offset: int  # byte offset of the first sample
+    claimed_frames: int | None = None  # what the header claims, when the file holds fewer (cut short)
 
     @property
     def frame_bytes(self) -> int:
@@ -38,12 +39,24 @@ class WavInfo:
         return self.n_frames / self.rate
 
     @property
+    def truncation(self) -> str | None:
+        """"truncated WAV data (header claims N frames, file holds M)", or None for a whole file."""
+        if self.claimed_frames is None:
+            return None
+        return f"truncated WAV data (header claims {self.claimed_frames} frames, file holds {self.n_frames})"
+
+    @property
     def format_name(self) -> str:
         return f"float{self.bits}" if self.is_float else f"int{self.bits}"
 
 
 def read_info(path: str | os.PathLike, *, allow_truncated: bool = False) -> WavInfo:
-    """Parse the RIFF header; every way a file can be wrong is one InputError line."""
+    """Parse the RIFF header; every way a file can be wrong is one InputError line.
+
+    A file holding fewer frames than its header claims (a recorder that lost power, a copy cut
+    short) is refused, or with `allow_truncated` read as the whole frames it holds (a frame cut
+    mid-way dropped, as recorderd's repair of an open segment does), `claimed_frames` and
+    `truncation` saying so."""
     path = os.fspath(path)
     with open_input(path, "a WAV file") as f:
         size = os.fstat(f.fileno()).st_size
@@ -92,10 +105,20 @@ def read_info(path: str | os.PathLike, *, allow_truncated: bool = False) -> WavI
     # 0 and 0xFFFFFFFF are what streaming writers leave before they know the length.
     if clen in (0, 0xFFFFFFFF) or head[:4] == b"RF64":
         claimed = available
-    if claimed > available and not allow_truncated:
-        raise InputError(f"{path}: truncated WAV data (header claims {claimed} frames, "
-                         f"file holds {available})")
-    return WavInfo(path, rate, channels, bits, is_float, min(claimed, available), data_offset)
+    info = WavInfo(path, rate, channels, bits, is_float, min(claimed, available), data_offset,
+                   claimed if claimed > available else None)
+    if info.truncation and not allow_truncated:
+        raise InputError(f"{path}: {info.truncation}")
+    return info
+
+
+def read_salvaged(path: str | os.PathLike, warn) -> WavInfo:
+    """read_info, a file cut short read as the whole frames it holds: `warn` (a callable taking one
+    line) is told once, naming the file and both counts."""
+    info = read_info(path, allow_truncated=True)
+    if info.truncation:
+        warn(f"{info.path}: {info.truncation}; reading the {info.n_frames} whole frames there")
+    return info
 
 
 def _to_float32(raw: bytes, info: WavInfo, native: bool = False) -> np.ndarray:

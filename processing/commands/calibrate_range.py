@@ -8,31 +8,15 @@ from __future__ import annotations
 import os
 from dataclasses import replace
 
-import numpy as np
-
 from .. import slot_timing
 from ..calibfile import write_board
 from ..core.calibration import CalibrationError, check_coverage, fit_ellipsoid, fit_minmax
-from ..core.layout import N_SENSORS
 from ..core.runs import runs
-from ..core.still import StillSettings, in_intervals, still_intervals, still_mask
+from ..core.still import range_still
 from ..errors import InputError
 from ._load import load_capture, recorded_polarity
 
-# Range recordings hold each orientation ~1 s between jerks: short windows find the holds.
-RANGE_STILL = StillSettings(window_s=0.1, max_std=0.003, min_duration_s=0.1, trim_s=0.03)
 METHODS = ("ellipsoid", "minmax", "ellipsoid-cross")
-
-
-def range_still(time_s, seq, values, s: StillSettings = RANGE_STILL) -> np.ndarray:
-    """(n, 5) bool: where each sensor held still, judged against its own swing (~1 g)."""
-    dev = np.abs(values - np.median(values, 0))
-    scale = np.percentile(dev, 99.5, axis=0).reshape(N_SENSORS, 3).max(1)
-    cols = []
-    for k in range(N_SENSORS):
-        m = still_mask(time_s, values[:, 3 * k:3 * k + 3], max(scale[k], 1e-9), s, seq)
-        cols.append(in_intervals(time_s, still_intervals(time_s, m, s)))
-    return np.column_stack(cols)
 
 
 def calibrate(frames, method="ellipsoid"):

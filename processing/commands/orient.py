@@ -15,7 +15,7 @@ from ..core.layout import N_SENSORS
 from ..core.orientation import METHODS
 from ..directions import write_directions
 from ..errors import InputError
-from ..orient import OrientSettings, orient_take
+from ..orient import OrientSettings, RangeRecording, orient_take
 from ..smoothing import Smoothing
 from ._load import load_capture, recorded_polarity
 
@@ -79,6 +79,8 @@ def run(args) -> int:
     s = OrientSettings(method=args.method, pose_method=args.pose_method, dynamic=args.dynamic, smoothing=sm)
     try:
         d, pose = orient_take(frames, cal, s, pa, pb, mountings, sensors=worn)
+    except RangeRecording as e:
+        raise InputError(f"{os.path.basename(args.capture)} {e.reason}") from None
     except InputError as e:
         raise blame_polarity(frames, e) from None
     d.meta["source"] = os.path.basename(args.capture)

@@ -64,7 +64,7 @@ def run(args) -> int:
     from ..calibfile import read_range
     from ..core.calibration import CalibrationError, fit_ellipsoid, fit_minmax
     from ..plot.orientation import plot_coverage
-    from .calibrate_range import range_still
+    from ..core.still import range_still
     from ._load import load_frames
 
     frames, _ = load_frames(args.target)

@@ -62,9 +62,10 @@ def run(args) -> int:
     # before anything is copied: a WAV that is not one (its ".json" would be taken for a sidecar),
     # or a calibration that does not read (the range recording given for its board file)
     from ..calibfile import read_range, read_session
-    from ..wav import read_info
-    for w in args.wavs:
-        read_info(w)
+    from ..errors import warn
+    from ..wav import read_salvaged
+    for w in args.wavs:  # one cut short is taken (decoded as far as it goes), said once here
+        read_salvaged(w, warn)
     read_range(args.range)
     if args.session:
         read_session(args.session)

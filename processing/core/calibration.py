@@ -151,26 +151,35 @@ def fit_ellipsoid(values: np.ndarray, still: np.ndarray, cross: bool = False) ->
 
 
 def check_coverage(values: np.ndarray, still: np.ndarray) -> None:
-    """Every axis of every sensor must have been held still pointing up and down.
+    """Every axis of every sensor must have been held still pointing up and down."""
+    miss = uncovered(values, still)
+    if miss is not None:
+        s, a, side = miss
+        raise CalibrationError(f"sensor {s + 1} axis {AXES[a]} was never held still pointing {side} in the "
+                               "range recording; hold each sensor still in all six orientations")
 
-    Judged before any fit: each axis's zero level is taken as the median of its still
-    values (an axis is horizontal in most orientations), the scale as the typical
-    still magnitude about it (~ the gain); an axis points up or down when it carries
-    most of the reading and reaches beyond COVERAGE_G.
+
+def uncovered(values: np.ndarray, still: np.ndarray, sensors=range(N_SENSORS), in_g: bool = False):
+    """The first (sensor, axis, "up" | "down") of `sensors` never held still pointing that way, or
+    None when each axis of each was: what a range recording holds (and a take does not).
+
+    values: (n, 15), decoded (in_g False: each axis's zero level is taken as the median of its
+    still values, an axis being horizontal in most orientations, the scale as the typical still
+    magnitude about it, ~ the gain) or range-calibrated g (in_g True: zero 0, scale 1). An axis
+    points up or down when it carries most of the reading and reaches beyond COVERAGE_G.
     """
-    for s in range(N_SENSORS):
+    for s in sensors:
         v = values[still[:, s], 3 * s:3 * s + 3]
-        if len(v):
+        if len(v) and not in_g:
             v = v - np.median(v, axis=0)
-        scale = np.median(np.linalg.norm(v, axis=1)) if len(v) else 1.0
+        scale = np.median(np.linalg.norm(v, axis=1)) if len(v) and not in_g else 1.0
         c = v / (scale if scale > 0 else 1.0)
         dominant = c ** 2 > 0.5 * np.sum(c ** 2, axis=1, keepdims=True)
         for a in range(3):
             for side, sign in (("up", 1), ("down", -1)):
                 if not np.any(dominant[:, a] & (sign * c[:, a] > COVERAGE_G)):
-                    raise CalibrationError(
-                        f"sensor {s + 1} axis {AXES[a]} was never held still pointing {side} in the "
-                        "range recording; hold each sensor still in all six orientations")
+                    return s, a, side
+    return None
 
 
 # ---- pose calibration -------------------------------------------------------------

@@ -9,13 +9,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from .calibration import CalibrationError, angle_deg, pose_calibrate
+from .calibration import CalibrationError, angle_deg, pose_calibrate, uncovered
 from .layout import N_SENSORS
-from .still import StillSettings, in_intervals, still_intervals, still_mask
+from .still import StillSettings, in_intervals, range_still, still_intervals, still_mask
 
 
 class PoseError(ValueError):
     """The frames do not hold usable poses; the message says what is missing."""
+
+
+class RangeRecordingError(PoseError):
+    """The frames are a range recording, not a take: `reason` completes "REC ..." for the user."""
+
+    def __init__(self, reason: str):
+        super().__init__(f"the recording {reason}")
+        self.reason = reason
 
 
 GIVE_POSES = "give --pose-a/--pose-b"  # mocap orient's remedy; a take folder names its own
@@ -33,6 +41,7 @@ def find_poses(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray, s: StillSetti
     """The first still interval (pose A) and the next one that differs on every sensor (B).
     sensors: the indices worn (a rig's); the others may lie anywhere, unworn."""
     sensors = list(sensors)
+    check_not_range(time_s, seq, f, sensors)
     f = f.reshape(len(f), N_SENSORS, 3)[:, sensors]
     mask = np.all([still_mask(time_s, f[:, k], 1.0, s, seq) for k in range(len(sensors))], axis=0)
     found = still_intervals(time_s, mask, s)
@@ -48,6 +57,22 @@ def find_poses(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray, s: StillSetti
             return a, b
     raise PoseError(f"found pose A at {a[0]:.1f}-{a[1]:.1f} s but no later still pose that differs "
                     "from it on every sensor (pose B: limbs hanging); " + GIVE_POSES)
+
+
+def check_not_range(time_s: np.ndarray, seq: np.ndarray, f: np.ndarray, sensors=range(N_SENSORS)) -> None:
+    """Refuse a range recording (RangeRecordingError): every sensor worn held still with each of
+    its axes up and down. A take holds pose A, pose B, then the motion: a limb is not held still
+    in all six orientations, each worn sensor in them, and the pose search would take two of a
+    range recording's holds for A and B (a "calibration" rotating each sensor by 180 degrees,
+    or two holds 180 degrees apart that no pose calibration takes)."""
+    sensors = list(sensors)
+    f = np.asarray(f, float).reshape(len(f), N_SENSORS * 3)
+    if len(f) < 3 or uncovered(f, range_still(time_s, seq, f), sensors, in_g=True) is not None:
+        return
+    worn = ", ".join(str(k + 1) for k in sensors)
+    raise RangeRecordingError(f"looks like a range recording (sensor{'s' * (len(sensors) > 1)} {worn} "
+                              "each held still with every axis up and down): use it with "
+                              "`mocap calibrate-range`; a take starts with pose A and pose B")
 
 
 def _reads_gravity(mean_f: np.ndarray, where: str, sensors) -> None:

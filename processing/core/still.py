@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .layout import N_SENSORS
 from .runs import true_runs
 
 
@@ -78,3 +79,19 @@ def in_intervals(time_s: np.ndarray, intervals) -> np.ndarray:
     for t0, t1 in intervals:
         m |= (time_s >= t0) & (time_s <= t1)
     return m
+
+
+# Range recordings hold each orientation ~1 s between jerks: short windows find the holds.
+RANGE_STILL = StillSettings(window_s=0.1, max_std=0.003, min_duration_s=0.1, trim_s=0.03)
+
+
+def range_still(time_s: np.ndarray, seq: np.ndarray, values: np.ndarray, s: StillSettings = RANGE_STILL) -> np.ndarray:
+    """(n, 5) bool: where each sensor held still, judged against its own swing (~1 g).
+    values: (n, 15), decoded or in g."""
+    dev = np.abs(values - np.median(values, 0))
+    scale = np.percentile(dev, 99.5, axis=0).reshape(N_SENSORS, 3).max(1)
+    cols = []
+    for k in range(N_SENSORS):
+        m = still_mask(time_s, values[:, 3 * k:3 * k + 3], max(scale[k], 1e-9), s, seq)
+        cols.append(in_intervals(time_s, still_intervals(time_s, m, s)))
+    return np.column_stack(cols)

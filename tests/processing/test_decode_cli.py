@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -86,8 +87,6 @@ def bad_files(tmp_path, rec):
     write_wav(good, fs, rec.audio)
     p["truncated header"] = tmp_path / "hdr.wav"
     p["truncated header"].write_bytes(good.read_bytes()[:30])
-    p["truncated data"] = tmp_path / "data.wav"
-    p["truncated data"].write_bytes(good.read_bytes()[:100_000])
     p["silent"] = tmp_path / "silent.wav"
     write_wav(p["silent"], fs, np.zeros((fs * 4, 2)))
     p["no sync"] = tmp_path / "noise.wav"
@@ -99,7 +98,7 @@ def bad_files(tmp_path, rec):
 EXPECTED = {
     "not a WAV": "not a WAV file", "mono": "1 channel(s); expected a stereo",
     "8-bit": "8-bit WAV", "truncated header": "truncated WAV header",
-    "truncated data": "truncated WAV data", "silent": "silent",
+    "silent": "silent",
     "no sync": "no sync signal on either channel", "nonexistent": "no such file",
 }
 
@@ -113,3 +112,38 @@ def test_bad_input_is_one_line(tmp_path, rec, capsys, kind):
     assert len(lines) == 1 and "Traceback" not in err, err
     assert EXPECTED[kind] in lines[0] and str(path.name) in lines[0]
     assert not (tmp_path / "out.csv").exists()
+
+
+RECORDINGS = Path(__file__).resolve().parents[3] / "shared" / "data" / "recordings"
+
+
+@pytest.mark.skipif(not (RECORDINGS / "r04_hp3_96k24.wav").exists(), reason="../shared/data absent")
+@pytest.mark.parametrize("name, keep", [("r01_dc_48k16.wav", 0.6), ("r04_hp3_96k24.wav", 0.35)])
+def test_a_wav_cut_short_decodes_what_is_there_with_one_warning(tmp_path, capsys, name, keep):
+    """A recorder that lost power, a copy cut short mid-frame: the whole frames there are decoded,
+    exactly as the same leading part of the intact file, and one warning line names the file and
+    both counts (it was refused: `truncated WAV data`). A header cut short is still refused."""
+    from processing.core.wavheader import wav_header
+    from processing.wav import read_info
+    src = RECORDINGS / name
+    info = read_info(src)
+    raw = src.read_bytes()
+    held = int(info.n_frames * keep)
+    cut = tmp_path / name
+    cut.write_bytes(raw[: info.data_offset + held * info.frame_bytes + info.frame_bytes // 2])  # mid-frame
+    lead = tmp_path / "lead.wav"
+    tag = 3 if info.is_float else 1
+    lead.write_bytes(wav_header(info.rate, info.channels, info.bits, tag, held)
+                     + raw[info.data_offset: info.data_offset + held * info.frame_bytes])
+    code, err = run(capsys, cut, "-o", tmp_path / "cut.npz", "-q")
+    assert code == 0
+    assert err.strip().splitlines() == [f"warning: {cut}: truncated WAV data (header claims {info.n_frames} "
+                                        f"frames, file holds {held}); reading the {held} whole frames there"]
+    assert run(capsys, lead, "-o", tmp_path / "lead.npz", "-q") == (0, "")
+    a, meta_a = read_capture(tmp_path / "cut.npz")
+    b, meta_b = read_capture(tmp_path / "lead.npz")
+    assert len(a) > 100 and a.equals(b) and np.array_equal(a.time_s, b.time_s)
+    assert meta_a["duration_s"] == meta_b["duration_s"] == round(held / info.rate, 6)
+    cut.write_bytes(raw[:12])
+    code, err = run(capsys, cut, "-o", tmp_path / "x.npz")
+    assert code == 2 and err.strip() == f"mocap decode: error: {cut}: truncated WAV header (no 'fmt ' chunk)"

@@ -165,10 +165,10 @@ def test_refusals_are_one_line(tmp_path, capsys):
 
 @pytest.mark.skipif(not (RECORDINGS / "r01_dc_48k16.wav").exists(), reason="../shared/data not present")
 def test_a_wav_shorter_than_its_header_is_a_problem(tmp_path):
-    """It read 'ok: levels and sync look right' on a file mocap decode then refuses."""
+    """It read 'ok: levels and sync look right' on a file short of what was recorded."""
     cut = tmp_path / "cut.wav"
     cut.write_bytes((RECORDINGS / "r01_dc_48k16.wav").read_bytes()[:600_000])
     r = level_check_file(cut)
     assert not r.ok and len(r.problems) == 1
-    assert r.problems[0].startswith("truncated WAV data (header claims") and "mocap decode refuses it" in r.problems[0]
+    assert r.problems[0].startswith("truncated WAV data (header claims") and "mocap decode decodes only what is there" in r.problems[0]
     assert level_check_file(RECORDINGS / "r01_dc_48k16.wav").ok

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import re
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +19,7 @@ from processing.wav import write_wav
 from test_take_init import write_board  # noqa: E402
 
 SPEED = 0.25  # slow-motion acting
+TAKES = Path(__file__).resolve().parents[3] / "shared" / "data" / "takes"
 
 
 @pytest.fixture(scope="module")
@@ -420,3 +422,53 @@ def test_a_heading_key_outside_the_take_is_refused_once_it_is_processed(take, ca
     assert "--key 999:30" in err and "outside the take" in err and len(err.strip().splitlines()) == 1
     assert ((take / "edits.toml").read_text() if (take / "edits.toml").exists() else None) == before
     assert main(["heading", str(take), "--bone", "forearm_r", "--key", "0:90"]) == 0
+
+
+def _processed(t, capsys):
+    capsys.readouterr()
+    code = main(["process", "-q", str(t)])
+    return code, capsys.readouterr().err.strip().splitlines()
+
+
+RANGE_SAYS = ("looks like a range recording (sensors 1, 2, 3, 4, 5 each held still with every axis up and down): "
+              "use it with `mocap calibrate-range`; a take starts with pose A and pose B")
+
+
+def test_a_range_recording_processed_as_a_take_is_refused(rendered, tmp_path, capsys):
+    """A range recording is not a take: the pose search took two of its holds for poses A and B
+    (ours: the next hold, 180 degrees away on a sensor, refused as "the sensor did not turn";
+    board7's: a 'calibration' turning every sensor by 180 degrees, and a garbage BVH without a
+    word). It is named as what it is, in one line, whatever the take says of its poses."""
+    t = tmp_path / "r"
+    t.mkdir()
+    (t / "range.wav").symlink_to(rendered / "range.wav")
+    shutil.copy(rendered / "board.toml", tmp_path / "board.toml")
+    for extra in ("", 'pose_a = [0.5, 1.5]\npose_b = [2.4, 3.4]\n'):
+        (t / "take.toml").write_text(f'range = "../board.toml"\nrig = "full_body"\n{extra}')
+        code, err = _processed(t, capsys)
+        assert code == 2 and err == [f"mocap process: error: r: range.wav {RANGE_SAYS}"]
+        assert not (t / "out").exists()
+    (t / "take.toml").write_text('range = "../board.toml"\nrig = "arm"\n')  # the arm's three sensors
+    code, err = _processed(t, capsys)
+    assert code == 2 and len(err) == 1 and "(sensors 1, 2, 3 each held still" in err[0]
+    orient = ["orient", str(t / "range.wav"), "--range", str(tmp_path / "board.toml"), "-o", str(tmp_path / "d.csv")]
+    assert main(orient) == 2
+    assert capsys.readouterr().err.strip() == f"mocap orient: error: range.wav {RANGE_SAYS}"
+
+
+@pytest.mark.skipif(not (TAKES / "board7_range.wav").exists(), reason="../shared/data absent")
+def test_board7s_range_recording_is_refused_and_its_takes_are_not(tmp_path, capsys):
+    """The independent simulator's range recording (its sensors held still in turn, so the pose
+    search found A in the first 0.5 s and B 10.6 s later) is refused; every shared take, the
+    broad motions and the slow passes with still pauses among them, still processes."""
+    assert main(["calibrate-range", str(TAKES / "board7_range.wav"), "-o", str(tmp_path / "b.toml")]) == 0
+    for wav in sorted(TAKES.glob("board7_*.wav")):
+        t = tmp_path / wav.stem
+        t.mkdir()
+        (t / "rec.wav").symlink_to(wav)
+        (t / "take.toml").write_text('range = "../b.toml"\nrig = "full_body"\n[orient]\ndynamic = "compensate"\n')
+        code, err = _processed(t, capsys)
+        if wav.stem == "board7_range":
+            assert code == 2 and err == [f"mocap process: error: {t.name}: rec.wav {RANGE_SAYS}"]
+        else:
+            assert code == 0 and err == [], (wav.name, err)

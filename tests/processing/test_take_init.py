@@ -60,12 +60,12 @@ def _error(capsys) -> str:
 
 @pytest.mark.parametrize("link", [False, True])
 def test_a_failed_take_init_leaves_nothing_and_the_corrected_rerun_works(tmp_path, board, capsys, link):
-    rec = _wav(tmp_path / "rec.wav", truncate_to=1000)
+    rec = _wav(tmp_path / "rec.wav", truncate_to=30)  # its header cut (data cut short is read: below)
     take = tmp_path / "take1"
     flag = ["--link"] if link else []
     assert main(["take-init", str(take), str(rec), "--range", str(board), *flag]) != 0
     err = _error(capsys)
-    assert f"{rec}: truncated WAV data" in err  # the user's file, not take1/rec.wav
+    assert f"{rec}: truncated WAV header" in err  # the user's file, not take1/rec.wav
     assert not take.exists()
     _wav(rec)  # the recording fixed (a full copy from the recorder)
     assert main(["take-init", str(take), str(rec), "--range", str(board), *flag]) == 0
@@ -76,7 +76,7 @@ def test_a_failed_take_init_in_an_existing_folder_keeps_what_was_there(tmp_path,
     take = tmp_path / "take1"
     take.mkdir()
     (take / "notes.txt").write_text("mine")
-    bad = _wav(tmp_path / "rec.wav", truncate_to=1000)
+    bad = _wav(tmp_path / "rec.wav", truncate_to=30)
     assert main(["take-init", str(take), str(bad), "--range", str(board)]) != 0
     _error(capsys)
     assert sorted(p.name for p in take.iterdir()) == ["notes.txt"]
@@ -110,3 +110,15 @@ def test_a_linked_recording_that_moved_is_named_as_such(tmp_path, board, capsys)
     rec.rename(tmp_path / "moved.wav")
     with pytest.raises(InputError, match=rf"take1/rec.wav: a link to {rec}, which is not there any more"):
         load_take(take)
+
+
+def test_a_recording_cut_short_is_taken_with_one_warning(tmp_path, board, capsys):
+    """A recorder that lost power mid-take: what was recorded is the take (decoded as far as it
+    goes), said once, naming the file and both counts."""
+    rec = _wav(tmp_path / "rec.wav", truncate_to=44 + 4 * 20000 + 3)  # 20000 frames and a cut one
+    take = tmp_path / "take1"
+    assert main(["take-init", str(take), str(rec), "--range", str(board)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"warning: {rec}: truncated WAV data (header claims 24000 frames, file holds 20000); "
+                   "reading the 20000 whole frames there"]
+    assert (take / "take.toml").exists() and (take / "rec.wav").exists()
