@@ -472,3 +472,24 @@ def test_board7s_range_recording_is_refused_and_its_takes_are_not(tmp_path, caps
             assert code == 2 and err == [f"mocap process: error: {t.name}: rec.wav {RANGE_SAYS}"]
         else:
             assert code == 0 and err == [], (wav.name, err)
+
+
+def test_a_take_cut_short_processes_what_was_recorded_and_says_so_each_run(rendered, tmp_path, capsys):
+    """A recorder that lost power mid-take: the take is what it holds (refused before: `truncated
+    WAV data`), one warning line on every run, the decode cached or not, with -q too."""
+    from processing.wav import read_info
+    src = rendered / "src" / "rec.wav"
+    info = read_info(src)
+    held = int(info.n_frames * 0.8)
+    t = tmp_path / "cut"
+    t.mkdir()
+    (t / "rec.wav").write_bytes(src.read_bytes()[: info.data_offset + held * info.frame_bytes + 1])
+    shutil.copy(rendered / "board.toml", tmp_path / "board.toml")
+    (t / "take.toml").write_text('range = "../board.toml"\nrig = "full_body"\n[orient]\ndynamic = "compensate"\n')
+    says = [f"warning: {t / 'rec.wav'}: truncated WAV data (header claims {info.n_frames} frames, "
+            f"file holds {held}); reading the {held} whole frames there"]
+    for _ in range(2):
+        assert _processed(t, capsys) == (0, says)
+    res = process_take(t, progress=None, warn=lambda msg: None)
+    assert res.cached == ["decode", "calibrate", "orient", "export"]
+    assert abs(res.frames.time_s[-1] - held / info.rate) < 0.05

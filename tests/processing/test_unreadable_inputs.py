@@ -207,10 +207,24 @@ def _sweep(cases, ids):
     return [pytest.param(c, k, id=f"{i}-{k}") for c, i in zip(cases, ids) for k in KINDS if (i, k) not in VALID]
 
 
+def _salvaged(argv, capsys, path):
+    """A WAV cut short is read as far as it goes (what was recorded): one warning line naming it
+    and both counts, then the command's own outcome on those samples (the sweep's recording is
+    zeros: `silent`, one line), never a traceback."""
+    capsys.readouterr()
+    code = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0] == (f"warning: {path}: truncated WAV data (header claims 9600 frames, file holds 4793); "
+                      "reading the 4793 whole frames there"), err
+    assert (code == 0 and len(err) == 1) or (code == 2 and len(err) == 2 and "silent" in err[1]), (code, err)
+
+
 @pytest.mark.parametrize("case, kind", _sweep(CASES, [c[0] for c in CASES]))
 def test_a_command_given_a_file_it_cannot_read_says_so_in_one_line(case, kind, good, tmp_path, capsys):
     _, source, name, template = case
     path = bad(tmp_path / "in" / name, good[source], kind)
+    if kind == "truncated" and name.endswith(".wav") and template[0] != "level-check":
+        return _salvaged(_argv(template, tmp_path, good, path), capsys, path)
     err = _one_line_refusal(_argv(template, tmp_path, good, path), capsys)
     assert path.name in err or str(path) in err, err
 
@@ -219,6 +233,8 @@ def test_a_command_given_a_file_it_cannot_read_says_so_in_one_line(case, kind, g
 def test_a_take_with_a_file_it_cannot_read_says_so_in_one_line(case, kind, good, tmp_path, capsys):
     _, broken, template = case
     take = take_with(tmp_path, good, broken, kind)
+    if kind == "truncated" and broken == "rec.wav":
+        return _salvaged(_argv(template, tmp_path, good, take=take), capsys, take / broken)
     err = _one_line_refusal(_argv(template, tmp_path, good, take=take), capsys)
     assert Path(broken).name in err, err
 
