@@ -58,3 +58,24 @@ def held_ends(position: np.ndarray, unit_m: float, key_signed: np.ndarray, perf_
     perf = rest_s(perf_signed, rate_hz)
     return tuple(int(np.clip(round((p - k) * rate_hz), 0, cap)) if p > REST_RATIO * k else 0
                  for k, p in zip(keys, perf))
+
+
+def matched_span(key_signed: np.ndarray, perf_signed: np.ndarray, rate_hz: float, open_s: float,
+                 keep_s: float) -> tuple[int, int]:
+    """The performance samples [i0, i1) the keys are matched on: a rest at either end longer
+    than the keys' own there (at the acted motion's pace) by more than open_s is cut to keep_s
+    beyond it. The keys are matched whole and their ends may float only open_s into the
+    performance, so a still tail longer than that (the actor stood on after the motion) drew
+    the last keys across it, up to the whole tail late; cut, the keys after the motion's end
+    follow the motion's end at their own spacing (docs/RETIMING.md, "Ends")."""
+    m = len(perf_signed)
+    p0, p1 = rest_s(perf_signed, rate_hz)
+    k0, k1 = rest_s(key_signed, rate_hz)
+    key_motion = len(key_signed) / rate_hz - k0 - k1
+    perf_motion = m / rate_hz - p0 - p1
+    if key_motion <= 0 or perf_motion <= 0:  # one side never moves: nothing to time by
+        return 0, m
+    pace = perf_motion / key_motion
+    cut = [int(round((p - k * pace - keep_s) * rate_hz)) if p - k * pace > open_s else 0
+           for k, p in ((k0, p0), (k1, p1))]
+    return max(cut[0], 0), m - max(cut[1], 0)

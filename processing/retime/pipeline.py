@@ -13,7 +13,7 @@ time from `key_t0_s`, the sensor's in the performance's time from
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.ndimage import maximum_filter1d
@@ -22,7 +22,7 @@ from scipy.signal import savgol_filter
 from ..errors import MocapError
 from . import accel
 from .dtw import DtwSettings, align
-from .ends import held_ends
+from .ends import held_ends, matched_span
 from .features import FeatureSettings, features
 from .pairing import pair, peaks_map
 from .peaks import PeakSettings, find_peaks
@@ -46,6 +46,8 @@ class RetimeSettings:
     features: FeatureSettings = field(default_factory=FeatureSettings)
     dtw: DtwSettings = field(default_factory=DtwSettings)
     open_s: float = 0.5  # DTW: the match may start/end this much into the performance
+    rest_keep_s: float = 0.3  # DTW: a rest at a performance end beyond the keys' own by more than
+    # open_s is cut to this much (ends.matched_span)
     peaks: PeakSettings = field(default_factory=PeakSettings)
     sensor_peaks: PeakSettings | None = None  # None: same as `peaks`
     pairing: str = "strict"  # "strict" or "in-order" (pairing.py)
@@ -218,6 +220,9 @@ def retime(curves: Curves, settings: RetimeSettings = RetimeSettings(),
         return Result(_check_span(tm, curves) if settings.check_span else tm, "peaks", obj_pk, sen_pk, pairs)
     r = curves.rate_hz
     use_sign = which == "sensor"
+    if curves.key_signed is not None and curves.perf_signed is not None:
+        curves = _cut_rest(curves, *matched_span(curves.key_signed, curves.perf_signed, r, settings.open_s,
+                                                 settings.rest_keep_s))
     key_h, key_s = curves.key_curve(which), curves.key_signed if use_sign else None
     # Pre-scale: play the keys at the performance's overall pace first, so the slope limit
     # and the feature windows act on the local tempo error only (a slow-motion capture
@@ -247,6 +252,15 @@ def retime(curves: Curves, settings: RetimeSettings = RetimeSettings(),
     if any(curves.held_s):  # the held poses only helped the match: the map covers the keys
         tm = tm.between(curves.key_t0_s + curves.held_s[0], curves.key_end_s - curves.held_s[1])
     return Result(tm, "dtw", obj_pk, sen_pk, pairs, cost)
+
+
+def _cut_rest(curves: Curves, i0: int, i1: int) -> Curves:
+    """The curves with the performance cut to samples [i0, i1) (ends.matched_span)."""
+    if i0 == 0 and i1 == len(curves.perf):
+        return curves
+    cut = {name: None if getattr(curves, name) is None else getattr(curves, name)[i0:i1]
+           for name in ("perf", "perf_signed", "perf_weight")}
+    return replace(curves, perf_t0_s=curves.perf_t0_s + i0 / curves.rate_hz, **cut)
 
 
 def _check_span(tm: TimeMap, curves: Curves) -> TimeMap:

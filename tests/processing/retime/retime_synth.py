@@ -12,6 +12,7 @@ from processing.retime.accel import G_MPS2
 from processing.retime.keys import Channel, KeyedAnimation
 
 LEAD_S = 0.3
+MOUNT = Rotation.from_euler("xyz", [20, -35, 70], degrees=True)  # the sensor on the hand
 
 
 def hand_path(t: np.ndarray) -> np.ndarray:
@@ -51,5 +52,15 @@ def make_case(T=6.0, key_step=0.1, seed=0, a=(0.2, -0.1, 0.05), scale=1.1, noise
     tm = np.clip(ts - LEAD_S, 0, T)
     acc = spline(tm, 2) / G_MPS2
     acc[(ts < LEAD_S) | (ts > LEAD_S + T)] = 0
-    f = Rotation.from_euler("xyz", [20, -35, 70], degrees=True).apply(acc + [0, 0, 1.0])
+    f = MOUNT.apply(acc + [0, 0, 1.0])
     return Case(anim, key_s, true_t + LEAD_S, ts, f + rng.normal(0, noise_g, f.shape))
+
+
+def with_still_tail(c: Case, tail_s: float, seed: int = 0, noise_g: float = 0.01) -> Case:
+    """The case with the actor standing still `tail_s` longer after the motion (the sensor at
+    rest, with its noise): a take recorded on past the acting."""
+    rng = np.random.default_rng(seed)
+    dt = float(np.median(np.diff(c.sensor_t)))
+    extra = c.sensor_t[-1] + dt * np.arange(1, int(tail_s / dt) + 1)
+    rest = MOUNT.apply(np.tile([0, 0, 1.0], (len(extra), 1))) + rng.normal(0, noise_g, (len(extra), 3))
+    return Case(c.anim, c.key_s, c.true_s, np.r_[c.sensor_t, extra], np.r_[c.sensor_f, rest])

@@ -58,3 +58,22 @@ def test_moving_keys_get_the_performances_rest_resting_keys_only_a_clearly_longe
 def test_unknown_hold():
     with pytest.raises(MocapError, match="held ends 'often'"):
         held_ends(np.zeros((5, 3)), 1.0, np.zeros(5), np.zeros(5), R, 0.5, "often")
+
+
+def test_a_rest_longer_than_the_keys_own_by_more_than_open_is_cut():
+    """matched_span: the performance's rest at an end beyond the keys' own (at the motion's pace)
+    is cut to keep_s when it exceeds open_s; within open_s, or with a side that never moves,
+    the performance is matched whole."""
+    from processing.retime.ends import matched_span
+    r = 60.0
+
+    def curve(rest0, move, rest1):
+        return np.r_[np.zeros(int(rest0 * r)), np.full(int(move * r), 0.5), np.zeros(int(rest1 * r))]
+
+    keys = curve(0.2, 4.0, 0.5)
+    assert matched_span(keys, curve(0.3, 4.0, 0.8), r, 0.5, 0.3) == (0, int(5.1 * r))  # 0.3 s more: kept
+    i0, i1 = matched_span(keys, curve(0.3, 4.0, 3.5), r, 0.5, 0.3)  # 3 s more rest at the end
+    assert i0 == 0 and (i1 - int(4.3 * r)) / r == pytest.approx(0.5 + 0.3, abs=0.05)
+    i0, i1 = matched_span(keys, curve(2.0, 8.0, 1.0), r, 0.5, 0.3)  # twice as slow: the keys' rests count double
+    assert (i0 / r, (int(11 * r) - i1) / r) == (pytest.approx(2.0 - 0.4 - 0.3, abs=0.05), 0.0)
+    assert matched_span(np.zeros(300), curve(0.3, 1.0, 3.0), r, 0.5, 0.3) == (0, int(4.3 * r))

@@ -10,7 +10,7 @@ from hypothesis import given, settings, strategies as st
 
 from processing.retime.pipeline import Curves, RetimeSettings, make_curves, retime, sensor_smooth_s
 
-from retime_synth import make_case
+from retime_synth import make_case, with_still_tail
 
 
 def run(case, settings=RetimeSettings(), given=None):
@@ -164,12 +164,12 @@ def test_held_ends_time_the_first_and_last_dense_keys(seed, a, scale):
     assert len(curves_for(sp, perf, RetimeSettings()).key_sensor) == len(sp.position)
 
 
-def _resting_keys(c, rest_s: float):
-    """The case's keys followed by `rest_s` of keys holding the last pose (every 1/30 s), and
+def _resting_keys(c, rest_s: float, step: float = 1 / 30):
+    """The case's keys followed by `rest_s` of keys holding the last pose (every `step` s), and
     their true times (the rest runs at the performance's pace)."""
     from processing.retime.keys import Channel, KeyedAnimation
 
-    k = np.arange(1, int(round(rest_s * 30)) + 1) / 30
+    k = np.arange(1, int(round(rest_s / step)) + 1) * step
     times = np.r_[c.key_s, c.key_s[-1] + k]
     chans = {name: Channel(times, np.r_[ch.values, np.repeat(ch.values[-1], k.size)], "cubic")
              for name, ch in c.anim.objects["hand"].items()}
@@ -221,3 +221,32 @@ def test_held_ends_must_be_known():
     with pytest.raises(MocapError, match="held ends 'sometimes': expected one of still, always, never"):
         make_curves(path.position, path.t0_s, 1.0, path.up, c.sensor_t, c.sensor_f, 60.0,
                     key_hold_s=0.5, hold="sometimes")
+
+
+@pytest.mark.parametrize("seed, a, scale, key_rest_s", [(5, (0.15, 0.1, -0.05), 1.0, 0.0),
+                                                        (7, (0.3, -0.15, 0.0), 0.95, 0.6)])
+def test_sparse_keys_stay_on_the_motion_when_the_actor_stands_on_past_open(seed, a, scale, key_rest_s):
+    """The actor stood still 2.3 s after the motion (longer than --open, 0.5 s), the keys end
+    with the motion or rest 0.6 s after it: the keys were matched whole with their end free only
+    --open into the performance, so the last ones were drawn across the tail (the last motion
+    key 106 and 44 frames late here, the median 39 frames off on the first). The rest beyond
+    the keys' own is cut (ends.matched_span): the keys time as on the same take ending 0.3 s
+    after the motion, and the resting keys after the motion's end stay at the motion's end."""
+    from processing.retime.performance import Performance
+    from processing.retime.pipeline import curves_for
+
+    c = make_case(seed=seed, a=a, scale=scale, T=5.0)
+    anim, keys, true = _resting_keys(c, key_rest_s, 0.1) if key_rest_s else (c.anim, c.key_s, c.true_s)
+    path = object_path_from_keys(anim, "hand", 60.0)
+    motion = keys <= c.key_s[-1] + 1e-9
+    errs = {}
+    for tail in (0.0, 2.0):
+        t = with_still_tail(c, tail, seed) if tail else c
+        s = RetimeSettings()
+        tm = retime(curves_for(path, Performance(t.sensor_t, t.sensor_f, "s1"), s), s).time_map
+        errs[tail] = (tm(keys) - true) * 60
+        assert np.all(np.diff(tm.dst_s) > 0)
+    long, short = np.abs(errs[2.0]), np.abs(errs[0.0])
+    assert np.median(long[motion]) < 1.5 and np.percentile(long[motion], 95) < 5
+    assert long[motion][-1] < short[motion][-1] + 2.0 and long[motion][-1] < 12.0
+    assert long[-1] < 15.0  # a resting key is still where the motion ended, give or take its rest
