@@ -14,13 +14,11 @@ from processing.core.frames import Frames
 from processing.motions import arm_wave
 from processing.retime.keys import read_keys, write_keys
 
-from retime_synth import make_case
+from retime_synth import make_case, with_still_tail
 
 
-@pytest.fixture(scope="module")
-def files(tmp_path_factory):
-    d = tmp_path_factory.mktemp("retime")
-    c = make_case()
+def _write_case(d, c):
+    """keys.json, cap.npz (the hand's sensor is s3, the others lie still) and board.toml."""
     write_keys(d / "keys.json", c.anim)
     n = len(c.sensor_t)
     cal = RangeCalibration(offset=np.full(15, 0.02), gain=np.full(15, 0.18), method="ellipsoid", residual_g=0.001)
@@ -30,8 +28,26 @@ def files(tmp_path_factory):
     write_capture(d / "cap.npz", Frames(np.arange(n), c.sensor_t, cal.to_values(f), np.ones(n, bool),
                                         np.zeros(n, bool), np.zeros(n, bool)))
     write_board(d / "board.toml", cal, "test")
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("retime")
+    c = make_case()
+    _write_case(d, c)
     write_bvh(d / "wave.bvh", arm_wave(3.0))
     return d, c
+
+
+def test_keys_ending_with_the_motion_stay_there_when_the_actor_stands_on(tmp_path, capsys):
+    """A capture recorded on 3 s after the acting (longer than --open): the keys were drawn
+    across that still tail (the last key 2.7 s late); they stay on the motion."""
+    c = with_still_tail(make_case(seed=2, a=(-0.15, 0.2, 0.0), scale=1.05), 3.0, seed=2)
+    _write_case(tmp_path, c)
+    assert cli(tmp_path) == 0
+    moved = read_keys(tmp_path / "out.json").objects["hand"]["location_x"].times
+    err = np.abs(moved - c.true_s) * 60
+    assert np.median(err) < 1.5 and np.percentile(err, 95) < 6 and err[-1] < 12, (np.median(err), err[-5:])
 
 
 def cli(d, *extra, keys="keys.json", obj="hand", out="out.json"):
