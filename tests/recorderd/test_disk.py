@@ -39,10 +39,11 @@ def small_fs(tmp_path):
 
 
 class Pacing:
-    """Wraps the fake PCM: a real 2 ms per period, and a hook on chosen reads."""
+    """Wraps the fake PCM: a real 2 ms per period, and a hook on chosen reads (a hook that
+    returns False is tried again at the next read: it waits for the service, not the clock)."""
 
     def __init__(self, factory, hooks):
-        self.factory, self.hooks, self.reads = factory, hooks, 0
+        self.factory, self.hooks, self.reads = factory, dict(hooks), 0
 
     def __call__(self, cfg):
         pcm = self.factory(cfg)
@@ -50,12 +51,16 @@ class Pacing:
 
         def read():
             self.reads += 1
-            if self.reads in self.hooks:
-                self.hooks[self.reads]()
+            hook = self.hooks.pop(self.reads, None)
+            if hook is not None and hook() is False:
+                self.hooks[self.reads + 1] = hook
             time.sleep(0.002)
             return inner()
         pcm.read = read
         return pcm
+
+
+READS = 350  # periods of the full-disk run (its segments must not fill the 1 MB disk again)
 
 
 @pytest.mark.parametrize("how", ["threshold", "enospc"])
@@ -75,20 +80,29 @@ def test_full_disk_stops_and_resumes(small_fs, make_config, how):
         os.close(fd)
         seen.append(sorted(p.name for p in seg.iterdir()))
 
+    health = []
+
+    def free_again():
+        # once the full disk has been told (a loaded machine's writer may lag the capture: a
+        # fixed read count then freed the disk before the writer ever found it full)
+        if Health.DISK_FULL not in [s.health for s in health]:
+            return False
+        ballast.unlink()
+
     clock = FakeClock()
     factory, _ = fake_factory(clock, {})
-    pcm = Pacing(factory, {100: fill, 200: lambda: ballast.unlink()})
+    pcm = Pacing(factory, {100: fill, 200: free_again})
     cfg = make_config(capture={"period_frames": 480},
                       segments={"dir": str(seg), "max_duration_s": 0.1, "sync_interval_s": 0.02,
                                 "min_free_mb": 0.2 if how == "threshold" else 0.0})
-    health = []
-    svc = Service(cfg, pcm_factory=pcm, max_frames=350 * 480, on_status=lambda s: health.append(s))
+    svc = Service(cfg, pcm_factory=pcm, max_frames=READS * 480, on_status=lambda s: health.append(s))
     svc.capture._clock = clock
     assert svc.run() == 0  # no crash
     names = {p.name for p in seg.iterdir()}
     assert set(seen[0]) - {n for n in seen[0] if n.endswith(".part")} <= names  # nothing deleted
     st = svc.status
-    assert st.frames_dropped > 0 and st.frames_written + st.frames_dropped == 350 * 480
+    assert not ballast.exists()  # freed before the end
+    assert st.frames_dropped > 0 and st.frames_written + st.frames_dropped == READS * 480
     assert Health.DISK_FULL in [s.health for s in health] and health[-1].health is Health.STOPPING
     docs = sidecars(seg)
     for p, doc in zip(segments(seg), docs):  # every segment readable, holding exactly its frames
@@ -101,7 +115,7 @@ def test_full_disk_stops_and_resumes(small_fs, make_config, how):
     ends = [d["first_frame"] + read_info(p).n_frames for p, d in zip(segments(seg), docs)]
     gaps = [b - a for a, b in zip(ends, starts[1:]) if b != a]
     assert len(gaps) == 1 and gaps[0] == st.frames_dropped  # one gap, placed by the sidecars
-    assert ends[-1] == 350 * 480  # recording resumed and ran to the end
+    assert ends[-1] == READS * 480  # recording resumed and ran to the end
 
 
 # --- I/O errors: one EIO (or a disk gone read-only) must not stop the recording ---------------
