@@ -1,7 +1,7 @@
 """Decoded captures on disk: the CSV of `mocap decode` and a compact binary form.
 
-CSV: `seq,time_s,s1_x..s5_z,locked,clipped,suspect,polarity_uncertain`, `#` lines carry metadata
-as `# key: value`. Binary (`.npz`, see docs/CAPTURE_FORMAT.md): the same
+CSV: `seq,time_s,s1_x..s5_z,locked,clipped,suspect,polarity_uncertain`, then `#` lines with the
+metadata as `# key: value` (csvmeta.py), then the rows. Binary (`.npz`, see docs/CAPTURE_FORMAT.md): the same
 columns as typed arrays plus a JSON metadata string; about 8x smaller and
 100x faster to load than the CSV.
 """
@@ -16,7 +16,7 @@ import numpy as np
 
 from .core.frames import Frames
 from .csvformat import fixed_field, int_field, table_text
-from .csvmeta import meta_lines, split_meta_csv
+from .csvmeta import head_lines, split_meta_csv
 from .core.layout import N_VALUES, VALUE_COLUMNS
 from .errors import InputError, open_input
 
@@ -28,8 +28,7 @@ CSV_CHUNK = 1 << 15  # rows formatted at once (about 8 MB of text)
 
 def write_csv(path, frames: Frames, meta: dict | None = None) -> None:
     with open(path, "wb") as f:
-        f.write(meta_lines(meta).encode())
-        f.write((",".join(HEADER) + "\n").encode())
+        f.write(head_lines(HEADER, meta).encode())
         for i in range(0, len(frames), CSV_CHUNK):  # bounded memory: the text of a chunk at a time
             f.write(_csv_rows(frames[i:i + CSV_CHUNK]))
 

@@ -1,6 +1,11 @@
-"""CSV files with a metadata preamble: `# key: JSON value` lines, then a header row.
+"""CSV files with metadata: the header row, then `# key: JSON value` lines, then the rows.
 
-The capture (`mocap decode`) and directions (`mocap orient`) files share it.
+The capture (`mocap decode`) and directions (`mocap orient`) files share it. The header
+comes first so that the usual one-liners read the files as they are:
+`np.loadtxt(p, delimiter=",", comments="#", skiprows=1)` (skiprows counts comment lines
+too, so metadata above the header broke it), `np.genfromtxt(p, delimiter=",", names=True)`,
+pandas `read_csv(p, comment="#")`. Files written with the metadata above the header
+(before 18 Dec 2026) still read here.
 """
 from __future__ import annotations
 
@@ -9,6 +14,11 @@ import json
 
 def meta_lines(meta: dict | None) -> str:
     return "".join(f"# {k}: {json.dumps(v)}\n" for k, v in (meta or {}).items())
+
+
+def head_lines(header, meta: dict | None) -> str:
+    """The header row, then the metadata lines: what a file starts with."""
+    return ",".join(header) + "\n" + meta_lines(meta)
 
 
 def split_meta_csv(lines) -> tuple[dict, list[str] | None, list[str]]:

@@ -7,7 +7,7 @@ Header: `seq,time_s,s1_dx,s1_dy,s1_dz,...,s5_dz,s1_dyn,...,s5_dyn,s1_qw,s1_qx,s1
 - `sK_conf`: confidence in [0, 1] from the part of the reading the estimate could not
   explain (`# conf` says how; 0 where the reading was saturated and bridged). Older
   files without it read as NaN.
-`# key: value` lines before the header carry metadata (JSON values), as in captures.
+`# key: value` lines after the header carry metadata (JSON values), as in captures.
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .core.layout import N_SENSORS
-from .csvmeta import meta_lines, split_meta_csv
+from .csvmeta import head_lines, split_meta_csv
 from .errors import InputError, open_input
 
 DIR_COLS = tuple(f"s{s + 1}_d{a}" for s in range(N_SENSORS) for a in "xyz")
@@ -48,12 +48,11 @@ def write_directions(path, d: Directions) -> None:
     cols = np.column_stack([d.seq, d.time_s, d.direction.reshape(n, -1), d.dyn, d.quat.reshape(n, -1),
                             d.confidence()])
     buf = io.StringIO()
-    buf.write(meta_lines(d.meta))
-    buf.write(",".join(WRITTEN) + "\n")
+    buf.write(head_lines(WRITTEN, d.meta))
     if n:
         np.savetxt(buf, cols, delimiter=",",
                    fmt=["%d", "%.7f"] + ["%.6f"] * len(DIR_COLS) + ["%.4f"] * len(DYN_COLS)
-                   + ["%.6f"] * len(QUAT_COLS) + ["%.3f"] * len(CONF_COLS))
+                   + ["%.6f"] * len(QUAT_COLS) + ["%.6f"] * len(CONF_COLS))
     with open(path, "w") as f:
         f.write(buf.getvalue())
 

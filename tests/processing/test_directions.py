@@ -30,3 +30,16 @@ def test_not_a_directions_csv(tmp_path):
     (tmp_path / "x.csv").write_text("seq,time_s,s1_x\n0,0,0\n")
     with pytest.raises(InputError, match=r"x.csv: not a directions CSV \(lacks s1_dx"):
         read_directions(tmp_path / "x.csv")
+
+
+def test_confidence_keeps_its_digits_where_it_is_small(tmp_path):
+    # the per-sensor confidence of a natural walk has a median of ~0.02-0.05: with three decimals
+    # it kept one or two digits, and its ranks (against an error, say) many ties
+    n = 6
+    d = np.zeros((n, 5, 3))
+    d[..., 0] = 1
+    q = np.zeros((n, 5, 4))
+    q[..., 0] = 1
+    conf = np.geomspace(1e-4, 0.05, n * 5).reshape(n, 5)
+    write_directions(tmp_path / "d.csv", Directions(np.arange(n), np.arange(n) / 60, d, np.zeros((n, 5)), q, conf=conf))
+    np.testing.assert_allclose(read_directions(tmp_path / "d.csv").conf, conf, rtol=0.01)
