@@ -204,8 +204,9 @@ def write_positions_csv(path: str | os.PathLike, pose: Pose) -> None:
 
 def write_bones_csv(path: str | os.PathLike, pose: Pose, flags: np.ndarray | None = None) -> None:
     """Per frame and bone: the final direction (after heading and warp), the world rotation as
-    a quaternion (qw first, as in the directions CSV) and a flag (1: the sensor's frame is not
-    trustworthy: dynamic acceleration, or a bad/interpolated frame)."""
+    a quaternion (qw first; it turns the rig's rest pose, in world axes, to the bone's pose) and
+    a flag (1: the bone's sensor read dynamic acceleration over the directions' `dyn_flag_g`, or
+    a saturated reading bridged from its neighbours; 0 for bones without a sensor)."""
     rig = pose.rig
     d = pose.directions
     q = pose.rotations

@@ -312,10 +312,14 @@ def _say_warp(notes, progress) -> None:
 def _flags(d: Directions, rig: Rig) -> np.ndarray:
     names = [f"s{k + 1}" for k in range(d.direction.shape[1])]
     limit = float(d.meta.get("dyn_flag_g", np.inf)) if isinstance(d.meta, dict) else np.inf
+    # confidence 0: a saturated reading, bridged from its neighbours (not a measurement,
+    # whatever its dyn says); NaN (a file without confidences) says nothing
+    bridged = d.confidence() == 0
     flags = np.zeros((len(d.time_s), len(rig.bones)), bool)
     for b, bone in enumerate(rig.bones):
         if bone.sensor:
-            flags[:, b] = d.dyn[:, names.index(bone.sensor)] > limit
+            k = names.index(bone.sensor)
+            flags[:, b] = (d.dyn[:, k] > limit) | bridged[:, k]
     return flags
 
 

@@ -201,3 +201,21 @@ def test_warp_checks_take_toml_as_process_does(tmp_path, capsys, toml, says):
     err = capsys.readouterr().err
     assert f"{tmp_path / 'take.toml'}: {says}" in err and err.count("\n") == 1
     assert not (tmp_path / "edits.toml").exists()
+
+
+def test_bones_flag_marks_dynamic_and_bridged_readings():
+    """bones.csv's flag: the sensor's dyn over the file's `dyn_flag_g`, or its confidence 0 (a
+    saturated reading bridged from its neighbours, whose dyn may look calm)."""
+    from processing.take import export_poses
+
+    rig = load_rig("arm")
+    d = arm_motion(60.0, 2.0, seed=4)
+    d.meta = {"dyn_flag_g": 0.05}
+    d.dyn[10, 0] = 0.2  # s1: dynamic
+    d.conf = np.ones_like(d.dyn)
+    d.conf[20, 1] = 0.0  # s2: saturated, bridged; its dyn stays 0
+    _, _, flags = export_poses(d, rig, Edits(), 30)
+    by_sensor = {bone.sensor: flags[:, b] for b, bone in enumerate(rig.bones) if bone.sensor}
+    assert np.flatnonzero(by_sensor["s1"]).tolist() == [10]
+    assert np.flatnonzero(by_sensor["s2"]).tolist() == [20]
+    assert not by_sensor["s3"].any()
