@@ -38,8 +38,9 @@ OUT_DIR = "out"
 CACHE_VERSION = 1  # bump when a stage's output format or meaning changes
 # The export stage's own version (in its key only, so that no take has to be decoded again):
 # 2 = warp constraints solved at the BVH's frames; 3 = a hinge's child leans behind its parent; 4 = by its twist;
-# 5 = where it may change side: minima by their prominence.
-EXPORT_VERSION = 5
+# 5 = where it may change side: minima by their prominence; 6 = CSVs with the header first, the
+# confidence to 6 decimals, bones.csv flagging bridged readings (out/ rewritten in that form).
+EXPORT_VERSION = 6
 # The orient stage's own version (in its key only, so that no take has to be decoded again):
 # 2 = the per-sensor tilt bound leaves an estimate the reading points away from (antipodal_deg);
 # the joint fit is seeded as before it (its walks measured worse seeded with the new bound).
