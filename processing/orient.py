@@ -94,4 +94,6 @@ def orient_take(frames: Frames, cal: RangeCalibration, s: OrientSettings = Orien
             "quaternion": "scalar first (w, x, y, z), limb -> world; world z up, x facing at pose A"}
     if s.smoothing is not None:
         meta["smoothing"] = [s.smoothing.width, s.smoothing.order]
+    if fr.polarity_uncertain.any():  # the capture's flag has no column here: said, not dropped
+        meta["polarity_uncertain_frames"] = int(fr.polarity_uncertain.sum())
     return Directions(fr.seq, fr.time_s, d, dyn, q, meta, conf), pose

@@ -131,3 +131,20 @@ def test_board7_range_calibration_within_0_2_percent(tmp_path, capsys):
     offset = (np.array(tr["zero_v"]) - tr["ref_v"]) * tr["gain_fs_per_v"]
     assert np.abs(cal.gain / gain - 1).max() < 0.002
     assert np.abs((cal.offset - offset) / gain).max() < 0.002
+
+
+def test_directions_say_how_many_frames_had_an_assumed_polarity():
+    """The capture's polarity_uncertain flag has no column in directions.csv: its count is in
+    the metadata, so a file made from frames decoded on an assumed polarity says so."""
+    from processing.core.calibration import RangeCalibration
+    from processing.orient import OrientSettings, orient_take
+
+    offset, gain = synth.board()
+    fr, _ = synth.take(offset, gain, np.tile(np.eye(3), (5, 1, 1)), motion_s=1.0)
+    cal = RangeCalibration(offset, gain, "truth")
+    eye = np.tile(np.eye(3), (5, 1, 1))
+    d, _ = orient_take(fr, cal, OrientSettings(), mountings=eye)
+    assert "polarity_uncertain_frames" not in d.meta
+    fr.polarity_uncertain[:30] = True
+    d, _ = orient_take(fr, cal, OrientSettings(), mountings=eye)
+    assert d.meta["polarity_uncertain_frames"] == 30
