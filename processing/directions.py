@@ -7,6 +7,7 @@ Header: `seq,time_s,s1_dx,s1_dy,s1_dz,...,s5_dz,s1_dyn,...,s5_dyn,s1_qw,s1_qx,s1
 - `sK_conf`: confidence in [0, 1] from the part of the reading the estimate could not
   explain (`# conf` says how; 0 where the reading was saturated and bridged). Older
   files without it read as NaN.
+A sensor not worn (`only_worn`) is NaN in every column, written `NaN`, and named in `# unused_sensors`.
 `# key: value` lines after the header carry metadata (JSON values), as in captures.
 """
 from __future__ import annotations
@@ -48,13 +49,27 @@ def write_directions(path, d: Directions) -> None:
     cols = np.column_stack([d.seq, d.time_s, d.direction.reshape(n, -1), d.dyn, d.quat.reshape(n, -1),
                             d.confidence()])
     buf = io.StringIO()
-    buf.write(head_lines(WRITTEN, d.meta))
     if n:
         np.savetxt(buf, cols, delimiter=",",
                    fmt=["%d", "%.7f"] + ["%.6f"] * len(DIR_COLS) + ["%.4f"] * len(DYN_COLS)
                    + ["%.6f"] * len(QUAT_COLS) + ["%.6f"] * len(CONF_COLS))
     with open(path, "w") as f:
-        f.write(buf.getvalue())
+        f.write(head_lines(WRITTEN, d.meta))
+        f.write(buf.getvalue().replace("nan", "NaN"))  # the spelling numpy, pandas, R and MATLAB all read
+
+
+def only_worn(d: Directions, worn) -> Directions:
+    """The directions with every sensor not in `worn` (indices) NaN, and named in the metadata
+    (`unused_sensors`): a sensor that was not worn or not calibrated gives no measurement, and
+    its numbers (a confidence of 1 for a sensor lying still on the table) would read as one."""
+    off = [k for k in range(N_SENSORS) if k not in set(worn)]
+    if not off:
+        return d
+    direction, dyn, quat, conf = d.direction.copy(), d.dyn.copy(), d.quat.copy(), d.confidence().copy()
+    for a in (direction, dyn, quat, conf):
+        a[:, off] = np.nan
+    return Directions(d.seq, d.time_s, direction, dyn, quat,
+                      {**d.meta, "unused_sensors": [f"s{k + 1}" for k in off]}, conf)
 
 
 def read_directions(path) -> Directions:

@@ -25,7 +25,7 @@ import numpy as np
 from .core.dynamic import CompensationSettings
 from .core.layout import N_SENSORS
 from .core.poses import GIVE_POSES
-from .directions import Directions, write_directions
+from .directions import Directions, only_worn, write_directions
 from .edits import Edits, load_edits
 from .errors import InputError
 from .gaps import gap_notes
@@ -446,7 +446,7 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr) -
         write_pose_bvh(outputs["bvh"], uniform, cfg.fps)
         write_positions_csv(outputs["positions"], pose)
         write_bones_csv(outputs["bones"], pose, flags)
-        write_directions(outputs["directions"], directions)
+        write_directions(outputs["directions"], only_worn(directions, worn))
         write_session(outputs["session"], cal, source or cfg.range.name, pose_table, keep_same=True)
         return pose, {"times_s": pose.times_s, "rotations": pose.rotations, "root_m": pose.root_m}
 

@@ -13,7 +13,7 @@ from ..calibfile import read_decode, read_range, read_session, write_session
 from ..decode import blame_polarity, resolve_settings
 from ..core.layout import N_SENSORS
 from ..core.orientation import METHODS
-from ..directions import write_directions
+from ..directions import only_worn, write_directions
 from ..errors import InputError
 from ..orient import OrientSettings, orient_take
 from ..smoothing import Smoothing
@@ -82,7 +82,7 @@ def run(args) -> int:
     except InputError as e:
         raise blame_polarity(frames, e) from None
     d.meta["source"] = os.path.basename(args.capture)
-    write_directions(args.out, d)
+    write_directions(args.out, d if mountings is not None else only_worn(d, worn))
     sess = args.session_out or os.path.splitext(args.out)[0] + ".session.toml"
     if mountings is None:
         write_session(sess, cal, source or os.path.basename(args.range), pose, recorded_polarity(frames, meta))

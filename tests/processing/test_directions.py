@@ -43,3 +43,23 @@ def test_confidence_keeps_its_digits_where_it_is_small(tmp_path):
     conf = np.geomspace(1e-4, 0.05, n * 5).reshape(n, 5)
     write_directions(tmp_path / "d.csv", Directions(np.arange(n), np.arange(n) / 60, d, np.zeros((n, 5)), q, conf=conf))
     np.testing.assert_allclose(read_directions(tmp_path / "d.csv").conf, conf, rtol=0.01)
+
+
+def test_a_sensor_not_worn_is_nan_and_named(tmp_path):
+    from processing.directions import only_worn
+
+    n = 4
+    d = np.zeros((n, 5, 3))
+    d[..., 0] = 1
+    q = np.zeros((n, 5, 4))
+    q[..., 0] = 1
+    x = Directions(np.arange(n), np.arange(n) / 60, d, np.zeros((n, 5)), q, {"method": "pitch-roll"},
+                   conf=np.ones((n, 5)))
+    write_directions(tmp_path / "d.csv", only_worn(x, [0, 1, 2]))
+    y = read_directions(tmp_path / "d.csv")
+    assert y.meta["unused_sensors"] == ["s4", "s5"]
+    assert np.isnan(y.direction[:, 3:]).all() and np.isnan(y.quat[:, 3:]).all()
+    assert np.isnan(y.conf[:, 3:]).all() and np.isnan(y.dyn[:, 3:]).all()
+    np.testing.assert_array_equal(y.conf[:, :3], 1.0)
+    assert ",NaN," in (tmp_path / "d.csv").read_text() and "nan" not in (tmp_path / "d.csv").read_text()
+    assert only_worn(x, range(5)) is x

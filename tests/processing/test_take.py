@@ -10,6 +10,7 @@ import pytest
 
 from processing.bvh import bvh_to_world, read_bvh
 from processing.cli import main
+from processing.directions import read_directions
 from processing.edits import Edits, load_edits, save_edits
 from processing.errors import InputError
 from processing.motions import builtin, DEFAULT_BONES
@@ -386,6 +387,10 @@ def test_a_take_wears_only_its_rigs_sensors(rendered, tmp_path, capsys):
     shutil.copy(rendered / "board.toml", tmp_path / "board.toml")
     (t / "take.toml").write_text('range = "../board.toml"\nrig = "arm"\n')
     assert main(["process", "-q", str(t)]) == 0
+    # out/directions.csv gives no numbers for the sensors on the table (they read as still, confident)
+    d = read_directions(t / "out" / "directions.csv")
+    assert d.meta["unused_sensors"] == ["s4", "s5"] and np.isnan(d.conf[:, 3:]).all()
+    assert np.isnan(d.direction[:, 3:]).all() and np.isfinite(d.direction[:, :3]).all()
     (t / "take.toml").write_text('range = "../board.toml"\nrig = "full_body"\n')
     capsys.readouterr()
     assert main(["process", "-q", str(t)]) == 2
@@ -403,6 +408,8 @@ def test_a_take_wears_only_its_rigs_sensors(rendered, tmp_path, capsys):
     assert main(orient + ["--sensors", "s1,s2,s3"]) == 0
     out = capsys.readouterr().out
     assert "s1 " in out and "s3 " in out and "s4 " not in out
+    d = read_directions(tmp_path / "d.csv")
+    assert d.meta["unused_sensors"] == ["s4", "s5"] and np.isnan(d.quat[:, 3:]).all()
     assert main(orient + ["--sensors", "s1,s9"]) == 2
     assert "--sensors 's1,s9': expected distinct names from s1, s2, s3, s4, s5" in capsys.readouterr().err
 
