@@ -32,29 +32,28 @@ def test_not_a_directions_csv(tmp_path):
         read_directions(tmp_path / "x.csv")
 
 
-def test_confidence_keeps_its_digits_where_it_is_small(tmp_path):
-    # the per-sensor confidence of a natural walk has a median of ~0.02-0.05: with three decimals
-    # it kept one or two digits, and its ranks (against an error, say) many ties
-    n = 6
+def _level(conf, meta=None) -> Directions:
+    """Every limb level along x, with the given confidences (n, 5)."""
+    n = len(conf)
     d = np.zeros((n, 5, 3))
     d[..., 0] = 1
     q = np.zeros((n, 5, 4))
     q[..., 0] = 1
-    conf = np.geomspace(1e-4, 0.05, n * 5).reshape(n, 5)
-    write_directions(tmp_path / "d.csv", Directions(np.arange(n), np.arange(n) / 60, d, np.zeros((n, 5)), q, conf=conf))
+    return Directions(np.arange(n), np.arange(n) / 60, d, np.zeros((n, 5)), q, meta or {}, conf=conf)
+
+
+def test_confidence_keeps_its_digits_where_it_is_small(tmp_path):
+    # the per-sensor confidence of a natural walk has a median of ~0.02-0.05: with three decimals
+    # it kept one or two digits, and its ranks (against an error, say) many ties
+    conf = np.geomspace(1e-4, 0.05, 30).reshape(6, 5)
+    write_directions(tmp_path / "d.csv", _level(conf))
     np.testing.assert_allclose(read_directions(tmp_path / "d.csv").conf, conf, rtol=0.01)
 
 
 def test_a_sensor_not_worn_is_nan_and_named(tmp_path):
     from processing.directions import only_worn
 
-    n = 4
-    d = np.zeros((n, 5, 3))
-    d[..., 0] = 1
-    q = np.zeros((n, 5, 4))
-    q[..., 0] = 1
-    x = Directions(np.arange(n), np.arange(n) / 60, d, np.zeros((n, 5)), q, {"method": "pitch-roll"},
-                   conf=np.ones((n, 5)))
+    x = _level(np.ones((4, 5)), {"method": "pitch-roll"})
     write_directions(tmp_path / "d.csv", only_worn(x, [0, 1, 2]))
     y = read_directions(tmp_path / "d.csv")
     assert y.meta["unused_sensors"] == ["s4", "s5"]
