@@ -25,7 +25,7 @@ import numpy as np
 from .core.dynamic import CompensationSettings
 from .core.layout import N_SENSORS
 from .core.poses import GIVE_POSES, RangeRecordingError, check_not_range
-from .directions import Directions, write_directions
+from .directions import Directions, only_worn, write_directions
 from .edits import Edits, load_edits
 from .errors import InputError, warn
 from .gaps import gap_notes
@@ -38,8 +38,9 @@ OUT_DIR = "out"
 CACHE_VERSION = 1  # bump when a stage's output format or meaning changes
 # The export stage's own version (in its key only, so that no take has to be decoded again):
 # 2 = warp constraints solved at the BVH's frames; 3 = a hinge's child leans behind its parent; 4 = by its twist;
-# 5 = where it may change side: minima by their prominence.
-EXPORT_VERSION = 5
+# 5 = where it may change side: minima by their prominence; 6 = CSVs with the header first, the
+# confidence to 6 decimals, bones.csv flagging bridged readings (out/ rewritten in that form).
+EXPORT_VERSION = 6
 # The orient stage's own version (in its key only, so that no take has to be decoded again):
 # 2 = the per-sensor tilt bound leaves an estimate the reading points away from (antipodal_deg);
 # the joint fit is seeded as before it (its walks measured worse seeded with the new bound).
@@ -322,10 +323,14 @@ def _say_warp(notes, progress) -> None:
 def _flags(d: Directions, rig: Rig) -> np.ndarray:
     names = [f"s{k + 1}" for k in range(d.direction.shape[1])]
     limit = float(d.meta.get("dyn_flag_g", np.inf)) if isinstance(d.meta, dict) else np.inf
+    # confidence 0: a saturated reading, bridged from its neighbours (not a measurement,
+    # whatever its dyn says); NaN (a file without confidences) says nothing
+    bridged = d.confidence() == 0
     flags = np.zeros((len(d.time_s), len(rig.bones)), bool)
     for b, bone in enumerate(rig.bones):
         if bone.sensor:
-            flags[:, b] = d.dyn[:, names.index(bone.sensor)] > limit
+            k = names.index(bone.sensor)
+            flags[:, b] = (d.dyn[:, k] > limit) | bridged[:, k]
     return flags
 
 
@@ -458,7 +463,7 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr,
         write_pose_bvh(outputs["bvh"], uniform, cfg.fps)
         write_positions_csv(outputs["positions"], pose)
         write_bones_csv(outputs["bones"], pose, flags)
-        write_directions(outputs["directions"], directions)
+        write_directions(outputs["directions"], only_worn(directions, worn))
         write_session(outputs["session"], cal, source or cfg.range.name, pose_table, keep_same=True)
         return pose, {"times_s": pose.times_s, "rotations": pose.rotations, "root_m": pose.root_m}
 
