@@ -37,9 +37,10 @@ KEYED_MIN_FRAMES = KEY_SMOOTH_ORDER + 2
 KEYED_DTW_LOWPASS = 3.0
 # Not aligned again without the worst-explained sensor, as a slow take's doubtful match is: on
 # the nine keyed cases of the simulator that second alignment changed one, for the worse (p95
-# 9.65 -> 11.1 frames), the keys' own retry below is what helps them
+# 9.65 -> 11.1 frames), the keys' own retry below is what helps them; nor refined on coarser
+# knots where the readings are loosely explained (twopass.LOOSE_FIT_KNOT_S: the keys are exact)
 KEYED_SETTINGS = TwoPassSettings(dtw_lowpass=KEYED_DTW_LOWPASS, still_end_as_one=False, holds_as_one=False,
-                                 retry_without_worst=False)
+                                 retry_without_worst=False, loose_knot_s=0.0)
 # A keyed match that explains less than this of the readings is aligned again with the DTW
 # less low-passed, and the fit that explains clearly more is kept: on the shared walk take
 # (the renderer behind ../shared/data) the low-passed DTW lands 10-20 frames off in places

@@ -26,7 +26,8 @@ OUT_MAP = "retimed.timemap.csv"
 # prediction oriented without the flick test. 7 = a long natural take that repeats itself marked.
 # 8 = a doubtful match tried pinned whenever the natural take idles; a marked best giving way to
 # an unmarked one as good; the map's corner where the natural take leaves an idle.
-RETIME_VERSION = 8
+# 9 = a loosely explained match's last stage on coarser knots (twopass.LOOSE_FIT_KNOT_S).
+RETIME_VERSION = 9
 
 
 def _slow_keys(slow_res) -> list:

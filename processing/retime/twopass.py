@@ -41,6 +41,14 @@ LOW_CONFIDENCE_R2 = 0.5  # below this share of the readings' variance explained,
 MIN_SAMPLES = 16
 STILL_SENSOR_G = 0.1  # rms deviation of a sensor's readings over the acted part below which it held still
 MISPLACED_SHARE = 0.015  # share of the slow take's motion the map may put where the natural take stands still
+# A prediction that explains less of the readings (a walk: the unmodelled pelvis, heel strikes)
+# pins the map's local tempo less: its last stage then takes knots this far apart, so that the
+# map follows what the readings can tell and not the prediction's errors (the shared walk 0.69 /
+# 2.82 -> 0.58 / 1.51 frames; every simulator walk seed's median better but three, BENCHMARKS.md
+# "A stiffer map where the prediction explains less"). Not for a stage-2 fit in doubt (_doubt):
+# it is aligned again from other starts, and stiff, those rows were worse (+1.1 deg on average)
+LOOSE_FIT_R2 = 0.9
+LOOSE_FIT_KNOT_S = 0.3
 END_STILL_S = 0.25  # a take ends still when its last still stretch is at least this long (seconds)
 # stillness is seen half a still window late (acted.py); on the map the slow take's lag shrinks
 # by its slowdown, the natural take's does not: the natural take must have settled by then
@@ -124,6 +132,10 @@ class TwoPassSettings:
     # hold "from speed" at their own pace, and collapsed they would stack on one instant), and
     # only the natural take's idle before its motion holds them back
     holds_as_one: bool = True
+    # a loosely explained match's last stage on coarser knots (LOOSE_FIT_KNOT_S; 0: never). Right
+    # for a slow take, whose own noise is in the prediction; keys are exact, and what they leave
+    # unexplained is the natural take's (the keyed cmuiclone walk 0.12 / 9.65 -> 0.26 / 13.67 frames)
+    loose_knot_s: float = LOOSE_FIT_KNOT_S
     # refinement stages: (knot spacing s, low-pass sigma s, fit each sensor's dynamics factor)
     stages: tuple = ((0.6, 0.1, False), (0.3, 0.05, False), (0.15, 0.0, True))  # "xyz": the three limb axes; "roll-free": along the bone and the rest's size
 
@@ -394,7 +406,10 @@ def _align_once(model: SlowModel, t_nat, y, valid, settings: TwoPassSettings, se
     # a smooth map rounds that corner and runs ahead of the motion's start (BENCHMARKS.md,
     # "A corner at the onset"; corners at arrivals and stops too made more maps worse than better)
     corners = [onset for _, onset, _ in idles] if settings.corners else []
-    for knot_s, lowpass_s, scales in settings.stages:  # coarse to fine: a wide basin first, then detail
+    for i, (knot_s, lowpass_s, scales) in enumerate(settings.stages):  # coarse to fine: a wide basin, then detail
+        if i == len(settings.stages) - 1 and i > 0 and settings.loose_knot_s > 0 and \
+                _loosely_explained(model, fit, y, sensors, r):
+            knot_s = max(knot_s, settings.loose_knot_s)
         rs = RefineSettings(**{**settings.refine.__dict__, "knot_s": knot_s, "lowpass_s": lowpass_s,
                                "fit_dynamic_scale": scales and settings.refine.fit_dynamic_scale,
                                "common": common})
@@ -471,6 +486,12 @@ def _misplaced_motion(model: SlowModel, fit: Fit, y: np.ndarray, sensors, rate_h
     u = fit.u_s
     mid = np.clip(np.round((0.5 * (u[1:] + u[:-1]) - model.u0_s) * model.rate_hz).astype(int), 0, model.n - 1)
     return float(np.sum(np.abs(np.diff(u))[idle] * speed[mid[idle]]) / total)
+
+
+def _loosely_explained(model: SlowModel, fit: Fit, y: np.ndarray, sensors, rate_hz) -> bool:
+    """The fit explains less than LOOSE_FIT_R2 of the readings but is not in doubt: its map's
+    last stage takes coarser knots (TwoPassSettings.loose_knot_s)."""
+    return fit.r2 < LOOSE_FIT_R2 and not _doubt(fit.r2, _misplaced_motion(model, fit, y[:, sensors], sensors, rate_hz))
 
 
 def _doubt(r2: float, misplaced: float) -> str:

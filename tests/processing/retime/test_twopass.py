@@ -924,6 +924,42 @@ def test_the_shared_walk_retimes_on_the_slow_takes_tilts_without_the_flick_test(
     assert score["err_frames_median"] <= 0.8 and score["err_frames_p95"] <= 3.5, score
 
 
+def test_a_loosely_explained_walk_is_refined_on_coarser_knots(tmp_path):
+    """The shared walk, with the rig it is worn as and the take workflow's defaults: its fit
+    explains about 0.74 of the readings, and the last stage on 0.3 s knots (LOOSE_FIT_KNOT_S)
+    keeps the map off the prediction's errors: 0.58 / 1.51 frames, against 0.69 / 2.82 on the
+    0.15 s knots a well explained raise keeps (docs/BENCHMARKS.md)."""
+    import subprocess
+    import sys
+
+    from processing.commands._retime_twopass import write_map
+    from processing.retime import take_signals, twopass
+    from processing.retime.takes import retime_signals
+
+    takes = SHARED / "data" / "takes"
+    assert main(["calibrate-range", str(takes / "board7_range.wav"), "-o", str(tmp_path / "b.toml")]) == 0
+    for t in ("walk_slowwarp", "walk_natural"):
+        (tmp_path / t).mkdir()
+        (tmp_path / t / "take.toml").write_text(f'segments = ["{takes / f"board7_take_{t}.wav"}"]\n'
+                                                'range = "../b.toml"\nrig = "arm_leg"\n')
+    slow, nat = take_signals.load(tmp_path / "walk_slowwarp"), take_signals.load(tmp_path / "walk_natural")
+
+    def score(settings):
+        res = retime_signals(slow, nat, settings=settings)
+        write_map(tmp_path / "walk.timemap.csv", res.match)
+        r = subprocess.run([sys.executable, str(SHARED / "tools" / "score_timemap.py"),
+                            str(takes / "board7_take_walk_slowwarp.truth.json"),
+                            str(takes / "board7_take_walk_natural.truth.json"), str(tmp_path / "walk.timemap.csv")],
+                           capture_output=True, text=True, check=True)
+        return json.loads(r.stdout), res.match
+
+    loose, match = score(twopass.TwoPassSettings())
+    assert 0.5 < match.confidence < twopass.LOOSE_FIT_R2 and not match.low_confidence
+    assert loose["err_frames_median"] <= 0.65 and loose["err_frames_p95"] <= 2.0, loose
+    fine, _ = score(twopass.TwoPassSettings(loose_knot_s=0.0))
+    assert fine["err_frames_p95"] > loose["err_frames_p95"] + 0.5, (fine, loose)
+
+
 def test_a_long_take_that_repeats_itself_is_marked_where_a_moved_map_fits_as_well(pair, tmp_path, monkeypatch):
     """A natural take too long for a second look gets no retries; where its readings repeat the
     map moved by one repeat is tried against them: as good a fit leaves the match in doubt (the
