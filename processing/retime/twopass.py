@@ -44,9 +44,9 @@ MISPLACED_SHARE = 0.015  # share of the slow take's motion the map may put where
 # A prediction that explains less of the readings (a walk: the unmodelled pelvis, heel strikes)
 # pins the map's local tempo less: its last stage then takes knots this far apart, so that the
 # map follows what the readings can tell and not the prediction's errors (the shared walk 0.69 /
-# 2.82 -> 0.58 / 1.51 frames; every simulator walk seed's median better but three, BENCHMARKS.md
+# 2.82 -> 0.58 / 1.51 frames; 14 of 18 held-out simulator walks' medians better, BENCHMARKS.md
 # "A stiffer map where the prediction explains less"). Not for a stage-2 fit in doubt (_doubt):
-# it is aligned again from other starts, and stiff, those rows were worse (+1.1 deg on average)
+# it is aligned again from other starts, and stiff, those rows' animation was worse (+1.1 deg)
 LOOSE_FIT_R2 = 0.9
 LOOSE_FIT_KNOT_S = 0.3
 END_STILL_S = 0.25  # a take ends still when its last still stretch is at least this long (seconds)
