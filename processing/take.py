@@ -497,4 +497,6 @@ def plot_take(path: str | os.PathLike, out_dir: str | os.PathLike) -> list[Path]
     res = process_take(path, progress=None)
     if res.retimed_pose is not None:  # a natural take with its slow pass: plot the retimed animation
         res = replace(res, pose=res.retimed_pose, directions=res.retimed_directions)
-    return plot_all(res, out_dir)
+    # the sensors the rig does not use give no curve, as out/directions.csv gives them no numbers
+    worn = [int(n[1:]) - 1 for n in res.pose.rig.sensors] or list(range(N_SENSORS))
+    return plot_all(replace(res, directions=only_worn(res.directions, worn)), out_dir)

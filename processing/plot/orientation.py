@@ -33,6 +33,8 @@ def plot_elevation(d, path, flag_g: float | None = None) -> None:
         ax.set_ylim(-95, 95)
         ax.set_yticks([-90, -45, 0, 45, 90])
         ax.set_ylabel(f"s{k + 1} elev. (deg)")
+        if f"s{k + 1}" in d.meta.get("unused_sensors", []):
+            ax.text(0.5, 0.5, "not worn (the rig does not use it)", transform=ax.transAxes, ha="center", va="center")
         if d.conf is not None:  # the confidence (0..1) on the right axis, scaled to 0..90
             c = d.conf[:, k].copy()
             if gap.any():

@@ -393,6 +393,17 @@ def test_a_take_wears_only_its_rigs_sensors(rendered, tmp_path, capsys):
     d = read_directions(t / "out" / "directions.csv")
     assert d.meta["unused_sensors"] == ["s4", "s5"] and np.isnan(d.conf[:, 3:]).all()
     assert np.isnan(d.direction[:, 3:]).all() and np.isfinite(d.direction[:, :3]).all()
+    # nor do the plots draw them (from the cache, which keeps every sensor's estimate)
+    import processing.plot.take as plot_take_module
+    seen = []
+    real = plot_take_module.plot_all
+    plot_take_module.plot_all = lambda res, out: seen.append(res.directions) or real(res, out)
+    try:
+        assert main(["plot", str(t), "-o", str(tmp_path / "plots")]) == 0
+    finally:
+        plot_take_module.plot_all = real
+    assert np.isnan(seen[0].direction[:, 3:]).all() and np.isfinite(seen[0].direction[:, :3]).all()
+    assert (tmp_path / "plots" / "elevation.png").stat().st_size > 0
     (t / "take.toml").write_text('range = "../board.toml"\nrig = "full_body"\n')
     capsys.readouterr()
     assert main(["process", "-q", str(t)]) == 2
