@@ -385,7 +385,8 @@ def process_take(path: str | os.PathLike, progress: Progress | None = _stderr,
 
     frames = stage(1, "decode", k_decode, do_decode, _frames_from)
     res.frames = frames
-    res.notes.extend(gap_notes(frames, str(cfg.root)))  # every run: the BVH bridges them unseen
+    for note in gap_notes(frames, str(cfg.root)):  # every run, cached or not: the BVH bridges them unseen
+        warn(note)
 
     # 2. calibrate: the board's range calibration and the session's pose calibration (mountings)
     # only the rig's sensors need be worn (the arm rig's three: the others may lie on the table)

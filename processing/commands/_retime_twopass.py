@@ -2,7 +2,6 @@
 --take NATURAL_TAKE -o out.bvh`: every sensor matched (docs/RETIMING.md, "Two passes")."""
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from ..errors import InputError
@@ -45,8 +44,6 @@ def run_takes(args) -> int:
         raise InputError(f"{args.keys}: the slow take and --take {args.take} are the same take; give the slow "
                          "pass first and the natural pass as --take")
     res = retime_takes(args.keys, args.take, fps=args.fps)
-    for note in (*res.slow.result.notes, *res.natural.result.notes):  # a hole in a take, as mocap process says
-        print(note, file=sys.stderr)
     export_bvh(out, res.pose, res.fps)
     map_path = Path(args.map) if args.map else out.with_suffix(".timemap.csv")
     write_map(map_path, res.match)
